@@ -1,0 +1,66 @@
+//! `prsm info`: derived quantities and natural modes.
+
+use prsm::model::{Derived, Params, PARAMS};
+use prsm::spec::Spec;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Spec file (defaults when omitted).
+    spec: Option<PathBuf>,
+    /// Print every parameter and derived quantity with its unit.
+    #[arg(long)]
+    model: bool,
+    /// Solve the static equilibrium under the spec's load and print the natural frequencies.
+    #[arg(long)]
+    modes: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<i32> {
+    let spec = match &a.spec {
+        Some(p) => Some(Spec::from_file(p)?),
+        None => None,
+    };
+    let params = spec.as_ref().map_or_else(Params::default, |s| s.model.clone());
+    let d = Derived::new(&params)?;
+    let show_model = a.model || !a.modes;
+    if show_model {
+        println!("parameters");
+        for p in PARAMS {
+            match params.get(p.key) {
+                Some(v) => println!("  {:<24} {:>14.6e} {}", p.key, v, p.unit),
+                None => println!("  {:<24} {:>14} {}", p.key, "(derived)", p.unit),
+            }
+        }
+        println!("derived quantities");
+        for (name, v, unit) in d.table() {
+            println!("  {name:<30} {v:>14.6e} {unit}");
+        }
+        let load = spec.as_ref().map_or(16000.0, |s| s.scenario().load_scale());
+        let auto = prsm::scenario::auto_step(&d, load);
+        println!("  {:<30} {:>14.6e} s (at {load} N)", "automatic step dt", auto.dt);
+        println!("  {:<30} {:>14.6e} m", "design deflection delta*_SR", auto.delta_star_sr);
+        println!("  {:<30} {:>14.6e} m", "design deflection delta*_RN", auto.delta_star_rn);
+    }
+    if a.modes {
+        let spec = spec.unwrap_or_else(|| Spec::default_for(prsm::spec::ScenarioKind::Speed));
+        let inst = spec.instance(0)?;
+        let load = spec.scenario().load_scale();
+        let plant = inst.plant::<f64>()?;
+        let (y, modes) = prsm::modes::modes(&plant, load)?;
+        let l = plant.layout;
+        let x_n = prsm::model::nut_displacement(&plant, &y, 0.0);
+        println!("static equilibrium under {load} N");
+        println!("  {:<24} {:>14.6e} rad", "phi", y[0]);
+        println!("  {:<24} {:>14.6e} m", "x_S", y[2]);
+        for i in 0..l.rollers {
+            println!("  {:<24} {:>14.6e} m   z_RN = {:.6e} m", format!("z_SR[{i}]"), y[l.z_sr(i)], y[l.z_rn(i)]);
+        }
+        println!("  {:<24} {:>14.6e} m", "x_N", x_n);
+        println!("undamped natural modes");
+        for (k, m) in modes.iter().enumerate() {
+            println!("  {:>3} {:>14.3} Hz  {:<14} ({:.0} % of kinetic energy)", k + 1, m.frequency, m.body.to_string(), 100.0 * m.share);
+        }
+    }
+    Ok(0)
+}

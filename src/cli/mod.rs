@@ -1,0 +1,49 @@
+//! Subcommands of the `prsm` binary.
+
+mod info;
+mod simulate;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// A usage error found by the binary itself (exit code 2).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct UsageError(pub String);
+
+/// Planetary roller screw dynamics, by the thousand.
+#[derive(Debug, Parser)]
+#[command(name = "prsm", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the single instance a spec describes and print its metrics.
+    Simulate(simulate::Args),
+    /// Print derived quantities (--model), natural modes (--modes).
+    Info(info::Args),
+    /// Print the bond graph (MODEL.md §12) as Graphviz DOT.
+    Bondgraph {
+        /// Spec whose model to draw (defaults when omitted).
+        spec: Option<PathBuf>,
+    },
+}
+
+/// Runs the parsed command; returns the process exit code.
+pub fn run(cli: Cli) -> anyhow::Result<i32> {
+    match cli.command {
+        Command::Simulate(a) => simulate::run(a),
+        Command::Info(a) => info::run(a),
+        Command::Bondgraph { spec } => {
+            let params = match spec {
+                Some(p) => prsm::spec::Spec::from_file(&p)?.model,
+                None => prsm::model::Params::default(),
+            };
+            print!("{}", prsm::model::bondgraph::dot(&params)?);
+            Ok(0)
+        }
+    }
+}

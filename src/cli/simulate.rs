@@ -1,0 +1,98 @@
+//! `prsm simulate`: one instance on the CPU RK4 or the reference path.
+
+use anyhow::Context;
+use prsm::observe::ProbeSeries;
+use prsm::simulate::{run_reference, run_rk4, Outcome};
+use prsm::spec::Spec;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Backend {
+    /// Adaptive RKF45, f64.
+    Reference,
+    /// Fixed-step RK4, f64.
+    Cpu,
+    /// Fixed-step RK4, f32 (the GPU kernel's CPU twin).
+    CpuF32,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Spec file (TOML).
+    spec: PathBuf,
+    /// Integrator.
+    #[arg(long, value_enum, default_value = "reference")]
+    backend: Backend,
+    /// Machining-error draw index (MODEL.md §10).
+    #[arg(long, default_value_t = 0)]
+    draw: u64,
+    /// Write the probe series (long format: t, channel, value) to this CSV.
+    #[arg(long)]
+    probes: Option<PathBuf>,
+    /// Write the per-thread effective clearances used to this CSV.
+    #[arg(long)]
+    errors: Option<PathBuf>,
+    /// Print the metrics as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<i32> {
+    let spec = Spec::from_file(&a.spec)?;
+    if spec.sweep.is_some() {
+        eprintln!("note: [sweep] is ignored by `simulate`, which runs the base instance");
+    }
+    let inst = spec.instance(a.draw)?;
+    if let Some(path) = &a.errors {
+        inst.clearances.write_csv(path)?;
+    }
+    let started = std::time::Instant::now();
+    let out: Outcome = match a.backend {
+        Backend::Reference => run_reference(&inst)?,
+        Backend::Cpu => run_rk4::<f64>(&inst)?,
+        Backend::CpuF32 => run_rk4::<f32>(&inst)?,
+    };
+    let wall = started.elapsed().as_secs_f64();
+    if let Some(path) = &a.probes {
+        write_probes(path, &out.probes).with_context(|| format!("writing {}", path.display()))?;
+    }
+    let m = &out.metrics;
+    if a.json {
+        let mut obj = serde_json::Map::new();
+        obj.insert("name".into(), spec.name.clone().into());
+        obj.insert("scenario".into(), inst.scenario.name().into());
+        obj.insert("backend".into(), format!("{:?}", a.backend).to_lowercase().into());
+        obj.insert("status".into(), m.status.name().into());
+        for (k, v) in m.values() {
+            obj.insert(k.into(), serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, Into::into));
+        }
+        obj.insert("evaluations".into(), m.evaluations.into());
+        obj.insert("rejected".into(), m.rejected.into());
+        obj.insert("wall_s".into(), wall.into());
+        println!("{}", serde_json::to_string_pretty(&obj)?);
+    } else {
+        println!("{} ({}, {:?} backend, draw {})", spec.name, inst.scenario.name(), a.backend, a.draw);
+        println!("  {:<20} {}", "status", m.status.name());
+        for (k, v) in m.values() {
+            println!("  {k:<20} {v:.6e}");
+        }
+        println!("  {:<20} {}", "evaluations", m.evaluations);
+        if a.backend == Backend::Reference {
+            println!("  {:<20} {}", "rejected", m.rejected);
+        }
+        println!("  {:<20} {wall:.3} s", "wall time");
+    }
+    Ok(0)
+}
+
+fn write_probes(path: &Path, p: &ProbeSeries) -> anyhow::Result<()> {
+    let mut w = csv::Writer::from_path(path)?;
+    w.write_record(["t", "channel", "value"])?;
+    for (k, t) in p.times.iter().enumerate() {
+        for (c, vals) in p.channels.iter().zip(&p.values) {
+            w.write_record([format!("{t:e}"), c.name().to_string(), format!("{:e}", vals[k])])?;
+        }
+    }
+    w.flush()?;
+    Ok(())
+}

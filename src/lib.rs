@@ -1,0 +1,16 @@
+//! prsm: batch dynamics of planetary roller screw mechanisms.
+//!
+//! One model (`shared/MODEL.md`, summarised in `docs/model.md`), three integrators:
+//! a WGSL fixed-step RK4 on the GPU, the same RK4 on the CPU (generic over f32/f64), and an
+//! adaptive f64 RKF45 reference that validates both.
+
+pub mod error;
+pub mod model;
+pub mod modes;
+pub mod observe;
+pub mod scenario;
+pub mod simulate;
+pub mod solver;
+pub mod spec;
+
+pub use error::{PrsmError, Result};

@@ -1,0 +1,21 @@
+//! The planetary roller screw model of `shared/MODEL.md`: parameters, derived quantities,
+//! state layout, contact and friction laws, the right-hand side and the energy terms.
+
+pub mod bondgraph;
+pub mod clearance;
+pub mod contact;
+pub mod derived;
+pub mod friction;
+pub mod layout;
+pub mod params;
+pub mod plant;
+pub mod real;
+pub mod rhs;
+
+pub use clearance::{Clearances, Interface};
+pub use derived::Derived;
+pub use layout::Layout;
+pub use params::{Params, MAX_ROLLERS, MAX_THREADS, PARAMS};
+pub use plant::Plant;
+pub use real::Real;
+pub use rhs::{energy, nut_displacement, rhs, Aux, Drive};

@@ -1,0 +1,407 @@
+//! On-the-fly metrics (MODEL.md §9) and probe recording, shared by every CPU path; the WGSL
+//! kernel tracks the same quantities at the same step points.
+
+use crate::error::{PrsmError, Result};
+use crate::scenario::{Grid, Scenario};
+use serde::Serialize;
+
+/// A probe channel (a time series written at exact step indices).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Channel {
+    /// x_N, m.
+    NutDisplacement,
+    /// v_N, m/s.
+    NutVelocity,
+    /// Σ_i F_L,i, N.
+    FrictionForce,
+    /// ω_S, rad/s.
+    ScrewSpeed,
+    /// T_S, N·m.
+    InputTorque,
+    /// Σ_i f_SR,i, N.
+    ContactForceSr,
+    /// Σ_i f_RN,i, N.
+    ContactForceRn,
+    /// (E(t) − E(0) − W(t)) / max(A(t), 1e-12), running energy residual.
+    EnergyResidual,
+}
+
+impl Channel {
+    /// Every channel, in the GPU's channel-index order (kept in sync with `shaders/rk4.wgsl`).
+    pub const ALL: [Channel; 8] = [
+        Channel::NutDisplacement,
+        Channel::NutVelocity,
+        Channel::FrictionForce,
+        Channel::ScrewSpeed,
+        Channel::InputTorque,
+        Channel::ContactForceSr,
+        Channel::ContactForceRn,
+        Channel::EnergyResidual,
+    ];
+
+    /// Name as in the spec and in CSV.
+    pub fn name(self) -> &'static str {
+        match self {
+            Channel::NutDisplacement => "nut_displacement",
+            Channel::NutVelocity => "nut_velocity",
+            Channel::FrictionForce => "friction_force",
+            Channel::ScrewSpeed => "screw_speed",
+            Channel::InputTorque => "input_torque",
+            Channel::ContactForceSr => "contact_force_sr",
+            Channel::ContactForceRn => "contact_force_rn",
+            Channel::EnergyResidual => "energy_residual",
+        }
+    }
+
+    /// Parses a channel name, naming the valid ones on failure.
+    pub fn parse(s: &str) -> Result<Self> {
+        Channel::ALL.into_iter().find(|c| c.name() == s).ok_or_else(|| {
+            crate::model::params::unknown_key("output.probes", s, Channel::ALL.iter().map(|c| c.name()))
+        })
+    }
+}
+
+/// Sample indices of the probe series: sample k of S sits at step ⌊k · steps / (S − 1)⌋,
+/// computed without overflow as k q + ⌊k r / (S − 1)⌋ with steps = q (S − 1) + r.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ProbeSchedule {
+    /// Number of samples S (≥ 2).
+    pub samples: u32,
+    /// Steps of the run.
+    pub steps: u64,
+}
+
+/// Most probe samples per run (the GPU computes k·r in u32).
+pub const MAX_PROBE_SAMPLES: u32 = 65_536;
+
+impl ProbeSchedule {
+    /// A schedule of `samples` samples over a run of `steps` steps.
+    pub fn new(samples: u32, steps: u64) -> Result<Self> {
+        if !(2..=MAX_PROBE_SAMPLES).contains(&samples) {
+            return Err(PrsmError::invalid("output.probe_samples", format!("must lie in 2..={MAX_PROBE_SAMPLES}"), samples));
+        }
+        Ok(ProbeSchedule { samples, steps })
+    }
+    /// Step index of sample `k`.
+    pub fn step_of(&self, k: u32) -> u64 {
+        let s1 = (self.samples - 1) as u64;
+        let q = self.steps / s1;
+        let r = self.steps % s1;
+        k as u64 * q + (k as u64 * r) / s1
+    }
+}
+
+/// One step point's observables.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Sample {
+    /// x_N, m.
+    pub x_n: f64,
+    /// v_N, m/s.
+    pub v_n: f64,
+    /// Σ F_L, N.
+    pub friction: f64,
+    /// ω_S, rad/s.
+    pub omega_s: f64,
+    /// T_S, N·m.
+    pub torque: f64,
+    /// Σ f_SR, N.
+    pub force_sr: f64,
+    /// Σ f_RN, N.
+    pub force_rn: f64,
+    /// Largest SR penetration, m.
+    pub pen_sr: f64,
+    /// Largest RN penetration, m.
+    pub pen_rn: f64,
+    /// Running energy residual (only filled at probe points).
+    pub energy_residual: f64,
+}
+
+impl Sample {
+    /// Value of `c`.
+    pub fn channel(&self, c: Channel) -> f64 {
+        match c {
+            Channel::NutDisplacement => self.x_n,
+            Channel::NutVelocity => self.v_n,
+            Channel::FrictionForce => self.friction,
+            Channel::ScrewSpeed => self.omega_s,
+            Channel::InputTorque => self.torque,
+            Channel::ContactForceSr => self.force_sr,
+            Channel::ContactForceRn => self.force_rn,
+            Channel::EnergyResidual => self.energy_residual,
+        }
+    }
+}
+
+/// Recorded probe series.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ProbeSeries {
+    /// Channels recorded.
+    pub channels: Vec<Channel>,
+    /// Sample times, s.
+    pub times: Vec<f64>,
+    /// `values[c][k]`: channel c at sample k.
+    pub values: Vec<Vec<f64>>,
+}
+
+/// Instance status (MODEL.md §9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Finished normally.
+    Ok,
+    /// A flank penetrated more than twice the deflection the step was sized for.
+    StepLimited,
+    /// The energy residual exceeded [`DIVERGED_RESIDUAL`], or the adaptive step failed.
+    Diverged,
+    /// The state became NaN or infinite.
+    Nonfinite,
+}
+
+impl Status {
+    /// Name as in CSV.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "ok",
+            Status::StepLimited => "step_limited",
+            Status::Diverged => "diverged",
+            Status::Nonfinite => "nonfinite",
+        }
+    }
+}
+
+/// Energy residual above which an instance is marked diverged (MODEL.md §7).
+pub const DIVERGED_RESIDUAL: f64 = 1e-2;
+/// The step check: penetrations beyond this multiple of δ* mean the step was too coarse (§11).
+pub const STEP_CHECK_FACTOR: f64 = 2.0;
+/// Band around F_ss that defines the friction response time (MODEL.md §9).
+pub const RESPONSE_BAND: f64 = 0.05;
+
+/// Harmonic metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HarmonicMetrics {
+    /// Nut displacement amplitude (max − min)/2 over the window, m.
+    pub x_amp: f64,
+    /// F_0 / x_amp, N/m.
+    pub dyn_stiffness: f64,
+    /// Largest SR flank penetration in the window, m.
+    pub delta_max_sr: f64,
+    /// Largest RN flank penetration in the window, m.
+    pub delta_max_rn: f64,
+    /// The larger of the two, m.
+    pub delta_max: f64,
+}
+
+/// Speed metrics.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SpeedMetrics {
+    /// Mean nut velocity over the last 20 % of the run, m/s.
+    pub nut_velocity_ss: f64,
+    /// v_ss / v_kin − 1.
+    pub velocity_error: f64,
+    /// Mean friction Σ F_L over the window, N.
+    pub friction_ss: f64,
+    /// Mean input torque over the window, N·m.
+    pub torque_ss: f64,
+    /// Earliest time after which the friction stays within ±5 % of F_ss, s.
+    pub response_time: f64,
+    /// max F_L / F_ss − 1.
+    pub friction_overshoot: f64,
+}
+
+/// Metrics of one instance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Status.
+    pub status: Status,
+    /// Steps taken (accepted steps on the reference path).
+    pub steps: u64,
+    /// Step of the grid, s.
+    pub dt: f64,
+    /// |E(T) − E(0) − W(T)| / max(A(T), 1e-12).
+    pub energy_residual: f64,
+    /// Largest SR penetration over the whole run, m.
+    pub delta_obs_sr: f64,
+    /// Largest RN penetration over the whole run, m.
+    pub delta_obs_rn: f64,
+    /// Harmonic metrics (harmonic runs).
+    pub harmonic: Option<HarmonicMetrics>,
+    /// Speed metrics (speed runs).
+    pub speed: Option<SpeedMetrics>,
+    /// RHS evaluations.
+    pub evaluations: u64,
+    /// Rejected steps (reference path).
+    pub rejected: u64,
+}
+
+impl Metrics {
+    /// (name, value) of every scalar metric, with the names of the spec (for tables, CSV, JSON).
+    pub fn values(&self) -> Vec<(&'static str, f64)> {
+        let mut v = vec![("energy_residual", self.energy_residual), ("steps", self.steps as f64), ("dt", self.dt)];
+        if let Some(h) = &self.harmonic {
+            v.extend([
+                ("x_amp", h.x_amp),
+                ("dyn_stiffness", h.dyn_stiffness),
+                ("delta_max_sr", h.delta_max_sr),
+                ("delta_max_rn", h.delta_max_rn),
+                ("delta_max", h.delta_max),
+            ]);
+        }
+        if let Some(s) = &self.speed {
+            v.extend([
+                ("nut_velocity_ss", s.nut_velocity_ss),
+                ("velocity_error", s.velocity_error),
+                ("friction_ss", s.friction_ss),
+                ("torque_ss", s.torque_ss),
+                ("response_time", s.response_time),
+                ("friction_overshoot", s.friction_overshoot),
+            ]);
+        }
+        v
+    }
+}
+
+/// Tracks the metrics of one run at its step points.
+#[derive(Debug, Clone)]
+pub struct Observer {
+    x_min: f64,
+    x_max: f64,
+    pen_sr_window: f64,
+    pen_rn_window: f64,
+    pen_sr_all: f64,
+    pen_rn_all: f64,
+    friction_max: f64,
+    friction_series: Vec<(f64, f64)>,
+    keep_friction: bool,
+    /// Probe series being recorded.
+    pub probes: ProbeSeries,
+}
+
+impl Observer {
+    /// An observer recording `channels`; speed runs also keep the friction series for t_r.
+    pub fn new(scenario: &Scenario, channels: &[Channel]) -> Self {
+        Observer {
+            x_min: f64::INFINITY,
+            x_max: f64::NEG_INFINITY,
+            pen_sr_window: f64::NEG_INFINITY,
+            pen_rn_window: f64::NEG_INFINITY,
+            pen_sr_all: f64::NEG_INFINITY,
+            pen_rn_all: f64::NEG_INFINITY,
+            friction_max: f64::NEG_INFINITY,
+            friction_series: Vec::new(),
+            keep_friction: matches!(scenario, Scenario::Speed(_)),
+            probes: ProbeSeries { channels: channels.to_vec(), times: vec![], values: vec![vec![]; channels.len()] },
+        }
+    }
+
+    /// Whether the probe at this point needs the running energy residual.
+    pub fn wants_energy(&self) -> bool {
+        self.probes.channels.contains(&Channel::EnergyResidual)
+    }
+
+    /// Records the step point at time `t`; `probe` marks a probe sample.
+    pub fn observe(&mut self, t: f64, s: &Sample, in_window: bool, probe: bool) {
+        self.pen_sr_all = self.pen_sr_all.max(s.pen_sr);
+        self.pen_rn_all = self.pen_rn_all.max(s.pen_rn);
+        self.friction_max = self.friction_max.max(s.friction);
+        if in_window {
+            self.x_min = self.x_min.min(s.x_n);
+            self.x_max = self.x_max.max(s.x_n);
+            self.pen_sr_window = self.pen_sr_window.max(s.pen_sr);
+            self.pen_rn_window = self.pen_rn_window.max(s.pen_rn);
+        }
+        if probe {
+            self.probes.times.push(t);
+            for (c, vals) in self.probes.channels.iter().zip(self.probes.values.iter_mut()) {
+                vals.push(s.channel(*c));
+            }
+            if self.keep_friction {
+                self.friction_series.push((t, s.friction));
+            }
+        }
+    }
+
+    /// Turns the tracked values into metrics. `window_integrals` are (∫v_N, ∫F_L, ∫T_S) over the
+    /// window; `residual` the run's energy residual.
+    pub fn finish(
+        &self,
+        scenario: &Scenario,
+        grid: &Grid,
+        a: f64,
+        window_integrals: [f64; 3],
+        residual: f64,
+        mut status: Status,
+        steps: u64,
+    ) -> Metrics {
+        if status == Status::Ok && residual > DIVERGED_RESIDUAL {
+            status = Status::Diverged;
+        }
+        let (harmonic, speed) = match scenario {
+            Scenario::Harmonic(h) => {
+                let x_amp = 0.5 * (self.x_max - self.x_min);
+                let dmax = self.pen_sr_window.max(self.pen_rn_window);
+                (
+                    Some(HarmonicMetrics {
+                        x_amp,
+                        dyn_stiffness: h.load_amplitude.abs() / x_amp,
+                        delta_max_sr: self.pen_sr_window,
+                        delta_max_rn: self.pen_rn_window,
+                        delta_max: dmax,
+                    }),
+                    None,
+                )
+            }
+            Scenario::Speed(s) => {
+                let tw = grid.window_duration();
+                let v_ss = window_integrals[0] / tw;
+                let f_ss = window_integrals[1] / tw;
+                (
+                    None,
+                    Some(SpeedMetrics {
+                        nut_velocity_ss: v_ss,
+                        velocity_error: v_ss / (a * s.omega) - 1.0,
+                        friction_ss: f_ss,
+                        torque_ss: window_integrals[2] / tw,
+                        response_time: response_time(&self.friction_series, f_ss),
+                        friction_overshoot: self.friction_max / f_ss - 1.0,
+                    }),
+                )
+            }
+        };
+        Metrics {
+            status,
+            steps,
+            dt: grid.dt,
+            energy_residual: residual,
+            delta_obs_sr: self.pen_sr_all,
+            delta_obs_rn: self.pen_rn_all,
+            harmonic,
+            speed,
+            evaluations: 0,
+            rejected: 0,
+        }
+    }
+
+    /// True when a penetration exceeded the step check (MODEL.md §11).
+    pub fn step_limited(&self, grid: &Grid) -> bool {
+        self.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr || self.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
+    }
+}
+
+/// Earliest time after which `series` stays within ±[`RESPONSE_BAND`] of `f_ss`, with the
+/// crossing interpolated linearly between the last sample outside the band and the next one.
+pub fn response_time(series: &[(f64, f64)], f_ss: f64) -> f64 {
+    let band = RESPONSE_BAND * f_ss.abs();
+    let outside = |f: f64| (f - f_ss).abs() > band;
+    match series.iter().rposition(|&(_, f)| outside(f)) {
+        None => series.first().map_or(0.0, |s| s.0),
+        Some(i) if i + 1 == series.len() => series[i].0,
+        Some(i) => {
+            let (t0, f0) = series[i];
+            let (t1, f1) = series[i + 1];
+            let edge = if f0 > f_ss { f_ss + band } else { f_ss - band };
+            let frac = ((f0 - edge) / (f0 - f1)).clamp(0.0, 1.0);
+            t0 + frac * (t1 - t0)
+        }
+    }
+}

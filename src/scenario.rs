@@ -1,0 +1,321 @@
+//! Scenarios (MODEL.md §8): the inputs ω_in(t) and F_a(t), their closed-form θ_in(t), the
+//! automatic step (§11) and the step grid with its metric window.
+
+use crate::error::{PrsmError, Result};
+use crate::model::{Derived, Drive, Real};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// Speed input profile.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Profile {
+    /// ω_in = ω_0 for t ≥ 0.
+    Step,
+    /// Adams STEP: ω_0 Δ²(3 − 2Δ), Δ = clamp(t / t_ramp, 0, 1).
+    Ramp,
+}
+
+/// Initial state of a speed run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Initial {
+    /// At rest, every thread centred in its clearance (MODEL.md §3).
+    Rest,
+    /// Static equilibrium under the load (`prsm info --modes` solves it).
+    Equilibrium,
+}
+
+/// The `speed` scenario: a screw speed input against a constant load.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SpeedCase {
+    /// Final screw speed ω_0, rad/s. Default 62.8.
+    pub omega: f64,
+    /// Input profile. Default `ramp`.
+    pub profile: Profile,
+    /// Ramp duration t_ramp, s (profile `ramp`). Default 0.01.
+    pub ramp_time: f64,
+    /// Constant load F_a on the nut, towards −x, N. Default 16000.
+    pub load: f64,
+    /// Simulated time T, s. Default 0.2.
+    pub duration: f64,
+    /// Initial state. Default `rest`.
+    pub initial: Initial,
+}
+
+impl Default for SpeedCase {
+    fn default() -> Self {
+        SpeedCase { omega: 62.8, profile: Profile::Ramp, ramp_time: 0.01, load: 16000.0, duration: 0.2, initial: Initial::Rest }
+    }
+}
+
+/// The `harmonic` scenario: the screw held (ω_in = 0), F_a = F_0 sin(2π f t).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HarmonicCase {
+    /// Load amplitude F_0, N. Default 16000.
+    pub load_amplitude: f64,
+    /// Load frequency f, Hz. Default 200.
+    pub frequency: f64,
+    /// Periods simulated before the measuring window. Default 10.
+    pub settle_cycles: u32,
+    /// Periods in the measuring window. Default 4.
+    pub measure_cycles: u32,
+}
+
+impl Default for HarmonicCase {
+    fn default() -> Self {
+        HarmonicCase { load_amplitude: 16000.0, frequency: 200.0, settle_cycles: 10, measure_cycles: 4 }
+    }
+}
+
+/// One scenario.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum Scenario {
+    /// See [`SpeedCase`].
+    Speed(SpeedCase),
+    /// See [`HarmonicCase`].
+    Harmonic(HarmonicCase),
+}
+
+/// How the fixed step is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum StepChoice {
+    /// dt = 1/ω_max (MODEL.md §11).
+    Auto,
+    /// A step in seconds, shortened so the step grid lands on the run's end and window edges.
+    Fixed(f64),
+}
+
+/// The automatic step and the flank deflections it was sized for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AutoStep {
+    /// 1/ω_max, s.
+    pub dt: f64,
+    /// Design flank deflection δ* of the screw–roller flank, m.
+    pub delta_star_sr: f64,
+    /// Design flank deflection δ* of the roller–nut flank, m.
+    pub delta_star_rn: f64,
+}
+
+/// Thread load the automatic step is sized for: 3 max(|F_a|, 1000 N) / (N n), N (MODEL.md §11).
+pub fn design_thread_load(d: &Derived, load: f64) -> f64 {
+    3.0 * load.abs().max(1000.0) / (d.rollers * d.threads) as f64
+}
+
+/// The automatic step of MODEL.md §11 for a load scale `load` (N).
+pub fn auto_step(d: &Derived, load: f64) -> AutoStep {
+    let f_star = design_thread_load(d, load);
+    let ds_sr = Derived::flank_deflection(d.k_sr, f_star);
+    let ds_rn = Derived::flank_deflection(d.k_rn, f_star);
+    let k_sr = 1.5 * d.k_sr * ds_sr.sqrt();
+    let k_rn = 1.5 * d.k_rn * ds_rn.sqrt();
+    let omega_max = (d.threads as f64 * (k_sr + k_rn) / d.m_r).sqrt();
+    AutoStep { dt: 1.0 / omega_max, delta_star_sr: ds_sr, delta_star_rn: ds_rn }
+}
+
+/// The step grid of one run: every time is an integer step index times `dt`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Grid {
+    /// Step, s.
+    pub dt: f64,
+    /// Steps in the run; the run ends at `steps · dt`.
+    pub steps: u64,
+    /// First step index of the metric window.
+    pub window_start: u64,
+    /// Last step index of the metric window (inclusive; equals `steps`).
+    pub window_end: u64,
+    /// Steps per load period (harmonic), 0 for speed runs.
+    pub period_steps: u64,
+    /// δ* of the screw–roller flank, m (the step check compares against 2 δ*).
+    pub delta_star_sr: f64,
+    /// δ* of the roller–nut flank, m.
+    pub delta_star_rn: f64,
+}
+
+impl Grid {
+    /// Time of step `k`, s.
+    pub fn time(&self, k: u64) -> f64 {
+        k as f64 * self.dt
+    }
+    /// Duration of the metric window, s.
+    pub fn window_duration(&self) -> f64 {
+        (self.window_end - self.window_start) as f64 * self.dt
+    }
+}
+
+/// Most steps one run may take (the GPU counts steps in u32, and no sane run needs more).
+pub const MAX_STEPS: u64 = 1 << 31;
+
+impl Scenario {
+    /// Load scale used to size the automatic step, N.
+    pub fn load_scale(&self) -> f64 {
+        match self {
+            Scenario::Speed(s) => s.load,
+            Scenario::Harmonic(h) => h.load_amplitude,
+        }
+    }
+
+    /// Scenario name as in the spec.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Scenario::Speed(_) => "speed",
+            Scenario::Harmonic(_) => "harmonic",
+        }
+    }
+
+    /// Checks the scenario's own values.
+    pub fn validate(&self) -> Result<()> {
+        let finite_pos = |key: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(PrsmError::invalid(key, "must be finite and > 0", v))
+            }
+        };
+        match self {
+            Scenario::Speed(s) => {
+                if !s.omega.is_finite() {
+                    return Err(PrsmError::invalid("speed.omega", "must be finite", s.omega));
+                }
+                if !s.load.is_finite() {
+                    return Err(PrsmError::invalid("speed.load", "must be finite", s.load));
+                }
+                finite_pos("speed.duration", s.duration)?;
+                if s.profile == Profile::Ramp {
+                    finite_pos("speed.ramp_time", s.ramp_time)?;
+                }
+            }
+            Scenario::Harmonic(h) => {
+                if !h.load_amplitude.is_finite() {
+                    return Err(PrsmError::invalid("harmonic.load_amplitude", "must be finite", h.load_amplitude));
+                }
+                finite_pos("harmonic.frequency", h.frequency)?;
+                if h.measure_cycles < 1 {
+                    return Err(PrsmError::invalid("harmonic.measure_cycles", "must be >= 1", h.measure_cycles));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The step grid for `d` with the step choice `choice`.
+    pub fn grid(&self, d: &Derived, choice: StepChoice) -> Result<Grid> {
+        let auto = auto_step(d, self.load_scale());
+        let dt0 = match choice {
+            StepChoice::Auto => auto.dt,
+            StepChoice::Fixed(dt) if dt.is_finite() && dt > 0.0 => dt,
+            StepChoice::Fixed(dt) => return Err(PrsmError::invalid("solver.dt", "must be \"auto\" or a finite step > 0 s", dt)),
+        };
+        let grid = match self {
+            Scenario::Speed(s) => {
+                let steps = (s.duration / dt0 - 1e-9).ceil().max(1.0) as u64;
+                Grid {
+                    dt: s.duration / steps as f64,
+                    steps,
+                    window_start: steps - steps / 5,
+                    window_end: steps,
+                    period_steps: 0,
+                    delta_star_sr: auto.delta_star_sr,
+                    delta_star_rn: auto.delta_star_rn,
+                }
+            }
+            Scenario::Harmonic(h) => {
+                let period = 1.0 / h.frequency;
+                let m = (period / dt0 - 1e-9).ceil().max(4.0) as u64;
+                let steps = (h.settle_cycles + h.measure_cycles) as u64 * m;
+                Grid {
+                    dt: period / m as f64,
+                    steps,
+                    window_start: h.settle_cycles as u64 * m,
+                    window_end: steps,
+                    period_steps: m,
+                    delta_star_sr: auto.delta_star_sr,
+                    delta_star_rn: auto.delta_star_rn,
+                }
+            }
+        };
+        if grid.steps > MAX_STEPS {
+            return Err(PrsmError::invalid(
+                "solver.dt",
+                format!("gives {} steps, more than the {} one run may take; shorten the run or enlarge dt", grid.steps, MAX_STEPS),
+                grid.dt,
+            ));
+        }
+        Ok(grid)
+    }
+
+    /// Screw input speed at time `t`, rad/s (f64, continuous time).
+    pub fn omega_in(&self, t: f64) -> f64 {
+        match self {
+            Scenario::Speed(s) => speed_profile(s, t),
+            Scenario::Harmonic(_) => 0.0,
+        }
+    }
+
+    /// Closed-form screw input angle θ_in(t) = ∫ω_in, rad.
+    pub fn theta_in(&self, t: f64) -> f64 {
+        match self {
+            Scenario::Speed(s) => match s.profile {
+                Profile::Step => s.omega * t.max(0.0),
+                Profile::Ramp => {
+                    if t >= s.ramp_time {
+                        s.omega * (t - 0.5 * s.ramp_time)
+                    } else {
+                        let x = (t / s.ramp_time).max(0.0);
+                        s.omega * s.ramp_time * (x * x * x - 0.5 * x * x * x * x)
+                    }
+                }
+            },
+            Scenario::Harmonic(_) => 0.0,
+        }
+    }
+
+    /// External load at time `t`, N (f64, continuous time).
+    pub fn load(&self, t: f64) -> f64 {
+        match self {
+            Scenario::Speed(s) => s.load,
+            Scenario::Harmonic(h) => h.load_amplitude * (2.0 * PI * h.frequency * t).sin(),
+        }
+    }
+
+    /// Drive at continuous time `t` with window weight `window` (reference path).
+    pub fn drive(&self, t: f64, window: f64) -> Drive<f64> {
+        Drive { omega_in: self.omega_in(t), load: self.load(t), window }
+    }
+
+    /// Drive at time (k + c)·dt computed as the GPU kernel does, in precision `T`: time from the
+    /// integer step index, the sine phase from k mod (steps per period) (MODEL.md §11).
+    pub fn drive_at<T: Real>(&self, g: &Grid, k: u64, c: f64) -> Drive<T> {
+        let window = if k >= g.window_start { T::one() } else { T::zero() };
+        match self {
+            Scenario::Speed(s) => {
+                let t = (T::c(k as f64) + T::c(c)) * T::c(g.dt);
+                let omega = match s.profile {
+                    Profile::Step => T::c(s.omega),
+                    Profile::Ramp => {
+                        let x = (t / T::c(s.ramp_time)).min(T::one()).max(T::zero());
+                        T::c(s.omega) * x * x * (T::c(3.0) - T::c(2.0) * x)
+                    }
+                };
+                Drive { omega_in: omega, load: T::c(s.load), window }
+            }
+            Scenario::Harmonic(h) => {
+                let m = g.period_steps;
+                let phase = T::c(2.0 * PI) * (T::c((k % m) as f64) + T::c(c)) / T::c(m as f64);
+                Drive { omega_in: T::zero(), load: T::c(h.load_amplitude) * phase.sin(), window }
+            }
+        }
+    }
+}
+
+fn speed_profile(s: &SpeedCase, t: f64) -> f64 {
+    match s.profile {
+        Profile::Step => s.omega,
+        Profile::Ramp => {
+            let x = (t / s.ramp_time).clamp(0.0, 1.0);
+            s.omega * x * x * (3.0 - 2.0 * x)
+        }
+    }
+}

@@ -1,0 +1,311 @@
+//! One instance, end to end, on the CPU: the fixed-step RK4 (f32 or f64, the GPU kernel's twin)
+//! and the adaptive RKF45 reference (f64).
+
+use crate::error::{PrsmError, Result};
+use crate::model::{energy, nut_displacement, rhs, Aux, Clearances, Derived, Params, Plant, Real};
+use crate::observe::{Channel, Metrics, Observer, ProbeSchedule, ProbeSeries, Sample, Status};
+use crate::scenario::{auto_step, Grid, Initial, Scenario, StepChoice};
+use crate::solver::{Rk4, Rkf45, Rkf45Config, Stage};
+use serde::Serialize;
+
+/// Default relative tolerance of the reference path.
+pub const DEFAULT_RTOL: f64 = 1e-8;
+/// Default number of probe samples.
+pub const DEFAULT_PROBE_SAMPLES: u32 = 2000;
+/// Floor of A in the energy residual's denominator, J (MODEL.md §7).
+pub const ENERGY_FLOOR: f64 = 1e-12;
+
+/// Everything one run needs.
+#[derive(Debug, Clone, Serialize)]
+pub struct Instance {
+    /// Model parameters.
+    pub params: Params,
+    /// Derived quantities of `params`.
+    #[serde(skip)]
+    pub derived: Derived,
+    /// Per-thread effective clearances.
+    #[serde(skip)]
+    pub clearances: Clearances,
+    /// Scenario.
+    pub scenario: Scenario,
+    /// Fixed-step choice (RK4 paths; the reference uses the same grid for its stops).
+    pub step: StepChoice,
+    /// Relative tolerance of the reference path.
+    pub rtol: f64,
+    /// Probe channels to record.
+    pub probes: Vec<Channel>,
+    /// Probe samples over the run (speed runs always sample the friction for t_r).
+    pub probe_samples: u32,
+}
+
+impl Instance {
+    /// Validates and assembles an instance.
+    pub fn new(params: Params, clearances: Clearances, scenario: Scenario, step: StepChoice, rtol: f64) -> Result<Self> {
+        let derived = Derived::new(&params)?;
+        scenario.validate()?;
+        if clearances.rollers != derived.rollers || clearances.threads != derived.threads {
+            return Err(PrsmError::Clearances {
+                path: "(clearances)".into(),
+                message: format!(
+                    "shape {} rollers x {} threads does not match the model's {} x {}",
+                    clearances.rollers, clearances.threads, derived.rollers, derived.threads
+                ),
+            });
+        }
+        if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
+            return Err(PrsmError::invalid("solver.rtol", "must lie in (0, 1)", rtol));
+        }
+        let inst = Instance {
+            params,
+            derived,
+            clearances,
+            scenario,
+            step,
+            rtol,
+            probes: vec![],
+            probe_samples: DEFAULT_PROBE_SAMPLES,
+        };
+        inst.grid()?;
+        Ok(inst)
+    }
+
+    /// The step grid.
+    pub fn grid(&self) -> Result<Grid> {
+        self.scenario.grid(&self.derived, self.step)
+    }
+
+    /// The plant in precision `T`.
+    pub fn plant<T: Real>(&self) -> Result<Plant<T>> {
+        Plant::new(&self.params, &self.derived, &self.clearances)
+    }
+
+    /// Initial state (MODEL.md §3), f64, full integrated length.
+    pub fn initial_state(&self) -> Result<Vec<f64>> {
+        let plant = self.plant::<f64>()?;
+        match &self.scenario {
+            Scenario::Speed(s) if s.initial == Initial::Equilibrium => crate::modes::equilibrium(&plant, s.load),
+            _ => Ok(vec![0.0; plant.layout.len()]),
+        }
+    }
+
+    /// Per-state absolute tolerances of the reference path: `rtol` times a scale per state kind,
+    /// built from the design flank deflection ℓ = max δ* and the fastest mode 1/dt_auto
+    /// (lengths ℓ, velocities ℓ ω_max, angles ℓ/a, bristles μ_s F / (N k0), energies F ℓ).
+    pub fn default_atol(&self) -> Vec<f64> {
+        let d = &self.derived;
+        let load = self.scenario.load_scale().abs().max(1000.0);
+        let auto = auto_step(d, load);
+        let ell = auto.delta_star_sr.max(auto.delta_star_rn);
+        let vel = ell / auto.dt;
+        let l = crate::model::Layout::new(d.rollers);
+        let beta = self.params.friction_static * load / (d.rollers as f64 * self.params.bristle_stiffness);
+        (0..l.len())
+            .map(|k| {
+                let scale = match k {
+                    0 => ell / d.a,
+                    1 => vel / d.a,
+                    2 => ell,
+                    3 => vel,
+                    k if k < l.v_r(0) => ell,
+                    k if k <= l.v_n() => vel,
+                    k if k < l.work() => beta,
+                    k if k == l.q_velocity() => ell,
+                    _ => load * ell,
+                };
+                self.rtol * scale
+            })
+            .collect()
+    }
+}
+
+/// Result of one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Outcome {
+    /// Metrics.
+    pub metrics: Metrics,
+    /// Probe series of the requested channels.
+    pub probes: ProbeSeries,
+}
+
+fn sample<T: Real>(plant: &Plant<T>, y: &[T], aux: &Aux<T>, theta_in: T) -> Sample {
+    Sample {
+        x_n: nut_displacement(plant, y, theta_in).f64(),
+        v_n: y[plant.layout.v_n()].f64(),
+        friction: aux.friction.f64(),
+        omega_s: y[1].f64(),
+        torque: aux.input_torque.f64(),
+        force_sr: aux.force_sr.f64(),
+        force_rn: aux.force_rn.f64(),
+        pen_sr: aux.penetration_sr.f64(),
+        pen_rn: aux.penetration_rn.f64(),
+        energy_residual: f64::NAN,
+    }
+}
+
+fn running_residual<T: Real>(plant: &Plant<T>, y: &[T], e0: f64) -> f64 {
+    let l = plant.layout;
+    let a = y[l.abs_work()].f64().max(ENERGY_FLOOR);
+    (energy(plant, y).f64() - e0 - y[l.work()].f64()) / a
+}
+
+/// Fixed-step RK4 in precision `T` at the instance's grid: the CPU twin of the GPU kernel.
+pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
+    let grid = inst.grid()?;
+    let plant = inst.plant::<T>()?;
+    let l = plant.layout;
+    let mut y: Vec<T> = inst.initial_state()?.into_iter().map(T::c).collect();
+    let e0 = energy(&plant, &y).f64();
+    let sched = ProbeSchedule::new(inst.probe_samples, grid.steps)?;
+    let mut obs = Observer::new(&inst.scenario, &inst.probes);
+    let mut next_probe = 0u32;
+    let mut rk = Rk4::new(l.len());
+    let dt = T::c(grid.dt);
+    let mut dy = vec![T::zero(); l.len()];
+    let mut status = Status::Ok;
+    let mut steps_done = grid.steps;
+
+    let mut observe_point = |k: u64, y: &[T], aux: &Aux<T>, obs: &mut Observer| {
+        let mut probes = 0;
+        while next_probe < sched.samples && sched.step_of(next_probe) == k {
+            next_probe += 1;
+            probes += 1;
+        }
+        let theta = theta_at::<T>(&inst.scenario, &grid, k);
+        let mut s = sample(&plant, y, aux, theta);
+        if probes > 0 && obs.wants_energy() {
+            s.energy_residual = running_residual(&plant, y, e0);
+        }
+        let in_window = k >= grid.window_start && k <= grid.window_end;
+        obs.observe(grid.time(k), &s, in_window, probes > 0);
+        for _ in 1..probes {
+            obs.observe(grid.time(k), &s, in_window, true);
+        }
+    };
+
+    for k in 0..grid.steps {
+        rk.step(dt, &mut y, |stage, ys, dys| {
+            let c = stage.fraction();
+            let drive = inst.scenario.drive_at::<T>(&grid, k, c);
+            let aux = rhs(&plant, &drive, ys, dys);
+            if stage == Stage::Start {
+                observe_point(k, ys, &aux, &mut obs);
+            }
+        });
+        if y.iter().any(|v| !v.is_finite()) {
+            status = Status::Nonfinite;
+            steps_done = k + 1;
+            break;
+        }
+    }
+    if status == Status::Ok {
+        let k = grid.steps;
+        // The last point has no following step whose first stage would report it.
+        let drive = inst.scenario.drive_at::<T>(&grid, k.saturating_sub(1), 1.0);
+        let aux = rhs(&plant, &drive, &y, &mut dy);
+        observe_point(k, &y, &aux, &mut obs);
+    }
+    let residual = if status == Status::Nonfinite {
+        f64::NAN
+    } else {
+        let a = y[l.abs_work()].f64().max(ENERGY_FLOOR);
+        (energy(&plant, &y).f64() - e0 - y[l.work()].f64()).abs() / a
+    };
+    if status == Status::Ok && obs.step_limited(&grid) {
+        status = Status::StepLimited;
+    }
+    let q = [y[l.q_velocity()].f64(), y[l.q_friction()].f64(), y[l.q_torque()].f64()];
+    let mut metrics = obs.finish(&inst.scenario, &grid, inst.derived.a, q, residual, status, steps_done);
+    metrics.evaluations = 4 * steps_done + u64::from(status == Status::Ok);
+    Ok(Outcome { metrics, probes: obs.probes })
+}
+
+/// θ_in at step `k` in precision `T` (closed form; the harmonic screw is held).
+fn theta_at<T: Real>(s: &Scenario, g: &Grid, k: u64) -> T {
+    T::c(s.theta_in(g.time(k)))
+}
+
+/// The adaptive RKF45 reference in f64. It lands exactly on every probe time and window edge
+/// of the instance's grid, so its metrics compare one to one with the RK4 paths.
+pub fn run_reference(inst: &Instance) -> Result<Outcome> {
+    let grid = inst.grid()?;
+    let plant = inst.plant::<f64>()?;
+    let l = plant.layout;
+    let mut y = inst.initial_state()?;
+    let e0 = energy(&plant, &y);
+    let sched = ProbeSchedule::new(inst.probe_samples, grid.steps)?;
+    let t_window = grid.time(grid.window_start);
+    let t_end = grid.time(grid.steps);
+
+    // Stops: probe times (with multiplicity) and the window edges.
+    let mut stops: Vec<(f64, u32)> = Vec::new();
+    for k in 0..sched.samples {
+        let t = grid.time(sched.step_of(k));
+        match stops.last_mut() {
+            Some((tl, n)) if *tl == t => *n += 1,
+            _ => stops.push((t, 1)),
+        }
+    }
+    for t in [t_window, t_end] {
+        if let Err(pos) = stops.binary_search_by(|s| s.0.total_cmp(&t)) {
+            stops.insert(pos, (t, 0));
+        }
+    }
+
+    let mut cfg = Rkf45Config::uniform(l.len(), inst.rtol, 0.0);
+    cfg.atol = inst.default_atol();
+    let mut solver = Rkf45::new(cfg);
+    let mut obs = Observer::new(&inst.scenario, &inst.probes);
+    let mut dy = vec![0.0; l.len()];
+    let scenario = &inst.scenario;
+    let mut observe = |t: f64, y: &[f64], window: f64, probes: u32, obs: &mut Observer| {
+        let aux = rhs(&plant, &scenario.drive(t, window), y, &mut dy);
+        let mut s = sample(&plant, y, &aux, scenario.theta_in(t));
+        if probes > 0 && obs.wants_energy() {
+            s.energy_residual = running_residual(&plant, y, e0);
+        }
+        let in_window = t >= t_window;
+        obs.observe(t, &s, in_window, probes > 0);
+        for _ in 1..probes {
+            obs.observe(t, &s, in_window, true);
+        }
+    };
+
+    let first = stops.iter().take_while(|s| s.0 == 0.0).map(|s| s.1).sum();
+    observe(0.0, &y, if t_window == 0.0 { 1.0 } else { 0.0 }, first, &mut obs);
+    let mut status = Status::Ok;
+    let mut t0 = 0.0;
+    for (t_a, t_b, window) in [(0.0, t_window, 0.0), (t_window, t_end, 1.0)] {
+        if t_b <= t_a {
+            continue;
+        }
+        let seg: Vec<(f64, u32)> = stops.iter().copied().filter(|s| s.0 > t_a && s.0 <= t_b).collect();
+        let times: Vec<f64> = seg.iter().map(|s| s.0).collect();
+        let mut sys = |t: f64, y: &[f64], dy: &mut [f64]| {
+            rhs(&plant, &scenario.drive(t, window), y, dy);
+        };
+        let res = solver.integrate(&mut sys, t0, &mut y, &times, |t, y, stop| {
+            let probes = stop.map_or(0, |i| seg[i].1);
+            observe(t, y, window, probes, &mut obs);
+        });
+        match res {
+            Ok(()) => {}
+            Err(PrsmError::NonFinite { .. }) => {
+                status = Status::Nonfinite;
+                break;
+            }
+            Err(e @ (PrsmError::StepUnderflow { .. } | PrsmError::StepLimit { .. })) => return Err(e),
+            Err(e) => return Err(e),
+        }
+        t0 = t_b;
+    }
+    let residual = if status == Status::Nonfinite {
+        f64::NAN
+    } else {
+        (energy(&plant, &y) - e0 - y[l.work()]).abs() / y[l.abs_work()].max(ENERGY_FLOOR)
+    };
+    let q = [y[l.q_velocity()], y[l.q_friction()], y[l.q_torque()]];
+    let mut metrics = obs.finish(scenario, &grid, inst.derived.a, q, residual, status, solver.stats.accepted);
+    metrics.evaluations = solver.stats.evaluations;
+    metrics.rejected = solver.stats.rejected;
+    Ok(Outcome { metrics, probes: obs.probes })
+}

@@ -1,0 +1,283 @@
+//! The spec file (TOML): one instance now; `[sweep]` extends it to many.
+//!
+//! Parsing is by hand over a `toml::Table` so every unknown key can be reported with the
+//! nearest valid one, and every wrong type or value names its key.
+
+use crate::error::{PrsmError, Result};
+use crate::model::params::unknown_key;
+use crate::model::{Clearances, Params, PARAMS};
+use crate::observe::{Channel, ProbeSchedule};
+use crate::scenario::{HarmonicCase, Initial, Profile, Scenario, SpeedCase, StepChoice};
+use crate::simulate::{Instance, DEFAULT_PROBE_SAMPLES, DEFAULT_RTOL};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use toml::{Table, Value};
+
+/// Which scenario the spec runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScenarioKind {
+    /// `speed`.
+    Speed,
+    /// `harmonic`.
+    Harmonic,
+}
+
+/// A parsed spec file.
+#[derive(Debug, Clone, Serialize)]
+pub struct Spec {
+    /// Study name (default: the file stem).
+    pub name: String,
+    /// Scenario to run.
+    pub scenario: ScenarioKind,
+    /// Machining-error stream seed (MODEL.md §10). Default 1.
+    pub seed: u64,
+    /// Model parameters.
+    pub model: Params,
+    /// Measured clearances replacing the drawn ones (`[model] clearances_file`).
+    pub clearances_file: Option<PathBuf>,
+    /// `[speed]` settings.
+    pub speed: SpeedCase,
+    /// `[harmonic]` settings.
+    pub harmonic: HarmonicCase,
+    /// Fixed step of the RK4 paths.
+    pub dt: StepChoice,
+    /// Relative tolerance of the reference path.
+    pub rtol: f64,
+    /// Probe channels.
+    pub probes: Vec<Channel>,
+    /// Probe samples over the run.
+    pub probe_samples: u32,
+    /// The raw `[sweep]` table, interpreted by the sweep module.
+    #[serde(skip)]
+    pub sweep: Option<Table>,
+    /// Directory relative paths in the spec are resolved against.
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+}
+
+const TOP_KEYS: &[&str] = &["name", "scenario", "seed", "model", "speed", "harmonic", "solver", "output", "sweep"];
+const SPEED_KEYS: &[&str] = &["omega", "profile", "ramp_time", "load", "duration", "initial"];
+const HARMONIC_KEYS: &[&str] = &["load_amplitude", "frequency", "settle_cycles", "measure_cycles"];
+const SOLVER_KEYS: &[&str] = &["dt", "rtol"];
+const OUTPUT_KEYS: &[&str] = &["probes", "probe_samples"];
+
+fn number(section: &str, key: &str, v: &Value) -> Result<f64> {
+    match v {
+        Value::Float(f) => Ok(*f),
+        Value::Integer(i) => Ok(*i as f64),
+        other => Err(PrsmError::invalid(format!("{section}.{key}"), format!("must be a number, found {}", other.type_str()), other)),
+    }
+}
+
+fn integer(section: &str, key: &str, v: &Value, max: u64) -> Result<u64> {
+    match v {
+        Value::Integer(i) if *i >= 0 && (*i as u64) <= max => Ok(*i as u64),
+        Value::Integer(i) => Err(PrsmError::invalid(format!("{section}.{key}"), format!("must lie in 0..={max}"), i)),
+        other => Err(PrsmError::invalid(format!("{section}.{key}"), format!("must be an integer, found {}", other.type_str()), other)),
+    }
+}
+
+fn string<'a>(section: &str, key: &str, v: &'a Value) -> Result<&'a str> {
+    v.as_str().ok_or_else(|| PrsmError::invalid(format!("{section}.{key}"), format!("must be a string, found {}", v.type_str()), v))
+}
+
+fn table<'a>(key: &str, v: &'a Value) -> Result<&'a Table> {
+    v.as_table().ok_or_else(|| PrsmError::invalid(key, format!("must be a table, found {}", v.type_str()), v))
+}
+
+fn check_keys(section: &str, t: &Table, valid: &[&str]) -> Result<()> {
+    for k in t.keys() {
+        if !valid.contains(&k.as_str()) {
+            return Err(unknown_key(section, k, valid.iter().copied()));
+        }
+    }
+    Ok(())
+}
+
+impl Spec {
+    /// Reads and parses the spec at `path`.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| PrsmError::Io { path: path.display().to_string(), source: e })?;
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "prsm".into());
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Self::parse(&text, &stem, &base).map_err(|e| match e {
+            PrsmError::Spec { message, .. } => PrsmError::Spec { path: path.display().to_string(), message },
+            other => other,
+        })
+    }
+
+    /// The defaults, as a spec with no keys.
+    pub fn default_for(scenario: ScenarioKind) -> Self {
+        Spec {
+            name: "default".into(),
+            scenario,
+            seed: 1,
+            model: Params::default(),
+            clearances_file: None,
+            speed: SpeedCase::default(),
+            harmonic: HarmonicCase::default(),
+            dt: StepChoice::Auto,
+            rtol: DEFAULT_RTOL,
+            probes: vec![],
+            probe_samples: DEFAULT_PROBE_SAMPLES,
+            sweep: None,
+            base_dir: PathBuf::new(),
+        }
+    }
+
+    /// Parses spec text; `default_name` names a spec without `name`.
+    pub fn parse(text: &str, default_name: &str, base_dir: &Path) -> Result<Self> {
+        let root: Table = text.parse().map_err(|e: toml::de::Error| PrsmError::Spec {
+            path: "(spec)".into(),
+            message: format_toml_error(text, &e),
+        })?;
+        check_keys("spec", &root, TOP_KEYS)?;
+        let kind = match root.get("scenario") {
+            None => {
+                return Err(PrsmError::invalid("scenario", "is required: \"speed\" or \"harmonic\"", "(missing)"));
+            }
+            Some(v) => match string("spec", "scenario", v)? {
+                "speed" => ScenarioKind::Speed,
+                "harmonic" => ScenarioKind::Harmonic,
+                other => return Err(PrsmError::invalid("scenario", "must be \"speed\" or \"harmonic\"", other)),
+            },
+        };
+        let mut spec = Spec::default_for(kind);
+        spec.name = default_name.to_string();
+        spec.base_dir = base_dir.to_path_buf();
+        if let Some(v) = root.get("name") {
+            spec.name = string("spec", "name", v)?.to_string();
+        }
+        if let Some(v) = root.get("seed") {
+            spec.seed = integer("spec", "seed", v, u64::MAX >> 1)?;
+        }
+        if let Some(v) = root.get("model") {
+            let t = table("model", v)?;
+            for (k, v) in t {
+                if k == "clearances_file" {
+                    spec.clearances_file = Some(base_dir.join(string("model", k, v)?));
+                    continue;
+                }
+                if !PARAMS.iter().any(|p| p.key == k) {
+                    return Err(unknown_key("model", k, PARAMS.iter().map(|p| p.key).chain(["clearances_file"])));
+                }
+                spec.model.set(k, number("model", k, v)?)?;
+            }
+        }
+        if let Some(v) = root.get("speed") {
+            let t = table("speed", v)?;
+            check_keys("speed", t, SPEED_KEYS)?;
+            let s = &mut spec.speed;
+            for (k, v) in t {
+                match k.as_str() {
+                    "omega" => s.omega = number("speed", k, v)?,
+                    "ramp_time" => s.ramp_time = number("speed", k, v)?,
+                    "load" => s.load = number("speed", k, v)?,
+                    "duration" => s.duration = number("speed", k, v)?,
+                    "profile" => {
+                        s.profile = match string("speed", k, v)? {
+                            "step" => Profile::Step,
+                            "ramp" => Profile::Ramp,
+                            o => return Err(PrsmError::invalid("speed.profile", "must be \"step\" or \"ramp\"", o)),
+                        }
+                    }
+                    "initial" => {
+                        s.initial = match string("speed", k, v)? {
+                            "rest" => Initial::Rest,
+                            "equilibrium" => Initial::Equilibrium,
+                            o => return Err(PrsmError::invalid("speed.initial", "must be \"rest\" or \"equilibrium\"", o)),
+                        }
+                    }
+                    _ => unreachable!("keys checked above"),
+                }
+            }
+        }
+        if let Some(v) = root.get("harmonic") {
+            let t = table("harmonic", v)?;
+            check_keys("harmonic", t, HARMONIC_KEYS)?;
+            let h = &mut spec.harmonic;
+            for (k, v) in t {
+                match k.as_str() {
+                    "load_amplitude" => h.load_amplitude = number("harmonic", k, v)?,
+                    "frequency" => h.frequency = number("harmonic", k, v)?,
+                    "settle_cycles" => h.settle_cycles = integer("harmonic", k, v, 1_000_000)? as u32,
+                    "measure_cycles" => h.measure_cycles = integer("harmonic", k, v, 1_000_000)? as u32,
+                    _ => unreachable!("keys checked above"),
+                }
+            }
+        }
+        if let Some(v) = root.get("solver") {
+            let t = table("solver", v)?;
+            check_keys("solver", t, SOLVER_KEYS)?;
+            if let Some(v) = t.get("dt") {
+                spec.dt = match v {
+                    Value::String(s) if s == "auto" => StepChoice::Auto,
+                    Value::String(s) => return Err(PrsmError::invalid("solver.dt", "must be \"auto\" or a step in seconds", s)),
+                    v => StepChoice::Fixed(number("solver", "dt", v)?),
+                };
+            }
+            if let Some(v) = t.get("rtol") {
+                spec.rtol = number("solver", "rtol", v)?;
+            }
+        }
+        if let Some(v) = root.get("output") {
+            let t = table("output", v)?;
+            check_keys("output", t, OUTPUT_KEYS)?;
+            if let Some(v) = t.get("probes") {
+                let arr = v.as_array().ok_or_else(|| PrsmError::invalid("output.probes", "must be an array of channel names", v))?;
+                spec.probes = arr.iter().map(|c| Channel::parse(string("output", "probes", c)?)).collect::<Result<_>>()?;
+            }
+            if let Some(v) = t.get("probe_samples") {
+                spec.probe_samples = integer("output", "probe_samples", v, u32::MAX as u64)? as u32;
+            }
+        }
+        spec.sweep = match root.get("sweep") {
+            Some(v) => Some(table("sweep", v)?.clone()),
+            None => None,
+        };
+        // Check the values now, so a bad spec fails before any work.
+        spec.model.validate()?;
+        spec.scenario().validate()?;
+        ProbeSchedule::new(spec.probe_samples, 1)?;
+        Ok(spec)
+    }
+
+    /// The scenario with its settings.
+    pub fn scenario(&self) -> Scenario {
+        match self.scenario {
+            ScenarioKind::Speed => Scenario::Speed(self.speed.clone()),
+            ScenarioKind::Harmonic => Scenario::Harmonic(self.harmonic.clone()),
+        }
+    }
+
+    /// Clearances for error draw `draw`: the measured file when given, else drawn (MODEL.md §10).
+    pub fn clearances(&self, params: &Params, draw: u64) -> Result<Clearances> {
+        match &self.clearances_file {
+            Some(f) => Clearances::read_csv(f, params.rollers as usize, params.threads as usize),
+            None => Ok(Clearances::drawn(params, self.seed, draw)),
+        }
+    }
+
+    /// The single instance this spec describes, with error draw `draw`.
+    pub fn instance(&self, draw: u64) -> Result<Instance> {
+        let c = self.clearances(&self.model, draw)?;
+        let mut inst = Instance::new(self.model.clone(), c, self.scenario(), self.dt, self.rtol)?;
+        inst.probes = self.probes.clone();
+        inst.probe_samples = self.probe_samples;
+        Ok(inst)
+    }
+}
+
+/// A TOML error as "line L, column C: message".
+fn format_toml_error(text: &str, e: &toml::de::Error) -> String {
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!("malformed TOML at line {line}, column {col}: {}", e.message())
+        }
+        None => format!("malformed TOML: {}", e.message()),
+    }
+}
