@@ -1,7 +1,12 @@
 //! Subcommands of the `prsm` binary.
 
+mod bench;
 mod info;
+mod merge;
+mod run;
 mod simulate;
+mod stats;
+mod validate;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -25,6 +30,16 @@ enum Command {
     Simulate(simulate::Args),
     /// Print derived quantities (--model), natural modes (--modes).
     Info(info::Args),
+    /// Run a sweep: instances.csv, summary.csv, manifest.json and more in the output directory.
+    Run(run::Args),
+    /// Print and write the statistics of a finished run directory.
+    Stats(stats::Args),
+    /// Compare a backend against the reference on a sample of a sweep.
+    Validate(validate::Args),
+    /// Join shard outputs and recompute the statistics.
+    Merge(merge::Args),
+    /// Throughput of each backend on the same harmonic workload.
+    Bench(bench::Args),
     /// Print the bond graph (MODEL.md §12) as Graphviz DOT.
     Bondgraph {
         /// Spec whose model to draw (defaults when omitted).
@@ -37,6 +52,11 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {
         Command::Simulate(a) => simulate::run(a),
         Command::Info(a) => info::run(a),
+        Command::Run(a) => run::run(a),
+        Command::Stats(a) => stats::run(a),
+        Command::Validate(a) => validate::run(a),
+        Command::Merge(a) => merge::run(a),
+        Command::Bench(a) => bench::run(a),
         Command::Bondgraph { spec } => {
             let params = match spec {
                 Some(p) => prsm::spec::Spec::from_file(&p)?.model,
