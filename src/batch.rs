@@ -5,10 +5,10 @@
 //! it comes back with its status and NaN metrics.
 
 use crate::error::{PrsmError, Result};
-use crate::observe::{Metrics, ProbeSeries, Status};
+use crate::observe::{HarmonicMetrics, Metrics, ProbeSeries, SpeedMetrics, Status};
+use crate::scenario::Scenario;
 use crate::simulate::{run_reference, run_rk4, Instance, Outcome};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Precision of the CPU RK4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -78,21 +78,19 @@ impl Engine for ReferenceEngine {
         format!("CPU RKF45 (f64, adaptive), {} threads", rayon::current_num_threads())
     }
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
-        let done = AtomicU64::new(0);
-        let out = batch
+        Ok(batch
             .par_iter()
             .map(|inst| {
                 let out = run_reference(inst).unwrap_or_else(|e| failed(inst, &e));
-                done.fetch_add(1, Ordering::Relaxed);
                 progress(1);
                 out
             })
-            .collect();
-        Ok(out)
+            .collect())
     }
 }
 
-/// The outcome of an instance whose run failed: NaN metrics and a status saying why.
+/// The outcome of an instance whose run failed: NaN metrics (with the scenario's metric names,
+/// so tables keep their columns) and a status saying why.
 pub fn failed(inst: &Instance, e: &PrsmError) -> Outcome {
     let status = match e {
         PrsmError::NonFinite { .. } => Status::Nonfinite,
@@ -106,8 +104,21 @@ pub fn failed(inst: &Instance, e: &PrsmError) -> Outcome {
         energy_residual: f64::NAN,
         delta_obs_sr: f64::NAN,
         delta_obs_rn: f64::NAN,
-        harmonic: None,
-        speed: None,
+        harmonic: matches!(inst.scenario, Scenario::Harmonic(_)).then_some(HarmonicMetrics {
+            x_amp: f64::NAN,
+            dyn_stiffness: f64::NAN,
+            delta_max_sr: f64::NAN,
+            delta_max_rn: f64::NAN,
+            delta_max: f64::NAN,
+        }),
+        speed: matches!(inst.scenario, Scenario::Speed(_)).then_some(SpeedMetrics {
+            nut_velocity_ss: f64::NAN,
+            velocity_error: f64::NAN,
+            friction_ss: f64::NAN,
+            torque_ss: f64::NAN,
+            response_time: f64::NAN,
+            friction_overshoot: f64::NAN,
+        }),
         evaluations: 0,
         rejected: 0,
     };
