@@ -10,6 +10,7 @@ pub mod error;
 pub mod model;
 pub mod modes;
 pub mod observe;
+pub mod plot;
 pub mod scenario;
 pub mod simulate;
 pub mod solver;

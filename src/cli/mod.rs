@@ -3,6 +3,7 @@
 mod bench;
 mod info;
 mod merge;
+mod plot;
 mod run;
 mod simulate;
 mod stats;
@@ -38,6 +39,8 @@ enum Command {
     Validate(validate::Args),
     /// Join shard outputs and recompute the statistics.
     Merge(merge::Args),
+    /// SVG plot of a metric or probe channel from a run directory.
+    Plot(plot::Args),
     /// Throughput of each backend on the same harmonic workload.
     Bench(bench::Args),
     /// Print the bond graph (MODEL.md §12) as Graphviz DOT.
@@ -57,6 +60,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Validate(a) => validate::run(a),
         Command::Merge(a) => merge::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Plot(a) => plot::run(a),
         Command::Bondgraph { spec } => {
             let params = match spec {
                 Some(p) => prsm::spec::Spec::from_file(&p)?.model,
