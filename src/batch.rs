@@ -75,7 +75,10 @@ impl Engine for ReferenceEngine {
         "reference"
     }
     fn describe(&self) -> String {
-        format!("CPU RKF45 (f64, adaptive), {} threads", rayon::current_num_threads())
+        format!(
+            "CPU RKF45 (f64, adaptive), {} threads",
+            rayon::current_num_threads()
+        )
     }
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
         Ok(batch
@@ -122,5 +125,8 @@ pub fn failed(inst: &Instance, e: &PrsmError) -> Outcome {
         evaluations: 0,
         rejected: 0,
     };
-    Outcome { metrics, probes: ProbeSeries::default() }
+    Outcome {
+        metrics,
+        probes: ProbeSeries::default(),
+    }
 }

@@ -69,15 +69,25 @@ pub type Result<T, E = PrsmError> = std::result::Result<T, E>;
 
 impl PrsmError {
     /// Shorthand for [`PrsmError::InvalidParameter`].
-    pub fn invalid(param: impl Into<String>, rule: impl Into<String>, value: impl ToString) -> Self {
-        PrsmError::InvalidParameter { param: param.into(), rule: rule.into(), value: value.to_string() }
+    pub fn invalid(
+        param: impl Into<String>,
+        rule: impl Into<String>,
+        value: impl ToString,
+    ) -> Self {
+        PrsmError::InvalidParameter {
+            param: param.into(),
+            rule: rule.into(),
+            value: value.to_string(),
+        }
     }
 
     /// True for errors caused by user input (exit code 2 in the CLI).
     pub fn is_user_error(&self) -> bool {
         matches!(
             self,
-            PrsmError::InvalidParameter { .. } | PrsmError::Spec { .. } | PrsmError::Clearances { .. }
+            PrsmError::InvalidParameter { .. }
+                | PrsmError::Spec { .. }
+                | PrsmError::Clearances { .. }
         )
     }
 }

@@ -61,17 +61,29 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         let mut obj = serde_json::Map::new();
         obj.insert("name".into(), spec.name.clone().into());
         obj.insert("scenario".into(), inst.scenario.name().into());
-        obj.insert("backend".into(), format!("{:?}", a.backend).to_lowercase().into());
+        obj.insert(
+            "backend".into(),
+            format!("{:?}", a.backend).to_lowercase().into(),
+        );
         obj.insert("status".into(), m.status.name().into());
         for (k, v) in m.values() {
-            obj.insert(k.into(), serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, Into::into));
+            obj.insert(
+                k.into(),
+                serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, Into::into),
+            );
         }
         obj.insert("evaluations".into(), m.evaluations.into());
         obj.insert("rejected".into(), m.rejected.into());
         obj.insert("wall_s".into(), wall.into());
         println!("{}", serde_json::to_string_pretty(&obj)?);
     } else {
-        println!("{} ({}, {:?} backend, draw {})", spec.name, inst.scenario.name(), a.backend, a.draw);
+        println!(
+            "{} ({}, {:?} backend, draw {})",
+            spec.name,
+            inst.scenario.name(),
+            a.backend,
+            a.draw
+        );
         println!("  {:<20} {}", "status", m.status.name());
         for (k, v) in m.values() {
             println!("  {k:<20} {v:.6e}");
@@ -90,7 +102,11 @@ fn write_probes(path: &Path, p: &ProbeSeries) -> anyhow::Result<()> {
     w.write_record(["t", "channel", "value"])?;
     for (k, t) in p.times.iter().enumerate() {
         for (c, vals) in p.channels.iter().zip(&p.values) {
-            w.write_record([format!("{t:e}"), c.name().to_string(), format!("{:e}", vals[k])])?;
+            w.write_record([
+                format!("{t:e}"),
+                c.name().to_string(),
+                format!("{:e}", vals[k]),
+            ])?;
         }
     }
     w.flush()?;
