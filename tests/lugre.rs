@@ -73,12 +73,18 @@ fn stick_slip_settles_into_the_canudas_de_wit_limit_cycle() {
     }
     // Skip the first cycle (it starts from a relaxed spring, not from the end of a slip).
     let settled: Vec<(f64, f64)> = peaks.iter().copied().filter(|p| p.0 > 10.0).collect();
-    assert!(settled.len() >= 3, "expected a periodic stick-slip, slip peaks at {peaks:?}");
+    assert!(
+        settled.len() >= 3,
+        "expected a periodic stick-slip, slip peaks at {peaks:?}"
+    );
     let periods: Vec<f64> = settled.windows(2).map(|w| w[1].0 - w[0].0).collect();
     let period = periods.iter().sum::<f64>() / periods.len() as f64;
     // A limit cycle: successive periods and peaks agree with each other.
     for p in &periods {
-        assert!((p / period - 1.0).abs() < 1e-3, "periods {periods:?} are not settled");
+        assert!(
+            (p / period - 1.0).abs() < 1e-3,
+            "periods {periods:?} are not settled"
+        );
     }
     let peak = settled.last().unwrap().1;
     println!("stick-slip: period {period:.4} s, peak velocity {peak:.4} m/s, peaks {settled:?}");
@@ -86,7 +92,10 @@ fn stick_slip_settles_into_the_canudas_de_wit_limit_cycle() {
         (period / STICK_SLIP_PERIOD - 1.0).abs() <= PERIOD_RTOL,
         "period {period} s, expected {STICK_SLIP_PERIOD} s ± {PERIOD_RTOL}"
     );
-    assert!((peak / STICK_SLIP_PEAK - 1.0).abs() <= PEAK_RTOL, "peak velocity {peak} m/s, expected {STICK_SLIP_PEAK} ± {PEAK_RTOL}");
+    assert!(
+        (peak / STICK_SLIP_PEAK - 1.0).abs() <= PEAK_RTOL,
+        "peak velocity {peak} m/s, expected {STICK_SLIP_PEAK} ± {PEAK_RTOL}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -118,10 +127,16 @@ fn force_ramp_below_breakaway_gives_presliding_displacement_only() {
     }
     let x = y[0];
     println!("presliding: x(10 s) = {x:e} m, max |v| = {v_max:e} m/s");
-    assert!((x / PRESLIDING_X - 1.0).abs() <= PRESLIDING_RTOL, "x = {x:e} m, expected {PRESLIDING_X:e} ± {PRESLIDING_RTOL}");
+    assert!(
+        (x / PRESLIDING_X - 1.0).abs() <= PRESLIDING_RTOL,
+        "x = {x:e} m, expected {PRESLIDING_X:e} ± {PRESLIDING_RTOL}"
+    );
     // No gross sliding: the mass crept by micrometres and never approached the Stribeck velocity
     // (gross sliding would mean |v| ≳ v_s and x growing without bound).
-    assert!(v_max < 0.1 * VS, "max velocity {v_max:e} m/s: the mass broke away");
+    assert!(
+        v_max < 0.1 * VS,
+        "max velocity {v_max:e} m/s: the mass broke away"
+    );
     // Presliding is the bristles' deflection: x ≈ z, within a bristle deflection F_s/σ0.
     assert!(x < 10.0 * FS / SIGMA0, "x = {x:e} m is not presliding");
 }
@@ -135,7 +150,9 @@ fn steady_state_force_is_the_stribeck_curve() {
     /// The bristle state relaxes as exp(−σ0 |v| t / g); after ≥ 40 time constants the transient
     /// is below 1e-17, so what remains is RK4's (tiny, dt ≪ τ) error and rounding.
     const STEADY_RTOL: f64 = 1e-9;
-    for v in [-0.3f64, -2e-3, -1e-3, -3e-4, 1e-4, 5e-4, 1e-3, 1.5e-3, 3e-3, 0.01, 0.1, 1.0] {
+    for v in [
+        -0.3f64, -2e-3, -1e-3, -3e-4, 1e-4, 5e-4, 1e-3, 1.5e-3, 3e-3, 0.01, 0.1, 1.0,
+    ] {
         let g = stribeck(FC, FS, VS, v);
         let tau = g / (SIGMA0 * v.abs());
         let dt = (tau / 50.0).min(1e-3);
@@ -147,8 +164,14 @@ fn steady_state_force_is_the_stribeck_curve() {
         }
         let (zd, f) = friction(v, z[0]);
         let want = g * v.signum() + SIGMA2 * v;
-        assert!(zd.abs() < 1e-9 * v.abs(), "v = {v}: not settled, dz/dt = {zd:e}");
-        assert!(((f - want) / want).abs() < STEADY_RTOL, "v = {v}: F = {f}, Stribeck curve {want}");
+        assert!(
+            zd.abs() < 1e-9 * v.abs(),
+            "v = {v}: not settled, dz/dt = {zd:e}"
+        );
+        assert!(
+            ((f - want) / want).abs() < STEADY_RTOL,
+            "v = {v}: F = {f}, Stribeck curve {want}"
+        );
     }
     // And the curve has the Stribeck shape: F_s at rest, F_c when sliding fast.
     assert!((stribeck(FC, FS, VS, 0.0) - FS).abs() < 1e-15);
@@ -161,11 +184,22 @@ fn steady_state_force_is_the_stribeck_curve() {
 fn bristle_rate_and_force_follow_the_lugre_equations() {
     /// Closed-form expressions evaluated two ways: only rounding differs.
     const EQ_RTOL: f64 = 1e-14;
-    for (v, z, g) in [(0.02, 1e-5, 1.2), (-0.05, -3e-6, 1.0), (0.0, 4e-6, 1.5), (1e-3, 2e-5, 1.05)] {
+    for (v, z, g) in [
+        (0.02, 1e-5, 1.2),
+        (-0.05, -3e-6, 1.0),
+        (0.0, 4e-6, 1.5),
+        (1e-3, 2e-5, 1.05),
+    ] {
         let (zd, f) = lugre(SIGMA0, sigma1(), SIGMA2, g, v, z);
         let zd_want = v - SIGMA0 * v.abs() * z / g;
         let f_want = SIGMA0 * z + sigma1() * zd_want + SIGMA2 * v;
-        assert!((zd - zd_want).abs() <= EQ_RTOL * zd_want.abs().max(1e-300), "zdot {zd} vs {zd_want}");
-        assert!((f - f_want).abs() <= EQ_RTOL * f_want.abs(), "F {f} vs {f_want}");
+        assert!(
+            (zd - zd_want).abs() <= EQ_RTOL * zd_want.abs().max(1e-300),
+            "zdot {zd} vs {zd_want}"
+        );
+        assert!(
+            (f - f_want).abs() <= EQ_RTOL * f_want.abs(),
+            "F {f} vs {f_want}"
+        );
     }
 }

@@ -12,7 +12,10 @@ const REFERENCE_RTOL: f64 = 1e-4;
 
 fn assert_rel(name: &str, got: f64, want: f64, rtol: f64) {
     let rel = ((got - want) / want).abs();
-    assert!(rel <= rtol, "{name}: got {got:e}, want {want:e} (relative error {rel:e} > {rtol:e})");
+    assert!(
+        rel <= rtol,
+        "{name}: got {got:e}, want {want:e} (relative error {rel:e} > {rtol:e})"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -58,8 +61,18 @@ fn derived_formulas_without_reference_values() {
     assert_rel("J_eq", d.j_eq, j_eq, FORMULA_RTOL);
     assert_rel("c1", d.c1, 2.0 * 0.02 * (d.k1 * j_eq).sqrt(), FORMULA_RTOL);
     assert_rel("c2", d.c2, 2.0 * 0.02 * (d.k2 * d.m_s).sqrt(), FORMULA_RTOL);
-    assert_rel("rho_roll", d.rho_roll, (p.screw_diameter / 2.0) * 5.0 / 8.0, FORMULA_RTOL);
-    assert_rel("s = tan lambda_S", d.slide_roll_ratio, d.lambda_s.tan(), FORMULA_RTOL);
+    assert_rel(
+        "rho_roll",
+        d.rho_roll,
+        (p.screw_diameter / 2.0) * 5.0 / 8.0,
+        FORMULA_RTOL,
+    );
+    assert_rel(
+        "s = tan lambda_S",
+        d.slide_roll_ratio,
+        d.lambda_s.tan(),
+        FORMULA_RTOL,
+    );
     // Explicit overrides win over the geometry.
     let mut q = Params::default();
     q.screw_mass = Some(2.0);
@@ -78,14 +91,23 @@ fn derived_formulas_without_reference_values() {
 /// Asserts that `p` fails validation with an `InvalidParameter` naming `model.<key>`, and that
 /// the message a user sees names it too.
 fn assert_rejects(p: &Params, key: &str) {
-    let err = p.validate().expect_err(&format!("{key}: expected a validation error"));
+    let err = p
+        .validate()
+        .expect_err(&format!("{key}: expected a validation error"));
     match &err {
         PrsmError::InvalidParameter { param, .. } => {
-            assert_eq!(param, &format!("model.{key}"), "error names the wrong parameter: {err}")
+            assert_eq!(
+                param,
+                &format!("model.{key}"),
+                "error names the wrong parameter: {err}"
+            )
         }
         other => panic!("{key}: expected InvalidParameter, got {other:?}"),
     }
-    assert!(err.to_string().contains(key), "message `{err}` does not name `{key}`");
+    assert!(
+        err.to_string().contains(key),
+        "message `{err}` does not name `{key}`"
+    );
     assert!(err.is_user_error());
     // Derived::new validates too, so no path can compute with bad parameters.
     assert!(Derived::new(p).is_err());
@@ -93,7 +115,8 @@ fn assert_rejects(p: &Params, key: &str) {
 
 fn with(key: &str, v: f64) -> Params {
     let mut p = Params::default();
-    p.set(key, v).unwrap_or_else(|e| panic!("setting {key} = {v}: {e}"));
+    p.set(key, v)
+        .unwrap_or_else(|e| panic!("setting {key} = {v}: {e}"));
     p
 }
 
@@ -104,7 +127,14 @@ fn defaults_are_valid() {
 
 #[test]
 fn lengths_must_be_positive() {
-    for key in ["screw_diameter", "roller_diameter", "nut_diameter", "pitch", "screw_length", "roller_length"] {
+    for key in [
+        "screw_diameter",
+        "roller_diameter",
+        "nut_diameter",
+        "pitch",
+        "screw_length",
+        "roller_length",
+    ] {
         for v in [0.0, -1e-3] {
             assert_rejects(&with(key, v), key);
         }
@@ -119,7 +149,14 @@ fn lengths_must_be_positive() {
 
 #[test]
 fn masses_and_inertias_must_be_positive() {
-    for key in ["screw_mass", "screw_inertia", "roller_mass", "roller_inertia", "nut_mass", "density"] {
+    for key in [
+        "screw_mass",
+        "screw_inertia",
+        "roller_mass",
+        "roller_inertia",
+        "nut_mass",
+        "density",
+    ] {
         for v in [0.0, -1.0] {
             assert_rejects(&with(key, v), key);
         }
@@ -133,7 +170,12 @@ fn masses_and_inertias_must_be_positive() {
 
 #[test]
 fn stiffnesses_must_be_positive() {
-    for key in ["stiffness_sr", "stiffness_rn", "youngs_modulus", "bristle_stiffness"] {
+    for key in [
+        "stiffness_sr",
+        "stiffness_rn",
+        "youngs_modulus",
+        "bristle_stiffness",
+    ] {
         for v in [0.0, -1e9] {
             assert_rejects(&with(key, v), key);
         }
@@ -144,25 +186,48 @@ fn stiffnesses_must_be_positive() {
 fn nut_diameter_must_equal_screw_plus_two_rollers() {
     let p = Params::default();
     // Off by 1e-8 relative: outside the 1e-9 band.
-    assert_rejects(&with("nut_diameter", p.nut_diameter * (1.0 + 1e-8)), "nut_diameter");
+    assert_rejects(
+        &with("nut_diameter", p.nut_diameter * (1.0 + 1e-8)),
+        "nut_diameter",
+    );
     // Within the band it passes.
-    with("nut_diameter", p.nut_diameter * (1.0 + 1e-10)).validate().unwrap();
+    with("nut_diameter", p.nut_diameter * (1.0 + 1e-10))
+        .validate()
+        .unwrap();
 }
 
 #[test]
 fn diameter_ratio_must_be_integral_with_one_roller_start() {
     // t = 19.5 / 6.4 is not an integer; keep d_N consistent so only the t rule can fire.
-    let mut p = Params { roller_diameter: 6.4e-3, ..Params::default() };
+    let mut p = Params {
+        roller_diameter: 6.4e-3,
+        ..Params::default()
+    };
     p.nut_diameter = p.screw_diameter + 2.0 * p.roller_diameter;
     assert_rejects(&p, "roller_diameter");
 }
 
 #[test]
 fn screw_and_nut_starts_must_equal_t_plus_two() {
-    assert_rejects(&Params { screw_starts: 4, ..Params::default() }, "screw_starts");
-    assert_rejects(&Params { nut_starts: 6, ..Params::default() }, "nut_starts");
+    assert_rejects(
+        &Params {
+            screw_starts: 4,
+            ..Params::default()
+        },
+        "screw_starts",
+    );
+    assert_rejects(
+        &Params {
+            nut_starts: 6,
+            ..Params::default()
+        },
+        "nut_starts",
+    );
     // t = 4 needs 6 starts on both.
-    let mut p = Params { screw_diameter: 26e-3, ..Params::default() };
+    let mut p = Params {
+        screw_diameter: 26e-3,
+        ..Params::default()
+    };
     p.nut_diameter = p.screw_diameter + 2.0 * p.roller_diameter;
     p.nut_outer_diameter = 0.06;
     assert_rejects(&p, "screw_starts");
@@ -173,18 +238,62 @@ fn screw_and_nut_starts_must_equal_t_plus_two() {
 
 #[test]
 fn threads_must_be_at_least_one_and_within_compiled_maximum() {
-    assert_rejects(&Params { threads: 0, ..Params::default() }, "threads");
-    assert_rejects(&Params { threads: MAX_THREADS + 1, ..Params::default() }, "threads");
-    Params { threads: MAX_THREADS, ..Params::default() }.validate().unwrap();
-    Params { threads: 1, ..Params::default() }.validate().unwrap();
+    assert_rejects(
+        &Params {
+            threads: 0,
+            ..Params::default()
+        },
+        "threads",
+    );
+    assert_rejects(
+        &Params {
+            threads: MAX_THREADS + 1,
+            ..Params::default()
+        },
+        "threads",
+    );
+    Params {
+        threads: MAX_THREADS,
+        ..Params::default()
+    }
+    .validate()
+    .unwrap();
+    Params {
+        threads: 1,
+        ..Params::default()
+    }
+    .validate()
+    .unwrap();
 }
 
 #[test]
 fn rollers_must_be_at_least_one_and_within_compiled_maximum() {
-    assert_rejects(&Params { rollers: 0, ..Params::default() }, "rollers");
-    assert_rejects(&Params { rollers: MAX_ROLLERS + 1, ..Params::default() }, "rollers");
-    Params { rollers: MAX_ROLLERS, ..Params::default() }.validate().unwrap();
-    Params { rollers: 1, ..Params::default() }.validate().unwrap();
+    assert_rejects(
+        &Params {
+            rollers: 0,
+            ..Params::default()
+        },
+        "rollers",
+    );
+    assert_rejects(
+        &Params {
+            rollers: MAX_ROLLERS + 1,
+            ..Params::default()
+        },
+        "rollers",
+    );
+    Params {
+        rollers: MAX_ROLLERS,
+        ..Params::default()
+    }
+    .validate()
+    .unwrap();
+    Params {
+        rollers: 1,
+        ..Params::default()
+    }
+    .validate()
+    .unwrap();
 }
 
 #[test]
@@ -201,15 +310,26 @@ fn error_sd_must_be_non_negative() {
 
 #[test]
 fn static_friction_must_not_be_below_coulomb() {
-    let p = Params { friction_static: 0.29, ..Params::default() };
+    let p = Params {
+        friction_static: 0.29,
+        ..Params::default()
+    };
     assert_rejects(&p, "friction_static");
-    Params { friction_static: 0.3, ..Params::default() }.validate().unwrap();
+    Params {
+        friction_static: 0.3,
+        ..Params::default()
+    }
+    .validate()
+    .unwrap();
 }
 
 #[test]
 fn coulomb_friction_must_be_positive() {
     for v in [0.0, -0.1] {
-        let p = Params { friction_coulomb: v, ..Params::default() };
+        let p = Params {
+            friction_coulomb: v,
+            ..Params::default()
+        };
         assert_rejects(&p, "friction_coulomb");
     }
 }
@@ -224,17 +344,31 @@ fn stribeck_velocity_must_be_positive() {
 #[test]
 fn non_finite_values_are_rejected_everywhere() {
     // Every float key, including the optional overrides and the integer keys' setter.
-    let float_keys: Vec<&str> = prsm::model::PARAMS.iter().filter(|p| !p.integer).map(|p| p.key).collect();
-    assert!(float_keys.len() > 30, "expected every float key of MODEL.md §1");
+    let float_keys: Vec<&str> = prsm::model::PARAMS
+        .iter()
+        .filter(|p| !p.integer)
+        .map(|p| p.key)
+        .collect();
+    assert!(
+        float_keys.len() > 30,
+        "expected every float key of MODEL.md §1"
+    );
     for key in float_keys {
         for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             assert_rejects(&with(key, v), key);
         }
     }
-    for key in prsm::model::PARAMS.iter().filter(|p| p.integer).map(|p| p.key) {
+    for key in prsm::model::PARAMS
+        .iter()
+        .filter(|p| p.integer)
+        .map(|p| p.key)
+    {
         let mut p = Params::default();
         let err = p.set(key, f64::NAN).expect_err("NaN integer accepted");
-        assert!(err.to_string().contains(key), "`{err}` does not name `{key}`");
+        assert!(
+            err.to_string().contains(key),
+            "`{err}` does not name `{key}`"
+        );
     }
 }
 
@@ -243,7 +377,10 @@ fn unknown_model_key_suggests_the_nearest() {
     let mut p = Params::default();
     let err = p.set("clearence", 1e-5).unwrap_err();
     let msg = err.to_string();
-    assert!(msg.contains("clearence") && msg.contains("`clearance`"), "{msg}");
+    assert!(
+        msg.contains("clearence") && msg.contains("`clearance`"),
+        "{msg}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -261,7 +398,11 @@ fn flank_force_is_zero_inside_the_clearance() {
     for z in [-19.999e-6, -10e-6, 0.0, 5e-6, 19.999e-6, 20e-6, -20e-6] {
         for zd in [-1.0, 0.0, 1.0] {
             let s = interface_sum(K, C, z, zd, &[b; 4]);
-            assert_eq!((s.force, s.magnitude, s.elastic), (0.0, 0.0, 0.0), "z = {z:e}, zdot = {zd}");
+            assert_eq!(
+                (s.force, s.magnitude, s.elastic),
+                (0.0, 0.0, 0.0),
+                "z = {z:e}, zdot = {zd}"
+            );
         }
         assert_eq!(interface_energy(K, z, &[b; 4]), 0.0);
     }
@@ -288,7 +429,12 @@ fn flank_force_is_hertz_outside_the_clearance() {
         assert_rel("|F-|", s.magnitude, n as f64 * want, LAW_RTOL);
         // With damping: K δ^{3/2} + c ż on the closing flank.
         let zd = 1e-3;
-        assert_rel("F+ damped", flank_force(K, C, d, zd), want + C * zd, LAW_RTOL);
+        assert_rel(
+            "F+ damped",
+            flank_force(K, C, d, zd),
+            want + C * zd,
+            LAW_RTOL,
+        );
         let s = interface_sum(K, C, b + d, zd, &[b]);
         assert_rel("F+ damped (interface)", s.force, want + C * zd, LAW_RTOL);
         assert_rel("F+ elastic part (damped)", s.elastic, want, LAW_RTOL);
@@ -315,7 +461,10 @@ fn flank_never_pulls() {
     for z in [-30e-6, -20.5e-6, 0.0, 20.5e-6, 30e-6] {
         for zd in [-10.0, -0.01, 0.0, 0.01, 10.0] {
             let s = interface_sum(K, C, z, zd, &[b, b + 1e-6, b - 1e-6]);
-            assert!(s.magnitude >= 0.0 && s.magnitude >= s.force.abs(), "z {z:e} zd {zd}: {s:?}");
+            assert!(
+                s.magnitude >= 0.0 && s.magnitude >= s.force.abs(),
+                "z {z:e} zd {zd}: {s:?}"
+            );
         }
     }
 }
@@ -336,10 +485,20 @@ fn interference_loads_both_flanks_at_zero_approach() {
     // Beyond |c| the − flank opens.
     let z = 3e-6;
     let s = interface_sum(K, C, z, 0.0, &[c]);
-    assert_rel("− flank open beyond |c|", s.force, K * (z - c).powf(1.5), LAW_RTOL);
+    assert_rel(
+        "− flank open beyond |c|",
+        s.force,
+        K * (z - c).powf(1.5),
+        LAW_RTOL,
+    );
     // Mixed clearances, unsorted input to the energy (which does not need sorting).
     let e = interface_energy(K, 0.0, &[c, 5e-6]);
-    assert_rel("interference energy", e, 2.0 * 0.4 * K * 2e-6f64.powf(2.5), LAW_RTOL);
+    assert_rel(
+        "interference energy",
+        e,
+        2.0 * 0.4 * K * 2e-6f64.powf(2.5),
+        LAW_RTOL,
+    );
 }
 
 #[test]
@@ -351,7 +510,9 @@ fn elastic_force_is_the_derivative_of_the_flank_energy() {
     clearances.sort_by(f64::total_cmp);
     for z in [-27e-6, -22e-6, -3e-6, 0.4e-6, 21e-6, 26e-6, 32e-6] {
         let h = 1e-9;
-        let de = (interface_energy(K, z + h, &clearances) - interface_energy(K, z - h, &clearances)) / (2.0 * h);
+        let de = (interface_energy(K, z + h, &clearances)
+            - interface_energy(K, z - h, &clearances))
+            / (2.0 * h);
         let s = interface_sum(K, C, z, 0.0, &clearances);
         assert!(s.force != 0.0);
         assert_rel(&format!("dE/dz at z = {z:e}"), de, s.force, FD_RTOL);
@@ -374,7 +535,10 @@ fn interface_sum_does_not_depend_on_clearance_order_beyond_sorting() {
     for z in [-26e-6, 22e-6, 0.2e-6] {
         let zd = 2e-3;
         let s = interface_sum(K, C, z, zd, &c);
-        let brute: f64 = c.iter().map(|&cj| flank_force(K, C, z - cj, zd) - flank_force(K, C, -z - cj, -zd)).sum();
+        let brute: f64 = c
+            .iter()
+            .map(|&cj| flank_force(K, C, z - cj, zd) - flank_force(K, C, -z - cj, -zd))
+            .sum();
         assert_rel("sum over flanks", s.force, brute, LAW_RTOL);
     }
 }
@@ -384,7 +548,13 @@ fn interface_sum_does_not_depend_on_clearance_order_beyond_sorting() {
 // ---------------------------------------------------------------------------------------------
 
 fn params(rollers: u32, threads: u32, b: f64, sd: f64) -> Params {
-    Params { rollers, threads, clearance: b, error_sd: sd, ..Params::default() }
+    Params {
+        rollers,
+        threads,
+        clearance: b,
+        error_sd: sd,
+        ..Params::default()
+    }
 }
 
 #[test]
@@ -394,7 +564,11 @@ fn xi_of_a_thread_does_not_depend_on_thread_or_roller_count() {
     for k in Interface::ALL {
         for i in 0..3 {
             for j in 0..8 {
-                assert_eq!(small.get(k, i, j), large.get(k, i, j), "({k:?}, {i}, {j}) changed with the model's size");
+                assert_eq!(
+                    small.get(k, i, j),
+                    large.get(k, i, j),
+                    "({k:?}, {i}, {j}) changed with the model's size"
+                );
             }
         }
     }
@@ -422,8 +596,16 @@ fn draw_k_is_the_same_pattern_at_every_clearance_and_error_size() {
 fn draws_differ_across_draw_index_seed_interface_and_roller() {
     let p = params(5, 20, 20e-6, 1e-6);
     let base = Clearances::drawn(&p, 1, 0);
-    assert_ne!(base, Clearances::drawn(&p, 1, 1), "draw index must change the pattern");
-    assert_ne!(base, Clearances::drawn(&p, 2, 0), "seed must change the pattern");
+    assert_ne!(
+        base,
+        Clearances::drawn(&p, 1, 1),
+        "draw index must change the pattern"
+    );
+    assert_ne!(
+        base,
+        Clearances::drawn(&p, 2, 0),
+        "seed must change the pattern"
+    );
     let sr: Vec<f64> = xi_stream(1, 0, Interface::Sr, 0).take(20).collect();
     let rn: Vec<f64> = xi_stream(1, 0, Interface::Rn, 0).take(20).collect();
     let r1: Vec<f64> = xi_stream(1, 0, Interface::Sr, 1).take(20).collect();
@@ -438,19 +620,30 @@ fn xi_is_standard_normal() {
     // 20 000 variates: the sample mean has sd 0.007 and the sample variance sd 0.01; 5 sd bounds
     // fail by chance with probability ~1e-6, while a wrong scale (e.g. uniform) fails for sure.
     const N: usize = 20_000;
-    let xs: Vec<f64> = (0..100).flat_map(|r| xi_stream(11, 0, Interface::Sr, r).take(N / 100)).collect();
+    let xs: Vec<f64> = (0..100)
+        .flat_map(|r| xi_stream(11, 0, Interface::Sr, r).take(N / 100))
+        .collect();
     let mean = xs.iter().sum::<f64>() / N as f64;
     let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (N - 1) as f64;
     assert!(mean.abs() < 5.0 * (1.0 / N as f64).sqrt(), "mean {mean}");
-    assert!((var - 1.0).abs() < 5.0 * (2.0 / N as f64).sqrt(), "variance {var}");
+    assert!(
+        (var - 1.0).abs() < 5.0 * (2.0 / N as f64).sqrt(),
+        "variance {var}"
+    );
     let tail = xs.iter().filter(|x| x.abs() > 1.96).count() as f64 / N as f64;
-    assert!((tail - 0.05).abs() < 0.01, "two-sided 5 % tail holds {tail}");
+    assert!(
+        (tail - 0.05).abs() < 0.01,
+        "two-sided 5 % tail holds {tail}"
+    );
 }
 
 #[test]
 fn zero_error_sd_gives_the_uniform_clearance() {
     let p = params(5, 20, 20e-6, 0.0);
-    assert_eq!(Clearances::drawn(&p, 1, 9), Clearances::uniform(5, 20, 20e-6));
+    assert_eq!(
+        Clearances::drawn(&p, 1, 9),
+        Clearances::uniform(5, 20, 20e-6)
+    );
 }
 
 #[test]
@@ -460,7 +653,10 @@ fn clearances_csv_roundtrips_exactly() {
     let c = Clearances::drawn(&params(3, 7, 20e-6, 0.73e-6), 5, 1);
     c.write_csv(&path).unwrap();
     let text = std::fs::read_to_string(&path).unwrap();
-    assert!(text.starts_with("interface,roller,thread,clearance"), "{text}");
+    assert!(
+        text.starts_with("interface,roller,thread,clearance"),
+        "{text}"
+    );
     assert_eq!(text.lines().count(), 1 + 2 * 3 * 7);
     let back = Clearances::read_csv(&path, 3, 7).unwrap();
     assert_eq!(back, c, "a written draw must read back bit for bit");
@@ -470,7 +666,9 @@ fn clearances_csv_roundtrips_exactly() {
 fn clearances_csv_shape_mismatch_is_an_error() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("c.csv");
-    Clearances::drawn(&params(3, 7, 20e-6, 0.73e-6), 5, 1).write_csv(&path).unwrap();
+    Clearances::drawn(&params(3, 7, 20e-6, 0.73e-6), 5, 1)
+        .write_csv(&path)
+        .unwrap();
     let expect = |r: prsm::Result<Clearances>, what: &str| {
         let err = r.expect_err("shape mismatch accepted");
         assert!(matches!(err, PrsmError::Clearances { .. }), "{err:?}");
