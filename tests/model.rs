@@ -74,10 +74,12 @@ fn derived_formulas_without_reference_values() {
         FORMULA_RTOL,
     );
     // Explicit overrides win over the geometry.
-    let mut q = Params::default();
-    q.screw_mass = Some(2.0);
-    q.stiffness_sr = Some(1e9);
-    q.payload_mass = 3.0;
+    let q = Params {
+        screw_mass: Some(2.0),
+        stiffness_sr: Some(1e9),
+        payload_mass: 3.0,
+        ..Params::default()
+    };
     let dq = Derived::new(&q).unwrap();
     assert_eq!(dq.m_s, 2.0);
     assert_eq!(dq.k_sr, 1e9);
