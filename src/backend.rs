@@ -1,7 +1,8 @@
 //! Backend selection: `--backend auto|gpu|cpu|reference`.
 
 use crate::batch::{CpuEngine, Engine, Precision, ReferenceEngine};
-use crate::error::{PrsmError, Result};
+use crate::error::Result;
+use crate::gpu::GpuEngine;
 
 /// A backend as named on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -17,16 +18,23 @@ pub enum BackendKind {
     Reference,
 }
 
-/// Builds the engine for `kind`. `adapter` picks a GPU adapter by name.
+/// Builds the engine for `kind`. `adapter` picks a GPU adapter by name (case-insensitive
+/// substring; `WGPU_ADAPTER_NAME` when `None`).
 pub fn select(kind: BackendKind, adapter: Option<&str>) -> Result<Box<dyn Engine>> {
-    let _ = adapter;
     match kind {
-        BackendKind::Cpu => Ok(Box::new(CpuEngine { precision: Precision::F64 })),
+        BackendKind::Cpu => Ok(Box::new(CpuEngine {
+            precision: Precision::F64,
+        })),
         BackendKind::Reference => Ok(Box::new(ReferenceEngine)),
-        BackendKind::Auto => {
-            eprintln!("note: using the cpu backend: this build has no GPU backend yet");
-            Ok(Box::new(CpuEngine { precision: Precision::F64 }))
-        }
-        BackendKind::Gpu => Err(PrsmError::invalid("--backend", "gpu is not available in this build", "gpu")),
+        BackendKind::Gpu => Ok(Box::new(GpuEngine::new(adapter)?)),
+        BackendKind::Auto => match GpuEngine::new(adapter) {
+            Ok(g) => Ok(Box::new(g)),
+            Err(e) => {
+                eprintln!("note: using the cpu backend: {e}");
+                Ok(Box::new(CpuEngine {
+                    precision: Precision::F64,
+                }))
+            }
+        },
     }
 }

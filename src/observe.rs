@@ -56,9 +56,16 @@ impl Channel {
 
     /// Parses a channel name, naming the valid ones on failure.
     pub fn parse(s: &str) -> Result<Self> {
-        Channel::ALL.into_iter().find(|c| c.name() == s).ok_or_else(|| {
-            crate::model::params::unknown_key("output.probes", s, Channel::ALL.iter().map(|c| c.name()))
-        })
+        Channel::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| {
+                crate::model::params::unknown_key(
+                    "output.probes",
+                    s,
+                    Channel::ALL.iter().map(|c| c.name()),
+                )
+            })
     }
 }
 
@@ -79,7 +86,11 @@ impl ProbeSchedule {
     /// A schedule of `samples` samples over a run of `steps` steps.
     pub fn new(samples: u32, steps: u64) -> Result<Self> {
         if !(2..=MAX_PROBE_SAMPLES).contains(&samples) {
-            return Err(PrsmError::invalid("output.probe_samples", format!("must lie in 2..={MAX_PROBE_SAMPLES}"), samples));
+            return Err(PrsmError::invalid(
+                "output.probe_samples",
+                format!("must lie in 2..={MAX_PROBE_SAMPLES}"),
+                samples,
+            ));
         }
         Ok(ProbeSchedule { samples, steps })
     }
@@ -237,7 +248,11 @@ pub struct Metrics {
 impl Metrics {
     /// (name, value) of every scalar metric, with the names of the spec (for tables, CSV, JSON).
     pub fn values(&self) -> Vec<(&'static str, f64)> {
-        let mut v = vec![("energy_residual", self.energy_residual), ("steps", self.steps as f64), ("dt", self.dt)];
+        let mut v = vec![
+            ("energy_residual", self.energy_residual),
+            ("steps", self.steps as f64),
+            ("dt", self.dt),
+        ];
         if let Some(h) = &self.harmonic {
             v.extend([
                 ("x_amp", h.x_amp),
@@ -290,7 +305,11 @@ impl Observer {
             friction_max: f64::NEG_INFINITY,
             friction_series: Vec::new(),
             keep_friction: matches!(scenario, Scenario::Speed(_)),
-            probes: ProbeSeries { channels: channels.to_vec(), times: vec![], values: vec![vec![]; channels.len()] },
+            probes: ProbeSeries {
+                channels: channels.to_vec(),
+                times: vec![],
+                values: vec![vec![]; channels.len()],
+            },
         }
     }
 
@@ -312,7 +331,12 @@ impl Observer {
         }
         if probe {
             self.probes.times.push(t);
-            for (c, vals) in self.probes.channels.iter().zip(self.probes.values.iter_mut()) {
+            for (c, vals) in self
+                .probes
+                .channels
+                .iter()
+                .zip(self.probes.values.iter_mut())
+            {
                 vals.push(s.channel(*c));
             }
             if self.keep_friction {
@@ -384,7 +408,8 @@ impl Observer {
 
     /// True when a penetration exceeded the step check (MODEL.md §11).
     pub fn step_limited(&self, grid: &Grid) -> bool {
-        self.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr || self.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
+        self.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr
+            || self.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
     }
 }
 
@@ -402,6 +427,50 @@ pub fn response_time(series: &[(f64, f64)], f_ss: f64) -> f64 {
             let edge = if f0 > f_ss { f_ss + band } else { f_ss - band };
             let frac = ((f0 - edge) / (f0 - f1)).clamp(0.0, 1.0);
             t0 + frac * (t1 - t0)
+        }
+    }
+}
+
+/// The running trackers of one run as a batch kernel keeps them (the GPU's `Tracker`, widened
+/// to f64), to rebuild an [`Observer`] whose `finish` then gives the same metrics as the CPU's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawTrackers {
+    /// Window minimum of x_N, m (+inf when no point was observed in the window).
+    pub x_min: f64,
+    /// Window maximum of x_N, m.
+    pub x_max: f64,
+    /// Largest SR penetration in the window, m.
+    pub pen_sr_window: f64,
+    /// Largest RN penetration in the window, m.
+    pub pen_rn_window: f64,
+    /// Largest SR penetration over the run, m.
+    pub pen_sr_all: f64,
+    /// Largest RN penetration over the run, m.
+    pub pen_rn_all: f64,
+    /// Largest Σ F_L over the run, N.
+    pub friction_max: f64,
+}
+
+impl Observer {
+    /// An observer holding trackers computed elsewhere (the GPU kernel), the recorded probe
+    /// series and, for speed runs, the (t, Σ F_L) series at the probe points that t_r needs.
+    pub fn from_raw(
+        scenario: &Scenario,
+        raw: RawTrackers,
+        probes: ProbeSeries,
+        friction_series: Vec<(f64, f64)>,
+    ) -> Self {
+        Observer {
+            x_min: raw.x_min,
+            x_max: raw.x_max,
+            pen_sr_window: raw.pen_sr_window,
+            pen_rn_window: raw.pen_rn_window,
+            pen_sr_all: raw.pen_sr_all,
+            pen_rn_all: raw.pen_rn_all,
+            friction_max: raw.friction_max,
+            friction_series,
+            keep_friction: matches!(scenario, Scenario::Speed(_)),
+            probes,
         }
     }
 }

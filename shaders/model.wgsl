@@ -1,0 +1,402 @@
+// The planetary roller screw model (shared/MODEL.md) in f32: shared types, the kernel's
+// resources, the flank law (§4), LuGre and rolling friction (§5), the right-hand side (§6) and
+// the stored energy (§7). Line-for-line twin of src/model/{contact,friction,rhs}.rs.
+//
+// The loader (src/gpu/context.rs) prepends a header that fixes, for one batch:
+//   const R: u32        rollers stride (the batch's largest roller count, <= MAX_ROLLERS)
+//   const T: u32        threads stride (the batch's largest thread count, <= MAX_THREADS)
+//   const WG: u32       workgroup size
+// so every private array has a compile-time size and the roller loops unroll.
+
+// Compiled maxima (kept in sync with MAX_ROLLERS / MAX_THREADS in src/model/params.rs).
+const MAX_ROLLERS: u32 = 16u;
+const MAX_THREADS: u32 = 64u;
+
+// Kernel state layout (kept in sync with src/gpu/layout.rs `KernelLayout`): MODEL.md §3 order
+// with the roller blocks R wide, then W, A and the three window quadratures.
+const NP: u32 = 5u + 4u * R;
+const NS: u32 = NP + 5u;
+const I_VN: u32 = 4u + 3u * R;
+const I_W: u32 = NP;
+const I_A: u32 = NP + 1u;
+const I_QV: u32 = NP + 2u;
+const I_QF: u32 = NP + 3u;
+const I_QT: u32 = NP + 4u;
+fn i_zsr(i: u32) -> u32 { return 4u + i; }
+fn i_zrn(i: u32) -> u32 { return 4u + R + i; }
+fn i_vr(i: u32) -> u32 { return 4u + 2u * R + i; }
+fn i_beta(i: u32) -> u32 { return 5u + 3u * R + i; }
+
+const SCENARIO_SPEED: u32 = 0u;
+const SCENARIO_HARMONIC: u32 = 1u;
+const PROFILE_STEP: u32 = 0u;
+const PROFILE_RAMP: u32 = 1u;
+
+const STATUS_RUNNING: u32 = 0u;
+const STATUS_DONE: u32 = 1u;
+const STATUS_NONFINITE: u32 = 2u;
+
+// Channel bits of `probe_mask`, in the order of `Channel::ALL` (src/observe.rs).
+const CH_NUT_DISPLACEMENT: u32 = 0u;
+const CH_NUT_VELOCITY: u32 = 1u;
+const CH_FRICTION: u32 = 2u;
+const CH_SCREW_SPEED: u32 = 3u;
+const CH_INPUT_TORQUE: u32 = 4u;
+const CH_FORCE_SR: u32 = 5u;
+const CH_FORCE_RN: u32 = 6u;
+const CH_ENERGY_RESIDUAL: u32 = 7u;
+const N_CHANNELS: u32 = 8u;
+
+const NO_PROBE: u32 = 0xffffffffu;
+// Floor of A in the energy residual (simulate.rs ENERGY_FLOOR).
+const ENERGY_FLOOR: f32 = 1e-12;
+// Most negative f32: stands for -inf in running maxima (WGSL has no infinite literals).
+const NEG_BIG: f32 = -3.4028235e38;
+// tanh saturates to 1 in f32 beyond |x| = 9.1; clamping keeps drivers that compute tanh from
+// exponentials away from inf/inf.
+const TANH_CLAMP: f32 = 20.0;
+
+// One dispatch's constants. Kept in sync with `GpuDispatch` in src/gpu/layout.rs.
+struct Dispatch {
+    // Instances in this batch.
+    count: u32,
+    // Steps each instance advances in this dispatch.
+    chunk: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Per-instance constants: the Plant (src/model/plant.rs) in f32 plus the scenario and grid.
+// Kept in sync with `GpuInstance` in src/gpu/layout.rs.
+struct Instance {
+    a: f32,
+    k1: f32,
+    c1: f32,
+    k2: f32,
+    c2: f32,
+    inv_j_eq: f32,
+    inv_m_s: f32,
+    inv_m_r: f32,
+    inv_m_n: f32,
+    k_sr: f32,
+    k_rn: f32,
+    c_sr: f32,
+    c_rn: f32,
+    inv_cos_sr: f32,
+    inv_cos_rn: f32,
+    slide_lever: f32,
+    mu_c: f32,
+    mu_s: f32,
+    v_s: f32,
+    k0: f32,
+    k1_lugre: f32,
+    k2_lugre: f32,
+    fn_min: f32,
+    mu_r: f32,
+    rho_roll: f32,
+    omega_eps: f32,
+    j_eq: f32,
+    m_s: f32,
+    m_r: f32,
+    m_n: f32,
+    // Step dt, s.
+    dt: f32,
+    // Speed: final screw speed ω_0, rad/s.
+    omega0: f32,
+    // Speed: ramp duration, s.
+    ramp_time: f32,
+    // Speed: constant load F_a; harmonic: amplitude F_0, N.
+    load: f32,
+    rollers: u32,
+    threads: u32,
+    scenario: u32,
+    profile: u32,
+    steps: u32,
+    window_start: u32,
+    window_end: u32,
+    period_steps: u32,
+    probe_samples: u32,
+    // steps = probe_q (samples - 1) + probe_r (ProbeSchedule::step_of).
+    probe_q: u32,
+    probe_r: u32,
+    probe_mask: u32,
+    // First f32 of this instance's probe block; sample s, slot c at offset + s * channels + c.
+    probe_offset: u32,
+    probe_channels: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Per-instance running trackers (Observer in src/observe.rs). Kept in sync with `GpuTracker` in
+// src/gpu/layout.rs.
+struct Tracker {
+    // Next step index k to take.
+    step: u32,
+    status: u32,
+    next_probe: u32,
+    next_probe_step: u32,
+    steps_done: u32,
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+    x_min: f32,
+    x_max: f32,
+    pen_sr_window: f32,
+    pen_rn_window: f32,
+    pen_sr_all: f32,
+    pen_rn_all: f32,
+    friction_max: f32,
+    e0: f32,
+    e_end: f32,
+    _pad3: f32,
+    _pad4: f32,
+    _pad5: f32,
+}
+
+struct Drive {
+    omega_in: f32,
+    load: f32,
+    window: f32,
+}
+
+struct Aux {
+    friction: f32,
+    input_torque: f32,
+    force_sr: f32,
+    force_rn: f32,
+    penetration_sr: f32,
+    penetration_rn: f32,
+    power_in: f32,
+}
+
+struct FlankSum {
+    force: f32,
+    magnitude: f32,
+    elastic: f32,
+}
+
+@group(0) @binding(0) var<uniform> dispatch: Dispatch;
+@group(0) @binding(1) var<storage, read> instances: array<Instance>;
+// Sorted clearances, m, instance-fastest: ((iface * R + i) * T + j) * count + inst.
+@group(0) @binding(2) var<storage, read> clearances: array<f32>;
+// State, instance-fastest: state[s * count + inst] (debug entry: NS states then the drive).
+@group(0) @binding(3) var<storage, read_write> state: array<f32>;
+@group(0) @binding(4) var<storage, read_write> trackers: array<Tracker>;
+// Probe samples (step entry) or derivative + aux + energy (debug entry).
+@group(0) @binding(5) var<storage, read_write> probes: array<f32>;
+
+// The stage state the right-hand side reads and the derivative it writes.
+var<private> ys: array<f32, NS>;
+var<private> dy: array<f32, NS>;
+
+fn clearance_index(iface: u32, i: u32, j: u32, inst: u32) -> u32 {
+    return ((iface * R + i) * T + j) * dispatch.count + inst;
+}
+
+// Drive at time (k + c) dt as Scenario::drive_at: time from the integer step, sine phase from
+// k mod period_steps.
+fn drive_at(p: Instance, k: u32, c: f32) -> Drive {
+    var d: Drive;
+    d.window = select(0.0, 1.0, k >= p.window_start);
+    if p.scenario == SCENARIO_SPEED {
+        let t = (f32(k) + c) * p.dt;
+        if p.profile == PROFILE_STEP {
+            d.omega_in = p.omega0;
+        } else {
+            let x = max(min(t / p.ramp_time, 1.0), 0.0);
+            d.omega_in = p.omega0 * x * x * (3.0 - 2.0 * x);
+        }
+        d.load = p.load;
+    } else {
+        let m = p.period_steps;
+        let phase = 6.2831855 * (f32(k % m) + c) / f32(m);
+        d.omega_in = 0.0;
+        d.load = p.load * sin(phase);
+    }
+    return d;
+}
+
+// Closed-form θ_in at step k, rad (Scenario::theta_in, in f32).
+fn theta_in(p: Instance, k: u32) -> f32 {
+    if p.scenario != SCENARIO_SPEED {
+        return 0.0;
+    }
+    let t = f32(k) * p.dt;
+    if p.profile == PROFILE_STEP {
+        return p.omega0 * max(t, 0.0);
+    }
+    if t >= p.ramp_time {
+        return p.omega0 * (t - 0.5 * p.ramp_time);
+    }
+    let x = max(t / p.ramp_time, 0.0);
+    return p.omega0 * p.ramp_time * (x * x * x - 0.5 * x * x * x * x);
+}
+
+// Flank sums of roller i's interface `iface` (contact.rs interface_sum): clearances ascending,
+// the loop stops at the first c_j >= |z|.
+fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, iface: u32, i: u32, n: u32, inst: u32) -> FlankSum {
+    var s = FlankSum(0.0, 0.0, 0.0);
+    let az = abs(z);
+    let stride = dispatch.count;
+    var idx = clearance_index(iface, i, 0u, inst);
+    for (var j = 0u; j < n; j++) {
+        let cj = clearances[idx];
+        idx += stride;
+        if cj >= az {
+            break;
+        }
+        let dp = z - cj;
+        if dp > 0.0 {
+            let e = k * dp * sqrt(dp);
+            let f = max(e + c * z_dot, 0.0);
+            s.force += f;
+            s.magnitude += f;
+            s.elastic += e;
+        }
+        let dm = -z - cj;
+        if dm > 0.0 {
+            let e = k * dm * sqrt(dm);
+            let f = max(e - c * z_dot, 0.0);
+            s.force -= f;
+            s.magnitude += f;
+            s.elastic -= e;
+        }
+    }
+    return s;
+}
+
+// Elastic energy of one interface's flanks (contact.rs interface_energy).
+fn interface_energy(k: f32, z: f32, iface: u32, i: u32, n: u32, inst: u32) -> f32 {
+    var e = 0.0;
+    for (var j = 0u; j < n; j++) {
+        let cj = clearances[clearance_index(iface, i, j, inst)];
+        let dp = z - cj;
+        if dp > 0.0 {
+            e += 0.4 * k * dp * dp * sqrt(dp);
+        }
+        let dm = -z - cj;
+        if dm > 0.0 {
+            e += 0.4 * k * dm * dm * sqrt(dm);
+        }
+    }
+    return e;
+}
+
+// friction.rs stribeck.
+fn stribeck(mu_c: f32, mu_s: f32, v_s: f32, v: f32) -> f32 {
+    let r = v / v_s;
+    return mu_c + (mu_s - mu_c) * exp(-(r * r));
+}
+
+// friction.rs rolling_torque.
+fn rolling_torque(mu_r: f32, rho_roll: f32, omega_eps: f32, fn_total: f32, omega: f32) -> f32 {
+    return mu_r * fn_total * rho_roll * tanh(clamp(omega / omega_eps, -TANH_CLAMP, TANH_CLAMP));
+}
+
+// dy = f(ys) for the drive d (rhs.rs rhs); returns the auxiliary outputs.
+fn rhs(p: Instance, d: Drive, inst: u32) -> Aux {
+    let phi = ys[0];
+    let omega = ys[1];
+    let x_s = ys[2];
+    let v_s = ys[3];
+    let v_n = ys[I_VN];
+
+    let slip = d.omega_in - omega;
+    let torque_in = p.k1 * phi + p.c1 * slip;
+    let v_r = p.slide_lever * omega;
+    let mu = stribeck(p.mu_c, p.mu_s, p.v_s, v_r);
+
+    var sum_f_sr = 0.0;
+    var sum_f_rn = 0.0;
+    var sum_fl = 0.0;
+    var sum_fn = 0.0;
+    var pen_sr = NEG_BIG;
+    var pen_rn = NEG_BIG;
+    var p_flank = 0.0;
+    var p_lugre = 0.0;
+    for (var i = 0u; i < R; i++) {
+        if i >= p.rollers {
+            dy[i_zsr(i)] = 0.0;
+            dy[i_zrn(i)] = 0.0;
+            dy[i_vr(i)] = 0.0;
+            dy[i_beta(i)] = 0.0;
+            continue;
+        }
+        let z_sr = ys[i_zsr(i)];
+        let z_rn = ys[i_zrn(i)];
+        let v_ri = ys[i_vr(i)];
+        let zd_sr = v_ri - v_s - p.a * omega;
+        let zd_rn = v_n - v_ri;
+        let sr = interface_sum(p.k_sr, p.c_sr, z_sr, zd_sr, 0u, i, p.threads, inst);
+        let rn = interface_sum(p.k_rn, p.c_rn, z_rn, zd_rn, 1u, i, p.threads, inst);
+        pen_sr = max(pen_sr, abs(z_sr) - clearances[clearance_index(0u, i, 0u, inst)]);
+        pen_rn = max(pen_rn, abs(z_rn) - clearances[clearance_index(1u, i, 0u, inst)]);
+
+        let fn_sr = sr.magnitude * p.inv_cos_sr;
+        let fn_rn = rn.magnitude * p.inv_cos_rn;
+        let beta = ys[i_beta(i)];
+        let g = max(fn_sr, p.fn_min) * mu;
+        // friction.rs lugre
+        let beta_dot = v_r - p.k0 * abs(v_r) * beta / g;
+        let f_l = p.k0 * beta + p.k1_lugre * beta_dot + p.k2_lugre * v_r;
+
+        dy[i_zsr(i)] = zd_sr;
+        dy[i_zrn(i)] = zd_rn;
+        dy[i_vr(i)] = (rn.force - sr.force) * p.inv_m_r;
+        dy[i_beta(i)] = beta_dot;
+
+        sum_f_sr += sr.force;
+        sum_f_rn += rn.force;
+        sum_fl += f_l;
+        sum_fn += fn_sr + fn_rn;
+        p_flank += zd_sr * (sr.force - sr.elastic) + zd_rn * (rn.force - rn.elastic);
+        p_lugre += f_l * v_r - p.k0 * beta * beta_dot;
+    }
+    let t_rr = rolling_torque(p.mu_r, p.rho_roll, p.omega_eps, sum_fn, omega);
+
+    dy[0] = slip;
+    dy[1] = (torque_in + p.a * sum_f_sr - p.slide_lever * sum_fl - t_rr) * p.inv_j_eq;
+    dy[2] = v_s;
+    dy[3] = (sum_f_sr - p.k2 * x_s - p.c2 * v_s) * p.inv_m_s;
+    dy[I_VN] = (-sum_f_rn - d.load) * p.inv_m_n;
+
+    let power_in = torque_in * d.omega_in - d.load * v_n;
+    let power_diss = p.c1 * slip * slip + p.c2 * v_s * v_s + p_flank + p_lugre + t_rr * omega;
+    dy[I_W] = power_in - power_diss;
+    dy[I_A] = abs(power_in);
+    dy[I_QV] = d.window * v_n;
+    dy[I_QF] = d.window * sum_fl;
+    dy[I_QT] = d.window * torque_in;
+
+    return Aux(sum_fl, torque_in, sum_f_sr, sum_f_rn, pen_sr, pen_rn, power_in);
+}
+
+// Stored energy E of ys (rhs.rs energy), J.
+fn energy(p: Instance, inst: u32) -> f32 {
+    var e = 0.5 * p.j_eq * ys[1] * ys[1]
+        + 0.5 * p.m_s * ys[3] * ys[3]
+        + 0.5 * p.m_n * ys[I_VN] * ys[I_VN]
+        + 0.5 * p.k1 * ys[0] * ys[0]
+        + 0.5 * p.k2 * ys[2] * ys[2];
+    for (var i = 0u; i < R; i++) {
+        if i >= p.rollers {
+            break;
+        }
+        let v = ys[i_vr(i)];
+        let b = ys[i_beta(i)];
+        e += 0.5 * p.m_r * v * v + 0.5 * p.k0 * b * b;
+        e += interface_energy(p.k_sr, ys[i_zsr(i)], 0u, i, p.threads, inst);
+        e += interface_energy(p.k_rn, ys[i_zrn(i)], 1u, i, p.threads, inst);
+    }
+    return e;
+}
+
+// x_N = x_S + z_SR,1 + z_RN,1 + a (θ_in − φ) of ys (rhs.rs nut_displacement), m.
+fn nut_displacement(p: Instance, theta: f32) -> f32 {
+    return ys[2] + ys[i_zsr(0u)] + ys[i_zrn(0u)] + p.a * (theta - ys[0]);
+}
+
+// True when x is NaN or ±inf (all exponent bits set); immune to fast-math folding.
+fn nonfinite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) == 0x7f800000u;
+}

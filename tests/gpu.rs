@@ -1,0 +1,370 @@
+//! GPU engine against its CPU twin and the reference: right-hand-side parity through the debug
+//! entry point, trajectory parity of the RK4, agreement with RKF45, batching and mixed batches.
+//!
+//! Without an adapter these tests print why and return, unless `PRSM_REQUIRE_GPU=1`, when they
+//! fail. `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` pick the adapter (`.ci/run` runs them on lavapipe
+//! and on llvmpipe).
+
+use prsm::batch::{CpuEngine, Engine, Precision};
+use prsm::gpu::{GpuConfig, GpuContext, GpuEngine};
+use prsm::model::{rhs, Clearances, Drive, Layout, Params, Plant};
+use prsm::observe::{Channel, Metrics};
+use prsm::scenario::{HarmonicCase, Profile, Scenario, SpeedCase, StepChoice};
+use prsm::simulate::{run_reference, run_rk4, Instance, Outcome};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::sync::{Arc, OnceLock};
+
+/// f32 evaluation of one right-hand side against f64: a handful of ulps of the largest term
+/// entering each derivative (sums of up to 2n flank forces, products of four factors).
+const RHS_TOL: f64 = 1e-4;
+/// GPU RK4 (f32) against CPU RK4 (f32 and f64) at the same dt: f32 rounding accumulated over
+/// ~10^4 steps of a damped system stays far below this.
+const TRAJECTORY_TOL: f64 = 1e-3;
+/// GPU against the adaptive f64 reference away from resonance: the fixed step's truncation
+/// error plus f32 rounding.
+const REFERENCE_TOL: f64 = 1e-2;
+/// Largest acceptable energy residual of the GPU run (MODEL.md §7 marks 1e-2 as diverged).
+const RESIDUAL_MAX: f64 = 2e-3;
+/// The GPU's residual may be at most this multiple of the CPU f32 RK4's at the same dt.
+const RESIDUAL_RATIO: f64 = 2.0;
+
+fn context() -> Option<Arc<GpuContext>> {
+    static CTX: OnceLock<Result<Arc<GpuContext>, String>> = OnceLock::new();
+    let c = CTX.get_or_init(|| {
+        GpuContext::new(None)
+            .map(Arc::new)
+            .map_err(|e| e.to_string())
+    });
+    match c {
+        Ok(c) => Some(c.clone()),
+        Err(e) => {
+            if std::env::var("PRSM_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("PRSM_REQUIRE_GPU=1 but no GPU adapter: {e}");
+            }
+            eprintln!("skipping GPU test: {e}");
+            None
+        }
+    }
+}
+
+fn engine(config: GpuConfig) -> Option<GpuEngine> {
+    let ctx = context()?;
+    eprintln!("adapter: {}", ctx.describe());
+    Some(GpuEngine::with_context(ctx, config))
+}
+
+fn run(e: &dyn Engine, batch: &[Instance]) -> Vec<Outcome> {
+    e.run_batch(batch, &|_| {}).expect("batch runs")
+}
+
+fn harmonic(params: Params, cycles: (u32, u32), frequency: f64) -> Instance {
+    let c = Clearances::drawn(&params, 7, 0);
+    let h = HarmonicCase {
+        frequency,
+        settle_cycles: cycles.0,
+        measure_cycles: cycles.1,
+        ..Default::default()
+    };
+    Instance::new(params, c, Scenario::Harmonic(h), StepChoice::Auto, 1e-8).expect("valid instance")
+}
+
+fn speed(params: Params, duration: f64) -> Instance {
+    let c = Clearances::drawn(&params, 7, 0);
+    let s = SpeedCase {
+        duration,
+        ramp_time: 0.005,
+        profile: Profile::Ramp,
+        ..Default::default()
+    };
+    let mut i = Instance::new(params, c, Scenario::Speed(s), StepChoice::Auto, 1e-8)
+        .expect("valid instance");
+    i.probe_samples = 400;
+    i
+}
+
+fn imperfect() -> Params {
+    Params {
+        error_sd: 0.44e-6,
+        ..Params::default()
+    }
+}
+
+/// Relative difference, with `floor` guarding values near zero.
+fn rel(a: f64, b: f64, floor: f64) -> f64 {
+    (a - b).abs() / b.abs().max(floor)
+}
+
+/// Every metric of `got` within `tol` of `want` (the step-count metrics exactly).
+fn assert_metrics(what: &str, got: &Metrics, want: &Metrics, tol: f64, skip: &[&str]) {
+    if got.status != want.status {
+        panic!(
+            "{what}: status {:?} != {:?}\ngot  {:?}\nwant {:?}",
+            got.status,
+            want.status,
+            got.values(),
+            want.values()
+        );
+    }
+    for ((k, g), (k2, w)) in got.values().into_iter().zip(want.values()) {
+        assert_eq!(k, k2);
+        if skip.contains(&k) {
+            continue;
+        }
+        // v_ss / v_kin − 1 is a small difference of O(1) numbers: compare it on the scale of 1,
+        // i.e. as the relative error of v_ss / v_kin.
+        let floor = if k == "velocity_error" { 1.0 } else { 1e-30 };
+        let r = rel(g, w, floor);
+        eprintln!("{what:<28} {k:<20} got {g:>14.7e} want {w:>14.7e} rel {r:.2e}");
+        assert!(
+            r <= tol,
+            "{what}: {k} = {g:e}, expected {w:e} (relative {r:e} > {tol:e})"
+        );
+    }
+}
+
+#[test]
+fn trajectory_parity_harmonic_and_speed() {
+    let Some(gpu) = engine(GpuConfig::default()) else {
+        return;
+    };
+    let batch = vec![
+        harmonic(imperfect(), (3, 2), 200.0),
+        speed(imperfect(), 0.08),
+    ];
+    let g = run(&gpu, &batch);
+    let c32 = run(
+        &CpuEngine {
+            precision: Precision::F32,
+        },
+        &batch,
+    );
+    let c64 = run(
+        &CpuEngine {
+            precision: Precision::F64,
+        },
+        &batch,
+    );
+    for (n, inst) in batch.iter().enumerate() {
+        let name = inst.scenario.name();
+        // The energy residual is a rounding measure itself (compared in its own test).
+        assert_metrics(
+            &format!("{name} gpu vs cpu-f32"),
+            &g[n].metrics,
+            &c32[n].metrics,
+            TRAJECTORY_TOL,
+            &["energy_residual"],
+        );
+        assert_metrics(
+            &format!("{name} gpu vs cpu-f64"),
+            &g[n].metrics,
+            &c64[n].metrics,
+            TRAJECTORY_TOL,
+            &["energy_residual"],
+        );
+    }
+}
+
+/// Kind of state entry k (for per-kind magnitude scales).
+fn kind(l: Layout, k: usize) -> usize {
+    let n = l.rollers;
+    match k {
+        0..=3 => k,
+        k if k < 4 + n => 4,
+        k if k < 4 + 2 * n => 5,
+        k if k < 4 + 3 * n => 6,
+        k if k == 4 + 3 * n => 7,
+        k if k < 5 + 4 * n => 8,
+        k => 9 + (k - l.physical()),
+    }
+}
+
+fn random_case(rng: &mut ChaCha8Rng, case: u64) -> (Instance, Vec<f64>, Drive<f64>) {
+    let mut p = Params::default();
+    let u = |rng: &mut ChaCha8Rng, a: f64, b: f64| a + (b - a) * rng.random::<f64>();
+    p.rollers = match case % 50 {
+        0 => 16,
+        _ => rng.random_range(1..=8),
+    };
+    p.threads = match case % 70 {
+        0 => 64,
+        _ => rng.random_range(1..=30),
+    };
+    p.clearance = u(rng, 2e-6, 4e-5);
+    // A third of the cases have errors larger than the clearance: interference at z = 0.
+    p.error_sd = match case % 3 {
+        0 => 0.0,
+        1 => u(rng, 0.0, 0.3) * p.clearance,
+        _ => u(rng, 0.5, 2.0) * p.clearance,
+    };
+    p.damping_sr = u(rng, 1.0, 100.0);
+    p.damping_rn = u(rng, 1.0, 100.0);
+    p.torsion_damping_ratio = u(rng, 0.0, 0.1);
+    p.axial_damping_ratio = u(rng, 0.0, 0.1);
+    p.friction_coulomb = u(rng, 0.05, 0.4);
+    p.friction_static = p.friction_coulomb * u(rng, 1.0, 2.0);
+    p.stribeck_velocity = u(rng, 1e-4, 1e-2);
+    p.bristle_stiffness = u(rng, 3e4, 3e5);
+    p.bristle_damping = u(rng, 50.0, 500.0);
+    p.viscous_friction = u(rng, 0.0, 1.0);
+    p.rolling_friction = u(rng, 0.0, 0.01);
+    p.payload_mass = u(rng, 0.0, 2.0);
+    p.slide_roll_ratio = Some(u(rng, 0.1, 0.5));
+    p.roller_length = u(rng, 0.02, 0.06);
+    let c = Clearances::drawn(&p, 11, case);
+    let inst = Instance::new(
+        p.clone(),
+        c,
+        Scenario::Harmonic(HarmonicCase::default()),
+        StepChoice::Auto,
+        1e-8,
+    )
+    .expect("valid random params");
+    let l = Layout::new(p.rollers as usize);
+    let f = |v: f64| v as f32 as f64;
+    let mut y = vec![0.0; l.len()];
+    y[0] = f(u(rng, -1e-3, 1e-3));
+    y[1] = f(u(rng, -100.0, 100.0));
+    y[2] = f(u(rng, -1e-5, 1e-5));
+    y[3] = f(u(rng, -1e-2, 1e-2));
+    for i in 0..l.rollers {
+        for idx in [l.z_sr(i), l.z_rn(i)] {
+            // Open (inside the clearance), just closed, or deeply closed, either flank.
+            let depth = match rng.random_range(0..3) {
+                0 => u(rng, -0.9, 0.9) * p.clearance,
+                1 => p.clearance + u(rng, -1.0, 2.0) * 1e-6,
+                _ => p.clearance + u(rng, 0.0, 8.0) * 1e-6,
+            };
+            y[idx] = f(if rng.random::<bool>() { depth } else { -depth });
+        }
+        y[l.v_r(i)] = f(u(rng, -0.05, 0.05));
+        y[l.beta(i)] = f(u(rng, -5e-4, 5e-4));
+    }
+    y[l.v_n()] = f(u(rng, -0.05, 0.05));
+    for k in l.physical()..l.len() {
+        y[k] = f(u(rng, -1.0, 1.0));
+    }
+    let d = Drive {
+        omega_in: f(u(rng, -70.0, 70.0)),
+        load: f(u(rng, -2e4, 2e4)),
+        window: if rng.random::<bool>() { 1.0 } else { 0.0 },
+    };
+    (inst, y, d)
+}
+
+#[test]
+fn rhs_parity_random_states() {
+    let Some(gpu) = engine(GpuConfig::default()) else {
+        return;
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(2024);
+    let cases: Vec<_> = (0..1200).map(|k| random_case(&mut rng, k)).collect();
+    let items: Vec<(&Instance, Vec<f64>, Drive<f64>)> =
+        cases.iter().map(|(i, y, d)| (i, y.clone(), *d)).collect();
+    let got = gpu.eval_rhs(&items).expect("eval runs");
+    // CPU f64 at the same (f32-representable) points.
+    let mut want = Vec::new();
+    let mut open = 0;
+    let mut closed = 0;
+    let mut interference = 0;
+    for (inst, y, d) in &cases {
+        let plant: Plant<f64> = inst.plant().unwrap();
+        let mut dy = vec![0.0; y.len()];
+        let aux = rhs(&plant, d, y, &mut dy);
+        let e = prsm::model::energy(&plant, y);
+        for i in 0..plant.layout.rollers {
+            for k in 0..2 {
+                let z: f64 = y[if k == 0 {
+                    plant.layout.z_sr(i)
+                } else {
+                    plant.layout.z_rn(i)
+                }];
+                let cmin = plant.min_clearance(k, i);
+                if cmin < 0.0 {
+                    interference += 1;
+                } else if z.abs() > cmin {
+                    closed += 1;
+                } else {
+                    open += 1;
+                }
+            }
+        }
+        want.push((dy, aux, e));
+    }
+    eprintln!("interfaces: {open} open, {closed} closed, {interference} in interference");
+    assert!(
+        open > 100 && closed > 100 && interference > 100,
+        "the random set must cover every contact regime"
+    );
+    // Per-kind RMS magnitude of each derivative over the set.
+    let mut sum = [0.0f64; 14];
+    let mut cnt = [0usize; 14];
+    for ((inst, _, _), (dy, _, _)) in cases.iter().zip(&want) {
+        let l = Layout::new(inst.params.rollers as usize);
+        for (k, v) in dy.iter().enumerate() {
+            sum[kind(l, k)] += v * v;
+            cnt[kind(l, k)] += 1;
+        }
+    }
+    let rms: Vec<f64> = sum
+        .iter()
+        .zip(&cnt)
+        .map(|(s, &c)| (s / c.max(1) as f64).sqrt())
+        .collect();
+    let aux_fields = |a: &prsm::model::Aux<f64>| {
+        [
+            a.friction,
+            a.input_torque,
+            a.force_sr,
+            a.force_rn,
+            a.penetration_sr,
+            a.penetration_rn,
+            a.power_in,
+        ]
+    };
+    let mut aux_rms = [0.0f64; 8];
+    for (_, a, e) in &want {
+        for (s, v) in aux_rms
+            .iter_mut()
+            .zip(aux_fields(a).into_iter().chain([*e]))
+        {
+            *s += v * v / want.len() as f64;
+        }
+    }
+    let mut worst = (0.0f64, String::new());
+    for (n, (((inst, _, _), (dy, aux, e)), g)) in cases.iter().zip(&want).zip(&got).enumerate() {
+        let l = Layout::new(inst.params.rollers as usize);
+        for k in 0..dy.len() {
+            let err = (g.dy[k] - dy[k]).abs() / (dy[k].abs() + rms[kind(l, k)]);
+            if err > worst.0 {
+                worst = (
+                    err,
+                    format!(
+                        "case {n} dy[{}] gpu {:e} cpu {:e}",
+                        l.name(k),
+                        g.dy[k],
+                        dy[k]
+                    ),
+                );
+            }
+        }
+        for (j, (gv, cv)) in aux_fields(&g.aux)
+            .into_iter()
+            .chain([g.energy])
+            .zip(aux_fields(aux).into_iter().chain([*e]))
+            .enumerate()
+        {
+            let err = (gv - cv).abs() / (cv.abs() + aux_rms[j].sqrt());
+            if err > worst.0 {
+                worst = (err, format!("case {n} aux[{j}] gpu {gv:e} cpu {cv:e}"));
+            }
+        }
+    }
+    eprintln!("worst scaled difference {:.3e}: {}", worst.0, worst.1);
+    assert!(
+        worst.0 <= RHS_TOL,
+        "RHS parity: {:e} > {RHS_TOL:e} at {}",
+        worst.0,
+        worst.1
+    );
+}
