@@ -11,10 +11,13 @@ pub mod gpu;
 pub mod model;
 pub mod modes;
 pub mod observe;
+pub mod output;
 pub mod plot;
 pub mod scenario;
 pub mod simulate;
 pub mod solver;
 pub mod spec;
+pub mod stats;
+pub mod sweep;
 
 pub use error::{PrsmError, Result};

@@ -1,8 +1,33 @@
-//! `prsm merge` (placeholder until its issue lands: it refuses to run rather than pretend).
+//! `prsm merge`: joins shard directories and recomputes the statistics.
+
+use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Shard directories (every shard 0..N of one sweep, each complete).
+    #[arg(required = true)]
+    dirs: Vec<PathBuf>,
+    /// Directory to write the merged run into.
+    #[arg(long)]
+    out: PathBuf,
+    /// Replace the run files in a non-empty --out.
+    #[arg(long)]
+    force: bool,
+    /// No closing summary.
+    #[arg(long)]
+    quiet: bool,
+}
 
-pub fn run(_a: Args) -> anyhow::Result<i32> {
-    Err(super::UsageError("`prsm merge` is not built yet".into()).into())
+pub fn run(a: Args) -> anyhow::Result<i32> {
+    let m = prsm::sweep::merge(&a.dirs, &a.out, a.force)?;
+    if !a.quiet {
+        eprintln!(
+            "merged {} shards: {} instances into {}: {}",
+            a.dirs.len(),
+            m.completed,
+            a.out.display(),
+            m.outputs.join(", ")
+        );
+    }
+    Ok(0)
 }

@@ -1,8 +1,218 @@
-//! `prsm run` (placeholder until its issue lands: it refuses to run rather than pretend).
+//! `prsm run`: a sweep into a run directory (instances.csv, summary.csv, manifest.json, …).
+
+use super::UsageError;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use prsm::backend::{select, BackendKind};
+use prsm::spec::Spec;
+use prsm::sweep::{execute, prepare, Plan, RunOptions, Shard, DEFAULT_TOLERANCE};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Exit code of a run stopped early (Ctrl-C or the batch limit): 128 + SIGINT.
+pub const EXIT_INTERRUPTED: i32 = 130;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Spec file (TOML), usually with a [sweep] section.
+    spec: PathBuf,
+    /// Backend: gpu when an adapter exists (auto), the CPU RK4, or the RKF45 reference.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendKind,
+    /// GPU adapter to use (part of its name).
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Output directory [default: runs/<name>, or runs/<name>-shard-K-of-N for a shard].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run only the instances whose id ≡ K (mod N): `K/N` with K from 0, or `auto` to read
+    /// SLURM_ARRAY_TASK_ID/SLURM_ARRAY_TASK_COUNT or JOB_COMPLETION_INDEX (with --shard-count).
+    #[arg(long, value_name = "K/N|auto")]
+    shard: Option<String>,
+    /// Number of shards for --shard auto (required with a Kubernetes Indexed Job: its completions).
+    #[arg(long, value_name = "N")]
+    shard_count: Option<u64>,
+    /// Continue the run in the output directory, skipping finished instances.
+    #[arg(long)]
+    resume: bool,
+    /// Replace the run files in a non-empty output directory.
+    #[arg(long)]
+    force: bool,
+    /// After the run, compare N instances spread over it against the reference (exit 1 if any
+    /// relative difference exceeds --tolerance); recorded in manifest.json.
+    #[arg(long, value_name = "N")]
+    validate: Option<u64>,
+    /// Tolerance of --validate (relative difference).
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE)]
+    tolerance: f64,
+    /// No progress bar and no closing summary.
+    #[arg(long)]
+    quiet: bool,
+    /// Instances per batch (the unit of flushing, resuming and stopping) [default: from the work].
+    #[arg(long)]
+    batch_size: Option<usize>,
+    /// Worker threads of the CPU backends [default: every core; RAYON_NUM_THREADS also works].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Test knob: stop as if interrupted after this many batches.
+    #[arg(long, hide = true)]
+    max_batches: Option<u64>,
+}
 
-pub fn run(_a: Args) -> anyhow::Result<i32> {
-    Err(super::UsageError("`prsm run` is not built yet".into()).into())
+/// Sets the worker thread count, once per process.
+pub fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(n) = threads {
+        if n == 0 {
+            return Err(UsageError("--threads must be >= 1".into()).into());
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| UsageError(format!("--threads: {e}")))?;
+    }
+    Ok(())
+}
+
+pub fn shard_of(shard: Option<&str>, count: Option<u64>) -> anyhow::Result<Shard> {
+    Ok(match shard {
+        None => {
+            if count.is_some() {
+                return Err(UsageError("--shard-count applies to --shard auto".into()).into());
+            }
+            Shard::default()
+        }
+        Some("auto") => Shard::from_env(|k| std::env::var(k).ok(), count)?,
+        Some(s) => {
+            if count.is_some() {
+                return Err(UsageError(
+                    "--shard-count applies to --shard auto; K/N already gives N".into(),
+                )
+                .into());
+            }
+            Shard::parse(s)?
+        }
+    })
+}
+
+pub fn run(a: Args) -> anyhow::Result<i32> {
+    set_threads(a.threads)?;
+    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
+        return Err(UsageError(format!(
+            "--tolerance = {}: must be a finite number >= 0",
+            a.tolerance
+        ))
+        .into());
+    }
+    if a.validate == Some(0) {
+        return Err(UsageError("--validate = 0: must be >= 1 (or leave it out)".into()).into());
+    }
+    let spec = Spec::from_file(&a.spec)?;
+    let plan = Plan::new(&spec)?;
+    let shard = shard_of(a.shard.as_deref(), a.shard_count)?;
+    let out = a.out.clone().unwrap_or_else(|| {
+        let base = PathBuf::from("runs");
+        if shard.count > 1 {
+            base.join(format!(
+                "{}-shard-{}-of-{}",
+                spec.name, shard.index, shard.count
+            ))
+        } else {
+            base.join(&spec.name)
+        }
+    });
+    let engine = select(a.backend, a.adapter.as_deref())?;
+    let mut opts = RunOptions::new(&out);
+    opts.shard = shard;
+    opts.batch_size = a.batch_size;
+    opts.resume = a.resume;
+    opts.force = a.force;
+    opts.max_batches = a.max_batches;
+    opts.validate = a.validate;
+    opts.tolerance = a.tolerance;
+    let prepared = prepare(plan, opts, engine.as_ref())?;
+
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // A second Ctrl-C ends the process at once (the finished batches are on disk already).
+        let _ = ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                std::process::exit(EXIT_INTERRUPTED);
+            }
+            eprintln!("\nstopping after the batch in flight (Ctrl-C again to quit now)…");
+        });
+    }
+    let pb = if a.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
+    };
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{wide_bar}] {pos}/{len} instances · {msg} · ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    if !a.quiet {
+        eprintln!(
+            "{}: {} instances ({} in shard {}), batches of {}, {} backend: {}",
+            spec.name,
+            prepared.plan.total,
+            prepared.opts.shard.len(prepared.plan.total),
+            prepared.opts.shard.label(),
+            prepared.batch_size,
+            engine.name(),
+            engine.describe()
+        );
+    }
+    let report = execute(prepared, engine.as_ref(), &stop, &pb)?;
+    pb.finish_and_clear();
+    let m = &report.manifest;
+    if report.interrupted {
+        let mut cmd = format!(
+            "prsm run {} --out {} --resume --backend {}",
+            a.spec.display(),
+            out.display(),
+            m.backend
+        );
+        if m.shard.count > 1 {
+            cmd.push_str(&format!(" --shard {}", m.shard.label()));
+        }
+        if let Some(b) = a.batch_size {
+            cmd.push_str(&format!(" --batch-size {b}"));
+        }
+        eprintln!(
+            "interrupted after {} of {} instances (all written to {}); resume with:",
+            m.completed,
+            m.shard_instances,
+            out.display()
+        );
+        eprintln!("  {cmd}");
+        return Ok(EXIT_INTERRUPTED);
+    }
+    if !a.quiet {
+        let counts: Vec<String> = m
+            .status_counts
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect();
+        eprintln!(
+            "{} instances ({}), {} re-run at dt/2; {:.2} s, {:.3e} instance-steps/s, peak RSS {} MiB",
+            m.completed,
+            counts.join(", "),
+            m.reruns,
+            m.timings.wall_s,
+            m.timings.instance_steps_per_s,
+            m.peak_rss_kib.map_or("?".to_string(), |k| format!("{:.1}", k as f64 / 1024.0))
+        );
+        eprintln!("wrote {}: {}", out.display(), m.outputs.join(", "));
+    }
+    if let Some(v) = &report.validation {
+        print!("{}", v.table());
+        if !v.pass {
+            return Ok(1);
+        }
+    }
+    Ok(0)
 }

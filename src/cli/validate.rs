@@ -1,8 +1,57 @@
-//! `prsm validate` (placeholder until its issue lands: it refuses to run rather than pretend).
+//! `prsm validate`: a sample of a sweep on a backend and on the reference, compared per metric.
+
+use super::run::set_threads;
+use super::UsageError;
+use prsm::backend::{select, BackendKind};
+use prsm::spec::Spec;
+use prsm::sweep::{spread_ids, validate, Plan, Shard, DEFAULT_TOLERANCE};
+use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Spec file (TOML).
+    spec: PathBuf,
+    /// Instances to compare, spread evenly over the sweep (first and last included).
+    #[arg(long, default_value_t = 8)]
+    sample: u64,
+    /// Largest relative difference allowed; exit code 1 when any metric exceeds it.
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE)]
+    tolerance: f64,
+    /// Backend to validate.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendKind,
+    /// GPU adapter to use (part of its name).
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Worker threads [default: every core].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Also write the report as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+}
 
-pub fn run(_a: Args) -> anyhow::Result<i32> {
-    Err(super::UsageError("`prsm validate` is not built yet".into()).into())
+pub fn run(a: Args) -> anyhow::Result<i32> {
+    set_threads(a.threads)?;
+    if a.sample == 0 {
+        return Err(UsageError("--sample = 0: must be >= 1".into()).into());
+    }
+    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
+        return Err(UsageError(format!(
+            "--tolerance = {}: must be a finite number >= 0",
+            a.tolerance
+        ))
+        .into());
+    }
+    let spec = Spec::from_file(&a.spec)?;
+    let plan = Plan::new(&spec)?;
+    plan.check()?;
+    let engine = select(a.backend, a.adapter.as_deref())?;
+    let ids = spread_ids(Shard::default(), plan.total, a.sample);
+    let report = validate(&plan, engine.as_ref(), &ids, a.tolerance)?;
+    print!("{}", report.table());
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n")?;
+    }
+    Ok(if report.pass { 0 } else { 1 })
 }

@@ -1,0 +1,303 @@
+//! The run directory's CSV files: `instances.csv` and `probes.csv` (streamed, appended and
+//! flushed per batch), with the scans `--resume` needs.
+//!
+//! Numbers are written in Rust's shortest round-trip form (`{:e}`: `1.6e4`, `2e-5`, `NaN`), so
+//! a value read back is the value written, and the same numbers always give the same bytes.
+
+use crate::error::{PrsmError, Result};
+use crate::observe::ProbeSeries;
+use crate::simulate::Outcome;
+use crate::spec::ScenarioKind;
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, Seek, SeekFrom};
+use std::path::Path;
+
+/// Metric columns of harmonic runs, in CSV order (names of [`crate::observe::Metrics::values`]).
+pub const HARMONIC_METRICS: &[&str] = &[
+    "x_amp",
+    "dyn_stiffness",
+    "delta_max_sr",
+    "delta_max_rn",
+    "delta_max",
+];
+/// Metric columns of speed runs, in CSV order.
+pub const SPEED_METRICS: &[&str] = &[
+    "nut_velocity_ss",
+    "velocity_error",
+    "friction_ss",
+    "torque_ss",
+    "response_time",
+    "friction_overshoot",
+];
+
+/// Columns of `instances.csv` before the axes.
+pub const LEAD_COLUMNS: &[&str] = &["instance", "draw"];
+/// Columns of `instances.csv` between the axes and the metrics.
+pub const STATUS_COLUMNS: &[&str] = &["status", "steps", "energy_residual", "dt", "rerun"];
+
+/// The scenario's metric columns.
+pub fn metric_names(s: ScenarioKind) -> &'static [&'static str] {
+    match s {
+        ScenarioKind::Harmonic => HARMONIC_METRICS,
+        ScenarioKind::Speed => SPEED_METRICS,
+    }
+}
+
+/// A number as written in every CSV file.
+pub fn num(x: f64) -> String {
+    format!("{x:e}")
+}
+
+fn io_err(path: &Path) -> impl Fn(std::io::Error) -> PrsmError + '_ {
+    move |e| PrsmError::Io {
+        path: path.display().to_string(),
+        source: e,
+    }
+}
+
+fn csv_err(path: &Path) -> impl Fn(csv::Error) -> PrsmError + '_ {
+    move |e| PrsmError::Io {
+        path: path.display().to_string(),
+        source: std::io::Error::other(e.to_string()),
+    }
+}
+
+/// The header of `instances.csv` for these axes and metrics.
+pub fn instance_header(axes: &[&str], metrics: &[&str]) -> Vec<String> {
+    LEAD_COLUMNS
+        .iter()
+        .chain(axes)
+        .chain(STATUS_COLUMNS)
+        .chain(metrics)
+        .map(|s| s.to_string())
+        .collect()
+}
+
+/// Appends rows to a CSV file, flushing and syncing on request.
+pub struct Appender {
+    w: csv::Writer<File>,
+    path: std::path::PathBuf,
+}
+
+impl Appender {
+    /// Opens `path` for appending; writes `header` when the file is new or empty.
+    pub fn open(path: &Path, header: &[String]) -> Result<Self> {
+        let f = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(io_err(path))?;
+        let empty = f.metadata().map_err(io_err(path))?.len() == 0;
+        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(f);
+        if empty {
+            w.write_record(header).map_err(csv_err(path))?;
+        }
+        Ok(Appender {
+            w,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Writes one row.
+    pub fn row<I, S>(&mut self, fields: I) -> Result<()>
+    where
+        I: IntoIterator<Item = S>,
+        S: AsRef<[u8]>,
+    {
+        self.w.write_record(fields).map_err(csv_err(&self.path))
+    }
+
+    /// Hands every row written so far to the operating system and to the disk.
+    pub fn commit(&mut self) -> Result<()> {
+        self.w.flush().map_err(io_err(&self.path))?;
+        self.w.get_ref().sync_data().map_err(io_err(&self.path))
+    }
+}
+
+/// The fields of one `instances.csv` row.
+pub fn instance_row(
+    id: u64,
+    draw: u64,
+    axis_values: &[f64],
+    out: &Outcome,
+    rerun: bool,
+    metrics: &[&str],
+) -> Vec<String> {
+    let m = &out.metrics;
+    let vals = m.values();
+    let mut row = Vec::with_capacity(
+        LEAD_COLUMNS.len() + axis_values.len() + STATUS_COLUMNS.len() + metrics.len(),
+    );
+    row.push(id.to_string());
+    row.push(draw.to_string());
+    row.extend(axis_values.iter().map(|v| num(*v)));
+    row.push(m.status.name().to_string());
+    row.push(m.steps.to_string());
+    row.push(num(m.energy_residual));
+    row.push(num(m.dt));
+    row.push(u8::from(rerun).to_string());
+    for name in metrics {
+        let v = vals
+            .iter()
+            .find(|(k, _)| k == name)
+            .map_or(f64::NAN, |(_, v)| *v);
+        row.push(num(v));
+    }
+    row
+}
+
+/// Header of `probes.csv` (long format).
+pub fn probe_header() -> Vec<String> {
+    ["instance", "t", "channel", "value"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+}
+
+/// Writes instance `id`'s probe series.
+pub fn write_probes(w: &mut Appender, id: u64, p: &ProbeSeries) -> Result<()> {
+    let ids = id.to_string();
+    for (k, t) in p.times.iter().enumerate() {
+        let ts = num(*t);
+        for (c, vals) in p.channels.iter().zip(&p.values) {
+            w.row([ids.as_str(), ts.as_str(), c.name(), num(vals[k]).as_str()])?;
+        }
+    }
+    Ok(())
+}
+
+/// What a scan of an existing `instances.csv` found.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Scan {
+    /// Complete rows.
+    pub rows: u64,
+    /// Id of the last complete row.
+    pub last_id: Option<u64>,
+    /// Rows per status name.
+    pub status_counts: std::collections::BTreeMap<String, u64>,
+    /// Rows that were re-run at dt/2.
+    pub reruns: u64,
+    /// Σ steps over the rows.
+    pub steps: u64,
+}
+
+/// Reads `path` line by line (O(1) memory), keeps the header and every complete row whose
+/// field count matches it, and truncates the file after the last such row (a row cut short by
+/// a kill is dropped and will be run again). `header` must match the file's header.
+pub fn scan_and_truncate(path: &Path, header: &[String]) -> Result<Scan> {
+    let mut f = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+        .map_err(io_err(path))?;
+    let mut r = BufReader::new(&mut f);
+    let mut line = Vec::new();
+    let mut good_end: u64 = 0;
+    let mut pos: u64 = 0;
+    let mut scan = Scan::default();
+    let want = header.join(",");
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let (status_col, steps_col, rerun_col) = (col("status"), col("steps"), col("rerun"));
+    let mut first = true;
+    loop {
+        line.clear();
+        let n = r.read_until(b'\n', &mut line).map_err(io_err(path))?;
+        if n == 0 || line.last() != Some(&b'\n') {
+            break;
+        }
+        pos += n as u64;
+        let text = String::from_utf8_lossy(&line[..n - 1]);
+        let text = text.trim_end_matches('\r');
+        if first {
+            first = false;
+            if text != want {
+                return Err(PrsmError::invalid(
+                    "--resume",
+                    format!(
+                        "{} has another header than this sweep writes; use --force to start over",
+                        path.display()
+                    ),
+                    text,
+                ));
+            }
+            good_end = pos;
+            continue;
+        }
+        let fields: Vec<&str> = text.split(',').collect();
+        if fields.len() != header.len() {
+            break;
+        }
+        let Ok(id) = fields[0].parse::<u64>() else {
+            break;
+        };
+        if scan.last_id.is_some_and(|l| id <= l) {
+            return Err(PrsmError::invalid(
+                "--resume",
+                format!(
+                    "{} is out of order at instance {id}; use --force to start over",
+                    path.display()
+                ),
+                id,
+            ));
+        }
+        scan.last_id = Some(id);
+        scan.rows += 1;
+        if let Some(c) = status_col {
+            *scan.status_counts.entry(fields[c].to_string()).or_default() += 1;
+        }
+        if let Some(c) = steps_col {
+            scan.steps += fields[c].parse::<u64>().unwrap_or(0);
+        }
+        if rerun_col.is_some_and(|c| fields[c] == "1") {
+            scan.reruns += 1;
+        }
+        good_end = pos;
+    }
+    drop(r);
+    if first {
+        good_end = 0; // not even a header: the appender writes it again
+    }
+    f.set_len(good_end).map_err(io_err(path))?;
+    f.seek(SeekFrom::End(0)).map_err(io_err(path))?;
+    Ok(scan)
+}
+
+/// Truncates `probes.csv` before the first row of an instance after `last_id` (or a cut row).
+pub fn truncate_probes(path: &Path, last_id: Option<u64>) -> Result<()> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let mut f = OpenOptions::new()
+        .read(true)
+        .write(true)
+        .open(path)
+        .map_err(io_err(path))?;
+    let mut r = BufReader::new(&mut f);
+    let mut line = Vec::new();
+    let mut pos: u64 = 0;
+    let mut good_end: u64 = 0;
+    let mut first = true;
+    loop {
+        line.clear();
+        let n = r.read_until(b'\n', &mut line).map_err(io_err(path))?;
+        if n == 0 || line.last() != Some(&b'\n') {
+            break;
+        }
+        pos += n as u64;
+        if first {
+            first = false;
+            good_end = pos;
+            continue;
+        }
+        let text = String::from_utf8_lossy(&line);
+        let fields: Vec<&str> = text.trim_end().split(',').collect();
+        let id = fields.first().and_then(|s| s.parse::<u64>().ok());
+        match (id, last_id) {
+            (Some(id), Some(last)) if fields.len() == 4 && id <= last => good_end = pos,
+            _ => break,
+        }
+    }
+    drop(r);
+    f.set_len(good_end).map_err(io_err(path))?;
+    Ok(())
+}

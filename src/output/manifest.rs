@@ -1,0 +1,252 @@
+//! `manifest.json`: what was run, how, on what, and how it went.
+
+use crate::error::{PrsmError, Result};
+use crate::sweep::{AxisValues, Plan, Shard};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// One axis as recorded.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AxisRecord {
+    /// Bare key (the CSV column).
+    pub key: String,
+    /// Section it sets.
+    pub section: String,
+    /// `grid` or `random`.
+    pub kind: String,
+    /// The values (grid axes), or the distribution (random axes) as `{"uniform": [a, b]}`.
+    pub values: serde_json::Value,
+}
+
+/// Timings of a run, s.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timings {
+    /// Start of this invocation, seconds since the Unix epoch.
+    pub started_unix: f64,
+    /// Wall time of this invocation, s.
+    pub wall_s: f64,
+    /// Wall time spent integrating (batches, re-runs, writing rows), s.
+    pub simulate_s: f64,
+    /// Wall time of the statistics, s.
+    pub statistics_s: f64,
+    /// Instance-steps integrated by this invocation.
+    pub instance_steps: u64,
+    /// instance_steps / simulate_s.
+    pub instance_steps_per_s: f64,
+    /// Wall time of earlier invocations of a resumed run, s.
+    pub earlier_wall_s: f64,
+}
+
+/// Step sizes of the sweep's points, s.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// `auto` or the spec's fixed step.
+    pub choice: String,
+    /// Smallest grid step of any point, s.
+    pub min: f64,
+    /// Largest grid step of any point, s.
+    pub max: f64,
+}
+
+/// The manifest.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// prsm version that wrote it.
+    pub prsm_version: String,
+    /// Study name.
+    pub name: String,
+    /// `speed` or `harmonic`.
+    pub scenario: String,
+    /// Hash of the parsed spec and sweep: resume and merge accept only equal fingerprints.
+    pub fingerprint: String,
+    /// The parsed spec (every value, defaults included).
+    pub spec: serde_json::Value,
+    /// The `[sweep]` table as given.
+    pub sweep: serde_json::Value,
+    /// `grid`, `monte-carlo` or `lhs`.
+    pub mode: String,
+    /// Machining-error seed.
+    pub seed: u64,
+    /// Draws per point.
+    pub draws: u64,
+    /// Points per cell.
+    pub samples: u64,
+    /// Grid cells.
+    pub cells: u64,
+    /// Axes in expansion order.
+    pub axes: Vec<AxisRecord>,
+    /// Metric columns of instances.csv.
+    pub metrics: Vec<String>,
+    /// Instances in the whole sweep.
+    pub instances: u64,
+    /// This directory's shard.
+    pub shard: Shard,
+    /// Instances of this shard.
+    pub shard_instances: u64,
+    /// Instances finished and written.
+    pub completed: u64,
+    /// `running`, `interrupted` or `complete`.
+    pub state: String,
+    /// Backend name.
+    pub backend: String,
+    /// Hardware the backend ran on.
+    pub adapter: String,
+    /// Steps.
+    pub dt: StepRecord,
+    /// Instances per batch.
+    pub batch_size: u64,
+    /// Worker threads.
+    pub threads: u64,
+    /// Instances re-run at dt/2 by the step check (MODEL.md §11).
+    pub reruns: u64,
+    /// Instances per final status.
+    pub status_counts: BTreeMap<String, u64>,
+    /// Timings.
+    pub timings: Timings,
+    /// Estimated peak memory of the run, bytes (the check against available memory).
+    pub memory_estimate_bytes: u64,
+    /// Peak resident memory (VmHWM) when the integration finished, KiB.
+    pub peak_rss_simulation_kib: Option<u64>,
+    /// Peak resident memory (VmHWM) at the end, statistics included, KiB.
+    pub peak_rss_kib: Option<u64>,
+    /// Validation against the reference, when asked for (`--validate N`).
+    pub validation: Option<serde_json::Value>,
+    /// Shard directories this one was merged from.
+    pub merged_from: Vec<String>,
+    /// Files of the run.
+    pub outputs: Vec<String>,
+}
+
+fn fnv_hex(s: &str) -> String {
+    format!("{:016x}", crate::sweep::sampling::fnv1a(s))
+}
+
+impl Manifest {
+    /// The parts fixed by the plan (no run state yet).
+    pub fn for_plan(plan: &Plan, metrics: &[&str]) -> Result<Manifest> {
+        let spec = serde_json::to_value(&plan.base).map_err(|e| json_err("spec", e))?;
+        let sweep = match &plan.original_sweep {
+            Some(t) => serde_json::to_value(t).map_err(|e| json_err("sweep", e))?,
+            None => serde_json::Value::Null,
+        };
+        let fingerprint = fnv_hex(&format!("{spec}|{sweep}"));
+        let axes = plan
+            .axes
+            .iter()
+            .map(|a| {
+                let (kind, values) = match &a.values {
+                    AxisValues::Grid(v) => ("grid", serde_json::to_value(v)),
+                    AxisValues::Random(d) => ("random", serde_json::to_value(d)),
+                };
+                Ok(AxisRecord {
+                    key: a.key.name.to_string(),
+                    section: a.key.section.name().to_string(),
+                    kind: kind.to_string(),
+                    values: values.map_err(|e| json_err("axes", e))?,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Manifest {
+            prsm_version: env!("CARGO_PKG_VERSION").to_string(),
+            name: plan.base.name.clone(),
+            scenario: match plan.base.scenario {
+                crate::spec::ScenarioKind::Speed => "speed".into(),
+                crate::spec::ScenarioKind::Harmonic => "harmonic".into(),
+            },
+            fingerprint,
+            spec,
+            sweep,
+            mode: plan.mode.name().to_string(),
+            seed: plan.base.seed,
+            draws: plan.draws,
+            samples: plan.samples,
+            cells: plan.cells,
+            axes,
+            metrics: metrics.iter().map(|s| s.to_string()).collect(),
+            instances: plan.total,
+            state: "running".into(),
+            ..Default::default()
+        })
+    }
+
+    /// Axis columns.
+    pub fn axis_names(&self) -> Vec<String> {
+        self.axes.iter().map(|a| a.key.clone()).collect()
+    }
+
+    /// Grid axis columns (the default grouping of the statistics).
+    pub fn grid_axes(&self) -> Vec<String> {
+        self.axes
+            .iter()
+            .filter(|a| a.kind == "grid")
+            .map(|a| a.key.clone())
+            .collect()
+    }
+
+    /// Reads `dir/manifest.json`.
+    pub fn read(dir: &Path) -> Result<Manifest> {
+        let path = dir.join("manifest.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| PrsmError::Io {
+            path: path.display().to_string(),
+            source: e,
+        })?;
+        serde_json::from_str(&text).map_err(|e| PrsmError::Spec {
+            path: path.display().to_string(),
+            message: format!("not a prsm manifest: {e}"),
+        })
+    }
+
+    /// Writes `dir/manifest.json` (through a temporary file and a rename, so it is never torn).
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        let path = dir.join("manifest.json");
+        let tmp = dir.join(".manifest.json.tmp");
+        let io = |e| PrsmError::Io {
+            path: path.display().to_string(),
+            source: e,
+        };
+        let text = serde_json::to_string_pretty(self).map_err(|e| json_err("manifest", e))?;
+        std::fs::write(&tmp, text + "\n").map_err(io)?;
+        std::fs::rename(&tmp, &path).map_err(io)
+    }
+}
+
+fn json_err(what: &str, e: serde_json::Error) -> PrsmError {
+    PrsmError::Io {
+        path: what.into(),
+        source: std::io::Error::other(e.to_string()),
+    }
+}
+
+/// Peak resident set size of this process (VmHWM in /proc/self/status), KiB; `None` off Linux.
+pub fn peak_rss_kib() -> Option<u64> {
+    proc_status_kib("VmHWM:")
+}
+
+/// Current resident set size (VmRSS), KiB.
+pub fn rss_kib() -> Option<u64> {
+    proc_status_kib("VmRSS:")
+}
+
+fn proc_status_kib(field: &str) -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    s.lines()
+        .find(|l| l.starts_with(field))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+/// Memory the system can still hand out (MemAvailable in /proc/meminfo), bytes.
+pub fn available_memory() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let kib: u64 = s
+        .lines()
+        .find(|l| l.starts_with("MemAvailable:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()?;
+    Some(kib * 1024)
+}

@@ -1,0 +1,482 @@
+//! Sweep axes: which spec key an axis sets, and the values it takes.
+//!
+//! An axis may name any numeric key of `[model]`, or of the scenario's own section (`[speed]` or
+//! `[harmonic]`), bare (`frequency`) or qualified (`harmonic.frequency`). Its values are a list,
+//! a log- or linear-spaced range (grids), or a distribution (monte-carlo and lhs).
+
+use super::sampling::normal_quantile;
+use crate::error::{PrsmError, Result};
+use crate::model::params::unknown_key;
+use crate::model::{Params, PARAMS};
+use crate::scenario::{HarmonicCase, SpeedCase};
+use crate::spec::ScenarioKind;
+use serde::Serialize;
+use toml::Value;
+
+/// Numeric `[speed]` keys an axis may set.
+pub const SPEED_AXIS_KEYS: &[&str] = &["omega", "ramp_time", "load", "duration"];
+/// Numeric `[harmonic]` keys an axis may set.
+pub const HARMONIC_AXIS_KEYS: &[&str] = &[
+    "load_amplitude",
+    "frequency",
+    "settle_cycles",
+    "measure_cycles",
+];
+/// `[harmonic]` keys that take integers.
+const HARMONIC_INTEGER_KEYS: &[&str] = &["settle_cycles", "measure_cycles"];
+
+/// The spec section an axis writes into.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Section {
+    /// `[model]`.
+    Model,
+    /// `[speed]`.
+    Speed,
+    /// `[harmonic]`.
+    Harmonic,
+}
+
+impl Section {
+    /// Section name as in the spec.
+    pub fn name(self) -> &'static str {
+        match self {
+            Section::Model => "model",
+            Section::Speed => "speed",
+            Section::Harmonic => "harmonic",
+        }
+    }
+}
+
+/// A key an axis can set: its section, its bare name, and whether it takes integers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct AxisKey {
+    /// Section the key lives in.
+    pub section: Section,
+    /// Bare key, as written in the section and in CSV headers.
+    pub name: &'static str,
+    /// True for integer keys (rollers, threads, starts, cycles).
+    pub integer: bool,
+}
+
+/// Every key an axis may name for `scenario`, `[model]` first.
+pub fn sweepable_keys(scenario: ScenarioKind) -> Vec<AxisKey> {
+    let mut keys: Vec<AxisKey> = PARAMS
+        .iter()
+        .map(|p| AxisKey {
+            section: Section::Model,
+            name: p.key,
+            integer: p.integer,
+        })
+        .collect();
+    match scenario {
+        ScenarioKind::Speed => keys.extend(SPEED_AXIS_KEYS.iter().map(|k| AxisKey {
+            section: Section::Speed,
+            name: k,
+            integer: false,
+        })),
+        ScenarioKind::Harmonic => keys.extend(HARMONIC_AXIS_KEYS.iter().map(|k| AxisKey {
+            section: Section::Harmonic,
+            name: k,
+            integer: HARMONIC_INTEGER_KEYS.contains(k),
+        })),
+    }
+    keys
+}
+
+/// Resolves an axis name (bare or `section.key`) for `scenario`, or says what is wrong with it:
+/// the nearest valid key for a typo, the right scenario for a key of the other one.
+pub fn resolve_key(scenario: ScenarioKind, raw: &str) -> Result<AxisKey> {
+    let keys = sweepable_keys(scenario);
+    let (section, bare) = match raw.split_once('.') {
+        Some((s, k)) => (Some(s), k),
+        None => (None, raw),
+    };
+    if let Some(k) = keys
+        .iter()
+        .find(|k| k.name == bare && section.is_none_or(|s| s == k.section.name()))
+    {
+        return Ok(*k);
+    }
+    let other = match scenario {
+        ScenarioKind::Speed => ("harmonic", HARMONIC_AXIS_KEYS),
+        ScenarioKind::Harmonic => ("speed", SPEED_AXIS_KEYS),
+    };
+    if other.1.contains(&bare) && section.is_none_or(|s| s == other.0) {
+        return Err(PrsmError::invalid(
+            format!("sweep.axes.{raw}"),
+            format!(
+                "is a [{}] key, which has no effect in a {} scenario",
+                other.0,
+                scenario_name(scenario)
+            ),
+            raw,
+        ));
+    }
+    let names: Vec<String> = keys.iter().map(|k| k.name.to_string()).collect();
+    let mut e = unknown_key("sweep.axes", raw, names.iter().map(String::as_str));
+    if let PrsmError::InvalidParameter { rule, .. } = &mut e {
+        rule.push_str(" (an axis names a numeric [model] or [");
+        rule.push_str(match scenario {
+            ScenarioKind::Speed => "speed",
+            ScenarioKind::Harmonic => "harmonic",
+        });
+        rule.push_str("] key)");
+    }
+    Err(e)
+}
+
+fn scenario_name(s: ScenarioKind) -> &'static str {
+    match s {
+        ScenarioKind::Speed => "speed",
+        ScenarioKind::Harmonic => "harmonic",
+    }
+}
+
+/// The settings one axis value is written into.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// `[model]`.
+    pub model: Params,
+    /// `[speed]`.
+    pub speed: SpeedCase,
+    /// `[harmonic]`.
+    pub harmonic: HarmonicCase,
+}
+
+impl AxisKey {
+    /// Writes `value` into `s`. Integer keys must get integral values.
+    pub fn apply(&self, s: &mut Settings, value: f64) -> Result<()> {
+        if self.integer
+            && !(value.is_finite()
+                && value.fract() == 0.0
+                && value >= 0.0
+                && value <= u32::MAX as f64)
+        {
+            return Err(PrsmError::invalid(
+                self.qualified(),
+                "must be a non-negative integer",
+                value,
+            ));
+        }
+        match self.section {
+            Section::Model => s.model.set(self.name, value),
+            Section::Speed => {
+                let f = match self.name {
+                    "omega" => &mut s.speed.omega,
+                    "ramp_time" => &mut s.speed.ramp_time,
+                    "load" => &mut s.speed.load,
+                    "duration" => &mut s.speed.duration,
+                    other => unreachable!("speed key {other} is not sweepable"),
+                };
+                *f = value;
+                Ok(())
+            }
+            Section::Harmonic => {
+                match self.name {
+                    "load_amplitude" => s.harmonic.load_amplitude = value,
+                    "frequency" => s.harmonic.frequency = value,
+                    "settle_cycles" => s.harmonic.settle_cycles = value as u32,
+                    "measure_cycles" => s.harmonic.measure_cycles = value as u32,
+                    other => unreachable!("harmonic key {other} is not sweepable"),
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// `section.key`.
+    pub fn qualified(&self) -> String {
+        format!("{}.{}", self.section.name(), self.name)
+    }
+}
+
+/// A distribution a monte-carlo or lhs axis samples from.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Distribution {
+    /// `{ uniform = [lo, hi] }`: uniform on [lo, hi].
+    Uniform(f64, f64),
+    /// `{ normal = [mean, sd] }`: normal with that mean and standard deviation.
+    Normal(f64, f64),
+    /// `{ lognormal = [median, sigma] }`: exp of a normal with mean ln(median) and sd sigma.
+    Lognormal(f64, f64),
+}
+
+impl Distribution {
+    /// The value at probability `u` in (0, 1) (the inverse CDF).
+    pub fn quantile(&self, u: f64) -> f64 {
+        match *self {
+            Distribution::Uniform(lo, hi) => lo + u * (hi - lo),
+            Distribution::Normal(mean, sd) => mean + sd * normal_quantile(u),
+            Distribution::Lognormal(median, sigma) => median * (sigma * normal_quantile(u)).exp(),
+        }
+    }
+}
+
+/// The values of an axis.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AxisValues {
+    /// A grid axis: these values, in this order.
+    Grid(Vec<f64>),
+    /// A random axis (monte-carlo, lhs): one value per sample from this distribution.
+    Random(Distribution),
+}
+
+/// One axis of a sweep.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Axis {
+    /// The key it sets.
+    pub key: AxisKey,
+    /// Its values.
+    pub values: AxisValues,
+}
+
+impl Axis {
+    /// True for grid axes.
+    pub fn is_grid(&self) -> bool {
+        matches!(self.values, AxisValues::Grid(_))
+    }
+    /// Number of grid values (1 for a random axis).
+    pub fn len(&self) -> u64 {
+        match &self.values {
+            AxisValues::Grid(v) => v.len() as u64,
+            AxisValues::Random(_) => 1,
+        }
+    }
+    /// Never true: an empty axis is rejected when parsed.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+}
+
+const RANGE_KEYS: &[&str] = &["log", "linear", "n", "uniform", "normal", "lognormal"];
+
+fn num(key: &str, v: &Value) -> Result<f64> {
+    let x = match v {
+        Value::Float(f) => *f,
+        Value::Integer(i) => *i as f64,
+        other => {
+            return Err(PrsmError::invalid(
+                key,
+                format!("must be a number, found {}", other.type_str()),
+                other,
+            ))
+        }
+    };
+    if !x.is_finite() {
+        return Err(PrsmError::invalid(key, "must be finite", x));
+    }
+    Ok(x)
+}
+
+fn pair(key: &str, v: &Value) -> Result<(f64, f64)> {
+    match v.as_array().map(Vec::as_slice) {
+        Some([a, b]) => Ok((num(key, a)?, num(key, b)?)),
+        _ => Err(PrsmError::invalid(
+            key,
+            "must be a pair [a, b] of numbers",
+            v,
+        )),
+    }
+}
+
+/// Parses `[sweep.axes] raw = value` for a sweep whose mode allows distributions or not.
+pub fn parse_axis(
+    scenario: ScenarioKind,
+    raw: &str,
+    v: &Value,
+    random_allowed: bool,
+) -> Result<Axis> {
+    let key = resolve_key(scenario, raw)?;
+    let at = format!("sweep.axes.{raw}");
+    let values = match v {
+        Value::Array(items) => {
+            if items.is_empty() {
+                return Err(PrsmError::invalid(
+                    at,
+                    "is empty: give at least one value",
+                    "[]",
+                ));
+            }
+            let vals = items
+                .iter()
+                .map(|x| num(&at, x))
+                .collect::<Result<Vec<f64>>>()?;
+            AxisValues::Grid(vals)
+        }
+        Value::Table(t) => {
+            for k in t.keys() {
+                if !RANGE_KEYS.contains(&k.as_str()) {
+                    return Err(unknown_key(&at, k, RANGE_KEYS.iter().copied()));
+                }
+            }
+            let forms: Vec<&str> = ["log", "linear", "uniform", "normal", "lognormal"]
+                .into_iter()
+                .filter(|k| t.contains_key(*k))
+                .collect();
+            let form = match forms.as_slice() {
+                [one] => *one,
+                [] => {
+                    return Err(PrsmError::invalid(
+                        at,
+                        "needs one of log, linear (with n), uniform, normal, lognormal",
+                        v,
+                    ))
+                }
+                _ => {
+                    return Err(PrsmError::invalid(
+                        at,
+                        format!("gives {} forms; give exactly one", forms.join(" and ")),
+                        v,
+                    ))
+                }
+            };
+            let fk = format!("{at}.{form}");
+            let (a, b) = pair(&fk, &t[form])?;
+            match form {
+                "log" | "linear" => {
+                    let nk = format!("{at}.n");
+                    let n = match t.get("n") {
+                        Some(Value::Integer(n)) if *n >= 2 => *n as u64,
+                        Some(Value::Integer(n)) => {
+                            return Err(PrsmError::invalid(
+                                nk,
+                                "must be >= 2 (use a list for one value)",
+                                n,
+                            ))
+                        }
+                        Some(other) => {
+                            return Err(PrsmError::invalid(
+                                nk,
+                                format!("must be an integer, found {}", other.type_str()),
+                                other,
+                            ))
+                        }
+                        None => {
+                            return Err(PrsmError::invalid(
+                                nk,
+                                format!("is required with {form}"),
+                                "(missing)",
+                            ))
+                        }
+                    };
+                    if n > 100_000_000 {
+                        return Err(PrsmError::invalid(nk, "must be at most 1e8", n));
+                    }
+                    if b <= a {
+                        return Err(PrsmError::invalid(
+                            fk,
+                            format!("is empty or reversed: [{a:e}, {b:e}] needs a < b"),
+                            format!("[{a:e}, {b:e}]"),
+                        ));
+                    }
+                    if form == "log" && a <= 0.0 {
+                        return Err(PrsmError::invalid(
+                            fk,
+                            "must have both ends > 0 for a log range",
+                            a,
+                        ));
+                    }
+                    let vals: Vec<f64> = (0..n)
+                        .map(|i| {
+                            if i == n - 1 {
+                                b
+                            } else {
+                                let x = i as f64 / (n - 1) as f64;
+                                if form == "log" {
+                                    a * (b / a).powf(x)
+                                } else {
+                                    a + (b - a) * x
+                                }
+                            }
+                        })
+                        .collect();
+                    AxisValues::Grid(vals)
+                }
+                dist => {
+                    if t.contains_key("n") {
+                        return Err(PrsmError::invalid(
+                            format!("{at}.n"),
+                            "applies to log and linear ranges; a distribution gets one value per sample",
+                            &t["n"],
+                        ));
+                    }
+                    if !random_allowed {
+                        return Err(PrsmError::invalid(
+                            at,
+                            format!("a {dist} distribution needs sweep.mode = \"monte-carlo\" or \"lhs\""),
+                            dist,
+                        ));
+                    }
+                    let d = match dist {
+                        "uniform" if b > a => Distribution::Uniform(a, b),
+                        "uniform" => {
+                            return Err(PrsmError::invalid(
+                                fk,
+                                "is empty or reversed: needs lo < hi",
+                                format!("[{a:e}, {b:e}]"),
+                            ))
+                        }
+                        "normal" if b > 0.0 => Distribution::Normal(a, b),
+                        "normal" => {
+                            return Err(PrsmError::invalid(
+                                fk,
+                                "needs a standard deviation > 0: [mean, sd]",
+                                b,
+                            ))
+                        }
+                        _ if a > 0.0 && b > 0.0 => Distribution::Lognormal(a, b),
+                        _ => {
+                            return Err(PrsmError::invalid(
+                                fk,
+                                "needs [median, sigma] with median > 0 and sigma > 0",
+                                format!("[{a:e}, {b:e}]"),
+                            ))
+                        }
+                    };
+                    if key.integer {
+                        return Err(PrsmError::invalid(
+                            at,
+                            "is an integer key: give a list, not a distribution",
+                            dist,
+                        ));
+                    }
+                    AxisValues::Random(d)
+                }
+            }
+        }
+        other => {
+            return Err(PrsmError::invalid(
+                at,
+                format!(
+                "must be a list of values or a table such as {{ log = [a, b], n = N }}, found {}",
+                other.type_str()
+            ),
+                other,
+            ))
+        }
+    };
+    if let AxisValues::Grid(vals) = &values {
+        let mut sorted = vals.clone();
+        sorted.sort_by(f64::total_cmp);
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(PrsmError::invalid(
+                at,
+                "repeats a value: each value names one grid cell",
+                w[0],
+            ));
+        }
+        if key.integer {
+            if let Some(x) = vals.iter().find(|x| x.fract() != 0.0 || **x < 0.0) {
+                return Err(PrsmError::invalid(
+                    at,
+                    "is an integer key: every value must be a non-negative integer",
+                    x,
+                ));
+            }
+        }
+    }
+    Ok(Axis { key, values })
+}

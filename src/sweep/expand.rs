@@ -1,0 +1,481 @@
+//! Expansion of a `[sweep]` into instances, lazily: an instance is rebuilt from its id alone.
+//!
+//! # Expansion order (stable; instance ids depend on it)
+//!
+//! Axes are ordered by `sweep.order` when given, else alphabetically by key (TOML tables are
+//! unordered, so the file's order carries no meaning). Grid axes span the cells, the last grid
+//! axis varying fastest; monte-carlo and lhs add `samples` points per cell; each point is run for
+//! `draws` machining-error draws:
+//!
+//! ```text
+//! id   = (cell · samples + sample) · draws + draw
+//! cell = Σ_k i_k · Π_{j>k} n_j          (i_k: value index on grid axis k, n_j: its length)
+//! ```
+//!
+//! A random axis's value at `sample` depends only on (seed, axis key, sample), so it is the same in
+//! every cell (common random numbers across the grid axes too). The draw fixes ξ through
+//! [`crate::model::Clearances::drawn`], which depends only on (seed, draw, interface, roller,
+//! thread): the same draw is the same error pattern at every other axis value.
+
+use super::axes::{parse_axis, resolve_key, Axis, AxisValues, Settings};
+use super::sampling::{axis_key, uniform, Permutation};
+use crate::error::{PrsmError, Result};
+use crate::model::params::unknown_key;
+use crate::model::{Clearances, Derived};
+use crate::scenario::{Scenario, StepChoice};
+use crate::simulate::Instance;
+use crate::spec::{ScenarioKind, Spec};
+use serde::Serialize;
+use toml::Value;
+
+/// How a sweep spans its space.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    /// The Cartesian product of the grid axes.
+    Grid,
+    /// `samples` independent points, each random axis sampled from its distribution.
+    MonteCarlo,
+    /// `samples` Latin-hypercube points: each axis's range split in `samples` equal-probability
+    /// strata, each stratum hit exactly once.
+    Lhs,
+}
+
+impl Mode {
+    /// Name as in the spec.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Grid => "grid",
+            Mode::MonteCarlo => "monte-carlo",
+            Mode::Lhs => "lhs",
+        }
+    }
+}
+
+const SWEEP_KEYS: &[&str] = &["mode", "draws", "samples", "axes", "order"];
+
+/// Where an instance sits in the sweep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Location {
+    /// Grid cell.
+    pub cell: u64,
+    /// Sample within the cell (0 for grids).
+    pub sample: u64,
+    /// Machining-error draw.
+    pub draw: u64,
+}
+
+/// What a pass over every point found: the work and the step range.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PlanCheck {
+    /// Σ steps over every instance (draws included).
+    pub instance_steps: u64,
+    /// Smallest and largest step of any point, s.
+    pub dt_min: f64,
+    /// Largest step, s.
+    pub dt_max: f64,
+    /// Most steps of any instance.
+    pub steps_max: u64,
+}
+
+/// An expanded sweep: enough to build any instance from its id.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The spec the sweep varies (its `sweep` table removed).
+    pub base: Spec,
+    /// Mode.
+    pub mode: Mode,
+    /// Machining-error draws per point.
+    pub draws: u64,
+    /// Points per cell: `samples` for monte-carlo and lhs, 1 for grids.
+    pub samples: u64,
+    /// Axes in expansion order.
+    pub axes: Vec<Axis>,
+    /// Number of grid cells.
+    pub cells: u64,
+    /// Number of instances.
+    pub total: u64,
+    /// The `[sweep]` table as given (for the manifest).
+    pub original_sweep: Option<toml::Table>,
+    /// Stream keys of the axes (used by random axes).
+    keys: Vec<u64>,
+    /// Stratum permutations of the random axes (lhs).
+    perms: Vec<Option<Permutation>>,
+    /// The measured clearances, read once, when the spec gives `clearances_file`.
+    measured: Option<Clearances>,
+}
+
+fn positive_integer(key: &str, v: &Value) -> Result<u64> {
+    match v {
+        Value::Integer(i) if *i >= 1 => Ok(*i as u64),
+        Value::Integer(i) => Err(PrsmError::invalid(key, "must be >= 1", i)),
+        other => Err(PrsmError::invalid(
+            key,
+            format!("must be an integer, found {}", other.type_str()),
+            other,
+        )),
+    }
+}
+
+impl Plan {
+    /// Expands the spec's `[sweep]` (a spec without one is a single instance, draw 0).
+    pub fn new(spec: &Spec) -> Result<Plan> {
+        let mut base = spec.clone();
+        let original_sweep = base.sweep.take();
+        let table = original_sweep.clone().unwrap_or_default();
+        for k in table.keys() {
+            if !SWEEP_KEYS.contains(&k.as_str()) {
+                return Err(unknown_key("sweep", k, SWEEP_KEYS.iter().copied()));
+            }
+        }
+        let mode = match table.get("mode") {
+            None => Mode::Grid,
+            Some(Value::String(s)) => match s.as_str() {
+                "grid" => Mode::Grid,
+                "monte-carlo" => Mode::MonteCarlo,
+                "lhs" => Mode::Lhs,
+                other => {
+                    return Err(unknown_key(
+                        "sweep.mode",
+                        other,
+                        ["grid", "monte-carlo", "lhs"].into_iter(),
+                    )
+                    .with_rule("must be \"grid\", \"monte-carlo\" or \"lhs\"", other))
+                }
+            },
+            Some(other) => {
+                return Err(PrsmError::invalid(
+                    "sweep.mode",
+                    format!("must be a string, found {}", other.type_str()),
+                    other,
+                ))
+            }
+        };
+        let draws = table
+            .get("draws")
+            .map(|v| positive_integer("sweep.draws", v))
+            .transpose()?
+            .unwrap_or(1);
+        let samples = match (mode, table.get("samples")) {
+            (Mode::Grid, _) => 1,
+            (_, Some(v)) => positive_integer("sweep.samples", v)?,
+            (_, None) => {
+                return Err(PrsmError::invalid(
+                    "sweep.samples",
+                    format!("is required with mode = \"{}\"", mode.name()),
+                    "(missing)",
+                ))
+            }
+        };
+        let random_allowed = mode != Mode::Grid;
+        let mut axes = Vec::new();
+        if let Some(v) = table.get("axes") {
+            let t = v.as_table().ok_or_else(|| {
+                PrsmError::invalid(
+                    "sweep.axes",
+                    format!("must be a table, found {}", v.type_str()),
+                    v,
+                )
+            })?;
+            for (raw, v) in t {
+                let axis = parse_axis(spec.scenario, raw, v, random_allowed)?;
+                if let Some(prev) = axes.iter().find(|a: &&Axis| a.key == axis.key) {
+                    return Err(PrsmError::invalid(
+                        format!("sweep.axes.{raw}"),
+                        format!(
+                            "sets the same key as another axis ({})",
+                            prev.key.qualified()
+                        ),
+                        raw,
+                    ));
+                }
+                axes.push(axis);
+            }
+        }
+        axes.sort_by(|a, b| a.key.name.cmp(b.key.name));
+        if let Some(v) = table.get("order") {
+            let arr = v.as_array().ok_or_else(|| {
+                PrsmError::invalid(
+                    "sweep.order",
+                    format!("must be an array of axis keys, found {}", v.type_str()),
+                    v,
+                )
+            })?;
+            let mut ordered = Vec::with_capacity(axes.len());
+            for item in arr {
+                let raw = item.as_str().ok_or_else(|| {
+                    PrsmError::invalid("sweep.order", "must hold axis keys as strings", item)
+                })?;
+                let key = resolve_key(spec.scenario, raw).map_err(|_| {
+                    unknown_key("sweep.order", raw, axes.iter().map(|a| a.key.name))
+                })?;
+                let pos = axes.iter().position(|a| a.key == key).ok_or_else(|| {
+                    PrsmError::invalid(
+                        format!("sweep.order.{raw}"),
+                        "names no axis of [sweep.axes]",
+                        raw,
+                    )
+                })?;
+                ordered.push(axes.remove(pos));
+            }
+            if let Some(left) = axes.first() {
+                return Err(PrsmError::invalid(
+                    "sweep.order",
+                    format!("must list every axis; `{}` is missing", left.key.name),
+                    left.key.name,
+                ));
+            }
+            axes = ordered;
+        }
+        if random_allowed && samples > 1 && !axes.iter().any(|a| !a.is_grid()) {
+            return Err(PrsmError::invalid(
+                "sweep.axes",
+                format!(
+                    "mode = \"{}\" needs at least one uniform, normal or lognormal axis",
+                    mode.name()
+                ),
+                "(none)",
+            ));
+        }
+        let cells = axes
+            .iter()
+            .try_fold(1u64, |acc, a| acc.checked_mul(a.len()));
+        let total = cells
+            .and_then(|c| c.checked_mul(samples))
+            .and_then(|p| p.checked_mul(draws));
+        let (cells, total) = match (cells, total) {
+            (Some(c), Some(t)) => (c, t),
+            _ => {
+                return Err(PrsmError::invalid(
+                    "sweep",
+                    "is too large: the instance count overflows 64 bits",
+                    axes.iter()
+                        .map(|a| a.len().to_string())
+                        .collect::<Vec<_>>()
+                        .join(" x "),
+                ))
+            }
+        };
+        let measured = match &base.clearances_file {
+            Some(_) => {
+                if let Some(a) = axes.iter().find(|a| {
+                    matches!(a.key.name, "clearance" | "error_sd" | "rollers" | "threads")
+                }) {
+                    return Err(PrsmError::invalid(
+                        format!("sweep.axes.{}", a.key.name),
+                        "has no effect with model.clearances_file (the measured clearances replace the drawn ones)",
+                        a.key.name,
+                    ));
+                }
+                if draws > 1 {
+                    return Err(PrsmError::invalid(
+                        "sweep.draws",
+                        "must be 1 with model.clearances_file (every draw would repeat the measured clearances)",
+                        draws,
+                    ));
+                }
+                Some(base.clearances(&base.model, 0)?)
+            }
+            None => None,
+        };
+        let keys = axes
+            .iter()
+            .map(|a| axis_key(base.seed, a.key.name))
+            .collect::<Vec<_>>();
+        let perms = axes
+            .iter()
+            .zip(&keys)
+            .map(|(a, k)| {
+                (mode == Mode::Lhs && !a.is_grid()).then(|| Permutation::new(samples, *k))
+            })
+            .collect();
+        Ok(Plan {
+            base,
+            mode,
+            draws,
+            samples,
+            axes,
+            cells,
+            total,
+            original_sweep,
+            keys,
+            perms,
+            measured,
+        })
+    }
+
+    /// Where instance `id` sits.
+    pub fn locate(&self, id: u64) -> Location {
+        let draw = id % self.draws;
+        let point = id / self.draws;
+        Location {
+            cell: point / self.samples,
+            sample: point % self.samples,
+            draw,
+        }
+    }
+
+    /// The probability in (0, 1) that random axis `axis` maps to its value at `sample`:
+    /// a plain uniform for monte-carlo; `(stratum + uniform) / samples` for lhs.
+    pub fn unit(&self, axis: usize, sample: u64) -> f64 {
+        let u = uniform(self.keys[axis], sample);
+        match &self.perms[axis] {
+            Some(p) => (p.apply(sample) as f64 + u) / self.samples as f64,
+            None => u,
+        }
+    }
+
+    /// Axis values of the point (cell, sample), in axis order.
+    pub fn point_values(&self, cell: u64, sample: u64) -> Vec<f64> {
+        let mut idx = vec![0u64; self.axes.len()];
+        let mut rest = cell;
+        for (k, a) in self.axes.iter().enumerate().rev() {
+            if a.is_grid() {
+                idx[k] = rest % a.len();
+                rest /= a.len();
+            }
+        }
+        self.axes
+            .iter()
+            .enumerate()
+            .map(|(k, a)| match &a.values {
+                AxisValues::Grid(v) => v[idx[k] as usize],
+                AxisValues::Random(d) => d.quantile(self.unit(k, sample)),
+            })
+            .collect()
+    }
+
+    /// Axis values of instance `id`, in axis order.
+    pub fn values(&self, id: u64) -> Vec<f64> {
+        let l = self.locate(id);
+        self.point_values(l.cell, l.sample)
+    }
+
+    /// The settings of a point with these axis values.
+    fn settings(&self, values: &[f64]) -> Result<Settings> {
+        let mut s = Settings {
+            model: self.base.model.clone(),
+            speed: self.base.speed.clone(),
+            harmonic: self.base.harmonic.clone(),
+        };
+        for (a, v) in self.axes.iter().zip(values) {
+            a.key.apply(&mut s, *v)?;
+        }
+        Ok(s)
+    }
+
+    fn scenario(&self, s: &Settings) -> Scenario {
+        match self.base.scenario {
+            ScenarioKind::Speed => Scenario::Speed(s.speed.clone()),
+            ScenarioKind::Harmonic => Scenario::Harmonic(s.harmonic.clone()),
+        }
+    }
+
+    /// Instance `id`, with the spec's step choice.
+    pub fn instance(&self, id: u64) -> Result<Instance> {
+        self.instance_with_step(id, self.base.dt)
+    }
+
+    /// Instance `id` with the step choice `step` (the step check's dt/2 re-run uses this).
+    pub fn instance_with_step(&self, id: u64, step: StepChoice) -> Result<Instance> {
+        let loc = self.locate(id);
+        let s = self.settings(&self.point_values(loc.cell, loc.sample))?;
+        let clearances = match &self.measured {
+            Some(c) => c.clone(),
+            None => Clearances::drawn(&s.model, self.base.seed, loc.draw),
+        };
+        let scenario = self.scenario(&s);
+        let mut inst = Instance::new(s.model, clearances, scenario, step, self.base.rtol)?;
+        inst.probes = self.base.probes.clone();
+        inst.probe_samples = self.base.probe_samples;
+        Ok(inst)
+    }
+
+    /// Checks every point before any work starts (values out of range, too many steps), and
+    /// totals the work. The first bad point is reported with its axis values.
+    pub fn check(&self) -> Result<PlanCheck> {
+        let mut out = PlanCheck {
+            instance_steps: 0,
+            dt_min: f64::INFINITY,
+            dt_max: 0.0,
+            steps_max: 0,
+        };
+        for cell in 0..self.cells {
+            for sample in 0..self.samples {
+                let values = self.point_values(cell, sample);
+                let grid = self.settings(&values).and_then(|s| {
+                    s.model.validate()?;
+                    let sc = self.scenario(&s);
+                    sc.validate()?;
+                    sc.grid(&Derived::new(&s.model)?, self.base.dt)
+                });
+                let grid = grid.map_err(|e| self.point_error(cell, sample, &values, e))?;
+                out.instance_steps = out
+                    .instance_steps
+                    .saturating_add(grid.steps.saturating_mul(self.draws));
+                out.dt_min = out.dt_min.min(grid.dt);
+                out.dt_max = out.dt_max.max(grid.dt);
+                out.steps_max = out.steps_max.max(grid.steps);
+            }
+        }
+        Ok(out)
+    }
+
+    fn point_error(&self, cell: u64, sample: u64, values: &[f64], e: PrsmError) -> PrsmError {
+        let at: Vec<String> = self
+            .axes
+            .iter()
+            .zip(values)
+            .map(|(a, v)| format!("{} = {v:e}", a.key.name))
+            .collect();
+        let random: Vec<&str> = self
+            .axes
+            .iter()
+            .filter(|a| !a.is_grid())
+            .map(|a| a.key.name)
+            .collect();
+        let hint = if random.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " (random axes: {}; a distribution must stay inside the key's valid range)",
+                random.join(", ")
+            )
+        };
+        match e {
+            PrsmError::InvalidParameter { param, rule, value } => PrsmError::InvalidParameter {
+                param,
+                rule: format!(
+                    "{rule}; at sweep point {} ({}){hint}",
+                    cell * self.samples + sample,
+                    at.join(", ")
+                ),
+                value,
+            },
+            other => other,
+        }
+    }
+
+    /// Axis keys (CSV column names), in axis order.
+    pub fn axis_names(&self) -> Vec<&'static str> {
+        self.axes.iter().map(|a| a.key.name).collect()
+    }
+}
+
+trait WithRule {
+    fn with_rule(self, rule: &str, value: &str) -> PrsmError;
+}
+
+impl WithRule for PrsmError {
+    /// Keeps the suggestion of an unknown-key error and states the rule.
+    fn with_rule(self, rule: &str, value: &str) -> PrsmError {
+        match self {
+            PrsmError::InvalidParameter { rule: hint, .. } => PrsmError::invalid(
+                "sweep.mode",
+                format!("{rule}{}", hint.strip_prefix("unknown key").unwrap_or("")),
+                value,
+            ),
+            other => other,
+        }
+    }
+}
