@@ -368,3 +368,212 @@ fn rhs_parity_random_states() {
         worst.1
     );
 }
+
+#[test]
+fn gpu_against_reference_and_energy_residual() {
+    let Some(gpu) = engine(GpuConfig::default()) else {
+        return;
+    };
+    // Away from resonance: 200 Hz against the ~2.4 kHz torsional mode; the seed's speed case
+    // (62.8 rad/s against 1600 N), long enough for the friction to settle.
+    let mut sp = speed(imperfect(), 0.06);
+    if let Scenario::Speed(s) = &mut sp.scenario {
+        s.load = 1600.0;
+    }
+    let batch = vec![harmonic(imperfect(), (3, 2), 200.0), sp];
+    let g = run(&gpu, &batch);
+    let c32 = run(
+        &CpuEngine {
+            precision: Precision::F32,
+        },
+        &batch,
+    );
+    for (n, inst) in batch.iter().enumerate() {
+        let r = run_reference(inst).expect("reference runs");
+        let (gm, rm) = (&g[n].metrics, &r.metrics);
+        let keys = [
+            "dyn_stiffness",
+            "x_amp",
+            "delta_max",
+            "nut_velocity_ss",
+            "friction_ss",
+            "response_time",
+        ];
+        let gv: std::collections::HashMap<_, _> = gm.values().into_iter().collect();
+        for (k, want) in rm.values() {
+            if !keys.contains(&k) {
+                continue;
+            }
+            let got = gv[k];
+            let d = rel(got, want, 1e-30);
+            eprintln!(
+                "{:<9} {k:<16} gpu {got:>14.7e} reference {want:>14.7e} rel {d:.2e}",
+                inst.scenario.name()
+            );
+            assert!(
+                d <= REFERENCE_TOL,
+                "{}: {k} gpu {got:e} vs reference {want:e}: {d:e} > {REFERENCE_TOL:e}",
+                inst.scenario.name()
+            );
+        }
+        let (eg, ec) = (gm.energy_residual, c32[n].metrics.energy_residual);
+        eprintln!(
+            "{:<9} energy residual gpu {eg:.3e} cpu-f32 {ec:.3e} reference {:.3e}",
+            inst.scenario.name(),
+            rm.energy_residual
+        );
+        assert!(
+            eg < RESIDUAL_MAX,
+            "GPU energy residual {eg:e} >= {RESIDUAL_MAX:e}"
+        );
+        assert!(
+            eg <= RESIDUAL_RATIO * ec.max(1e-7),
+            "GPU residual {eg:e} more than {RESIDUAL_RATIO}x the CPU f32's {ec:e}"
+        );
+    }
+}
+
+/// Instances of one shape but different shaders (padded strides) may differ by the compiler's
+/// contraction choices only: a few f32 ulps, accumulated over the run.
+const MIXED_TOL: f64 = 1e-5;
+
+fn same_outcome(what: &str, got: &Outcome, want: &Outcome, tol: f64) {
+    assert_eq!(got.metrics.status, want.metrics.status, "{what}: status");
+    for ((k, g), (_, w)) in got.metrics.values().into_iter().zip(want.metrics.values()) {
+        let same = g == w || (g.is_nan() && w.is_nan());
+        // The energy residual is itself a rounding measure (E − E0 − W over A): compare it on
+        // the scale of the divergence threshold 1e-2, not relative to its own tiny value.
+        let floor = match k {
+            "energy_residual" => 1e-2,
+            "velocity_error" => 1.0,
+            _ => 1e-30,
+        };
+        let ok = if tol == 0.0 {
+            g.to_bits() == w.to_bits() || same
+        } else {
+            same || rel(g, w, floor) <= tol
+        };
+        assert!(ok, "{what}: {k} = {g:e}, expected {w:e}");
+    }
+    assert_eq!(
+        got.probes.channels, want.probes.channels,
+        "{what}: probe channels"
+    );
+    assert_eq!(got.probes.times, want.probes.times, "{what}: probe times");
+    for (c, (gv, wv)) in got
+        .probes
+        .values
+        .iter()
+        .zip(&want.probes.values)
+        .enumerate()
+    {
+        assert_eq!(gv.len(), wv.len(), "{what}: probe channel {c} length");
+        // Probe values cross zero: compare on the scale of the channel's largest magnitude.
+        let scale = wv.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (g, w) in gv.iter().zip(wv) {
+            let ok = if tol == 0.0 {
+                g.to_bits() == w.to_bits()
+            } else {
+                (g - w).abs() <= tol * scale
+            };
+            assert!(ok, "{what}: probe channel {c}: {g:e} vs {w:e}");
+        }
+    }
+}
+
+#[test]
+fn batching_beyond_dispatch_limit_is_invisible() {
+    let Some(small) = engine(GpuConfig {
+        max_batch: Some(16),
+        chunk_steps: 100,
+        ..GpuConfig::default()
+    }) else {
+        return;
+    };
+    let whole = engine(GpuConfig::default()).unwrap();
+    // 70 instances: not a multiple of the workgroup (64), more than 4 sub-batches of 16.
+    let batch: Vec<Instance> = (0..70)
+        .map(|k| {
+            let mut p = imperfect();
+            p.clearance = 0.01e-3 + 0.0003e-3 * k as f64;
+            let mut inst = harmonic(p, (2, 1), 180.0 + 3.0 * k as f64);
+            if k % 7 == 0 {
+                inst.probes = vec![Channel::NutDisplacement, Channel::EnergyResidual];
+                inst.probe_samples = 50 + k;
+            }
+            inst
+        })
+        .collect();
+    let a = run(&small, &batch);
+    let b = run(&whole, &batch);
+    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+        same_outcome(&format!("instance {k}"), x, y, 0.0);
+    }
+    // And in batches of 3.
+    for (c, chunk) in batch.chunks(3).enumerate().take(5) {
+        let o = run(&whole, chunk);
+        for (j, x) in o.iter().enumerate() {
+            same_outcome(
+                &format!("instance {} in a batch of 3", 3 * c + j),
+                x,
+                &b[3 * c + j],
+                0.0,
+            );
+        }
+    }
+}
+
+#[test]
+fn mixed_batch_matches_each_alone() {
+    let Some(grouped) = engine(GpuConfig::default()) else {
+        return;
+    };
+    let padded = engine(GpuConfig {
+        group_by_shape: false,
+        ..GpuConfig::default()
+    })
+    .unwrap();
+    let shape = |rollers: u32, threads: u32| Params {
+        rollers,
+        threads,
+        ..imperfect()
+    };
+    let mut batch = vec![
+        harmonic(shape(1, 4), (2, 1), 200.0),
+        harmonic(shape(3, 12), (1, 2), 300.0),
+        speed(shape(5, 20), 0.01),
+        harmonic(shape(8, 33), (2, 2), 250.0),
+        speed(shape(2, 7), 0.02),
+    ];
+    batch[1].probes = vec![Channel::ContactForceRn, Channel::NutVelocity];
+    batch[2].probes = vec![
+        Channel::InputTorque,
+        Channel::ScrewSpeed,
+        Channel::FrictionForce,
+    ];
+    // A run at 30x the stable step blows up: it must stop as nonfinite, the rest unaffected.
+    let mut blow = harmonic(shape(5, 20), (2, 1), 200.0);
+    blow.step = StepChoice::Fixed(1e-4);
+    batch.push(blow);
+    let alone: Vec<Outcome> = batch
+        .iter()
+        .map(|i| run(&grouped, std::slice::from_ref(i)).remove(0))
+        .collect();
+    assert_eq!(
+        alone[5].metrics.status,
+        prsm::observe::Status::Nonfinite,
+        "the blown-up run"
+    );
+    let cpu = run_rk4::<f32>(&batch[5]).unwrap();
+    assert_eq!(
+        cpu.metrics.status,
+        prsm::observe::Status::Nonfinite,
+        "the CPU twin blows up too"
+    );
+    let g = run(&grouped, &batch);
+    let p = run(&padded, &batch);
+    for (k, a) in alone.iter().enumerate() {
+        same_outcome(&format!("grouped {k}"), &g[k], a, 0.0);
+        same_outcome(&format!("padded {k}"), &p[k], a, MIXED_TOL);
+    }
+}

@@ -107,6 +107,9 @@ struct Prepared {
     probe_floats: u64,
 }
 
+/// What the kernel leaves for one instance: its tracker, final kernel state and probe block.
+type RawResult = (GpuTracker, Vec<f32>, Vec<f32>);
+
 /// gallivm's `LP_MAX_TGSI_LOOP_ITERATIONS`: iterations of all loops of one invocation together.
 const LLVMPIPE_LOOP_LIMIT: u64 = 65_535;
 /// Kept free of the budget (loops the bound does not count: the probe channel switch and the like).
@@ -505,7 +508,7 @@ impl GpuEngine {
         preps: &mut [&mut Prepared],
         r: usize,
         t: usize,
-    ) -> Result<Vec<(GpuTracker, Vec<f32>, Vec<f32>)>> {
+    ) -> Result<Vec<RawResult>> {
         let count = preps.len();
         let kl = KernelLayout { r };
         let ns = kl.len();
