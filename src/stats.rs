@@ -77,9 +77,9 @@ pub fn summarize(values: &mut Vec<f64>) -> Summary {
             ci95_hi: nan,
         };
     }
-    let mean = values.iter().sum::<f64>() / n as f64;
+    let mean = (compensated_sum(values.iter().copied()) / n as f64).clamp(values[0], values[n - 1]);
     let (std, half) = if n >= 2 {
-        let ss: f64 = values.iter().map(|v| (v - mean) * (v - mean)).sum();
+        let ss = compensated_sum(values.iter().map(|v| (v - mean) * (v - mean)));
         let std = (ss / (n - 1) as f64).sqrt();
         (std, student_t_975(n as u64 - 1) * std / (n as f64).sqrt())
     } else {
@@ -97,6 +97,21 @@ pub fn summarize(values: &mut Vec<f64>) -> Summary {
         ci95_lo: mean - half,
         ci95_hi: mean + half,
     }
+}
+
+/// Σ values with Neumaier's compensation: the mean of many equal values is that value.
+pub fn compensated_sum(values: impl Iterator<Item = f64>) -> f64 {
+    let (mut sum, mut c) = (0.0f64, 0.0f64);
+    for v in values {
+        let t = sum + v;
+        c += if sum.abs() >= v.abs() {
+            (sum - t) + v
+        } else {
+            (v - t) + sum
+        };
+        sum = t;
+    }
+    sum + c
 }
 
 /// Quantile `p` of a sorted, non-empty sample (type 7, see the module docs).

@@ -1,0 +1,423 @@
+//! `prsm run`, `merge`, `stats` and `validate` end to end on the cpu backend: byte-identical
+//! output for any thread count, batch size and sharding; resume after a stop; the step check's
+//! dt/2 re-run; and every bad input exits with code 2, names the key and writes nothing.
+
+use prsm::batch::CpuEngine;
+use prsm::spec::Spec;
+use prsm::sweep::{run_ids, Plan};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_prsm");
+
+/// 18 short harmonic instances; 2100 Hz is near the torsional resonance of this small screw,
+/// where the step check fires and the instance is re-run at dt/2.
+const SPEC: &str = r#"
+name = "det"
+scenario = "harmonic"
+seed = 3
+[model]
+threads = 4
+rollers = 2
+[harmonic]
+settle_cycles = 2
+measure_cycles = 1
+[output]
+probes = ["nut_displacement"]
+probe_samples = 3
+[sweep]
+mode = "grid"
+draws = 3
+[sweep.axes]
+frequency = [1000.0, 2100.0, 3000.0]
+error_sd = [0.0, 1.1e-6]
+"#;
+
+fn prsm(dir: &Path, args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .current_dir(dir)
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .output()
+        .expect("prsm runs")
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        text(&o.stdout),
+        text(&o.stderr)
+    );
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+fn setup(spec: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("spec.toml");
+    std::fs::write(&path, spec).unwrap();
+    (dir, path)
+}
+
+fn read(p: impl AsRef<Path>) -> Vec<u8> {
+    std::fs::read(p.as_ref()).unwrap_or_else(|e| panic!("{}: {e}", p.as_ref().display()))
+}
+
+fn run_cpu(dir: &Path, out: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "run",
+        "spec.toml",
+        "--backend",
+        "cpu",
+        "--quiet",
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    prsm(dir, &args)
+}
+
+#[test]
+fn cpu_output_is_identical_for_threads_batches_and_shards() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "a", &["--threads", "1", "--batch-size", "5"]));
+    ok(&run_cpu(d, "b", &["--threads", "2", "--batch-size", "7"]));
+    for k in 0..3 {
+        ok(&run_cpu(
+            d,
+            &format!("s{k}"),
+            &["--shard", &format!("{k}/3"), "--batch-size", "2"],
+        ));
+    }
+    ok(&prsm(
+        d,
+        &["merge", "s0", "s2", "s1", "--out", "m", "--quiet"],
+    ));
+    let a = read(d.join("a/instances.csv"));
+    assert_eq!(text(&a).lines().count(), 1 + 18);
+    assert_eq!(
+        a,
+        read(d.join("b/instances.csv")),
+        "1 vs 2 threads, batch 5 vs 7"
+    );
+    assert_eq!(
+        a,
+        read(d.join("m/instances.csv")),
+        "3 shards merged vs no sharding"
+    );
+    assert_ne!(a, read(d.join("s1/instances.csv")));
+    assert_eq!(read(d.join("a/probes.csv")), read(d.join("m/probes.csv")));
+    assert_eq!(read(d.join("a/summary.csv")), read(d.join("m/summary.csv")));
+    assert_eq!(
+        read(d.join("a/error_ratio.csv")),
+        read(d.join("b/error_ratio.csv"))
+    );
+    assert!(d.join("a/turning_points.csv").exists());
+    let m: serde_json::Value = serde_json::from_slice(&read(d.join("m/manifest.json"))).unwrap();
+    assert_eq!(m["state"], "complete");
+    assert_eq!(m["completed"], 18);
+    assert_eq!(m["merged_from"].as_array().unwrap().len(), 3);
+
+    // A merge that lacks a shard is refused.
+    let o = prsm(d, &["merge", "s0", "s1", "--out", "m2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("2/3"), "{}", text(&o.stderr));
+    assert!(!d.join("m2").exists());
+}
+
+#[test]
+fn resume_after_a_stop_equals_an_uninterrupted_run() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "full", &["--batch-size", "4"]));
+    let o = run_cpu(d, "part", &["--batch-size", "4", "--max-batches", "2"]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("--resume") && err.contains("after 8 of 18"),
+        "{err}"
+    );
+    let part = text(&read(d.join("part/instances.csv")));
+    assert_eq!(part.lines().count(), 1 + 8);
+    let m: serde_json::Value = serde_json::from_slice(&read(d.join("part/manifest.json"))).unwrap();
+    assert_eq!(m["state"], "interrupted");
+    // A row cut short by a kill mid-write is dropped and run again.
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(d.join("part/instances.csv"))
+        .unwrap();
+    std::io::Write::write_all(&mut f, b"8,2,0e0,1e3,o").unwrap();
+    drop(f);
+    // Without --resume (or --force) a non-empty directory is refused and left alone.
+    let o = run_cpu(d, "part", &["--batch-size", "4"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--resume"));
+    // Resume with another batch size: rows do not depend on it.
+    ok(&run_cpu(d, "part", &["--batch-size", "3", "--resume"]));
+    assert_eq!(
+        read(d.join("full/instances.csv")),
+        read(d.join("part/instances.csv"))
+    );
+    assert_eq!(
+        read(d.join("full/probes.csv")),
+        read(d.join("part/probes.csv"))
+    );
+    assert_eq!(
+        read(d.join("full/summary.csv")),
+        read(d.join("part/summary.csv"))
+    );
+    // --force replaces.
+    ok(&run_cpu(d, "part", &["--force"]));
+    assert_eq!(
+        read(d.join("full/instances.csv")),
+        read(d.join("part/instances.csv"))
+    );
+    // Resuming a directory of another sweep is refused.
+    std::fs::write(d.join("spec.toml"), SPEC.replace("seed = 3", "seed = 4")).unwrap();
+    let o = run_cpu(d, "part", &["--resume"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("another sweep"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn step_limited_instances_are_rerun_at_half_dt() {
+    let spec = Spec::parse(SPEC, "det", Path::new(".")).unwrap();
+    let plan = Plan::new(&spec).unwrap();
+    // error_sd = 0, frequency = 2100 Hz (cell 1), draw 0 is instance 3.
+    assert_eq!(plan.values(3), vec![0.0, 2100.0]);
+    let base = plan.instance(3).unwrap().grid().unwrap().dt;
+    let fin = run_ids(&plan, &CpuEngine::default(), &[0, 3], &|_| {}).unwrap();
+    assert!(!fin[0].rerun);
+    assert_eq!(
+        fin[0].outcome.metrics.dt,
+        plan.instance(0).unwrap().grid().unwrap().dt
+    );
+    assert!(
+        fin[1].rerun,
+        "the 2100 Hz instance must trip the step check"
+    );
+    assert_eq!(fin[1].outcome.metrics.dt, base / 2.0);
+}
+
+#[test]
+fn validate_and_stats() {
+    let spec = r#"
+name = "val"
+scenario = "harmonic"
+[model]
+threads = 4
+rollers = 2
+error_sd = 0.44e-6
+[harmonic]
+settle_cycles = 1
+measure_cycles = 1
+[sweep]
+draws = 2
+[sweep.axes]
+frequency = [300.0, 600.0, 1200.0]
+"#;
+    let (dir, _) = setup(spec);
+    let d = dir.path();
+    let o = prsm(
+        d,
+        &["validate", "spec.toml", "--sample", "3", "--backend", "cpu"],
+    );
+    ok(&o);
+    let out = text(&o.stdout);
+    assert!(
+        out.contains("dyn_stiffness") && out.contains("result: pass"),
+        "{out}"
+    );
+    // Exit 1 when a difference exceeds the tolerance.
+    let o = prsm(
+        d,
+        &[
+            "validate",
+            "spec.toml",
+            "--sample",
+            "2",
+            "--backend",
+            "cpu",
+            "--tolerance",
+            "0",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stdout));
+    assert!(text(&o.stdout).contains("FAIL"));
+
+    ok(&run_cpu(d, "r", &["--validate", "2"]));
+    let m: serde_json::Value = serde_json::from_slice(&read(d.join("r/manifest.json"))).unwrap();
+    assert_eq!(m["validation"]["instances"].as_array().unwrap().len(), 2);
+    assert!(m["peak_rss_kib"].as_u64().unwrap() > 0);
+
+    let o = prsm(
+        d,
+        &[
+            "stats",
+            "r",
+            "--metric",
+            "dyn_stiffness",
+            "--by",
+            "frequency",
+        ],
+    );
+    ok(&o);
+    assert!(text(&o.stdout).contains("dyn_stiffness"));
+    let by = text(&read(d.join("r/summary_by_frequency.csv")));
+    assert_eq!(by.lines().count(), 1 + 3);
+    assert!(
+        by.lines().nth(1).unwrap().contains(",dyn_stiffness,2,0,"),
+        "{by}"
+    );
+    ok(&prsm(d, &["stats", "r"]));
+    let o = prsm(d, &["stats", "r", "--metric", "dyn_stifness"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("did you mean `dyn_stiffness`"),
+        "{}",
+        text(&o.stderr)
+    );
+    let o = prsm(d, &["stats", "r", "--by", "frequncy"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--by"));
+}
+
+/// Runs `prsm run` on `spec` in a fresh directory; asserts exit code 2, that stderr names
+/// `key`, and that nothing but the spec (and any pre-existing `keep` file) is left there.
+fn bad(spec: &str, extra: &[&str], key: &str) {
+    let (dir, _) = setup(spec);
+    let d = dir.path();
+    std::fs::write(d.join("a-file"), "x").unwrap();
+    let mut args = vec!["run", "spec.toml", "--backend", "cpu"];
+    args.extend_from_slice(extra);
+    let o = prsm(d, &args);
+    let err = text(&o.stderr);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "case `{key}`: exit {:?}, stderr {err}",
+        o.status.code()
+    );
+    assert!(
+        err.contains(key),
+        "case `{key}`: stderr does not name it: {err}"
+    );
+    let mut left: Vec<String> = std::fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(
+        left,
+        vec!["a-file", "spec.toml"],
+        "case `{key}`: files were created"
+    );
+}
+
+const OK_HEAD: &str =
+    "name = \"bad\"\nscenario = \"harmonic\"\n[harmonic]\nsettle_cycles = 1\nmeasure_cycles = 1\n";
+
+#[test]
+fn bad_input_exits_2_names_the_key_and_writes_nothing() {
+    bad(
+        "scenario = \"harmonic\"\n[model]\nclearance = = 1\n",
+        &[],
+        "line 3, column",
+    );
+    bad(
+        &format!("{OK_HEAD}[model]\nclearence = 1e-5\n"),
+        &[],
+        "did you mean `clearance`",
+    );
+    bad(
+        &format!("{OK_HEAD}[model]\nclearance = \"big\"\n"),
+        &[],
+        "model.clearance",
+    );
+    bad(
+        &format!("{OK_HEAD}[model]\nclearance = -1e-5\n"),
+        &[],
+        "model.clearance",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep.axes]\nclearance = []\n"),
+        &[],
+        "sweep.axes.clearance",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep.axes]\nfrequency = {{ log = [5000.0, 50.0], n = 4 }}\n"),
+        &[],
+        "sweep.axes.frequency",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep.axes]\nfrequency = {{ linear = [50.0, 500.0], n = 1 }}\n"),
+        &[],
+        "sweep.axes.frequency.n",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep.axes]\nclearence = [1e-5]\n"),
+        &[],
+        "did you mean `clearance`",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep.axes]\nclearance = \"wide\"\n"),
+        &[],
+        "sweep.axes.clearance",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep.axes]\nclearance = [1e-5, -1e-5]\n"),
+        &[],
+        "model.clearance",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep]\nmode = \"lhs\"\nsamples = 0\n"),
+        &[],
+        "sweep.samples",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep]\nmode = \"montecarlo\"\n"),
+        &[],
+        "sweep.mode",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep]\ndraws = 1.5\n"),
+        &[],
+        "sweep.draws",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep]\nmode = \"monte-carlo\"\nsamples = 1000000000000000\n[sweep.axes]\nclearance = {{ uniform = [1e-5, 2e-5] }}\n"),
+        &[],
+        "too large for memory",
+    );
+    bad(
+        &format!("{OK_HEAD}[sweep]\nmode = \"monte-carlo\"\nsamples = 100\n[sweep.axes]\nerror_sd = {{ normal = [0.0, 1e-6] }}\n"),
+        &[],
+        "model.error_sd",
+    );
+    bad(OK_HEAD, &["--out", "a-file/sub"], "--out");
+    bad(OK_HEAD, &["--shard", "3/3"], "--shard");
+    bad(OK_HEAD, &["--shard", "auto"], "--shard auto");
+    // A non-empty output directory without --resume or --force.
+    let (dir, _) = setup(OK_HEAD);
+    std::fs::create_dir(dir.path().join("out")).unwrap();
+    std::fs::write(dir.path().join("out/notes.txt"), "mine").unwrap();
+    let o = prsm(
+        dir.path(),
+        &["run", "spec.toml", "--backend", "cpu", "--out", "out"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(text(&o.stderr).contains("--out"));
+    assert_eq!(
+        std::fs::read_dir(dir.path().join("out")).unwrap().count(),
+        1
+    );
+}
