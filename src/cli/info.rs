@@ -14,6 +14,10 @@ pub struct Args {
     /// Solve the static equilibrium under the spec's load and print the natural frequencies.
     #[arg(long)]
     modes: bool,
+    /// List the GPU adapters wgpu finds (also printed by a plain `prsm info`) and which one
+    /// `--backend auto` would take.
+    #[arg(long)]
+    adapters: bool,
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
@@ -23,7 +27,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     };
     let params = spec.as_ref().map_or_else(Params::default, |s| s.model.clone());
     let d = Derived::new(&params)?;
-    let show_model = a.model || !a.modes;
+    let show_model = a.model || !(a.modes || a.adapters);
     if show_model {
         println!("parameters");
         for p in PARAMS {
@@ -62,5 +66,32 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             println!("  {:>3} {:>14.3} Hz  {:<14} ({:.0} % of kinetic energy)", k + 1, m.frequency, m.body.to_string(), 100.0 * m.share);
         }
     }
+    if a.adapters || !(a.model || a.modes) {
+        print_adapters();
+    }
     Ok(0)
+}
+
+/// The adapters wgpu finds (honouring WGPU_BACKEND), their limits, and auto's choice.
+fn print_adapters() {
+    let list = prsm::gpu::list_adapters();
+    println!("GPU adapters (WGPU_BACKEND={})", std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "all".into()));
+    if list.is_empty() {
+        println!("  none found");
+    }
+    for ad in &list {
+        println!("  {} [{}, {}] {}", ad.name, ad.backend, ad.device_type, ad.driver);
+        println!(
+            "    max_storage_buffer_binding_size {} B, max_buffer_size {} B, workgroups/dim {}, invocations/workgroup {}, storage buffers/stage {}",
+            ad.max_storage_buffer_binding_size,
+            ad.max_buffer_size,
+            ad.max_workgroups_per_dimension,
+            ad.max_invocations_per_workgroup,
+            ad.max_storage_buffers_per_stage
+        );
+    }
+    match prsm::gpu::GpuContext::new(None) {
+        Ok(c) => println!("  --backend auto takes: gpu on {}", c.describe()),
+        Err(e) => println!("  --backend auto takes: cpu ({e})"),
+    }
 }
