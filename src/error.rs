@@ -81,13 +81,15 @@ impl PrsmError {
         }
     }
 
-    /// True for errors caused by user input (exit code 2 in the CLI).
+    /// True for errors caused by user input (exit code 2 in the CLI). File errors count: every
+    /// path the library opens was named by the user (a spec, a clearances file, an output dir).
     pub fn is_user_error(&self) -> bool {
         matches!(
             self,
             PrsmError::InvalidParameter { .. }
                 | PrsmError::Spec { .. }
                 | PrsmError::Clearances { .. }
+                | PrsmError::Io { .. }
         )
     }
 }

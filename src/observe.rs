@@ -323,6 +323,7 @@ impl Observer {
 
     /// Turns the tracked values into metrics. `window_integrals` are (∫v_N, ∫F_L, ∫T_S) over the
     /// window; `residual` the run's energy residual.
+    #[allow(clippy::too_many_arguments)] // every argument is one end-of-run quantity
     pub fn finish(
         &self,
         scenario: &Scenario,

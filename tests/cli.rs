@@ -77,6 +77,14 @@ fn malformed_toml_reports_line_and_column() {
 }
 
 #[test]
+fn a_missing_spec_file_is_bad_input_naming_the_path() {
+    let o = prsm(&["simulate", "no/such/spec.toml"]);
+    let (_, err) = text(&o);
+    assert_eq!(o.status.code(), Some(2), "exit code for a missing spec; stderr {err}");
+    assert!(err.contains("no/such/spec.toml"), "message names the path: {err}");
+}
+
+#[test]
 fn negative_clearance_is_rejected_naming_the_key() {
     let err = rejected("scenario = \"harmonic\"\n[model]\nclearance = -1e-5\n");
     assert!(err.contains("model.clearance"), "{err}");

@@ -171,6 +171,8 @@ impl Rkf45 {
 
     /// One trial step of size `h`; leaves the fifth-order result in `self.y5` and returns the
     /// scaled error norm (≤ 1 accepts).
+    // Index loops: each state i combines entries of several stage vectors.
+    #[allow(clippy::needless_range_loop)]
     fn attempt<S: System>(&mut self, sys: &mut S, t: f64, y: &[f64], h: f64) -> f64 {
         let n = y.len();
         for s in 0..6 {
@@ -205,6 +207,7 @@ impl Rkf45 {
     }
 
     /// A first step from the size of the derivative (Hairer–Wanner's heuristic, simplified).
+    #[allow(clippy::needless_range_loop)]
     fn initial_step<S: System>(&mut self, sys: &mut S, t: f64, y: &[f64], span: f64) -> f64 {
         sys.rhs(t, y, &mut self.tmp);
         self.stats.evaluations += 1;
