@@ -200,6 +200,22 @@ impl Table {
     pub fn column(&self, name: &str) -> Option<usize> {
         self.header.iter().position(|h| h == name)
     }
+
+    /// The rows whose column `name` equals `value` (all rows when there is no such column).
+    pub fn filter(&self, name: &str, value: &str) -> Table {
+        match self.column(name) {
+            Some(c) => Table {
+                header: self.header.clone(),
+                rows: self
+                    .rows
+                    .iter()
+                    .filter(|r| r[c] == value)
+                    .cloned()
+                    .collect(),
+            },
+            None => self.clone(),
+        }
+    }
 }
 
 /// Series of `y` against `x` from a wide table, one per distinct value of `group`, with an

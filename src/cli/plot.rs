@@ -69,39 +69,46 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         }
         s
     } else {
-        let summary = a.dir.join("summary.csv");
-        let mean = format!("{}_mean", a.y);
-        let from_summary = summary.exists() && Table::read(&summary)?.column(&mean).is_some();
-        if from_summary {
-            let t = Table::read(&summary)?;
-            let band = match &a.band {
-                Some(b) => {
-                    let (lo, hi) = b.split_once(',').ok_or_else(|| {
-                        UsageError(format!("--band {b}: expected two statistics, e.g. p05,p95"))
-                    })?;
-                    Some((
-                        format!("{}_{}", a.y, lo.trim()),
-                        format!("{}_{}", a.y, hi.trim()),
-                    ))
-                }
-                None => None,
-            };
-            series_from_table(
-                &t,
-                &a.x,
-                &mean,
-                a.group.as_deref(),
-                band.as_ref().map(|(l, h)| (l.as_str(), h.as_str())),
-            )?
+        // summary.csv is long: one row per (cell, metric) with columns mean, std, p05, ...
+        let summary_path = a.dir.join("summary.csv");
+        let summary = if summary_path.exists() {
+            Some(Table::read(&summary_path)?.filter("metric", &a.y))
         } else {
-            if a.band.is_some() {
-                return Err(UsageError(
-                    "--band needs summary.csv with statistics of the metric".into(),
-                )
-                .into());
+            None
+        };
+        match summary.filter(|t| !t.rows.is_empty() && t.column("mean").is_some()) {
+            Some(t) => {
+                let band = match &a.band {
+                    Some(b) => Some(b.split_once(',').ok_or_else(|| {
+                        UsageError(format!("--band {b}: expected two statistics, e.g. p05,p95"))
+                    })?),
+                    None => None,
+                };
+                let mut s = series_from_table(
+                    &t,
+                    &a.x,
+                    "mean",
+                    a.group.as_deref(),
+                    band.map(|(l, h)| (l.trim(), h.trim())),
+                )?;
+                if a.group.is_none() {
+                    for ser in &mut s {
+                        ser.label = format!("{} (mean)", a.y);
+                    }
+                }
+                s
             }
-            let t = Table::read(&a.dir.join("instances.csv"))?;
-            series_from_table(&t, &a.x, &a.y, a.group.as_deref(), None)?
+            None => {
+                if a.band.is_some() {
+                    return Err(UsageError(format!(
+                        "--band needs statistics of `{}` in summary.csv",
+                        a.y
+                    ))
+                    .into());
+                }
+                let t = Table::read(&a.dir.join("instances.csv"))?;
+                series_from_table(&t, &a.x, &a.y, a.group.as_deref(), None)?
+            }
         }
     };
     let fig = Figure {
