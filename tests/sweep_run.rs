@@ -421,3 +421,58 @@ fn bad_input_exits_2_names_the_key_and_writes_nothing() {
         1
     );
 }
+
+/// The same draw reaches every backend as the same error pattern: per draw, the backends agree
+/// on δ_max far more closely than the draws differ from each other.
+#[test]
+fn common_random_numbers_on_every_backend() {
+    use prsm::backend::{select, BackendKind};
+    use prsm::batch::ReferenceEngine;
+    let spec = r#"
+scenario = "harmonic"
+[model]
+error_sd = 1.1e-6
+[harmonic]
+settle_cycles = 2
+measure_cycles = 1
+[sweep]
+draws = 4
+"#;
+    let plan = Plan::new(&Spec::parse(spec, "crn", Path::new(".")).unwrap()).unwrap();
+    let ids: Vec<u64> = (0..4).collect();
+    let delta = |e: &dyn prsm::batch::Engine| -> Vec<f64> {
+        run_ids(&plan, e, &ids, &|_| {})
+            .unwrap()
+            .iter()
+            .map(|f| f.outcome.metrics.harmonic.unwrap().delta_max)
+            .collect()
+    };
+    let cpu = delta(&CpuEngine::default());
+    let mut others = vec![("reference", delta(&ReferenceEngine))];
+    match select(BackendKind::Gpu, None) {
+        Ok(gpu) => others.push(("gpu", delta(gpu.as_ref()))),
+        Err(e) if std::env::var("PRSM_REQUIRE_GPU").is_ok_and(|v| v == "1") => {
+            panic!("PRSM_REQUIRE_GPU=1: {e}")
+        }
+        Err(e) => eprintln!("skipping the gpu backend: {e}"),
+    }
+    // Backends agree on δ_max to 0.1 % here (observed: reference 5e-4, f32 GPU 2e-6), while the
+    // draws differ by 0.2 % to 4.5 %: a draw's pattern that changed on its way would show.
+    const BACKEND_TOL: f64 = 1e-3;
+    let spread = cpu.iter().cloned().fold(f64::MIN, f64::max)
+        / cpu.iter().cloned().fold(f64::MAX, f64::min)
+        - 1.0;
+    assert!(spread > 10.0 * BACKEND_TOL, "draws should differ: {cpu:?}");
+    for (name, v) in others {
+        eprintln!("δ_max per draw: cpu {cpu:?}, {name} {v:?}");
+        for d in 0..4 {
+            let rel = (v[d] / cpu[d] - 1.0).abs();
+            assert!(
+                rel < BACKEND_TOL,
+                "{name}, draw {d}: δ_max {} vs cpu {} ({rel:e})",
+                v[d],
+                cpu[d]
+            );
+        }
+    }
+}

@@ -209,7 +209,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         eprintln!("wrote {}: {}", out.display(), m.outputs.join(", "));
     }
     if let Some(v) = &report.validation {
-        print!("{}", v.table());
+        super::stats::print_out(&v.table());
         if !v.pass {
             return Ok(1);
         }

@@ -1,7 +1,6 @@
 //! `prsm stats`: prints the statistics of a run directory again and writes them as CSV.
 
 use prsm::model::params::unknown_key;
-use prsm::output::csv::num;
 use prsm::output::{tables, Manifest};
 use std::path::PathBuf;
 
@@ -47,8 +46,9 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         a.metric.clone()
     };
     let t = tables::compute(&a.dir.join("instances.csv"), &axes, &by, &metrics)?;
+    let mut o = String::new();
     if m.state != "complete" {
-        println!(
+        o += &format!(
             "note: {} is {} ({} of {} instances): statistics of the finished ones",
             a.dir.display(),
             m.state,
@@ -69,7 +69,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         .iter()
         .map(|r| {
             let s = &r.summary;
-            let mut f = r.key.clone();
+            let mut f: Vec<String> = r.key.iter().map(|k| short(k)).collect();
             f.push(r.metric.clone());
             f.push(r.summary.n.to_string());
             f.extend(
@@ -80,10 +80,10 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             f
         })
         .collect();
-    print_table(&header, &rows);
+    print_table(&mut o, &header, &rows);
     if let Some(tp) = &t.turning {
-        println!(
-            "\nturning point of mean {} over frequency:",
+        o += &format!(
+            "\nturning point of mean {} over frequency:\n",
             tables::TURNING_METRIC
         );
         let mut h = t.turning_axes.clone();
@@ -91,7 +91,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         let rows: Vec<Vec<String>> = tp
             .iter()
             .map(|r| {
-                let mut f = r.key.clone();
+                let mut f: Vec<String> = r.key.iter().map(|k| short(k)).collect();
                 match &r.point {
                     Some(p) => f.extend([
                         p.kind.name().to_string(),
@@ -103,17 +103,17 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                 f
             })
             .collect();
-        print_table(&h, &rows);
+        print_table(&mut o, &h, &rows);
     }
     if let Some(er) = &t.error_ratio {
-        println!("\nδ_e,max / δ_max paired by draw with the error-free run:");
+        o += "\nδ_e,max / δ_max paired by draw with the error-free run:\n";
         let mut h = by.clone();
         h.extend(["n", "mean", "std", "p05", "p50", "p95"].map(String::from));
         let rows: Vec<Vec<String>> = er
             .iter()
             .map(|r| {
                 let s = &r.summary;
-                let mut f = r.key.clone();
+                let mut f: Vec<String> = r.key.iter().map(|k| short(k)).collect();
                 f.push(s.n.to_string());
                 f.extend(
                     [s.mean, s.std, s.p05, s.p50, s.p95]
@@ -123,7 +123,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                 f
             })
             .collect();
-        print_table(&h, &rows);
+        print_table(&mut o, &h, &rows);
     }
     // Write.
     let written = if custom {
@@ -147,12 +147,33 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             .map(|f| a.dir.join(f).display().to_string())
             .collect()
     };
-    println!("\nwrote {}", written.join(", "));
-    let _ = num; // numbers in files use the run's format
+    o += &format!("\nwrote {}\n", written.join(", "));
+    print_out(&o);
     Ok(0)
 }
 
-fn print_table(header: &[String], rows: &[Vec<String>]) {
+/// An axis value for the eye: six significant digits (the CSV files keep every digit).
+fn short(v: &str) -> String {
+    match v.parse::<f64>() {
+        Ok(x) if x.is_finite() => {
+            let s = format!("{x:.5e}");
+            match s.split_once('e') {
+                Some((m, e)) => {
+                    let m = if m.contains('.') {
+                        m.trim_end_matches('0').trim_end_matches('.')
+                    } else {
+                        m
+                    };
+                    format!("{m}e{e}")
+                }
+                None => s,
+            }
+        }
+        _ => v.to_string(),
+    }
+}
+
+fn print_table(o: &mut String, header: &[String], rows: &[Vec<String>]) {
     let mut w: Vec<usize> = header.iter().map(|h| h.len()).collect();
     for r in rows.iter().take(MAX_PRINTED_ROWS) {
         for (i, f) in r.iter().enumerate() {
@@ -166,11 +187,20 @@ fn print_table(header: &[String], rows: &[Vec<String>]) {
             .collect::<Vec<_>>()
             .join("  ")
     };
-    println!("{}", line(header));
+    *o += &line(header);
+    o.push('\n');
     for r in rows.iter().take(MAX_PRINTED_ROWS) {
-        println!("{}", line(r));
+        *o += &line(r);
+        o.push('\n');
     }
     if rows.len() > MAX_PRINTED_ROWS {
-        println!("… {} more rows in the CSV", rows.len() - MAX_PRINTED_ROWS);
+        *o += &format!("… {} more rows in the CSV\n", rows.len() - MAX_PRINTED_ROWS);
     }
+}
+
+/// Writes `text` to stdout; a closed pipe (`prsm stats … | head`) ends the output quietly.
+pub fn print_out(text: &str) {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    let _ = out.write_all(text.as_bytes()).and_then(|()| out.flush());
 }

@@ -49,7 +49,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let engine = select(a.backend, a.adapter.as_deref())?;
     let ids = spread_ids(Shard::default(), plan.total, a.sample);
     let report = validate(&plan, engine.as_ref(), &ids, a.tolerance)?;
-    print!("{}", report.table());
+    super::stats::print_out(&report.table());
     if let Some(p) = &a.json {
         std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n")?;
     }

@@ -522,6 +522,7 @@ pub fn execute(
     };
     pb.set_length(n_shard);
     pb.set_position(done);
+    pb.set_message("– instance-steps/s");
     let sim_start = Instant::now();
     let mut steps_run: u64 = 0;
     let mut batches: u64 = 0;
