@@ -1,5 +1,30 @@
-//! Sweeps: axes and sampling, lazy expansion into instances, shards, the batch runner and the
-//! validation against the reference.
+//! Sweeps: axes and sampling, lazy expansion into instances, shards, the batch runner, the
+//! merge of shards and the validation against the reference.
+//!
+//! # The `[sweep]` section
+//!
+//! ```toml
+//! [sweep]
+//! mode = "grid"            # "grid" (default) | "monte-carlo" | "lhs"
+//! draws = 16               # machining-error draws per point (MODEL.md §10), default 1
+//! samples = 1000           # points per grid cell, required for monte-carlo and lhs
+//! order = ["frequency", "clearance"]   # optional: axis order (default: alphabetical)
+//! [sweep.axes]             # any numeric [model] key, or a key of the scenario's section
+//! clearance = [1e-5, 2e-5, 3e-5]                    # a list
+//! frequency = { log = [50.0, 5000.0], n = 24 }      # n log-spaced values, both ends included
+//! load_amplitude = { linear = [1000.0, 16000.0], n = 8 }
+//! error_sd = { uniform = [0.0, 1.1e-6] }            # monte-carlo / lhs only
+//! roller_length = { normal = [0.045, 0.0005] }      # [mean, sd]
+//! damping_sr = { lognormal = [10.0, 0.5] }          # [median, sigma of ln x]
+//! ```
+//!
+//! Keys may be bare (`frequency`) or qualified (`harmonic.frequency`). Lists, `log` and `linear`
+//! make grid axes, whose Cartesian product is the set of cells; distributions make random axes,
+//! sampled `samples` times per cell (the same samples in every cell). Integer keys (`rollers`,
+//! `threads`, `settle_cycles`, …) take lists of integers only. Every point is checked before
+//! anything runs; a value outside a key's valid range is an error naming the key and the point.
+//! The expansion order and instance ids are documented in [`expand`]; statistics in
+//! [`crate::output::tables`] and [`crate::stats`].
 
 pub mod axes;
 pub mod expand;
