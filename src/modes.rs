@@ -98,7 +98,11 @@ pub fn equilibrium_unknowns(p: &Plant<f64>, load: f64) -> Result<DVector<f64>> {
             return Ok(u);
         }
         let step = jac.clone().lu().solve(&(-&r)).ok_or_else(|| {
-            PrsmError::invalid("speed.load", "static equilibrium: singular stiffness (an interface carries no thread)", load)
+            PrsmError::invalid(
+                "speed.load",
+                "static equilibrium: singular stiffness (an interface carries no thread)",
+                load,
+            )
         })?;
         // Backtracking keeps Newton from jumping across the clearance into the open region.
         let mut lambda = 1.0;
@@ -117,7 +121,11 @@ pub fn equilibrium_unknowns(p: &Plant<f64>, load: f64) -> Result<DVector<f64>> {
     if norm(&r) <= 1e-9 * scale {
         return Ok(u);
     }
-    Err(PrsmError::invalid("speed.load", "static equilibrium did not converge", load))
+    Err(PrsmError::invalid(
+        "speed.load",
+        "static equilibrium did not converge",
+        load,
+    ))
 }
 
 /// The equilibrium as a full state vector (velocities, bristles and bookkeeping zero).
@@ -211,19 +219,29 @@ pub fn modes(p: &Plant<f64>, load: f64) -> Result<(Vec<f64>, Vec<Mode>)> {
     let (m, k) = linearise(p, &y);
     let n = p.layout.rollers;
     let inv_sqrt = m.map(|v| 1.0 / v.sqrt());
-    let a = DMatrix::from_fn(k.nrows(), k.ncols(), |i, j| inv_sqrt[i] * k[(i, j)] * inv_sqrt[j]);
+    let a = DMatrix::from_fn(k.nrows(), k.ncols(), |i, j| {
+        inv_sqrt[i] * k[(i, j)] * inv_sqrt[j]
+    });
     let eig = SymmetricEigen::new(a);
     let mut out: Vec<Mode> = (0..eig.eigenvalues.len())
         .map(|c| {
             let v = eig.eigenvectors.column(c);
-            let (idx, share) = v.iter().enumerate().map(|(i, x)| (i, x * x)).fold((0, -1.0), |b, x| if x.1 > b.1 { x } else { b });
+            let (idx, share) = v
+                .iter()
+                .enumerate()
+                .map(|(i, x)| (i, x * x))
+                .fold((0, -1.0), |b, x| if x.1 > b.1 { x } else { b });
             let body = match idx {
                 0 => Body::ScrewTorsion,
                 1 => Body::ScrewAxial,
                 i if i == n + 2 => Body::Nut,
                 i => Body::Roller(i - 2),
             };
-            Mode { frequency: eig.eigenvalues[c].max(0.0).sqrt() / (2.0 * std::f64::consts::PI), body, share: share / v.norm_squared() }
+            Mode {
+                frequency: eig.eigenvalues[c].max(0.0).sqrt() / (2.0 * std::f64::consts::PI),
+                body,
+                share: share / v.norm_squared(),
+            }
         })
         .collect();
     out.sort_by(|a, b| a.frequency.total_cmp(&b.frequency));

@@ -56,9 +56,16 @@ impl Channel {
 
     /// Parses a channel name, naming the valid ones on failure.
     pub fn parse(s: &str) -> Result<Self> {
-        Channel::ALL.into_iter().find(|c| c.name() == s).ok_or_else(|| {
-            crate::model::params::unknown_key("output.probes", s, Channel::ALL.iter().map(|c| c.name()))
-        })
+        Channel::ALL
+            .into_iter()
+            .find(|c| c.name() == s)
+            .ok_or_else(|| {
+                crate::model::params::unknown_key(
+                    "output.probes",
+                    s,
+                    Channel::ALL.iter().map(|c| c.name()),
+                )
+            })
     }
 }
 
@@ -79,7 +86,11 @@ impl ProbeSchedule {
     /// A schedule of `samples` samples over a run of `steps` steps.
     pub fn new(samples: u32, steps: u64) -> Result<Self> {
         if !(2..=MAX_PROBE_SAMPLES).contains(&samples) {
-            return Err(PrsmError::invalid("output.probe_samples", format!("must lie in 2..={MAX_PROBE_SAMPLES}"), samples));
+            return Err(PrsmError::invalid(
+                "output.probe_samples",
+                format!("must lie in 2..={MAX_PROBE_SAMPLES}"),
+                samples,
+            ));
         }
         Ok(ProbeSchedule { samples, steps })
     }
@@ -237,7 +248,11 @@ pub struct Metrics {
 impl Metrics {
     /// (name, value) of every scalar metric, with the names of the spec (for tables, CSV, JSON).
     pub fn values(&self) -> Vec<(&'static str, f64)> {
-        let mut v = vec![("energy_residual", self.energy_residual), ("steps", self.steps as f64), ("dt", self.dt)];
+        let mut v = vec![
+            ("energy_residual", self.energy_residual),
+            ("steps", self.steps as f64),
+            ("dt", self.dt),
+        ];
         if let Some(h) = &self.harmonic {
             v.extend([
                 ("x_amp", h.x_amp),
@@ -290,7 +305,11 @@ impl Observer {
             friction_max: f64::NEG_INFINITY,
             friction_series: Vec::new(),
             keep_friction: matches!(scenario, Scenario::Speed(_)),
-            probes: ProbeSeries { channels: channels.to_vec(), times: vec![], values: vec![vec![]; channels.len()] },
+            probes: ProbeSeries {
+                channels: channels.to_vec(),
+                times: vec![],
+                values: vec![vec![]; channels.len()],
+            },
         }
     }
 
@@ -312,7 +331,12 @@ impl Observer {
         }
         if probe {
             self.probes.times.push(t);
-            for (c, vals) in self.probes.channels.iter().zip(self.probes.values.iter_mut()) {
+            for (c, vals) in self
+                .probes
+                .channels
+                .iter()
+                .zip(self.probes.values.iter_mut())
+            {
                 vals.push(s.channel(*c));
             }
             if self.keep_friction {
@@ -385,7 +409,8 @@ impl Observer {
 
     /// True when a penetration exceeded the step check (MODEL.md §11).
     pub fn step_limited(&self, grid: &Grid) -> bool {
-        self.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr || self.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
+        self.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr
+            || self.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
     }
 }
 

@@ -46,7 +46,14 @@ pub struct SpeedCase {
 
 impl Default for SpeedCase {
     fn default() -> Self {
-        SpeedCase { omega: 62.8, profile: Profile::Ramp, ramp_time: 0.01, load: 16000.0, duration: 0.2, initial: Initial::Rest }
+        SpeedCase {
+            omega: 62.8,
+            profile: Profile::Ramp,
+            ramp_time: 0.01,
+            load: 16000.0,
+            duration: 0.2,
+            initial: Initial::Rest,
+        }
     }
 }
 
@@ -66,7 +73,12 @@ pub struct HarmonicCase {
 
 impl Default for HarmonicCase {
     fn default() -> Self {
-        HarmonicCase { load_amplitude: 16000.0, frequency: 200.0, settle_cycles: 10, measure_cycles: 4 }
+        HarmonicCase {
+            load_amplitude: 16000.0,
+            frequency: 200.0,
+            settle_cycles: 10,
+            measure_cycles: 4,
+        }
     }
 }
 
@@ -112,7 +124,11 @@ pub fn auto_step(d: &Derived, load: f64) -> AutoStep {
     let k_sr = 1.5 * d.k_sr * ds_sr.sqrt();
     let k_rn = 1.5 * d.k_rn * ds_rn.sqrt();
     let omega_max = (d.threads as f64 * (k_sr + k_rn) / d.m_r).sqrt();
-    AutoStep { dt: 1.0 / omega_max, delta_star_sr: ds_sr, delta_star_rn: ds_rn }
+    AutoStep {
+        dt: 1.0 / omega_max,
+        delta_star_sr: ds_sr,
+        delta_star_rn: ds_rn,
+    }
 }
 
 /// The step grid of one run: every time is an integer step index times `dt`.
@@ -189,11 +205,19 @@ impl Scenario {
             }
             Scenario::Harmonic(h) => {
                 if !h.load_amplitude.is_finite() {
-                    return Err(PrsmError::invalid("harmonic.load_amplitude", "must be finite", h.load_amplitude));
+                    return Err(PrsmError::invalid(
+                        "harmonic.load_amplitude",
+                        "must be finite",
+                        h.load_amplitude,
+                    ));
                 }
                 finite_pos("harmonic.frequency", h.frequency)?;
                 if h.measure_cycles < 1 {
-                    return Err(PrsmError::invalid("harmonic.measure_cycles", "must be >= 1", h.measure_cycles));
+                    return Err(PrsmError::invalid(
+                        "harmonic.measure_cycles",
+                        "must be >= 1",
+                        h.measure_cycles,
+                    ));
                 }
             }
         }
@@ -206,7 +230,13 @@ impl Scenario {
         let dt0 = match choice {
             StepChoice::Auto => auto.dt,
             StepChoice::Fixed(dt) if dt.is_finite() && dt > 0.0 => dt,
-            StepChoice::Fixed(dt) => return Err(PrsmError::invalid("solver.dt", "must be \"auto\" or a finite step > 0 s", dt)),
+            StepChoice::Fixed(dt) => {
+                return Err(PrsmError::invalid(
+                    "solver.dt",
+                    "must be \"auto\" or a finite step > 0 s",
+                    dt,
+                ))
+            }
         };
         let grid = match self {
             Scenario::Speed(s) => {
@@ -282,13 +312,21 @@ impl Scenario {
 
     /// Drive at continuous time `t` with window weight `window` (reference path).
     pub fn drive(&self, t: f64, window: f64) -> Drive<f64> {
-        Drive { omega_in: self.omega_in(t), load: self.load(t), window }
+        Drive {
+            omega_in: self.omega_in(t),
+            load: self.load(t),
+            window,
+        }
     }
 
     /// Drive at time (k + c)·dt computed as the GPU kernel does, in precision `T`: time from the
     /// integer step index, the sine phase from k mod (steps per period) (MODEL.md §11).
     pub fn drive_at<T: Real>(&self, g: &Grid, k: u64, c: f64) -> Drive<T> {
-        let window = if k >= g.window_start { T::one() } else { T::zero() };
+        let window = if k >= g.window_start {
+            T::one()
+        } else {
+            T::zero()
+        };
         match self {
             Scenario::Speed(s) => {
                 let t = (T::c(k as f64) + T::c(c)) * T::c(g.dt);
@@ -299,12 +337,20 @@ impl Scenario {
                         T::c(s.omega) * x * x * (T::c(3.0) - T::c(2.0) * x)
                     }
                 };
-                Drive { omega_in: omega, load: T::c(s.load), window }
+                Drive {
+                    omega_in: omega,
+                    load: T::c(s.load),
+                    window,
+                }
             }
             Scenario::Harmonic(h) => {
                 let m = g.period_steps;
                 let phase = T::c(2.0 * PI) * (T::c((k % m) as f64) + T::c(c)) / T::c(m as f64);
-                Drive { omega_in: T::zero(), load: T::c(h.load_amplitude) * phase.sin(), window }
+                Drive {
+                    omega_in: T::zero(),
+                    load: T::c(h.load_amplitude) * phase.sin(),
+                    window,
+                }
             }
         }
     }

@@ -40,7 +40,13 @@ pub struct Instance {
 
 impl Instance {
     /// Validates and assembles an instance.
-    pub fn new(params: Params, clearances: Clearances, scenario: Scenario, step: StepChoice, rtol: f64) -> Result<Self> {
+    pub fn new(
+        params: Params,
+        clearances: Clearances,
+        scenario: Scenario,
+        step: StepChoice,
+        rtol: f64,
+    ) -> Result<Self> {
         let derived = Derived::new(&params)?;
         scenario.validate()?;
         if clearances.rollers != derived.rollers || clearances.threads != derived.threads {
@@ -53,7 +59,11 @@ impl Instance {
             });
         }
         if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
-            return Err(PrsmError::invalid("solver.rtol", "must lie in (0, 1)", rtol));
+            return Err(PrsmError::invalid(
+                "solver.rtol",
+                "must lie in (0, 1)",
+                rtol,
+            ));
         }
         let inst = Instance {
             params,
@@ -83,7 +93,9 @@ impl Instance {
     pub fn initial_state(&self) -> Result<Vec<f64>> {
         let plant = self.plant::<f64>()?;
         match &self.scenario {
-            Scenario::Speed(s) if s.initial == Initial::Equilibrium => crate::modes::equilibrium(&plant, s.load),
+            Scenario::Speed(s) if s.initial == Initial::Equilibrium => {
+                crate::modes::equilibrium(&plant, s.load)
+            }
             _ => Ok(vec![0.0; plant.layout.len()]),
         }
     }
@@ -98,7 +110,8 @@ impl Instance {
         let ell = auto.delta_star_sr.max(auto.delta_star_rn);
         let vel = ell / auto.dt;
         let l = crate::model::Layout::new(d.rollers);
-        let beta = self.params.friction_static * load / (d.rollers as f64 * self.params.bristle_stiffness);
+        let beta =
+            self.params.friction_static * load / (d.rollers as f64 * self.params.bristle_stiffness);
         (0..l.len())
             .map(|k| {
                 let scale = match k {
@@ -213,10 +226,25 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
     if status == Status::Ok && obs.step_limited(&grid) {
         status = Status::StepLimited;
     }
-    let q = [y[l.q_velocity()].f64(), y[l.q_friction()].f64(), y[l.q_torque()].f64()];
-    let mut metrics = obs.finish(&inst.scenario, &grid, inst.derived.a, q, residual, status, steps_done);
+    let q = [
+        y[l.q_velocity()].f64(),
+        y[l.q_friction()].f64(),
+        y[l.q_torque()].f64(),
+    ];
+    let mut metrics = obs.finish(
+        &inst.scenario,
+        &grid,
+        inst.derived.a,
+        q,
+        residual,
+        status,
+        steps_done,
+    );
     metrics.evaluations = 4 * steps_done + u64::from(status == Status::Ok);
-    Ok(Outcome { metrics, probes: obs.probes })
+    Ok(Outcome {
+        metrics,
+        probes: obs.probes,
+    })
 }
 
 /// θ_in at step `k` in precision `T` (closed form; the harmonic screw is held).
@@ -271,14 +299,24 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
     };
 
     let first = stops.iter().take_while(|s| s.0 == 0.0).map(|s| s.1).sum();
-    observe(0.0, &y, if t_window == 0.0 { 1.0 } else { 0.0 }, first, &mut obs);
+    observe(
+        0.0,
+        &y,
+        if t_window == 0.0 { 1.0 } else { 0.0 },
+        first,
+        &mut obs,
+    );
     let mut status = Status::Ok;
     let mut t0 = 0.0;
     for (t_a, t_b, window) in [(0.0, t_window, 0.0), (t_window, t_end, 1.0)] {
         if t_b <= t_a {
             continue;
         }
-        let seg: Vec<(f64, u32)> = stops.iter().copied().filter(|s| s.0 > t_a && s.0 <= t_b).collect();
+        let seg: Vec<(f64, u32)> = stops
+            .iter()
+            .copied()
+            .filter(|s| s.0 > t_a && s.0 <= t_b)
+            .collect();
         let times: Vec<f64> = seg.iter().map(|s| s.0).collect();
         let mut sys = |t: f64, y: &[f64], dy: &mut [f64]| {
             rhs(&plant, &scenario.drive(t, window), y, dy);
@@ -293,7 +331,9 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
                 status = Status::Nonfinite;
                 break;
             }
-            Err(e @ (PrsmError::StepUnderflow { .. } | PrsmError::StepLimit { .. })) => return Err(e),
+            Err(e @ (PrsmError::StepUnderflow { .. } | PrsmError::StepLimit { .. })) => {
+                return Err(e)
+            }
             Err(e) => return Err(e),
         }
         t0 = t_b;
@@ -304,8 +344,19 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
         (energy(&plant, &y) - e0 - y[l.work()]).abs() / y[l.abs_work()].max(ENERGY_FLOOR)
     };
     let q = [y[l.q_velocity()], y[l.q_friction()], y[l.q_torque()]];
-    let mut metrics = obs.finish(scenario, &grid, inst.derived.a, q, residual, status, solver.stats.accepted);
+    let mut metrics = obs.finish(
+        scenario,
+        &grid,
+        inst.derived.a,
+        q,
+        residual,
+        status,
+        solver.stats.accepted,
+    );
     metrics.evaluations = solver.stats.evaluations;
     metrics.rejected = solver.stats.rejected;
-    Ok(Outcome { metrics, probes: obs.probes })
+    Ok(Outcome {
+        metrics,
+        probes: obs.probes,
+    })
 }

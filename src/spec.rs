@@ -56,9 +56,23 @@ pub struct Spec {
     pub base_dir: PathBuf,
 }
 
-const TOP_KEYS: &[&str] = &["name", "scenario", "seed", "model", "speed", "harmonic", "solver", "output", "sweep"];
-const SPEED_KEYS: &[&str] = &["omega", "profile", "ramp_time", "load", "duration", "initial"];
-const HARMONIC_KEYS: &[&str] = &["load_amplitude", "frequency", "settle_cycles", "measure_cycles"];
+const TOP_KEYS: &[&str] = &[
+    "name", "scenario", "seed", "model", "speed", "harmonic", "solver", "output", "sweep",
+];
+const SPEED_KEYS: &[&str] = &[
+    "omega",
+    "profile",
+    "ramp_time",
+    "load",
+    "duration",
+    "initial",
+];
+const HARMONIC_KEYS: &[&str] = &[
+    "load_amplitude",
+    "frequency",
+    "settle_cycles",
+    "measure_cycles",
+];
 const SOLVER_KEYS: &[&str] = &["dt", "rtol"];
 const OUTPUT_KEYS: &[&str] = &["probes", "probe_samples"];
 
@@ -66,24 +80,44 @@ fn number(section: &str, key: &str, v: &Value) -> Result<f64> {
     match v {
         Value::Float(f) => Ok(*f),
         Value::Integer(i) => Ok(*i as f64),
-        other => Err(PrsmError::invalid(format!("{section}.{key}"), format!("must be a number, found {}", other.type_str()), other)),
+        other => Err(PrsmError::invalid(
+            format!("{section}.{key}"),
+            format!("must be a number, found {}", other.type_str()),
+            other,
+        )),
     }
 }
 
 fn integer(section: &str, key: &str, v: &Value, max: u64) -> Result<u64> {
     match v {
         Value::Integer(i) if *i >= 0 && (*i as u64) <= max => Ok(*i as u64),
-        Value::Integer(i) => Err(PrsmError::invalid(format!("{section}.{key}"), format!("must lie in 0..={max}"), i)),
-        other => Err(PrsmError::invalid(format!("{section}.{key}"), format!("must be an integer, found {}", other.type_str()), other)),
+        Value::Integer(i) => Err(PrsmError::invalid(
+            format!("{section}.{key}"),
+            format!("must lie in 0..={max}"),
+            i,
+        )),
+        other => Err(PrsmError::invalid(
+            format!("{section}.{key}"),
+            format!("must be an integer, found {}", other.type_str()),
+            other,
+        )),
     }
 }
 
 fn string<'a>(section: &str, key: &str, v: &'a Value) -> Result<&'a str> {
-    v.as_str().ok_or_else(|| PrsmError::invalid(format!("{section}.{key}"), format!("must be a string, found {}", v.type_str()), v))
+    v.as_str().ok_or_else(|| {
+        PrsmError::invalid(
+            format!("{section}.{key}"),
+            format!("must be a string, found {}", v.type_str()),
+            v,
+        )
+    })
 }
 
 fn table<'a>(key: &str, v: &'a Value) -> Result<&'a Table> {
-    v.as_table().ok_or_else(|| PrsmError::invalid(key, format!("must be a table, found {}", v.type_str()), v))
+    v.as_table().ok_or_else(|| {
+        PrsmError::invalid(key, format!("must be a table, found {}", v.type_str()), v)
+    })
 }
 
 fn check_keys(section: &str, t: &Table, valid: &[&str]) -> Result<()> {
@@ -98,11 +132,20 @@ fn check_keys(section: &str, t: &Table, valid: &[&str]) -> Result<()> {
 impl Spec {
     /// Reads and parses the spec at `path`.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| PrsmError::Io { path: path.display().to_string(), source: e })?;
-        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "prsm".into());
+        let text = std::fs::read_to_string(path).map_err(|e| PrsmError::Io {
+            path: path.display().to_string(),
+            source: e,
+        })?;
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "prsm".into());
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Self::parse(&text, &stem, &base).map_err(|e| match e {
-            PrsmError::Spec { message, .. } => PrsmError::Spec { path: path.display().to_string(), message },
+            PrsmError::Spec { message, .. } => PrsmError::Spec {
+                path: path.display().to_string(),
+                message,
+            },
             other => other,
         })
     }
@@ -135,12 +178,22 @@ impl Spec {
         check_keys("spec", &root, TOP_KEYS)?;
         let kind = match root.get("scenario") {
             None => {
-                return Err(PrsmError::invalid("scenario", "is required: \"speed\" or \"harmonic\"", "(missing)"));
+                return Err(PrsmError::invalid(
+                    "scenario",
+                    "is required: \"speed\" or \"harmonic\"",
+                    "(missing)",
+                ));
             }
             Some(v) => match string("spec", "scenario", v)? {
                 "speed" => ScenarioKind::Speed,
                 "harmonic" => ScenarioKind::Harmonic,
-                other => return Err(PrsmError::invalid("scenario", "must be \"speed\" or \"harmonic\"", other)),
+                other => {
+                    return Err(PrsmError::invalid(
+                        "scenario",
+                        "must be \"speed\" or \"harmonic\"",
+                        other,
+                    ))
+                }
             },
         };
         let mut spec = Spec::default_for(kind);
@@ -160,7 +213,11 @@ impl Spec {
                     continue;
                 }
                 if !PARAMS.iter().any(|p| p.key == k) {
-                    return Err(unknown_key("model", k, PARAMS.iter().map(|p| p.key).chain(["clearances_file"])));
+                    return Err(unknown_key(
+                        "model",
+                        k,
+                        PARAMS.iter().map(|p| p.key).chain(["clearances_file"]),
+                    ));
                 }
                 spec.model.set(k, number("model", k, v)?)?;
             }
@@ -179,14 +236,26 @@ impl Spec {
                         s.profile = match string("speed", k, v)? {
                             "step" => Profile::Step,
                             "ramp" => Profile::Ramp,
-                            o => return Err(PrsmError::invalid("speed.profile", "must be \"step\" or \"ramp\"", o)),
+                            o => {
+                                return Err(PrsmError::invalid(
+                                    "speed.profile",
+                                    "must be \"step\" or \"ramp\"",
+                                    o,
+                                ))
+                            }
                         }
                     }
                     "initial" => {
                         s.initial = match string("speed", k, v)? {
                             "rest" => Initial::Rest,
                             "equilibrium" => Initial::Equilibrium,
-                            o => return Err(PrsmError::invalid("speed.initial", "must be \"rest\" or \"equilibrium\"", o)),
+                            o => {
+                                return Err(PrsmError::invalid(
+                                    "speed.initial",
+                                    "must be \"rest\" or \"equilibrium\"",
+                                    o,
+                                ))
+                            }
                         }
                     }
                     _ => unreachable!("keys checked above"),
@@ -201,8 +270,12 @@ impl Spec {
                 match k.as_str() {
                     "load_amplitude" => h.load_amplitude = number("harmonic", k, v)?,
                     "frequency" => h.frequency = number("harmonic", k, v)?,
-                    "settle_cycles" => h.settle_cycles = integer("harmonic", k, v, 1_000_000)? as u32,
-                    "measure_cycles" => h.measure_cycles = integer("harmonic", k, v, 1_000_000)? as u32,
+                    "settle_cycles" => {
+                        h.settle_cycles = integer("harmonic", k, v, 1_000_000)? as u32
+                    }
+                    "measure_cycles" => {
+                        h.measure_cycles = integer("harmonic", k, v, 1_000_000)? as u32
+                    }
                     _ => unreachable!("keys checked above"),
                 }
             }
@@ -213,7 +286,13 @@ impl Spec {
             if let Some(v) = t.get("dt") {
                 spec.dt = match v {
                     Value::String(s) if s == "auto" => StepChoice::Auto,
-                    Value::String(s) => return Err(PrsmError::invalid("solver.dt", "must be \"auto\" or a step in seconds", s)),
+                    Value::String(s) => {
+                        return Err(PrsmError::invalid(
+                            "solver.dt",
+                            "must be \"auto\" or a step in seconds",
+                            s,
+                        ))
+                    }
                     v => StepChoice::Fixed(number("solver", "dt", v)?),
                 };
             }
@@ -225,8 +304,13 @@ impl Spec {
             let t = table("output", v)?;
             check_keys("output", t, OUTPUT_KEYS)?;
             if let Some(v) = t.get("probes") {
-                let arr = v.as_array().ok_or_else(|| PrsmError::invalid("output.probes", "must be an array of channel names", v))?;
-                spec.probes = arr.iter().map(|c| Channel::parse(string("output", "probes", c)?)).collect::<Result<_>>()?;
+                let arr = v.as_array().ok_or_else(|| {
+                    PrsmError::invalid("output.probes", "must be an array of channel names", v)
+                })?;
+                spec.probes = arr
+                    .iter()
+                    .map(|c| Channel::parse(string("output", "probes", c)?))
+                    .collect::<Result<_>>()?;
             }
             if let Some(v) = t.get("probe_samples") {
                 spec.probe_samples = integer("output", "probe_samples", v, u32::MAX as u64)? as u32;
@@ -276,7 +360,10 @@ fn format_toml_error(text: &str, e: &toml::de::Error) -> String {
             let before = &text[..span.start.min(text.len())];
             let line = before.matches('\n').count() + 1;
             let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-            format!("malformed TOML at line {line}, column {col}: {}", e.message())
+            format!(
+                "malformed TOML at line {line}, column {col}: {}",
+                e.message()
+            )
         }
         None => format!("malformed TOML: {}", e.message()),
     }

@@ -80,8 +80,15 @@ fn malformed_toml_reports_line_and_column() {
 fn a_missing_spec_file_is_bad_input_naming_the_path() {
     let o = prsm(&["simulate", "no/such/spec.toml"]);
     let (_, err) = text(&o);
-    assert_eq!(o.status.code(), Some(2), "exit code for a missing spec; stderr {err}");
-    assert!(err.contains("no/such/spec.toml"), "message names the path: {err}");
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "exit code for a missing spec; stderr {err}"
+    );
+    assert!(
+        err.contains("no/such/spec.toml"),
+        "message names the path: {err}"
+    );
 }
 
 #[test]

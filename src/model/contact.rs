@@ -41,7 +41,11 @@ pub struct FlankSum<T> {
 /// the order is fixed, so results stay deterministic). Mirrors `interface_sum` in the WGSL.
 #[inline(always)]
 pub fn interface_sum<T: Real>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> FlankSum<T> {
-    let mut s = FlankSum { force: T::zero(), magnitude: T::zero(), elastic: T::zero() };
+    let mut s = FlankSum {
+        force: T::zero(),
+        magnitude: T::zero(),
+        elastic: T::zero(),
+    };
     let az = z.abs();
     for &cj in clearances {
         if cj >= az {

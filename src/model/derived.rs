@@ -95,13 +95,18 @@ impl Derived {
         let d_s = p.screw_diameter;
         let k1 = PI * shear_modulus * d_s.powi(4) / (32.0 * p.screw_length);
         let k2 = PI * d_s * d_s * p.youngs_modulus / (4.0 * p.screw_length);
-        let m_s = p.screw_mass.unwrap_or(p.density * PI * d_s * d_s * p.screw_length / 4.0);
+        let m_s = p
+            .screw_mass
+            .unwrap_or(p.density * PI * d_s * d_s * p.screw_length / 4.0);
         let j_s = p.screw_inertia.unwrap_or(m_s * d_s * d_s / 8.0);
         let d_r = p.roller_diameter;
-        let m_r = p.roller_mass.unwrap_or(p.density * PI * d_r * d_r * p.roller_length / 4.0);
+        let m_r = p
+            .roller_mass
+            .unwrap_or(p.density * PI * d_r * d_r * p.roller_length / 4.0);
         let j_r = p.roller_inertia.unwrap_or(m_r * d_r * d_r / 8.0);
         let m_n = p.nut_mass.unwrap_or(
-            p.density * PI * (p.nut_outer_diameter.powi(2) - p.nut_diameter.powi(2)) * p.nut_length / 4.0,
+            p.density * PI * (p.nut_outer_diameter.powi(2) - p.nut_diameter.powi(2)) * p.nut_length
+                / 4.0,
         ) + p.payload_mass;
         let n_r = p.rollers as f64;
         let r_c = (d_s + d_r) / 2.0;

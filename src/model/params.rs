@@ -181,7 +181,11 @@ params! {
 }
 
 /// Error for a key that is not in `valid`, suggesting the nearest valid key.
-pub fn unknown_key<'a>(section: &str, key: &str, valid: impl Iterator<Item = &'a str>) -> PrsmError {
+pub fn unknown_key<'a>(
+    section: &str,
+    key: &str,
+    valid: impl Iterator<Item = &'a str>,
+) -> PrsmError {
     let nearest = valid
         .map(|k| (strsim::damerau_levenshtein(key, k), k))
         .min_by_key(|(d, _)| *d)
@@ -268,10 +272,18 @@ impl Params {
             }
         }
         if !(self.poisson_ratio > -1.0 && self.poisson_ratio < 0.5) {
-            return Err(rule("poisson_ratio", "must lie in (-1, 0.5)", self.poisson_ratio));
+            return Err(rule(
+                "poisson_ratio",
+                "must lie in (-1, 0.5)",
+                self.poisson_ratio,
+            ));
         }
         if !(self.flank_angle > 0.0 && self.flank_angle < 90.0) {
-            return Err(rule("flank_angle", "must lie in (0, 90) degrees", self.flank_angle));
+            return Err(rule(
+                "flank_angle",
+                "must lie in (0, 90) degrees",
+                self.flank_angle,
+            ));
         }
         if self.nut_outer_diameter <= self.nut_diameter {
             return Err(rule(
@@ -284,7 +296,9 @@ impl Params {
         if ((self.nut_diameter - d_n) / d_n).abs() > GEOMETRY_RTOL {
             return Err(rule(
                 "nut_diameter",
-                &format!("must equal screw_diameter + 2 roller_diameter = {d_n} (within 1e-9 relative)"),
+                &format!(
+                    "must equal screw_diameter + 2 roller_diameter = {d_n} (within 1e-9 relative)"
+                ),
                 self.nut_diameter,
             ));
         }
@@ -299,25 +313,49 @@ impl Params {
             }
             let starts = t.round() + 2.0;
             if self.screw_starts as f64 != starts {
-                return Err(rule("screw_starts", &format!("with roller_starts = 1 must equal t + 2 = {starts}"), self.screw_starts as f64));
+                return Err(rule(
+                    "screw_starts",
+                    &format!("with roller_starts = 1 must equal t + 2 = {starts}"),
+                    self.screw_starts as f64,
+                ));
             }
             if self.nut_starts as f64 != starts {
-                return Err(rule("nut_starts", &format!("with roller_starts = 1 must equal t + 2 = {starts}"), self.nut_starts as f64));
+                return Err(rule(
+                    "nut_starts",
+                    &format!("with roller_starts = 1 must equal t + 2 = {starts}"),
+                    self.nut_starts as f64,
+                ));
             }
         }
-        for (k, v) in [("screw_starts", self.screw_starts), ("roller_starts", self.roller_starts), ("nut_starts", self.nut_starts)] {
+        for (k, v) in [
+            ("screw_starts", self.screw_starts),
+            ("roller_starts", self.roller_starts),
+            ("nut_starts", self.nut_starts),
+        ] {
             if v < 1 {
                 return Err(rule(k, "must be >= 1", v as f64));
             }
         }
         if !(1..=MAX_THREADS).contains(&self.threads) {
-            return Err(rule("threads", &format!("must lie in 1..={MAX_THREADS} (the engine's compiled maximum)"), self.threads as f64));
+            return Err(rule(
+                "threads",
+                &format!("must lie in 1..={MAX_THREADS} (the engine's compiled maximum)"),
+                self.threads as f64,
+            ));
         }
         if !(1..=MAX_ROLLERS).contains(&self.rollers) {
-            return Err(rule("rollers", &format!("must lie in 1..={MAX_ROLLERS} (the engine's compiled maximum)"), self.rollers as f64));
+            return Err(rule(
+                "rollers",
+                &format!("must lie in 1..={MAX_ROLLERS} (the engine's compiled maximum)"),
+                self.rollers as f64,
+            ));
         }
         if self.friction_coulomb <= 0.0 {
-            return Err(rule("friction_coulomb", "must be > 0", self.friction_coulomb));
+            return Err(rule(
+                "friction_coulomb",
+                "must be > 0",
+                self.friction_coulomb,
+            ));
         }
         if self.friction_static < self.friction_coulomb {
             return Err(rule(

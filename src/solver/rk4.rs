@@ -40,7 +40,13 @@ impl<T: Real> Rk4<T> {
     /// Buffers for a state of length `dim`.
     pub fn new(dim: usize) -> Self {
         let z = vec![T::zero(); dim];
-        Rk4 { k1: z.clone(), k2: z.clone(), k3: z.clone(), k4: z.clone(), tmp: z }
+        Rk4 {
+            k1: z.clone(),
+            k2: z.clone(),
+            k3: z.clone(),
+            k4: z.clone(),
+            tmp: z,
+        }
     }
 
     /// Advances `y` by one step of `dt`: y += dt/6 (k1 + 2 k2 + 2 k3 + k4).

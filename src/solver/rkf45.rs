@@ -28,12 +28,32 @@ const A: [[f64; 5]; 6] = [
     [3.0 / 32.0, 9.0 / 32.0, 0.0, 0.0, 0.0],
     [1932.0 / 2197.0, -7200.0 / 2197.0, 7296.0 / 2197.0, 0.0, 0.0],
     [439.0 / 216.0, -8.0, 3680.0 / 513.0, -845.0 / 4104.0, 0.0],
-    [-8.0 / 27.0, 2.0, -3544.0 / 2565.0, 1859.0 / 4104.0, -11.0 / 40.0],
+    [
+        -8.0 / 27.0,
+        2.0,
+        -3544.0 / 2565.0,
+        1859.0 / 4104.0,
+        -11.0 / 40.0,
+    ],
 ];
 /// Fifth-order weights.
-const B5: [f64; 6] = [16.0 / 135.0, 0.0, 6656.0 / 12825.0, 28561.0 / 56430.0, -9.0 / 50.0, 2.0 / 55.0];
+const B5: [f64; 6] = [
+    16.0 / 135.0,
+    0.0,
+    6656.0 / 12825.0,
+    28561.0 / 56430.0,
+    -9.0 / 50.0,
+    2.0 / 55.0,
+];
 /// Fourth-order weights.
-const B4: [f64; 6] = [25.0 / 216.0, 0.0, 1408.0 / 2565.0, 2197.0 / 4104.0, -1.0 / 5.0, 0.0];
+const B4: [f64; 6] = [
+    25.0 / 216.0,
+    0.0,
+    1408.0 / 2565.0,
+    2197.0 / 4104.0,
+    -1.0 / 5.0,
+    0.0,
+];
 
 /// Safety factor on the optimal step.
 const SAFETY: f64 = 0.9;
@@ -60,7 +80,13 @@ pub struct Rkf45Config {
 impl Rkf45Config {
     /// `rtol` with the same absolute tolerance `atol` for all `dim` states.
     pub fn uniform(dim: usize, rtol: f64, atol: f64) -> Self {
-        Rkf45Config { rtol, atol: vec![atol; dim], h_init: None, h_max: f64::INFINITY, max_steps: 200_000_000 }
+        Rkf45Config {
+            rtol,
+            atol: vec![atol; dim],
+            h_init: None,
+            h_max: f64::INFINITY,
+            max_steps: 200_000_000,
+        }
     }
 }
 
@@ -96,7 +122,14 @@ impl Rkf45 {
         Rkf45 {
             h: cfg.h_init,
             cfg,
-            k: [z.clone(), z.clone(), z.clone(), z.clone(), z.clone(), z.clone()],
+            k: [
+                z.clone(),
+                z.clone(),
+                z.clone(),
+                z.clone(),
+                z.clone(),
+                z.clone(),
+            ],
             tmp: z.clone(),
             y5: z,
             stats: Stats::default(),
@@ -115,7 +148,11 @@ impl Rkf45 {
         mut on_step: impl FnMut(f64, &[f64], Option<usize>),
     ) -> Result<()> {
         let n = y.len();
-        assert_eq!(n, self.cfg.atol.len(), "state length must match the tolerance vector");
+        assert_eq!(
+            n,
+            self.cfg.atol.len(),
+            "state length must match the tolerance vector"
+        );
         let mut t = t0;
         for (si, &stop) in stops.iter().enumerate() {
             if stop <= t {
@@ -126,7 +163,10 @@ impl Rkf45 {
             }
             loop {
                 if self.stats.accepted + self.stats.rejected >= self.cfg.max_steps {
-                    return Err(PrsmError::StepLimit { t, max_steps: self.cfg.max_steps });
+                    return Err(PrsmError::StepLimit {
+                        t,
+                        max_steps: self.cfg.max_steps,
+                    });
                 }
                 let mut h = match self.h {
                     Some(h) => h,
@@ -146,7 +186,11 @@ impl Rkf45 {
                     self.stats.accepted += 1;
                     y.copy_from_slice(&self.y5);
                     t = if lands { stop } else { t + h };
-                    let factor = if err == 0.0 { MAX_GROWTH } else { (SAFETY * err.powf(-0.2)).clamp(MIN_SHRINK, MAX_GROWTH) };
+                    let factor = if err == 0.0 {
+                        MAX_GROWTH
+                    } else {
+                        (SAFETY * err.powf(-0.2)).clamp(MIN_SHRINK, MAX_GROWTH)
+                    };
                     // A step shortened to land on a stop says nothing about the natural step
                     // size: keep the earlier proposal unless this step asks to shrink.
                     if !lands || factor < 1.0 || self.h.is_none() {
@@ -161,7 +205,11 @@ impl Rkf45 {
                     }
                 } else {
                     self.stats.rejected += 1;
-                    let shrink = if err.is_finite() { (SAFETY * err.powf(-0.25)).max(MIN_SHRINK) } else { MIN_SHRINK };
+                    let shrink = if err.is_finite() {
+                        (SAFETY * err.powf(-0.25)).max(MIN_SHRINK)
+                    } else {
+                        MIN_SHRINK
+                    };
                     self.h = Some(h * shrink);
                 }
             }
@@ -218,7 +266,11 @@ impl Rkf45 {
             d0 = d0.max(y[i].abs() / sc);
             d1 = d1.max(self.tmp[i].abs() / sc);
         }
-        let h = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 * span.max(1e-12) } else { 0.01 * d0 / d1 };
+        let h = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6 * span.max(1e-12)
+        } else {
+            0.01 * d0 / d1
+        };
         h.min(span).max(1e-14 * span.max(1e-12))
     }
 }
