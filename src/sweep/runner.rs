@@ -384,8 +384,10 @@ fn io(path: &Path, e: std::io::Error) -> PrsmError {
 }
 
 /// Runs the instances `ids` of `plan` on `engine`, re-running at dt/2 those the step check
-/// flags (once; the re-run's outcome is reported whatever its status). `progress` counts the
-/// first runs only.
+/// flags (MODEL.md §11) and, on the fixed-step backends, those whose energy residual marked
+/// them diverged: near resonances the fastest (roller) mode can go unstable at the automatic
+/// step while the step check stays quiet (once; the re-run's outcome is reported whatever its
+/// status). `progress` counts the first runs only.
 pub fn run_ids(
     plan: &Plan,
     engine: &dyn Engine,
@@ -408,10 +410,15 @@ pub fn run_ids(
             step: plan.base.dt,
         })
         .collect();
+    let fixed_step = engine.name() != "reference";
     let limited: Vec<usize> = fin
         .iter()
         .enumerate()
-        .filter(|(_, f)| f.outcome.metrics.status == Status::StepLimited)
+        .filter(|(_, f)| match f.outcome.metrics.status {
+            Status::StepLimited => true,
+            Status::Diverged => fixed_step && f.outcome.metrics.dt.is_finite(),
+            _ => false,
+        })
         .map(|(i, _)| i)
         .collect();
     if !limited.is_empty() {
