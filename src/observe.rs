@@ -330,7 +330,10 @@ impl Observer {
             self.pen_rn_window = self.pen_rn_window.max(s.pen_rn);
         }
         if probe {
-            self.probes.times.push(t);
+            // Without channels the times would be dead weight in every outcome of a sweep.
+            if !self.probes.channels.is_empty() {
+                self.probes.times.push(t);
+            }
             for (c, vals) in self
                 .probes
                 .channels
