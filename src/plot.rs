@@ -6,6 +6,18 @@ use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Style {
+    /// A solid line.
+    #[default]
+    Line,
+    /// A dashed line (reference curves, e.g. the rigid answer a·ω_in(t)).
+    Dashed,
+    /// Markers only (e.g. turning points).
+    Markers,
+}
+
 /// One curve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
@@ -15,6 +27,40 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Optional band (x, lo, hi) shaded behind the curve.
     pub band: Vec<(f64, f64, f64)>,
+    /// How it is drawn.
+    pub style: Style,
+}
+
+impl Series {
+    /// A solid line without band.
+    pub fn line(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Series {
+            label: label.into(),
+            points,
+            band: vec![],
+            style: Style::Line,
+        }
+    }
+
+    /// The same series drawn in `style`.
+    pub fn styled(mut self, style: Style) -> Self {
+        self.style = style;
+        self
+    }
+}
+
+/// Where the legend sits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Legend {
+    /// Upper right corner.
+    #[default]
+    UpperRight,
+    /// Lower right corner.
+    LowerRight,
+    /// Upper left corner.
+    UpperLeft,
+    /// Lower left corner.
+    LowerLeft,
 }
 
 /// What to draw.
@@ -28,8 +74,36 @@ pub struct Figure {
     pub y_label: String,
     /// Logarithmic x axis.
     pub logx: bool,
+    /// Only this x interval is drawn (points outside it are left out); `None`: all data.
+    pub x_range: Option<(f64, f64)>,
+    /// Legend position.
+    pub legend: Legend,
     /// The curves.
     pub series: Vec<Series>,
+}
+
+impl Figure {
+    /// A figure with a linear x axis over all data and the legend upper right.
+    pub fn new(
+        title: impl Into<String>,
+        x_label: impl Into<String>,
+        y_label: impl Into<String>,
+    ) -> Self {
+        Figure {
+            title: title.into(),
+            x_label: x_label.into(),
+            y_label: y_label.into(),
+            logx: false,
+            x_range: None,
+            legend: Legend::UpperRight,
+            series: vec![],
+        }
+    }
+
+    /// Whether x is drawn.
+    fn shows(&self, x: f64) -> bool {
+        self.x_range.is_none_or(|(lo, hi)| x >= lo && x <= hi)
+    }
 }
 
 /// Unit of a known column or channel name, for axis labels.
@@ -38,6 +112,7 @@ pub fn unit(name: &str) -> &'static str {
         "t" | "response_time" | "duration" | "ramp_time" | "dt" => "s",
         "frequency" => "Hz",
         "dyn_stiffness" => "N/m",
+        "delta_max_ratio" | "velocity_error" | "friction_overshoot" | "slide_roll_ratio" => "-",
         "x_amp" | "delta_max" | "delta_max_sr" | "delta_max_rn" | "clearance" | "error_sd"
         | "nut_displacement" => "m",
         "nut_velocity" | "nut_velocity_ss" => "m/s",
@@ -86,15 +161,57 @@ fn range(vals: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     }
 }
 
+/// A tick label: plain for magnitudes in [1e-2, 1e5), else scientific, 4 significant digits.
+pub fn tick(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 {
+        "0".into()
+    } else if (1e-2..1e5).contains(&a) {
+        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
+        let s = format!("{v:.digits$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        let s = format!("{v:.3e}");
+        match s.split_once('e') {
+            Some((m, e)) if m.contains('.') => {
+                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+            }
+            _ => s,
+        }
+    }
+}
+
 /// Writes `fig` as SVG to `path`.
 pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
     let err = |e: String| PrsmError::Io {
         path: path.display().to_string(),
         source: std::io::Error::other(e),
     };
-    let xs = fig.series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
-    let (x0, x1) = range(xs, fig.logx);
-    let ys = fig.series.iter().flat_map(|s| {
+    let series: Vec<Series> = fig
+        .series
+        .iter()
+        .map(|s| Series {
+            label: s.label.clone(),
+            points: s
+                .points
+                .iter()
+                .copied()
+                .filter(|p| fig.shows(p.0))
+                .collect(),
+            band: s.band.iter().copied().filter(|b| fig.shows(b.0)).collect(),
+            style: s.style,
+        })
+        .collect();
+    let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
+    let (x0, x1) = match fig.x_range {
+        Some(r) if r.1 > r.0 && (!fig.logx || r.0 > 0.0) => r,
+        _ => range(xs, fig.logx),
+    };
+    let ys = series.iter().flat_map(|s| {
         s.points
             .iter()
             .map(|p| p.1)
@@ -108,7 +225,7 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
         .caption(&fig.title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(48)
-        .y_label_area_size(80);
+        .y_label_area_size(96);
     macro_rules! draw {
         ($chart:expr) => {{
             let mut chart = $chart;
@@ -117,10 +234,12 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
                 .x_desc(fig.x_label.as_str())
                 .y_desc(fig.y_label.as_str())
                 .x_labels(8)
-                .y_label_formatter(&|v| format!("{v:.3e}"))
+                .label_style(("sans-serif", 14))
+                .axis_desc_style(("sans-serif", 16))
+                .y_label_formatter(&|v| tick(*v))
                 .draw()
                 .map_err(|e| err(e.to_string()))?;
-            for (i, s) in fig.series.iter().enumerate() {
+            for (i, s) in series.iter().enumerate() {
                 let color = COLORS[i % COLORS.len()];
                 if !s.band.is_empty() {
                     let poly: Vec<(f64, f64)> = s
@@ -133,22 +252,48 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
                         .draw_series(std::iter::once(Polygon::new(poly, color.mix(0.2).filled())))
                         .map_err(|e| err(e.to_string()))?;
                 }
-                chart
-                    .draw_series(LineSeries::new(
-                        s.points.iter().copied(),
-                        color.stroke_width(2),
-                    ))
-                    .map_err(|e| err(e.to_string()))?
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
+                let pts = s.points.iter().copied();
+                let anno = match s.style {
+                    Style::Line => chart
+                        .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                        .map_err(|e| err(e.to_string()))?,
+                    Style::Dashed => chart
+                        .draw_series(DashedLineSeries::new(pts, 8, 6, BLACK.stroke_width(2)))
+                        .map_err(|e| err(e.to_string()))?,
+                    Style::Markers => chart
+                        .draw_series(pts.map(|p| Circle::new(p, 5, BLACK.stroke_width(2))))
+                        .map_err(|e| err(e.to_string()))?,
+                };
+                let style = s.style;
+                anno.label(s.label.clone()).legend(
+                    move |(x, y)| -> DynElement<'static, SVGBackend, (i32, i32)> {
+                        match style {
+                            Style::Line => {
+                                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                                    .into_dyn()
+                            }
+                            Style::Dashed => {
+                                PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2))
+                                    .into_dyn()
+                            }
+                            Style::Markers => {
+                                Circle::new((x + 10, y), 5, BLACK.stroke_width(2)).into_dyn()
+                            }
+                        }
+                    },
+                );
             }
             chart
                 .configure_series_labels()
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
-                .position(SeriesLabelPosition::UpperRight)
+                .label_font(("sans-serif", 14))
+                .position(match fig.legend {
+                    Legend::UpperRight => SeriesLabelPosition::UpperRight,
+                    Legend::LowerRight => SeriesLabelPosition::LowerRight,
+                    Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+                    Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+                })
                 .draw()
                 .map_err(|e| err(e.to_string()))?;
         }};
@@ -259,11 +404,7 @@ pub fn series_from_table(
         );
         let s = groups.entry(key.clone()).or_insert_with(|| {
             order.push(key.clone());
-            Series {
-                label: key.clone(),
-                points: vec![],
-                band: vec![],
-            }
+            Series::line(key.clone(), vec![])
         });
         s.points.push((xv, yv));
         if let Some((lo, hi)) = bi {
@@ -301,11 +442,7 @@ pub fn series_from_probes(t: &Table, channel: &str) -> Result<Vec<Series>> {
             continue;
         };
         by.entry(inst)
-            .or_insert_with(|| Series {
-                label: format!("instance {inst}"),
-                points: vec![],
-                band: vec![],
-            })
+            .or_insert_with(|| Series::line(format!("instance {inst}"), vec![]))
             .points
             .push((tv, v));
     }
@@ -317,4 +454,117 @@ pub fn series_from_probes(t: &Table, channel: &str) -> Result<Vec<Series>> {
         ));
     }
     Ok(by.into_values().collect())
+}
+
+/// Relabels time series named `instance K` (from [`series_from_probes`]) by the value of the
+/// axis column `group` of that instance in `instances` (`group = value`), in the order of that
+/// value; an error names the missing column.
+pub fn group_by_axis(series: Vec<Series>, instances: &Table, group: &str) -> Result<Vec<Series>> {
+    let (Some(ii), Some(gi)) = (instances.column("instance"), instances.column(group)) else {
+        return Err(PrsmError::invalid(
+            "--group",
+            format!(
+                "no such column in instances.csv; columns: {}",
+                instances.header.join(", ")
+            ),
+            group,
+        ));
+    };
+    let mut keyed: Vec<(f64, Series)> = series
+        .into_iter()
+        .map(|mut s| {
+            let id = s.label.trim_start_matches("instance ").to_string();
+            let mut key = f64::INFINITY;
+            if let Some(row) = instances.rows.iter().find(|r| r[ii] == id) {
+                s.label = format!("{group} = {}", short(&row[gi]));
+                key = row[gi].parse().unwrap_or(f64::INFINITY);
+            }
+            (key, s)
+        })
+        .collect();
+    keyed.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(keyed.into_iter().map(|(_, s)| s).collect())
+}
+
+/// A number from a CSV cell in a short form for legends (`1.25e1` → `12.5`, `2e-5` → `2e-5`).
+pub fn short(cell: &str) -> String {
+    match cell.parse::<f64>() {
+        Ok(v) if v != 0.0 && (v.abs() >= 1e4 || v.abs() < 1e-3) => format!("{v:e}"),
+        Ok(v) => format!("{v}"),
+        Err(_) => cell.to_string(),
+    }
+}
+
+/// The statistics table of a run directory that holds metric `y`: `summary.csv`, or
+/// `error_ratio.csv` for `delta_max_ratio`, filtered to the rows of that metric. `None` when
+/// neither file has it.
+pub fn statistics_of(dir: &Path, y: &str) -> Result<Option<Table>> {
+    for f in ["summary.csv", "error_ratio.csv"] {
+        let path = dir.join(f);
+        if !path.exists() {
+            continue;
+        }
+        let t = Table::read(&path)?.filter("metric", y);
+        if t.column("metric").is_some() && !t.rows.is_empty() && t.column("mean").is_some() {
+            return Ok(Some(t));
+        }
+    }
+    Ok(None)
+}
+
+/// Series of metric `y` against axis `x` from a run directory: the mean of each cell from the
+/// statistics (with the band `band` = (lo, hi) statistics, e.g. ("p05", "p95")), one series per
+/// value of `group`; without statistics of `y`, the instances themselves. `x = "t"` gives the
+/// probe time series of channel `y`, labelled by `group` when given.
+pub fn series_from_dir(
+    dir: &Path,
+    x: &str,
+    y: &str,
+    group: Option<&str>,
+    band: Option<(&str, &str)>,
+) -> Result<Vec<Series>> {
+    if x == "t" {
+        let path = dir.join("probes.csv");
+        if !path.exists() {
+            return Err(PrsmError::invalid(
+                "--x t",
+                "needs probes.csv: request probes in the spec's [output] to plot time series",
+                path.display(),
+            ));
+        }
+        let s = series_from_probes(&Table::read(&path)?, y)?;
+        return match group {
+            Some(g) => group_by_axis(s, &Table::read(&dir.join("instances.csv"))?, g),
+            None => Ok(s),
+        };
+    }
+    // Statistics lack the per-instance columns (draw, status, …): those come from instances.csv.
+    let stats = statistics_of(dir, y)?
+        .filter(|t| t.column(x).is_some() && group.is_none_or(|g| t.column(g).is_some()));
+    match stats {
+        Some(t) => {
+            let mut s = series_from_table(&t, x, "mean", group, band)?;
+            for ser in &mut s {
+                ser.label = match group {
+                    Some(g) => {
+                        let v = ser.label.trim_start_matches(&format!("{g} = ")).to_string();
+                        format!("{g} = {}", short(&v))
+                    }
+                    None => format!("{y} (mean)"),
+                };
+            }
+            Ok(s)
+        }
+        None => {
+            if band.is_some() {
+                return Err(PrsmError::invalid(
+                    "--band",
+                    format!("needs statistics of `{y}` in summary.csv or error_ratio.csv"),
+                    y,
+                ));
+            }
+            let t = Table::read(&dir.join("instances.csv"))?;
+            series_from_table(&t, x, y, group, None)
+        }
+    }
 }

@@ -4,6 +4,7 @@ mod bench;
 mod info;
 mod merge;
 mod plot;
+mod reproduce;
 mod run;
 mod simulate;
 mod stats;
@@ -43,6 +44,8 @@ enum Command {
     Plot(plot::Args),
     /// Throughput of each backend on the same harmonic workload.
     Bench(bench::Args),
+    /// Run the seed paper's cases and compare: DIR/<case>/ (CSV + SVG) and DIR/README.md.
+    Reproduce(reproduce::Args),
     /// Print the bond graph (MODEL.md §12) as Graphviz DOT.
     Bondgraph {
         /// Spec whose model to draw (defaults when omitted).
@@ -61,6 +64,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Merge(a) => merge::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Plot(a) => plot::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
         Command::Bondgraph { spec } => {
             let params = match spec {
                 Some(p) => prsm::spec::Spec::from_file(&p)?.model,

@@ -1,7 +1,7 @@
 //! `prsm plot`: SVG plots from a run directory.
 
 use super::UsageError;
-use prsm::plot::{label, series_from_probes, series_from_table, write_svg, Figure, Table};
+use prsm::plot::{label, series_from_dir, write_svg, Figure, Legend};
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -11,10 +11,11 @@ pub struct Args {
     /// X column (`t` plots probe time series from probes.csv).
     #[arg(long)]
     x: String,
-    /// Y metric or probe channel.
+    /// Y metric (summary.csv, error_ratio.csv or instances.csv) or probe channel (with --x t).
     #[arg(long)]
     y: String,
-    /// Column whose values split the data into series.
+    /// Column whose values split the data into series (an axis; with --x t, an axis of
+    /// instances.csv that labels each instance's time series).
     #[arg(long)]
     group: Option<String>,
     /// Shaded band from two statistics of the summary, e.g. `p05,p95`.
@@ -23,12 +24,21 @@ pub struct Args {
     /// Logarithmic x axis.
     #[arg(long)]
     logx: bool,
+    /// Draw only x in LO,HI (e.g. `0,0.01` for the first 10 ms of a time series).
+    #[arg(long, value_name = "LO,HI")]
+    xlim: Option<String>,
     /// Title (default: "Y against X").
     #[arg(long)]
     title: Option<String>,
     /// Output file (default DIR/Y_vs_X.svg).
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+fn pair(flag: &str, s: &str, what: &str) -> anyhow::Result<(String, String)> {
+    s.split_once(',')
+        .map(|(a, b)| (a.trim().to_string(), b.trim().to_string()))
+        .ok_or_else(|| UsageError(format!("{flag} {s}: expected {what}")).into())
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
@@ -40,84 +50,49 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         .title
         .clone()
         .unwrap_or_else(|| format!("{} against {}", a.y, a.x));
-    let series = if a.x == "t" {
-        let path = a.dir.join("probes.csv");
-        if !path.exists() {
-            return Err(UsageError(format!(
-                "{} not found: request probes in the spec's [output] to plot time series",
-                path.display()
-            ))
-            .into());
-        }
-        let mut s = series_from_probes(&Table::read(&path)?, &a.y)?;
-        if let Some(g) = &a.group {
-            let inst = Table::read(&a.dir.join("instances.csv"))?;
-            let (ii, gi) = match (inst.column("instance"), inst.column(g)) {
-                (Some(i), Some(gc)) => (i, gc),
+    let band = a
+        .band
+        .as_deref()
+        .map(|b| pair("--band", b, "two statistics, e.g. p05,p95"))
+        .transpose()?;
+    let x_range = match a.xlim.as_deref() {
+        Some(s) => {
+            let (lo, hi) = pair("--xlim", s, "two numbers LO,HI")?;
+            match (lo.parse::<f64>(), hi.parse::<f64>()) {
+                (Ok(l), Ok(h)) if l.is_finite() && h.is_finite() && h > l => Some((l, h)),
                 _ => {
-                    return Err(
-                        UsageError(format!("--group {g}: no such column in instances.csv")).into(),
-                    )
-                }
-            };
-            for ser in &mut s {
-                let id = ser.label.trim_start_matches("instance ").to_string();
-                if let Some(row) = inst.rows.iter().find(|r| r[ii] == id) {
-                    ser.label = format!("{g} = {}", row[gi]);
-                }
-            }
-        }
-        s
-    } else {
-        // summary.csv is long: one row per (cell, metric) with columns mean, std, p05, ...
-        let summary_path = a.dir.join("summary.csv");
-        let summary = if summary_path.exists() {
-            Some(Table::read(&summary_path)?.filter("metric", &a.y))
-        } else {
-            None
-        };
-        match summary.filter(|t| !t.rows.is_empty() && t.column("mean").is_some()) {
-            Some(t) => {
-                let band = match &a.band {
-                    Some(b) => Some(b.split_once(',').ok_or_else(|| {
-                        UsageError(format!("--band {b}: expected two statistics, e.g. p05,p95"))
-                    })?),
-                    None => None,
-                };
-                let mut s = series_from_table(
-                    &t,
-                    &a.x,
-                    "mean",
-                    a.group.as_deref(),
-                    band.map(|(l, h)| (l.trim(), h.trim())),
-                )?;
-                if a.group.is_none() {
-                    for ser in &mut s {
-                        ser.label = format!("{} (mean)", a.y);
-                    }
-                }
-                s
-            }
-            None => {
-                if a.band.is_some() {
                     return Err(UsageError(format!(
-                        "--band needs statistics of `{}` in summary.csv",
-                        a.y
+                        "--xlim {s}: expected two finite numbers LO,HI with LO < HI"
                     ))
-                    .into());
+                    .into())
                 }
-                let t = Table::read(&a.dir.join("instances.csv"))?;
-                series_from_table(&t, &a.x, &a.y, a.group.as_deref(), None)?
             }
         }
+        None => None,
     };
-    let fig = Figure {
-        title,
-        x_label: label(&a.x),
-        y_label: label(&a.y),
-        logx: a.logx,
-        series,
+    if a.x != "t" && !a.dir.join("summary.csv").exists() && !a.dir.join("instances.csv").exists() {
+        return Err(UsageError(format!(
+            "{}: no summary.csv or instances.csv: not a run directory",
+            a.dir.display()
+        ))
+        .into());
+    }
+    let series = series_from_dir(
+        &a.dir,
+        &a.x,
+        &a.y,
+        a.group.as_deref(),
+        band.as_ref().map(|(l, h)| (l.as_str(), h.as_str())),
+    )?;
+    let mut fig = Figure::new(title, label(&a.x), label(&a.y));
+    fig.logx = a.logx;
+    fig.x_range = x_range;
+    fig.legend = if a.x == "t" {
+        Legend::LowerRight
+    } else {
+        Legend::UpperRight
     };
+    fig.series = series;
     write_svg(&fig, &out)?;
     println!("wrote {} ({} series)", out.display(), fig.series.len());
     Ok(0)

@@ -1,0 +1,122 @@
+//! `prsm reproduce`: the seed's cases from the presets into a results directory with its README.
+
+use super::UsageError;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use prsm::backend::{select, BackendKind};
+use prsm::reproduce::{run_case, write_readme, Case, Options, CASES};
+use prsm::sweep::DEFAULT_TOLERANCE;
+use std::path::PathBuf;
+
+/// Which case to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Which {
+    /// The rigid check (the seed's Adams comparison).
+    Adams,
+    /// Figure 9.
+    Fig9,
+    /// Figure 10.
+    Fig10,
+    /// Figure 11.
+    Fig11,
+    /// Figure 12.
+    Fig12,
+    /// Every case.
+    All,
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Case to run.
+    #[arg(value_enum, default_value = "all")]
+    case: Which,
+    /// Results directory (each case in DIR/<case>/, the comparison in DIR/README.md).
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    /// The reduced presets (few draws, few axis points, short runs): trends, in minutes.
+    #[arg(long)]
+    quick: bool,
+    /// Backend (auto: the GPU when an adapter exists, else the CPU RK4).
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: BackendKind,
+    /// GPU adapter to use (part of its name).
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Instances per case compared against the RKF45 reference [default: per case; 0: none].
+    #[arg(long, value_name = "N")]
+    validate: Option<u64>,
+    /// Tolerance of the validation (relative difference).
+    #[arg(long, default_value_t = DEFAULT_TOLERANCE)]
+    tolerance: f64,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<i32> {
+    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
+        return Err(UsageError(format!(
+            "--tolerance = {}: must be a finite number >= 0",
+            a.tolerance
+        ))
+        .into());
+    }
+    let cases: Vec<Case> = match a.case {
+        Which::All => CASES.to_vec(),
+        Which::Adams => vec![Case::Adams],
+        Which::Fig9 => vec![Case::Fig9],
+        Which::Fig10 => vec![Case::Fig10],
+        Which::Fig11 => vec![Case::Fig11],
+        Which::Fig12 => vec![Case::Fig12],
+    };
+    let engine = select(a.backend, a.adapter.as_deref())?;
+    let opts = Options {
+        out: a.out.clone(),
+        quick: a.quick,
+        validate: a.validate,
+        tolerance: a.tolerance,
+    };
+    for case in cases {
+        if !a.quiet {
+            eprintln!(
+                "{}{}: {} on {}",
+                case.name(),
+                if a.quick { " (quick)" } else { "" },
+                case.title(),
+                engine.describe()
+            );
+        }
+        let pb = if a.quiet {
+            ProgressBar::hidden()
+        } else {
+            ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
+        };
+        pb.set_style(
+            ProgressStyle::with_template("{elapsed_precise} [{wide_bar}] {pos}/{len} instances")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        let r = run_case(case, &opts, engine.as_ref(), &pb)?;
+        pb.finish_and_clear();
+        println!(
+            "{}: {} instances on {} in {:.1} s",
+            case.name(),
+            r.instances,
+            r.backend,
+            r.wall_s
+        );
+        for f in &r.findings {
+            println!("  {:<62} {}", f.claim, f.verdict.text());
+        }
+        if let Some(v) = &r.validation {
+            if !v.pass {
+                eprintln!(
+                    "  note: validation against the reference: not every metric within {} (see the README)",
+                    v.tolerance
+                );
+            }
+        }
+    }
+    let readme = write_readme(&a.out)?;
+    println!("wrote {}", readme.display());
+    Ok(0)
+}

@@ -1,0 +1,122 @@
+//! `prsm reproduce`: the seed paper's cases (MODEL.md §8) run from ready presets, with our
+//! numbers computed from the CSV files and set side by side with the seed's statements.
+
+pub mod cases;
+pub mod report;
+
+pub use cases::{Case, CASES};
+pub use report::{
+    analyse, initial_oscillation, readme, reports_in, Analysis, CaseReport, Finding, PlotRecord,
+    ValidationBrief, Verdict,
+};
+
+use crate::batch::Engine;
+use crate::error::{PrsmError, Result};
+use crate::sweep::{execute, prepare, Plan, RunOptions, DEFAULT_TOLERANCE};
+use indicatif::ProgressBar;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+/// How to reproduce.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Results directory; case `c` goes to `out/c/`.
+    pub out: PathBuf,
+    /// Run the `--quick` reductions.
+    pub quick: bool,
+    /// Instances validated against the reference per case (`None`: the case's default).
+    pub validate: Option<u64>,
+    /// Tolerance of the validation (relative difference).
+    pub tolerance: f64,
+}
+
+impl Options {
+    /// Full presets into `out`, default validation.
+    pub fn new(out: impl Into<PathBuf>) -> Self {
+        Options {
+            out: out.into(),
+            quick: false,
+            validate: None,
+            tolerance: DEFAULT_TOLERANCE,
+        }
+    }
+}
+
+fn io(path: &Path, e: std::io::Error) -> PrsmError {
+    PrsmError::Io {
+        path: path.display().to_string(),
+        source: e,
+    }
+}
+
+/// Runs one case into `opts.out/<case>/` (replacing an earlier run there), analyses it, writes
+/// its plots and `report.json`. `pb` shows the run's progress (hidden in tests).
+pub fn run_case(
+    case: Case,
+    opts: &Options,
+    engine: &dyn Engine,
+    pb: &ProgressBar,
+) -> Result<CaseReport> {
+    let t0 = Instant::now();
+    let text = case.spec_text(opts.quick)?;
+    let spec = case.spec(opts.quick)?;
+    let plan = Plan::new(&spec)?;
+    let dir = opts.out.join(case.name());
+    let mut ro = RunOptions::new(&dir);
+    ro.force = true;
+    ro.validate = Some(
+        opts.validate
+            .unwrap_or_else(|| case.validation_sample(opts.quick)),
+    )
+    .filter(|n| *n > 0);
+    ro.tolerance = opts.tolerance;
+    let prepared = prepare(plan, ro, engine)?;
+    let run = execute(prepared, engine, &AtomicBool::new(false), pb)?;
+    let spec_path = dir.join("spec.toml");
+    std::fs::write(&spec_path, &text).map_err(|e| io(&spec_path, e))?;
+    let analysis = analyse(case, &dir, &spec)?;
+    let m = &run.manifest;
+    let validation = run.validation.as_ref().map(|v| ValidationBrief {
+        instances: v.instances.clone(),
+        tolerance: v.tolerance,
+        metrics: v
+            .metrics
+            .iter()
+            .map(|d| (d.metric.clone(), d.compared, d.max_rel_diff, d.pass))
+            .collect(),
+        status_mismatches: v.status_mismatches.len(),
+        pass: v.pass,
+        backend_s: v.backend_s,
+        reference_s: v.reference_s,
+    });
+    let report = CaseReport {
+        case,
+        title: case.title().into(),
+        quick: opts.quick,
+        prsm_version: env!("CARGO_PKG_VERSION").into(),
+        backend: m.backend.clone(),
+        adapter: m.adapter.clone(),
+        instances: m.completed,
+        status_counts: m.status_counts.clone(),
+        reruns: m.reruns,
+        instance_steps: m.timings.instance_steps,
+        simulate_s: m.timings.simulate_s,
+        wall_s: t0.elapsed().as_secs_f64(),
+        validation,
+        findings: analysis.findings,
+        numbers: analysis.numbers,
+        plots: analysis.plots,
+        notes: analysis.notes,
+    };
+    report.write(&dir)?;
+    Ok(report)
+}
+
+/// Writes `out/README.md` from every case report found under `out`.
+pub fn write_readme(out: &Path) -> Result<PathBuf> {
+    let reports = reports_in(out)?;
+    let path = out.join("README.md");
+    std::fs::write(&path, readme(&reports)).map_err(|e| io(&path, e))?;
+    Ok(path)
+}

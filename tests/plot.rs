@@ -1,0 +1,309 @@
+//! Plots: the SVG files `prsm plot` and `prsm reproduce` write are well-formed SVG with one
+//! legend entry and one drawn curve per series, from the library and from the command line
+//! (summary statistics with bands, time series grouped by an axis, instances).
+
+use prsm::plot::{tick, write_svg, Figure, Series, Style};
+use std::path::Path;
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_prsm");
+
+/// Checks the file is one `<svg …>…</svg>` element whose tags balance; returns its text.
+pub fn valid_svg(path: &Path) -> String {
+    let s = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let body = s.trim();
+    assert!(
+        body.starts_with("<svg"),
+        "{}: does not start with <svg",
+        path.display()
+    );
+    assert!(
+        body.ends_with("</svg>"),
+        "{}: does not end with </svg>",
+        path.display()
+    );
+    let mut stack: Vec<String> = vec![];
+    let mut rest = body;
+    while let Some(i) = rest.find('<') {
+        let j = rest[i..].find('>').expect("every tag closes") + i;
+        let tag = &rest[i + 1..j];
+        rest = &rest[j + 1..];
+        if tag.starts_with('?') || tag.starts_with('!') || tag.ends_with('/') {
+            continue;
+        }
+        let name: String = tag
+            .trim_start_matches('/')
+            .chars()
+            .take_while(|c| c.is_alphanumeric())
+            .collect();
+        if tag.starts_with('/') {
+            assert_eq!(
+                stack.pop().as_deref(),
+                Some(name.as_str()),
+                "{}",
+                path.display()
+            );
+        } else {
+            stack.push(name);
+        }
+    }
+    assert!(stack.is_empty(), "{}: unclosed {stack:?}", path.display());
+    s
+}
+
+/// Legend entries: plotters writes each legend label as the only left-anchored text.
+pub fn legend_entries(svg: &str) -> usize {
+    svg.matches("text-anchor=\"start\"").count()
+}
+
+const MARKER_POINTS: [(f64, f64); 2] = [(2.0, 3.0), (3.0, 2.0)];
+
+/// Data curves drawn as solid lines: 2-px polylines with more than two points.
+pub fn curves(svg: &str) -> usize {
+    svg.split("<polyline")
+        .skip(1)
+        .filter(|p| {
+            p.contains("stroke-width=\"2\"")
+                && p.split("points=\"")
+                    .nth(1)
+                    .and_then(|q| q.split('"').next())
+                    .is_some_and(|q| q.split_whitespace().count() > 2)
+        })
+        .count()
+}
+
+#[test]
+fn library_figure_has_one_legend_entry_per_series() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("f.svg");
+    let mut fig = Figure::new("three curves, a reference and markers", "x [s]", "y [N]");
+    fig.series = (0..3)
+        .map(|k| {
+            Series::line(
+                format!("curve {k}"),
+                (0..50)
+                    .map(|i| (i as f64 * 0.1, (i * (k + 1)) as f64))
+                    .collect(),
+            )
+        })
+        .collect();
+    fig.series[0].band = (0..50).map(|i| (i as f64 * 0.1, 0.0, 10.0)).collect();
+    fig.series
+        .push(Series::line("reference", vec![(0.0, 0.0), (4.9, 49.0)]).styled(Style::Dashed));
+    fig.series
+        .push(Series::line("markers", MARKER_POINTS.to_vec()).styled(Style::Markers));
+    write_svg(&fig, &path).unwrap();
+    let svg = valid_svg(&path);
+    assert_eq!(legend_entries(&svg), 5);
+    assert_eq!(curves(&svg), 3);
+    assert_eq!(svg.matches("<polygon").count(), 1, "one shaded band");
+    for label in ["curve 0", "curve 2", "reference", "markers", "three curves"] {
+        assert!(svg.contains(label), "{label}");
+    }
+}
+
+#[test]
+fn x_range_leaves_out_points_outside_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (all, part) = (dir.path().join("all.svg"), dir.path().join("part.svg"));
+    let mut fig = Figure::new("t", "t [s]", "v [m/s]");
+    fig.series = vec![Series::line(
+        "v",
+        (0..1000).map(|i| (i as f64, (i % 7) as f64)).collect(),
+    )];
+    write_svg(&fig, &all).unwrap();
+    fig.x_range = Some((0.0, 10.0));
+    write_svg(&fig, &part).unwrap();
+    let count = |p: &Path| {
+        let s = valid_svg(p);
+        let line = s
+            .split("<polyline")
+            .filter(|q| q.contains("stroke-width=\"2\""))
+            .map(|q| {
+                q.split("points=\"")
+                    .nth(1)
+                    .unwrap()
+                    .split('"')
+                    .next()
+                    .unwrap()
+                    .split_whitespace()
+                    .count()
+            })
+            .max()
+            .unwrap();
+        line
+    };
+    assert_eq!(count(&part), 11, "points 0..=10");
+    assert!(count(&all) > 11);
+}
+
+#[test]
+fn tick_labels_are_short() {
+    assert_eq!(tick(0.0), "0");
+    assert_eq!(tick(1.5), "1.5");
+    assert_eq!(tick(688.04), "688");
+    assert_eq!(tick(0.05), "0.05");
+    assert_eq!(tick(1.5e8), "1.5e8");
+    assert_eq!(tick(-2.5e-6), "-2.5e-6");
+}
+
+fn write(dir: &Path, name: &str, text: &str) {
+    std::fs::write(dir.join(name), text).unwrap();
+}
+
+/// A run directory by hand: 2 clearances × 3 frequencies × 2 draws, probes of two instances.
+fn run_dir(dir: &Path) {
+    let mut summary = String::from(
+        "clearance,frequency,metric,n,n_excluded,mean,std,min,max,p05,p50,p95,ci95_lo,ci95_hi\n",
+    );
+    let mut inst = String::from("instance,draw,clearance,frequency,status,dyn_stiffness\n");
+    let mut probes = String::from("instance,t,channel,value\n");
+    let mut id = 0;
+    for (bi, b) in ["1e-5", "2e-5"].iter().enumerate() {
+        for (fi, f) in ["1e2", "1e3", "1e4"].iter().enumerate() {
+            let k = 1e8 / (1 + bi + fi) as f64;
+            for m in ["dyn_stiffness", "x_amp"] {
+                summary.push_str(&format!(
+                    "{b},{f},{m},2,0,{k:e},1e6,{:e},{:e},{:e},{k:e},{:e},{:e},{:e}\n",
+                    0.9 * k,
+                    1.1 * k,
+                    0.92 * k,
+                    1.08 * k,
+                    0.95 * k,
+                    1.05 * k
+                ));
+            }
+            for d in 0..2 {
+                inst.push_str(&format!("{id},{d},{b},{f},ok,{k:e}\n"));
+                if id < 2 {
+                    for s in 0..20 {
+                        probes.push_str(&format!(
+                            "{id},{:e},friction_force,{}\n",
+                            s as f64 * 1e-3,
+                            s * (id + 1)
+                        ));
+                    }
+                }
+                id += 1;
+            }
+        }
+    }
+    write(dir, "summary.csv", &summary);
+    write(dir, "instances.csv", &inst);
+    write(dir, "probes.csv", &probes);
+}
+
+fn plot(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(BIN)
+        .arg("plot")
+        .arg(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn cli_plots_have_the_expected_series() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    run_dir(dir);
+    let cases: [(&[&str], usize, usize); 4] = [
+        // mean K_d against f, one series per clearance, bands shaded
+        (
+            &[
+                "--x",
+                "frequency",
+                "--y",
+                "dyn_stiffness",
+                "--group",
+                "clearance",
+                "--band",
+                "p05,p95",
+                "--logx",
+            ],
+            2,
+            2,
+        ),
+        // without a group: one mean curve
+        (&["--x", "frequency", "--y", "x_amp"], 1, 0),
+        // time series, labelled by an axis
+        (
+            &[
+                "--x",
+                "t",
+                "--y",
+                "friction_force",
+                "--group",
+                "draw",
+                "--xlim",
+                "0,0.01",
+            ],
+            2,
+            0,
+        ),
+        // a column of instances.csv that has no statistics
+        (
+            &[
+                "--x",
+                "frequency",
+                "--y",
+                "dyn_stiffness",
+                "--group",
+                "draw",
+            ],
+            2,
+            0,
+        ),
+    ];
+    for (k, (args, series, bands)) in cases.iter().enumerate() {
+        let out = dir.join(format!("p{k}.svg"));
+        let mut a: Vec<&str> = args.to_vec();
+        let o = out.to_str().unwrap().to_string();
+        a.extend(["--out", &o]);
+        let r = plot(dir, &a);
+        assert!(
+            r.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+        let stdout = String::from_utf8_lossy(&r.stdout);
+        assert!(
+            stdout.contains(&format!("({series} series)")),
+            "{args:?}: {stdout}"
+        );
+        let svg = valid_svg(&out);
+        assert_eq!(legend_entries(&svg), *series, "{args:?}");
+        assert_eq!(svg.matches("<polygon").count(), *bands, "{args:?}");
+    }
+    // the probe labels come from instances.csv
+    let svg = valid_svg(&dir.join("p2.svg"));
+    assert!(svg.contains("draw = 0") && svg.contains("draw = 1"));
+}
+
+#[test]
+fn cli_plot_bad_input_exits_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    run_dir(dir);
+    for args in [
+        &["--x", "frequency", "--y", "dyn_stiffness", "--band", "p05"][..],
+        &["--x", "t", "--y", "friction_force", "--xlim", "1,0"][..],
+        &[
+            "--x",
+            "frequency",
+            "--y",
+            "dyn_stiffness",
+            "--group",
+            "nonesuch",
+        ][..],
+        &["--x", "t", "--y", "friction_force", "--group", "nonesuch"][..],
+    ] {
+        let r = plot(dir, args);
+        assert_eq!(
+            r.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+    }
+}
