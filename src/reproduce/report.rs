@@ -757,13 +757,29 @@ fn fig11(dir: &Path, a: &mut Analysis) -> Result<()> {
     a.find(
         "shape of K_d(f)",
         "stiffness first rises with frequency, peaks at a turning point, then slightly decreases",
-        format!(
-            "K_d falls from {:.3e} N/m at {f_lo:.0} Hz to a dip and rises again to {:.3e} N/m at \
-             {f_hi:.0} Hz (b = {}); turning point (extremum of the mean curve): {kinds}",
-            low.first().copied().unwrap_or(f64::NAN),
-            high.first().copied().unwrap_or(f64::NAN),
-            cs.first().map_or("?".into(), |c| mm(c.0)),
-        ),
+        {
+            let c0 = cs.first().map(|c| c.1.as_slice()).unwrap_or(&[]);
+            let lo = c0.iter().copied().filter(|p| p.1.is_finite()).fold(
+                (f64::NAN, f64::INFINITY),
+                |m, p| if p.1 < m.1 { p } else { m },
+            );
+            let hi = c0.iter().copied().filter(|p| p.1.is_finite()).fold(
+                (f64::NAN, f64::NEG_INFINITY),
+                |m, p| if p.1 > m.1 { p } else { m },
+            );
+            format!(
+                "mean K_d for b = {}: {:.3e} N/m at {f_lo:.0} Hz, lowest {:.3e} at {:.0} Hz, \
+                 highest {:.3e} at {:.0} Hz, {:.3e} at {f_hi:.0} Hz; turning point (extremum of \
+                 the mean curve): {kinds}",
+                cs.first().map_or("?".into(), |c| mm(c.0)),
+                low.first().copied().unwrap_or(f64::NAN),
+                lo.1,
+                lo.0,
+                hi.1,
+                hi.0,
+                high.first().copied().unwrap_or(f64::NAN),
+            )
+        },
         if tps.is_empty() {
             Verdict::Unavailable
         } else if all_max {
