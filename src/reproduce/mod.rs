@@ -85,6 +85,7 @@ pub fn run_case(
             .iter()
             .map(|d| (d.metric.clone(), d.compared, d.max_rel_diff, d.pass))
             .collect(),
+        worst_instances: v.metrics.iter().map(|d| d.worst_instance).collect(),
         status_mismatches: v.status_mismatches.len(),
         pass: v.pass,
         backend_s: v.backend_s,

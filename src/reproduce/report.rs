@@ -85,6 +85,9 @@ pub struct ValidationBrief {
     /// (metric, instances compared, largest relative difference, within tolerance).
     #[serde(deserialize_with = "nan::metrics")]
     pub metrics: Vec<(String, u64, f64, bool)>,
+    /// Instance of the largest difference, per metric (in `metrics` order).
+    #[serde(default)]
+    pub worst_instances: Vec<Option<u64>>,
     /// Instances whose status failed on one path only.
     pub status_mismatches: usize,
     /// Everything within tolerance.
@@ -711,8 +714,9 @@ fn fig11(dir: &Path, a: &mut Analysis) -> Result<()> {
             Verdict::Differs
         },
         Some(
-            "above the resonances the nut's inertia carries the load (K_d grows like m·ω²) and the \
-             clearance matters less"
+            "above the resonances K_d is inertia-dominated (it grows like m·ω²), and the larger \
+             clearance, whose resonance dip sits slightly lower, is further up that rise: the order \
+             reverses at the highest frequencies instead of widening"
                 .into(),
         ),
     );
@@ -1320,7 +1324,9 @@ pub fn readme(reports: &[CaseReport]) -> String {
                     "\nA metric whose reference value is near zero (friction_overshoot, \
                      velocity_error) has a meaningless relative difference; the others are \
                      the backend's fixed step (and f32 on the GPU) against the adaptive f64 \
-                     reference."
+                     reference: the automatic step gives few steps per period at the highest \
+                     frequencies (65 at 5 kHz), and the deepest-flank penetrations are peaks \
+                     sampled at the step points (see `instances.csv` for the instance named)."
                 );
             }
         }
