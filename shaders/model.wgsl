@@ -2,10 +2,19 @@
 // resources, the flank law (§4), LuGre and rolling friction (§5), the right-hand side (§6) and
 // the stored energy (§7). Line-for-line twin of src/model/{contact,friction,rhs}.rs.
 //
+// A loop preceded by the line `// #unroll` (or `// #unroll M`: only when the trip count is at
+// most M, which bounds the code size and the driver's compile time) has a constant trip count;
+// the loader replaces it by that many copies of its body (`let` binding the index), so indices
+// into the private arrays are constants and the arrays live in registers: Mesa's
+// llvmpipe/lavapipe otherwise index them per lane through memory and count every iteration
+// against a per-invocation loop limit.
+//
 // The loader (src/gpu/context.rs) prepends a header that fixes, for one batch:
 //   const R: u32        rollers stride (the batch's largest roller count, <= MAX_ROLLERS)
 //   const T: u32        threads stride (the batch's largest thread count, <= MAX_THREADS)
 //   const WG: u32       workgroup size
+//   const ROLLED: bool  true when T exceeds the thread unroll limit: clearances are then read
+//                       from storage instead of a private copy
 // so every private array has a compile-time size and the roller loops unroll.
 
 // Compiled maxima (kept in sync with MAX_ROLLERS / MAX_THREADS in src/model/params.rs).
@@ -16,6 +25,12 @@ const MAX_THREADS: u32 = 64u;
 // with the roller blocks R wide, then W, A and the three window quadratures.
 const NP: u32 = 5u + 4u * R;
 const NS: u32 = NP + 5u;
+// Private clearance copy (a single dummy entry in ROLLED kernels).
+const CL: u32 = select(2u * R * T, 1u, ROLLED);
+const NB: u32 = 2u * R;
+// Clearance of padding threads (j >= n): no flank ever touches, m (kept in sync with
+// PAD_CLEARANCE in src/gpu/runner.rs).
+const PAD_CLEARANCE: f32 = 3.0e38;
 const I_VN: u32 = 4u + 3u * R;
 const I_W: u32 = NP;
 const I_A: u32 = NP + 1u;
@@ -35,6 +50,7 @@ const PROFILE_RAMP: u32 = 1u;
 const STATUS_RUNNING: u32 = 0u;
 const STATUS_DONE: u32 = 1u;
 const STATUS_NONFINITE: u32 = 2u;
+const STATUS_LOOP_LIMIT: u32 = 3u;
 
 // Channel bits of `probe_mask`, in the order of `Channel::ALL` (src/observe.rs).
 const CH_NUT_DISPLACEMENT: u32 = 0u;
@@ -146,8 +162,9 @@ struct Tracker {
     pen_sr_all: f32,
     pen_rn_all: f32,
     friction_max: f32,
+    // E(0), J (computed on the CPU, used by the energy-residual probe channel).
     e0: f32,
-    e_end: f32,
+    _pad6: f32,
     _pad3: f32,
     _pad4: f32,
     _pad5: f32,
@@ -188,10 +205,11 @@ struct FlankSum {
 // The stage state the right-hand side reads and the derivative it writes.
 var<private> ys: array<f32, NS>;
 var<private> dy: array<f32, NS>;
-
-fn clearance_index(iface: u32, i: u32, j: u32, inst: u32) -> u32 {
-    return ((iface * R + i) * T + j) * dispatch.count + inst;
-}
+// This instance's sorted clearances, [interface][roller][thread] with strides R and T.
+var<private> cl: array<f32, CL>;
+var<private> inst_id: u32;
+// Number of negative clearances (interference) of each (interface, roller) block.
+var<private> n_neg: array<u32, NB>;
 
 // Drive at time (k + c) dt as Scenario::drive_at: time from the integer step, sine phase from
 // k mod period_steps.
@@ -232,54 +250,94 @@ fn theta_in(p: Instance, k: u32) -> f32 {
     return p.omega0 * p.ramp_time * (x * x * x - 0.5 * x * x * x * x);
 }
 
-// Flank sums of roller i's interface `iface` (contact.rs interface_sum): clearances ascending,
-// the loop stops at the first c_j >= |z|.
-fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, iface: u32, i: u32, n: u32, inst: u32) -> FlankSum {
-    var s = FlankSum(0.0, 0.0, 0.0);
+// Flank sums of one interface at approach z (contact.rs interface_sum) over the clearances
+// cl[base .. base + T], ascending, of interface block `blk`.
+//
+// The CPU loops over the threads with both flanks per thread and stops at the first
+// c_j >= |z|. Here, for SIMD lanes that all run to the end anyway: with δa = |z| − c_j (the
+// flank on z's side) and δb = −|z| − c_j (the other one, which can touch only where c_j < 0,
+// i.e. interference), every thread's z-side flank is evaluated branch-free with one square root
+// (open flanks add exactly +0), and the other flank only for the leading n_neg[blk] threads with
+// negative clearance (none without interference). σ = sign z maps them back to F⁺ and F⁻:
+// f = σ (Σ F_a − Σ F_b), |f| sum = Σ F_a + Σ F_b, elastic = σ (Σ E_a − Σ E_b). Padding threads
+// (j >= n) carry PAD_CLEARANCE and never touch.
+fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32, blk: u32) -> FlankSum {
     let az = abs(z);
-    let stride = dispatch.count;
-    var idx = clearance_index(iface, i, 0u, inst);
-    for (var j = 0u; j < n; j++) {
-        let cj = clearances[idx];
-        idx += stride;
-        if cj >= az {
-            break;
-        }
-        let dp = z - cj;
-        if dp > 0.0 {
-            let e = k * dp * sqrt(dp);
-            let f = max(e + c * z_dot, 0.0);
-            s.force += f;
-            s.magnitude += f;
-            s.elastic += e;
-        }
-        let dm = -z - cj;
-        if dm > 0.0 {
-            let e = k * dm * sqrt(dm);
-            let f = max(e - c * z_dot, 0.0);
-            s.force -= f;
-            s.magnitude += f;
-            s.elastic -= e;
+    let sg = select(-1.0, 1.0, z >= 0.0);
+    // The z-side flank closes at +σ ż, the other one at −σ ż.
+    let cz = sg * c * z_dot;
+    var fa = 0.0;
+    var ea = 0.0;
+    // #unroll 32
+    for (var j = 0u; j < T; j++) {
+        let d = az - clr(base + j);
+        let e = k * d * sqrt(max(d, 0.0));
+        let touch = d > 0.0;
+        fa += select(0.0, max(e + cz, 0.0), touch);
+        ea += select(0.0, e, touch);
+    }
+    var fb = 0.0;
+    var eb = 0.0;
+    for (var j = 0u; j < n_neg[blk]; j++) {
+        let d = -az - clr(base + j);
+        if d > 0.0 {
+            let e = k * d * sqrt(d);
+            fb += max(e - cz, 0.0);
+            eb += e;
         }
     }
-    return s;
+    return FlankSum(sg * (fa - fb), fa + fb, sg * (ea - eb));
 }
 
-// Elastic energy of one interface's flanks (contact.rs interface_energy).
-fn interface_energy(k: f32, z: f32, iface: u32, i: u32, n: u32, inst: u32) -> f32 {
+// Elastic energy of one interface's flanks (contact.rs interface_energy), split as above.
+fn interface_energy(k: f32, z: f32, base: u32, blk: u32) -> f32 {
+    let az = abs(z);
     var e = 0.0;
-    for (var j = 0u; j < n; j++) {
-        let cj = clearances[clearance_index(iface, i, j, inst)];
-        let dp = z - cj;
-        if dp > 0.0 {
-            e += 0.4 * k * dp * dp * sqrt(dp);
-        }
-        let dm = -z - cj;
-        if dm > 0.0 {
-            e += 0.4 * k * dm * dm * sqrt(dm);
+    // #unroll 32
+    for (var j = 0u; j < T; j++) {
+        let d = az - clr(base + j);
+        e += select(0.0, 0.4 * k * d * d * sqrt(max(d, 0.0)), d > 0.0);
+    }
+    for (var j = 0u; j < n_neg[blk]; j++) {
+        let d = -az - clr(base + j);
+        if d > 0.0 {
+            e += 0.4 * k * d * d * sqrt(d);
         }
     }
     return e;
+}
+
+// Copies the instance's clearances into `cl` and counts each block's negative ones (sorted
+// ascending, they lead the block) into `n_neg` (once per dispatch).
+fn load_clearances(inst: u32) {
+    inst_id = inst;
+    // #unroll
+    for (var b = 0u; b < NB; b++) {
+        var neg = 0u;
+        // #unroll 32
+        for (var j = 0u; j < T; j++) {
+            let v = clearances[(b * T + j) * dispatch.count + inst];
+            if !ROLLED {
+                cl[b * T + j] = v;
+            }
+            neg += select(0u, 1u, v < 0.0);
+        }
+        n_neg[b] = neg;
+    }
+}
+
+// Clearance q of this instance: from the private copy, or (strides too large to keep one in
+// registers) straight from the instance-fastest storage buffer.
+fn clr(q: u32) -> f32 {
+    if ROLLED {
+        return clearances[q * dispatch.count + inst_id];
+    }
+    return cl[q];
+}
+
+// Start of roller i's block of interface iface in `cl`.
+fn cl_base(iface: u32, i: u32) -> u32 {
+    return (iface * R + i) * T;
 }
 
 // friction.rs stribeck.
@@ -294,7 +352,7 @@ fn rolling_torque(mu_r: f32, rho_roll: f32, omega_eps: f32, fn_total: f32, omega
 }
 
 // dy = f(ys) for the drive d (rhs.rs rhs); returns the auxiliary outputs.
-fn rhs(p: Instance, d: Drive, inst: u32) -> Aux {
+fn rhs(p: Instance, d: Drive) -> Aux {
     let phi = ys[0];
     let omega = ys[1];
     let x_s = ys[2];
@@ -314,43 +372,45 @@ fn rhs(p: Instance, d: Drive, inst: u32) -> Aux {
     var pen_rn = NEG_BIG;
     var p_flank = 0.0;
     var p_lugre = 0.0;
+    // #unroll 8
     for (var i = 0u; i < R; i++) {
-        if i >= p.rollers {
+        if i < p.rollers {
+            let z_sr = ys[i_zsr(i)];
+            let z_rn = ys[i_zrn(i)];
+            let v_ri = ys[i_vr(i)];
+            let zd_sr = v_ri - v_s - p.a * omega;
+            let zd_rn = v_n - v_ri;
+            let sr = interface_sum(p.k_sr, p.c_sr, z_sr, zd_sr, cl_base(0u, i), i);
+            let rn = interface_sum(p.k_rn, p.c_rn, z_rn, zd_rn, cl_base(1u, i), R + i);
+            pen_sr = max(pen_sr, abs(z_sr) - clr(cl_base(0u, i)));
+            pen_rn = max(pen_rn, abs(z_rn) - clr(cl_base(1u, i)));
+
+            let fn_sr = sr.magnitude * p.inv_cos_sr;
+            let fn_rn = rn.magnitude * p.inv_cos_rn;
+            let beta = ys[i_beta(i)];
+            let g = max(fn_sr, p.fn_min) * mu;
+            // friction.rs lugre
+            let beta_dot = v_r - p.k0 * abs(v_r) * beta / g;
+            let f_l = p.k0 * beta + p.k1_lugre * beta_dot + p.k2_lugre * v_r;
+
+            dy[i_zsr(i)] = zd_sr;
+            dy[i_zrn(i)] = zd_rn;
+            dy[i_vr(i)] = (rn.force - sr.force) * p.inv_m_r;
+            dy[i_beta(i)] = beta_dot;
+
+            sum_f_sr += sr.force;
+            sum_f_rn += rn.force;
+            sum_fl += f_l;
+            sum_fn += fn_sr + fn_rn;
+            p_flank += zd_sr * (sr.force - sr.elastic) + zd_rn * (rn.force - rn.elastic);
+            p_lugre += f_l * v_r - p.k0 * beta * beta_dot;
+        } else {
+            // Padding roller of a narrower instance: frozen at zero.
             dy[i_zsr(i)] = 0.0;
             dy[i_zrn(i)] = 0.0;
             dy[i_vr(i)] = 0.0;
             dy[i_beta(i)] = 0.0;
-            continue;
         }
-        let z_sr = ys[i_zsr(i)];
-        let z_rn = ys[i_zrn(i)];
-        let v_ri = ys[i_vr(i)];
-        let zd_sr = v_ri - v_s - p.a * omega;
-        let zd_rn = v_n - v_ri;
-        let sr = interface_sum(p.k_sr, p.c_sr, z_sr, zd_sr, 0u, i, p.threads, inst);
-        let rn = interface_sum(p.k_rn, p.c_rn, z_rn, zd_rn, 1u, i, p.threads, inst);
-        pen_sr = max(pen_sr, abs(z_sr) - clearances[clearance_index(0u, i, 0u, inst)]);
-        pen_rn = max(pen_rn, abs(z_rn) - clearances[clearance_index(1u, i, 0u, inst)]);
-
-        let fn_sr = sr.magnitude * p.inv_cos_sr;
-        let fn_rn = rn.magnitude * p.inv_cos_rn;
-        let beta = ys[i_beta(i)];
-        let g = max(fn_sr, p.fn_min) * mu;
-        // friction.rs lugre
-        let beta_dot = v_r - p.k0 * abs(v_r) * beta / g;
-        let f_l = p.k0 * beta + p.k1_lugre * beta_dot + p.k2_lugre * v_r;
-
-        dy[i_zsr(i)] = zd_sr;
-        dy[i_zrn(i)] = zd_rn;
-        dy[i_vr(i)] = (rn.force - sr.force) * p.inv_m_r;
-        dy[i_beta(i)] = beta_dot;
-
-        sum_f_sr += sr.force;
-        sum_f_rn += rn.force;
-        sum_fl += f_l;
-        sum_fn += fn_sr + fn_rn;
-        p_flank += zd_sr * (sr.force - sr.elastic) + zd_rn * (rn.force - rn.elastic);
-        p_lugre += f_l * v_r - p.k0 * beta * beta_dot;
     }
     let t_rr = rolling_torque(p.mu_r, p.rho_roll, p.omega_eps, sum_fn, omega);
 
@@ -372,21 +432,21 @@ fn rhs(p: Instance, d: Drive, inst: u32) -> Aux {
 }
 
 // Stored energy E of ys (rhs.rs energy), J.
-fn energy(p: Instance, inst: u32) -> f32 {
+fn energy(p: Instance) -> f32 {
     var e = 0.5 * p.j_eq * ys[1] * ys[1]
         + 0.5 * p.m_s * ys[3] * ys[3]
         + 0.5 * p.m_n * ys[I_VN] * ys[I_VN]
         + 0.5 * p.k1 * ys[0] * ys[0]
         + 0.5 * p.k2 * ys[2] * ys[2];
+    // #unroll 8
     for (var i = 0u; i < R; i++) {
-        if i >= p.rollers {
-            break;
+        if i < p.rollers {
+            let v = ys[i_vr(i)];
+            let b = ys[i_beta(i)];
+            e += 0.5 * p.m_r * v * v + 0.5 * p.k0 * b * b;
+            e += interface_energy(p.k_sr, ys[i_zsr(i)], cl_base(0u, i), i);
+            e += interface_energy(p.k_rn, ys[i_zrn(i)], cl_base(1u, i), R + i);
         }
-        let v = ys[i_vr(i)];
-        let b = ys[i_beta(i)];
-        e += 0.5 * p.m_r * v * v + 0.5 * p.k0 * b * b;
-        e += interface_energy(p.k_sr, ys[i_zsr(i)], 0u, i, p.threads, inst);
-        e += interface_energy(p.k_rn, ys[i_zrn(i)], 1u, i, p.threads, inst);
     }
     return e;
 }

@@ -30,7 +30,7 @@ fn write_probe(p: Instance, s: u32, x_n: f32, aux: Aux, inst: u32) {
             case CH_INPUT_TORQUE: { v = aux.input_torque; }
             case CH_FORCE_SR: { v = aux.force_sr; }
             case CH_FORCE_RN: { v = aux.force_rn; }
-            default: { v = (energy(p, inst) - tr.e0 - ys[I_W]) / max(ys[I_A], ENERGY_FLOOR); }
+            default: { v = (energy(p) - tr.e0 - ys[I_W]) / max(ys[I_A], ENERGY_FLOOR); }
         }
         probes[slot] = v;
         slot += 1u;
@@ -65,52 +65,73 @@ fn observe_point(p: Instance, k: u32, aux: Aux, inst: u32) {
 
 @compute @workgroup_size(WG)
 fn step_chunk(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let inst = gid.x;
     let count = dispatch.count;
-    if inst >= count {
-        return;
-    }
+    // Lanes past the end and finished instances do not return early: they mirror a valid
+    // instance and take no step (on llvmpipe/lavapipe, lanes that returned early with
+    // uninitialised private data can keep data-dependent loops alive and exhaust the
+    // invocation's loop limit), and write nothing back.
+    let live = gid.x < count;
+    let inst = min(gid.x, count - 1u);
     tr = trackers[inst];
-    if tr.status != STATUS_RUNNING {
-        return;
-    }
+    let alive = live && tr.status == STATUS_RUNNING;
     let p = instances[inst];
+    load_clearances(inst);
+    // #unroll
     for (var s = 0u; s < NS; s++) {
         y[s] = state[s * count + inst];
     }
-    if tr.step == 0u {
-        ys = y;
-        tr.e0 = energy(p, inst);
-    }
+    let k0 = tr.step;
     let dt = p.dt;
     let half = 0.5 * dt;
     let sixth = dt / 6.0;
-    for (var n = 0u; n < dispatch.chunk; n++) {
-        let k = tr.step;
-        if k >= p.steps {
+    // chunk steps, plus one pass for the last point when the run ends in this dispatch.
+    for (var n = 0u; n <= dispatch.chunk; n++) {
+        if !alive {
             break;
         }
-        // Stage 1 at the step point, which it also reports.
+        let k = tr.step;
+        // The last point has no following step whose first stage would report it: it is
+        // evaluated like a stage 4 of step k − 1 (time and phase as the CPU's).
+        let last = k >= p.steps;
         ys = y;
-        let aux = rhs(p, drive_at(p, k, 0.0), inst);
-        observe_point(p, k, aux, inst);
-        for (var s = 0u; s < NS; s++) {
-            k1[s] = dy[s];
-            ys[s] = y[s] + half * dy[s];
+        // One right-hand side in the code, four stages (solver/rk4.rs Rk4::step).
+        for (var stage = 0u; stage < 4u; stage++) {
+            var kd = k;
+            var c = select(select(0.5, 1.0, stage == 3u), 0.0, stage == 0u);
+            if last {
+                kd = p.steps - 1u;
+                c = 1.0;
+            }
+            let aux = rhs(p, drive_at(p, kd, c));
+            if stage == 0u {
+                // Stage 1 at the step point, which it also reports.
+                observe_point(p, k, aux, inst);
+                if last {
+                    break;
+                }
+            }
+            // k1; k2 + k3 summed as the CPU does; the next stage's input.
+            let h = select(half, dt, stage == 2u);
+            // #unroll
+            for (var s = 0u; s < NS; s++) {
+                let d = dy[s];
+                k1[s] = select(k1[s], d, stage == 0u);
+                k23[s] = select(select(k23[s], k23[s] + d, stage == 2u), d, stage == 1u);
+                ys[s] = y[s] + h * d;
+            }
         }
-        let mid = drive_at(p, k, 0.5);
-        _ = rhs(p, mid, inst);
-        for (var s = 0u; s < NS; s++) {
-            k23[s] = dy[s];
-            ys[s] = y[s] + half * dy[s];
+        if last {
+            tr.steps_done = p.steps;
+            tr.status = STATUS_DONE;
+            break;
         }
-        _ = rhs(p, mid, inst);
-        for (var s = 0u; s < NS; s++) {
-            k23[s] = k23[s] + dy[s];
-            ys[s] = y[s] + dt * dy[s];
+        if n == dispatch.chunk {
+            // The extra pass is only for the last point.
+            break;
         }
-        _ = rhs(p, drive_at(p, k, 1.0), inst);
+        // y += dt/6 (k1 + 2 (k2 + k3) + k4), k4 = dy.
         var bad = false;
+        // #unroll
         for (var s = 0u; s < NS; s++) {
             y[s] = y[s] + sixth * (k1[s] + 2.0 * k23[s] + dy[s]);
             bad = bad | nonfinite(y[s]);
@@ -122,19 +143,18 @@ fn step_chunk(@builtin(global_invocation_id) gid: vec3<u32>) {
             break;
         }
     }
-    if tr.status == STATUS_RUNNING && tr.step >= p.steps {
-        // The last point has no following step whose first stage would report it.
-        ys = y;
-        let aux = rhs(p, drive_at(p, p.steps - 1u, 1.0), inst);
-        observe_point(p, p.steps, aux, inst);
-        tr.e_end = energy(p, inst);
-        tr.steps_done = p.steps;
-        tr.status = STATUS_DONE;
+    // A dispatch that stopped short without finishing was cut by the driver's loop limit: say
+    // so, and let the runner repeat the batch with a shorter chunk.
+    if alive && tr.status == STATUS_RUNNING && tr.step - k0 < min(dispatch.chunk, p.steps - k0) {
+        tr.status = STATUS_LOOP_LIMIT;
     }
-    for (var s = 0u; s < NS; s++) {
-        state[s * count + inst] = y[s];
+    if alive {
+        // #unroll
+        for (var s = 0u; s < NS; s++) {
+            state[s * count + inst] = y[s];
+        }
+        trackers[inst] = tr;
     }
-    trackers[inst] = tr;
 }
 
 // Evaluates the right-hand side once per instance: input state[s * count + inst] for s < NS,
@@ -142,18 +162,21 @@ fn step_chunk(@builtin(global_invocation_id) gid: vec3<u32>) {
 // seven Aux fields in declaration order, then the stored energy.
 @compute @workgroup_size(WG)
 fn eval_rhs(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let inst = gid.x;
     let count = dispatch.count;
-    if inst >= count {
+    if gid.x >= count {
         return;
     }
+    let inst = gid.x;
     let p = instances[inst];
+    load_clearances(inst);
+    // #unroll
     for (var s = 0u; s < NS; s++) {
         ys[s] = state[s * count + inst];
     }
     let d = Drive(state[NS * count + inst], state[(NS + 1u) * count + inst], state[(NS + 2u) * count + inst]);
-    let aux = rhs(p, d, inst);
-    let e = energy(p, inst);
+    let aux = rhs(p, d);
+    let e = energy(p);
+    // #unroll
     for (var s = 0u; s < NS; s++) {
         probes[s * count + inst] = dy[s];
     }

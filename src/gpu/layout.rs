@@ -178,10 +178,10 @@ gpu_struct! {
         pen_rn_all: f32,
         /// Largest Σ F_L, N.
         friction_max: f32,
-        /// E(0), J.
+        /// E(0), J (set by the CPU; the energy-residual probe channel uses it).
         e0: f32,
-        /// E(T), J.
-        e_end: f32,
+        /// Padding.
+        _pad6: f32,
         /// Padding.
         _pad3: f32,
         /// Padding.
@@ -199,13 +199,16 @@ pub mod status {
     pub const DONE: u32 = 1;
     /// Stopped on a non-finite state.
     pub const NONFINITE: u32 = 2;
+    /// A dispatch was cut short by the driver's loop limit (the runner retries shorter).
+    pub const LOOP_LIMIT: u32 = 3;
 }
 
 impl GpuTracker {
-    /// A tracker at step 0 with the Observer's initial values (±inf).
-    pub fn start(next_probe_step: u32) -> Self {
+    /// A tracker at step 0 with the Observer's initial values (±inf) and E(0) = `e0`.
+    pub fn start(next_probe_step: u32, e0: f32) -> Self {
         GpuTracker {
             next_probe_step,
+            e0,
             x_min: f32::INFINITY,
             x_max: f32::NEG_INFINITY,
             pen_sr_window: f32::NEG_INFINITY,

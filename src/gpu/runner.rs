@@ -3,11 +3,11 @@
 //! dispatches of a chunk of steps each (state stays in storage buffers), copy to reusable
 //! staging buffers, map, read, and turn the kernel's trackers into the same metrics as the CPU.
 
-use super::context::{GpuContext, GpuError, Pipelines};
+use super::context::{Entry, GpuContext, GpuError, UNROLL_ROLLERS_MAX, UNROLL_THREADS_MAX};
 use super::layout::{status, GpuDispatch, GpuInstance, GpuTracker, KernelLayout};
 use crate::batch::{failed, Engine, Progress};
 use crate::error::Result;
-use crate::model::{Aux, Drive, Layout, Plant};
+use crate::model::{energy, Aux, Drive, Layout, Plant};
 use crate::observe::{Channel, Metrics, Observer, ProbeSchedule, ProbeSeries, RawTrackers, Status};
 use crate::scenario::{Grid, Profile, Scenario};
 use crate::simulate::{Instance, Outcome, ENERGY_FLOOR};
@@ -96,6 +96,8 @@ struct BufferSet {
 /// An instance prepared for the kernel.
 struct Prepared {
     gpu: GpuInstance,
+    /// The f32 plant (the CPU forms E(0) and E(T) with it, as `run_rk4::<f32>` does).
+    plant: Plant<f32>,
     /// Sorted clearances, [interface][roller][thread].
     clearances: Vec<f32>,
     /// Initial state, instance layout.
@@ -109,6 +111,9 @@ struct Prepared {
 
 /// What the kernel leaves for one instance: its tracker, final kernel state and probe block.
 type RawResult = (GpuTracker, Vec<f32>, Vec<f32>);
+
+/// Clearance of padding threads and rollers: no flank ever touches (WGSL `PAD_CLEARANCE`), m.
+pub const PAD_CLEARANCE: f32 = 3.0e38;
 
 /// gallivm's `LP_MAX_TGSI_LOOP_ITERATIONS`: iterations of all loops of one invocation together.
 const LLVMPIPE_LOOP_LIMIT: u64 = 65_535;
@@ -222,11 +227,12 @@ fn prepare(inst: &Instance) -> Result<Prepared> {
             sched.samples as u64 * mask.count_ones() as u64
         },
         clearances: plant.clearances.clone(),
+        layout: plant.layout,
+        threads: plant.threads,
+        plant,
         gpu,
         y0,
         grid,
-        layout: plant.layout,
-        threads: plant.threads,
     })
 }
 
@@ -298,18 +304,35 @@ impl GpuEngine {
 
     /// Most steps per dispatch such that no invocation exceeds the loop budget: an upper bound
     /// of the kernel's loop iterations (every thread loop running to the end, no unrolling).
-    fn budget_chunk(&self, preps: &[&mut Prepared], r: usize, t: usize) -> u32 {
+    fn budget_chunk(&self, preps: &[&mut Prepared], r: usize) -> u32 {
         let Some(budget) = self.loop_budget() else {
             return u32::MAX;
         };
-        let ns = KernelLayout { r }.len() as u64;
-        let (r, t) = (r as u64, t as u64);
-        let rhs = r + 2 * r * t;
-        let energy = r + 2 * r * t;
-        let per_step = 5 * ns + 4 * rhs;
-        let per_probe = 1 + 8 + energy;
-        // Probe samples per step (the largest rate in the sub-batch) and the fixed costs: load,
-        // E(0), the last point (rhs + energy), store, two extra probes for rounding.
+        // Loops left after `// #unroll` expansion: the chunk loop and the 4-stage loop per step
+        // (plus the probe check), per right-hand side and energy one loop over the negative
+        // clearances of each of the 2R blocks (counted with one extra pass), and per probe
+        // sample its while-loop, the 8-channel loop and possibly an energy.
+        let neg = preps
+            .iter()
+            .map(|p| p.clearances.iter().filter(|&&c| c < 0.0).count())
+            .max()
+            .unwrap_or(0) as u64;
+        // Thread loops longer than the unroll limit stay loops: 2R of them per evaluation.
+        let t = preps.first().map_or(0, |p| p.gpu.threads.max(1)) as u64;
+        let rolled = if t > UNROLL_THREADS_MAX as u64 {
+            2 * r as u64 * (t + 1)
+        } else {
+            0
+        } + if r > UNROLL_ROLLERS_MAX as usize {
+            r as u64 + 1
+        } else {
+            0
+        };
+        // gallivm charges a loop with a data-dependent trip count a few iterations even when it
+        // runs none (measured: ~116 per step for 5 x 20); count 3 per such loop.
+        let per_eval = 3 * 2 * r as u64 + neg + rolled;
+        let per_step = 1 + 4 + 1 + 4 * per_eval;
+        let per_probe = 1 + 8 + per_eval;
         let rate = preps
             .iter()
             .map(|p| {
@@ -320,7 +343,7 @@ impl GpuEngine {
                 }
             })
             .fold(0.0, f64::max);
-        let fixed = 2 * ns + energy + rhs + energy + 2 * per_probe + 2;
+        let fixed = 2 * per_step + 2 * per_probe + rolled + 2;
         let room = budget.saturating_sub(fixed) as f64;
         ((room / (per_step as f64 + rate * per_probe as f64)).floor() as u32).max(1)
     }
@@ -433,7 +456,7 @@ impl GpuEngine {
         let q = &self.ctx.queue;
         let count = preps.len();
         let insts: Vec<GpuInstance> = preps.iter().map(|p| p.gpu).collect();
-        let mut clear = vec![0f32; 2 * r * t * count];
+        let mut clear = vec![PAD_CLEARANCE; 2 * r * t * count];
         for (n, p) in preps.iter().enumerate() {
             let (pr, pt) = (p.layout.rollers, p.threads);
             for iface in 0..2 {
@@ -504,10 +527,11 @@ impl GpuEngine {
     /// Runs one sub-batch of prepared instances with strides (r, t) to completion.
     fn run_sub(
         &self,
-        pipes: &Pipelines,
+        pipe: &wgpu::ComputePipeline,
         preps: &mut [&mut Prepared],
         r: usize,
         t: usize,
+        chunk: u32,
     ) -> Result<Vec<RawResult>> {
         let count = preps.len();
         let kl = KernelLayout { r };
@@ -524,11 +548,9 @@ impl GpuEngine {
             for (k, &v) in p.y0.iter().enumerate() {
                 state[kl.index_of(p.layout, k) * count + n] = v;
             }
-            trackers.push(GpuTracker::start(if p.gpu.probe_mask == 0 {
-                u32::MAX
-            } else {
-                0
-            }));
+            let e0 = energy(&p.plant, &p.y0);
+            let first_probe = if p.gpu.probe_mask == 0 { u32::MAX } else { 0 };
+            trackers.push(GpuTracker::start(first_probe, e0));
         }
         let caps = [
             INSTANCE_BYTES * count as u64,
@@ -546,7 +568,6 @@ impl GpuEngine {
         self.upload(b, &refs, r, t, &state);
         let q = &self.ctx.queue;
         q.write_buffer(&b.trackers, 0, bytemuck::cast_slice(&trackers));
-        let chunk = self.chunk(count).min(self.budget_chunk(preps, r, t));
         q.write_buffer(
             &b.uniform,
             0,
@@ -575,7 +596,7 @@ impl GpuEngine {
                     label: Some("rk4"),
                     timestamp_writes: None,
                 });
-                pass.set_pipeline(&pipes.step);
+                pass.set_pipeline(pipe);
                 pass.set_bind_group(0, &b.bind, &[]);
                 for _ in 0..n {
                     pass.dispatch_workgroups(groups, 1, 1);
@@ -613,9 +634,9 @@ impl GpuEngine {
         }
         let r = preps.iter().map(|p| p.layout.rollers).max().unwrap_or(1);
         let t = preps.iter().map(|p| p.threads).max().unwrap_or(1);
-        let pipes = self
+        let pipe = self
             .ctx
-            .pipelines(r as u32, t as u32, self.config.workgroup)
+            .pipeline(Entry::Eval, r as u32, t as u32, self.config.workgroup)
             .map_err(io_err)?;
         let kl = KernelLayout { r };
         let ns = kl.len();
@@ -666,7 +687,7 @@ impl GpuEngine {
                 label: Some("eval"),
                 timestamp_writes: None,
             });
-            pass.set_pipeline(&pipes.eval);
+            pass.set_pipeline(&pipe);
             pass.set_bind_group(0, &b.bind, &[]);
             pass.dispatch_workgroups((count as u32).div_ceil(self.config.workgroup), 1, 1);
         }
@@ -807,8 +828,9 @@ fn outcome(inst: &Instance, p: &Prepared, tr: &GpuTracker, y: &[f32], probes: &[
     };
     let obs = Observer::from_raw(&inst.scenario, raw, series, friction_series);
     let residual = if status == Status::Ok {
+        let yl: Vec<f32> = (0..l.len()).map(|k| y[kl.index_of(l, k)]).collect();
         let a = yk(l.abs_work()).max(ENERGY_FLOOR);
-        (tr.e_end as f64 - tr.e0 as f64 - yk(l.work())).abs() / a
+        (energy(&p.plant, &yl) as f64 - tr.e0 as f64 - yk(l.work())).abs() / a
     } else {
         f64::NAN
     };
@@ -875,9 +897,9 @@ impl Engine for GpuEngine {
             }
         }
         for ((r, t), idx) in groups {
-            let pipes = self
+            let pipe = self
                 .ctx
-                .pipelines(r as u32, t as u32, self.config.workgroup)
+                .pipeline(Entry::Step, r as u32, t as u32, self.config.workgroup)
                 .map_err(io_err)?;
             for sub in self.sub_batches(&preps, &idx, r, t)? {
                 let mut taken: Vec<Prepared> = sub
@@ -885,7 +907,15 @@ impl Engine for GpuEngine {
                     .map(|&i| preps[i].take().expect("prepared once"))
                     .collect();
                 let mut refs: Vec<&mut Prepared> = taken.iter_mut().collect();
-                let res = self.run_sub(&pipes, &mut refs, r, t)?;
+                let mut chunk = self.chunk(refs.len()).min(self.budget_chunk(&refs, r));
+                let res = loop {
+                    let res = self.run_sub(&pipe, &mut refs, r, t, chunk)?;
+                    if chunk == 1 || !res.iter().any(|x| x.0.status == status::LOOP_LIMIT) {
+                        break res;
+                    }
+                    // The driver's loop limit cut a dispatch: repeat with half the chunk.
+                    chunk /= 2;
+                };
                 for ((&i, p), (tr, y, pr)) in sub.iter().zip(&taken).zip(res) {
                     outs[i] = Some(outcome(&batch[i], p, &tr, &y, &pr));
                 }
