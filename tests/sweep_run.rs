@@ -208,6 +208,39 @@ fn step_limited_instances_are_rerun_at_half_dt() {
     assert_eq!(fin[1].outcome.metrics.dt, base / 2.0);
 }
 
+/// A settled speed run has velocity_error and friction_overshoot near 1e-13: validation compares
+/// them through the ratios they come from (1 + x), so a correct backend passes.
+#[test]
+fn validate_passes_settled_speed_runs() {
+    let spec = r#"
+name = "val-speed"
+scenario = "speed"
+[model]
+threads = 4
+rollers = 2
+clearance = 0.0
+[speed]
+profile = "step"
+load = 1600.0
+duration = 0.05
+[sweep]
+[sweep.axes]
+omega = [40.0, 62.8]
+"#;
+    let (dir, _) = setup(spec);
+    let o = prsm(
+        dir.path(),
+        &["validate", "spec.toml", "--sample", "2", "--backend", "cpu"],
+    );
+    let out = text(&o.stdout);
+    assert!(
+        out.contains("velocity_error") && out.contains("result: pass"),
+        "{out}\n{}",
+        text(&o.stderr)
+    );
+    ok(&o);
+}
+
 #[test]
 fn validate_and_stats() {
     let spec = r#"

@@ -3,7 +3,10 @@
 //! The sample is spread evenly over the sweep's ids (first and last included). Both paths run the
 //! same instances (with the backend's dt/2 re-run applied, the reference integrating that same
 //! instance to its own tolerance); per metric the relative difference |a − r| / |r| is taken
-//! (the absolute difference where r = 0). A status that fails on one path only (diverged or
+//! (the absolute difference where r = 0). Metrics that are themselves relative deviations
+//! (`velocity_error` = v_ss/v_kin − 1, `friction_overshoot` = max F_L/F_ss − 1) are compared as
+//! the ratios they come from, |a − r| / |1 + r|: a settled run has them near 1e-13, where a
+//! relative difference of the deviations would measure rounding noise. A status that fails on one path only (diverged or
 //! nonfinite against ok or step_limited) is a failure too.
 
 use super::expand::Plan;
@@ -15,6 +18,9 @@ use crate::output::csv::metric_names;
 use crate::output::tables::counts_in_statistics;
 use serde::Serialize;
 use std::time::Instant;
+
+/// Metrics of the form ratio − 1, compared through the ratio (see the module docs).
+pub const DEVIATION_METRICS: &[&str] = &["velocity_error", "friction_overshoot"];
 
 /// Default tolerance on the relative difference (1 %).
 pub const DEFAULT_TOLERANCE: f64 = 0.01;
@@ -123,10 +129,15 @@ pub fn validate(
             if !(a.is_finite() && b.is_finite()) {
                 continue;
             }
-            let rel = if b == 0.0 {
+            let denom = if DEVIATION_METRICS.contains(name) {
+                1.0 + b
+            } else {
+                b
+            };
+            let rel = if denom == 0.0 {
                 (a - b).abs()
             } else {
-                ((a - b) / b).abs()
+                ((a - b) / denom).abs()
             };
             let d = &mut diffs[k];
             d.0 += 1;
