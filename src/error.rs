@@ -53,6 +53,12 @@ pub enum PrsmError {
         /// Simulated time where it happened, s.
         t: f64,
     },
+    /// The GPU backend failed (no adapter, device lost, a buffer beyond the adapter's limits).
+    #[error("gpu: {message}")]
+    Gpu {
+        /// What went wrong, from wgpu or the runner.
+        message: String,
+    },
     /// File input/output failed.
     #[error("{path}: {source}")]
     Io {

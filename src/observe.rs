@@ -276,6 +276,27 @@ impl Metrics {
     }
 }
 
+/// What a path knows at the end of a run, besides the observer's trackers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunEnd {
+    /// (∫v_N, ∫F_L, ∫T_S) over the metric window.
+    pub window_integrals: [f64; 3],
+    /// |E(T) − E(0) − W(T)| / max(A(T), 1e-12) (NaN when the run stopped non-finite).
+    pub residual: f64,
+    /// Status so far (the residual may still turn `Ok` into `Diverged`).
+    pub status: Status,
+    /// Steps taken.
+    pub steps: u64,
+}
+
+impl RunEnd {
+    /// RHS evaluations of a fixed-step RK4 run: four per step, plus the final point's, which
+    /// is evaluated unless the run stopped non-finite.
+    pub fn rk4_evaluations(&self) -> u64 {
+        4 * self.steps + u64::from(self.status != Status::Nonfinite)
+    }
+}
+
 /// Tracks the metrics of one run at its step points.
 #[derive(Debug, Clone)]
 pub struct Observer {
@@ -348,19 +369,15 @@ impl Observer {
         }
     }
 
-    /// Turns the tracked values into metrics. `window_integrals` are (∫v_N, ∫F_L, ∫T_S) over the
-    /// window; `residual` the run's energy residual.
-    #[allow(clippy::too_many_arguments)] // every argument is one end-of-run quantity
-    pub fn finish(
-        &self,
-        scenario: &Scenario,
-        grid: &Grid,
-        a: f64,
-        window_integrals: [f64; 3],
-        residual: f64,
-        mut status: Status,
-        steps: u64,
-    ) -> Metrics {
+    /// Turns the tracked values and the end of the run into metrics; `a` is the lead per
+    /// radian (m/rad) for the kinematic velocity.
+    pub fn finish(&self, scenario: &Scenario, grid: &Grid, a: f64, end: RunEnd) -> Metrics {
+        let RunEnd {
+            window_integrals,
+            residual,
+            mut status,
+            steps,
+        } = end;
         if status == Status::Ok && residual > DIVERGED_RESIDUAL {
             status = Status::Diverged;
         }

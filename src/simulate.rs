@@ -3,7 +3,9 @@
 
 use crate::error::{PrsmError, Result};
 use crate::model::{energy, nut_displacement, rhs, Aux, Clearances, Derived, Params, Plant, Real};
-use crate::observe::{Channel, Metrics, Observer, ProbeSchedule, ProbeSeries, Sample, Status};
+use crate::observe::{
+    Channel, Metrics, Observer, ProbeSchedule, ProbeSeries, RunEnd, Sample, Status,
+};
 use crate::scenario::{auto_step, Grid, Initial, Scenario, StepChoice};
 use crate::solver::{Rk4, Rkf45, Rkf45Config, Stage};
 use serde::Serialize;
@@ -231,16 +233,14 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
         y[l.q_friction()].f64(),
         y[l.q_torque()].f64(),
     ];
-    let mut metrics = obs.finish(
-        &inst.scenario,
-        &grid,
-        inst.derived.a,
-        q,
+    let end = RunEnd {
+        window_integrals: q,
         residual,
         status,
-        steps_done,
-    );
-    metrics.evaluations = 4 * steps_done + u64::from(status == Status::Ok);
+        steps: steps_done,
+    };
+    let mut metrics = obs.finish(&inst.scenario, &grid, inst.derived.a, end);
+    metrics.evaluations = end.rk4_evaluations();
     Ok(Outcome {
         metrics,
         probes: obs.probes,
@@ -344,15 +344,13 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
         (energy(&plant, &y) - e0 - y[l.work()]).abs() / y[l.abs_work()].max(ENERGY_FLOOR)
     };
     let q = [y[l.q_velocity()], y[l.q_friction()], y[l.q_torque()]];
-    let mut metrics = obs.finish(
-        scenario,
-        &grid,
-        inst.derived.a,
-        q,
+    let end = RunEnd {
+        window_integrals: q,
         residual,
         status,
-        solver.stats.accepted,
-    );
+        steps: solver.stats.accepted,
+    };
+    let mut metrics = obs.finish(scenario, &grid, inst.derived.a, end);
     metrics.evaluations = solver.stats.evaluations;
     metrics.rejected = solver.stats.rejected;
     Ok(Outcome {

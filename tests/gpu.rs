@@ -241,8 +241,8 @@ fn random_case(rng: &mut ChaCha8Rng, case: u64) -> (Instance, Vec<f64>, Drive<f6
         y[l.beta(i)] = f(u(rng, -5e-4, 5e-4));
     }
     y[l.v_n()] = f(u(rng, -0.05, 0.05));
-    for k in l.physical()..l.len() {
-        y[k] = f(u(rng, -1.0, 1.0));
+    for v in &mut y[l.physical()..l.len()] {
+        *v = f(u(rng, -1.0, 1.0));
     }
     let d = Drive {
         omega_in: f(u(rng, -70.0, 70.0)),

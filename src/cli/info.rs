@@ -25,7 +25,9 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         Some(p) => Some(Spec::from_file(p)?),
         None => None,
     };
-    let params = spec.as_ref().map_or_else(Params::default, |s| s.model.clone());
+    let params = spec
+        .as_ref()
+        .map_or_else(Params::default, |s| s.model.clone());
     let d = Derived::new(&params)?;
     let show_model = a.model || !(a.modes || a.adapters);
     if show_model {
@@ -42,9 +44,18 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         }
         let load = spec.as_ref().map_or(16000.0, |s| s.scenario().load_scale());
         let auto = prsm::scenario::auto_step(&d, load);
-        println!("  {:<30} {:>14.6e} s (at {load} N)", "automatic step dt", auto.dt);
-        println!("  {:<30} {:>14.6e} m", "design deflection delta*_SR", auto.delta_star_sr);
-        println!("  {:<30} {:>14.6e} m", "design deflection delta*_RN", auto.delta_star_rn);
+        println!(
+            "  {:<30} {:>14.6e} s (at {load} N)",
+            "automatic step dt", auto.dt
+        );
+        println!(
+            "  {:<30} {:>14.6e} m",
+            "design deflection delta*_SR", auto.delta_star_sr
+        );
+        println!(
+            "  {:<30} {:>14.6e} m",
+            "design deflection delta*_RN", auto.delta_star_rn
+        );
     }
     if a.modes {
         let spec = spec.unwrap_or_else(|| Spec::default_for(prsm::spec::ScenarioKind::Speed));
@@ -58,12 +69,23 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         println!("  {:<24} {:>14.6e} rad", "phi", y[0]);
         println!("  {:<24} {:>14.6e} m", "x_S", y[2]);
         for i in 0..l.rollers {
-            println!("  {:<24} {:>14.6e} m   z_RN = {:.6e} m", format!("z_SR[{i}]"), y[l.z_sr(i)], y[l.z_rn(i)]);
+            println!(
+                "  {:<24} {:>14.6e} m   z_RN = {:.6e} m",
+                format!("z_SR[{i}]"),
+                y[l.z_sr(i)],
+                y[l.z_rn(i)]
+            );
         }
         println!("  {:<24} {:>14.6e} m", "x_N", x_n);
         println!("undamped natural modes");
         for (k, m) in modes.iter().enumerate() {
-            println!("  {:>3} {:>14.3} Hz  {:<14} ({:.0} % of kinetic energy)", k + 1, m.frequency, m.body.to_string(), 100.0 * m.share);
+            println!(
+                "  {:>3} {:>14.3} Hz  {:<14} ({:.0} % of kinetic energy)",
+                k + 1,
+                m.frequency,
+                m.body.to_string(),
+                100.0 * m.share
+            );
         }
     }
     if a.adapters || !(a.model || a.modes) {
@@ -75,12 +97,18 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
 /// The adapters wgpu finds (honouring WGPU_BACKEND), their limits, and auto's choice.
 fn print_adapters() {
     let list = prsm::gpu::list_adapters();
-    println!("GPU adapters (WGPU_BACKEND={})", std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "all".into()));
+    println!(
+        "GPU adapters (WGPU_BACKEND={})",
+        std::env::var("WGPU_BACKEND").unwrap_or_else(|_| "all".into())
+    );
     if list.is_empty() {
         println!("  none found");
     }
     for ad in &list {
-        println!("  {} [{}, {}] {}", ad.name, ad.backend, ad.device_type, ad.driver);
+        println!(
+            "  {} [{}, {}] {}",
+            ad.name, ad.backend, ad.device_type, ad.driver
+        );
         println!(
             "    max_storage_buffer_binding_size {} B, max_buffer_size {} B, workgroups/dim {}, invocations/workgroup {}, storage buffers/stage {}",
             ad.max_storage_buffer_binding_size,

@@ -66,9 +66,8 @@ pub enum GpuError {
 
 impl From<GpuError> for crate::PrsmError {
     fn from(e: GpuError) -> Self {
-        crate::PrsmError::Io {
-            path: "gpu".into(),
-            source: std::io::Error::other(e.to_string()),
+        crate::PrsmError::Gpu {
+            message: e.to_string(),
         }
     }
 }

@@ -8,7 +8,9 @@ use super::layout::{status, GpuDispatch, GpuInstance, GpuTracker, KernelLayout};
 use crate::batch::{failed, Engine, Progress};
 use crate::error::Result;
 use crate::model::{energy, Aux, Drive, Layout, Plant};
-use crate::observe::{Channel, Metrics, Observer, ProbeSchedule, ProbeSeries, RawTrackers, Status};
+use crate::observe::{
+    Channel, Metrics, Observer, ProbeSchedule, ProbeSeries, RawTrackers, RunEnd, Status,
+};
 use crate::scenario::{Grid, Profile, Scenario};
 use crate::simulate::{Instance, Outcome, ENERGY_FLOOR};
 use std::collections::BTreeMap;
@@ -839,16 +841,14 @@ fn outcome(inst: &Instance, p: &Prepared, tr: &GpuTracker, y: &[f32], probes: &[
     }
     let steps_done = tr.steps_done as u64;
     let q = [yk(l.q_velocity()), yk(l.q_friction()), yk(l.q_torque())];
-    let mut metrics: Metrics = obs.finish(
-        &inst.scenario,
-        grid,
-        inst.derived.a,
-        q,
+    let end = RunEnd {
+        window_integrals: q,
         residual,
         status,
-        steps_done,
-    );
-    metrics.evaluations = 4 * steps_done + u64::from(status == Status::Ok);
+        steps: steps_done,
+    };
+    let mut metrics: Metrics = obs.finish(&inst.scenario, grid, inst.derived.a, end);
+    metrics.evaluations = end.rk4_evaluations();
     Outcome {
         metrics,
         probes: obs.probes,
