@@ -208,7 +208,8 @@ pub struct TurningPoint {
     pub index: usize,
     /// Frequency of the refined extremum (the parabola's vertex in log f), Hz.
     pub frequency: f64,
-    /// Curve value at the refined extremum.
+    /// Curve value at the extreme sample. Only the frequency is refined: through a sharp
+    /// resonance dip the parabola's vertex value overshoots the data, even below zero.
     pub value: f64,
 }
 
@@ -265,12 +266,12 @@ pub fn turning_point(frequency: &[f64], y: &[f64]) -> Option<TurningPoint> {
     let (kind, i) = candidates.into_iter().find(|(_, i)| *i > 0 && *i < last)?;
     let x = [pts[i - 1].0.ln(), pts[i].0.ln(), pts[i + 1].0.ln()];
     let yy = [pts[i - 1].1, pts[i].1, pts[i + 1].1];
-    let (xv, yv) = parabola_vertex(x, yy).unwrap_or((x[1], yy[1]));
+    let (xv, _) = parabola_vertex(x, yy).unwrap_or((x[1], yy[1]));
     Some(TurningPoint {
         kind,
         index: i,
         frequency: xv.exp(),
-        value: yv,
+        value: yy[1],
     })
 }
 

@@ -314,7 +314,8 @@ fn turning_point_of_a_parabola_in_log_f() {
     let tp = turning_point(&freqs, &k).expect("interior minimum");
     assert_eq!(tp.kind, Extremum::Min);
     assert!((tp.frequency - f0).abs() < 1e-6 * f0, "{}", tp.frequency);
-    assert!((tp.value - 3e8).abs() < 1e-3, "{}", tp.value);
+    let sampled_min = k.iter().copied().fold(f64::INFINITY, f64::min);
+    assert_eq!(tp.value, sampled_min, "the value is the extreme sample's");
     // A maximum when there is no interior minimum; none for a monotonic curve.
     let neg: Vec<f64> = k.iter().map(|v| -v).collect();
     assert_eq!(turning_point(&freqs, &neg).unwrap().kind, Extremum::Max);
@@ -324,6 +325,16 @@ fn turning_point_of_a_parabola_in_log_f() {
     pairs.reverse();
     let (f2, k2): (Vec<f64>, Vec<f64>) = pairs.into_iter().unzip();
     assert!((turning_point(&f2, &k2).unwrap().frequency - f0).abs() < 1e-6 * f0);
+    // A sharp dip (a resonance sampled coarsely): the vertex value stays bounded, not negative.
+    let dip = [5e7, 6e7, 1e6, 3e7, 5e7];
+    let fd = [100.0, 200.0, 400.0, 800.0, 1600.0];
+    let tp = turning_point(&fd, &dip).unwrap();
+    assert_eq!(tp.value, 1e6);
+    assert!(
+        tp.frequency > 200.0 && tp.frequency < 800.0,
+        "{}",
+        tp.frequency
+    );
     let (x, y) = parabola_vertex([0.0, 1.0, 2.0], [1.0, 0.0, 1.0]).unwrap();
     assert_eq!((x, y), (1.0, 0.0));
 }
