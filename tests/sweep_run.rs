@@ -509,3 +509,48 @@ draws = 4
         }
     }
 }
+
+/// Draws of an error-free point (S_d = 0) are one instance run once and copied: every copied
+/// row must equal that instance run on its own, also when the draws of a point straddle a
+/// batch boundary, and rows with S_d > 0 keep their own draws.
+#[test]
+fn error_free_draws_are_run_once_and_copied_faithfully() {
+    let spec = r#"
+name = "dedupe"
+scenario = "harmonic"
+[model]
+threads = 4
+rollers = 2
+[harmonic]
+settle_cycles = 1
+measure_cycles = 1
+[sweep]
+draws = 3
+[sweep.axes]
+error_sd = [0.0, 0.5e-6]
+frequency = [300.0, 600.0]
+"#;
+    let plan = Plan::new(&Spec::parse(spec, "dedupe", Path::new(".")).unwrap()).unwrap();
+    let ids: Vec<u64> = (0..12).collect();
+    let engine = CpuEngine::default();
+    // Batches of 5 split the points' draws (3 per point) across batch boundaries.
+    let fin: Vec<_> = ids
+        .chunks(5)
+        .flat_map(|c| run_ids(&plan, &engine, c, &|_| {}).unwrap())
+        .collect();
+    let mut distinct_errored = std::collections::BTreeSet::new();
+    for f in &fin {
+        let inst = plan.instance(f.id).unwrap();
+        let alone = prsm::simulate::run_rk4::<f64>(&inst).unwrap();
+        assert_eq!(f.outcome.metrics, alone.metrics, "instance {}", f.id);
+        if inst.params.error_sd > 0.0 {
+            let h = f.outcome.metrics.harmonic.unwrap();
+            distinct_errored.insert(h.delta_max.to_bits());
+        }
+    }
+    assert_eq!(
+        distinct_errored.len(),
+        6,
+        "each errored draw is its own pattern"
+    );
+}

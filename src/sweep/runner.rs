@@ -18,7 +18,7 @@ use crate::output::csv::{
 use crate::output::manifest::{available_memory, peak_rss_kib, Manifest, StepRecord};
 use crate::output::tables;
 use crate::scenario::StepChoice;
-use crate::simulate::Outcome;
+use crate::simulate::{Instance, Outcome};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -398,7 +398,34 @@ pub fn run_ids(
         .par_iter()
         .map(|&id| plan.instance(id))
         .collect::<Result<Vec<_>>>()?;
-    let outcomes = engine.run_batch(&insts, progress)?;
+    // Where the clearances do not depend on the draw (S_d = 0, or a measured clearances file),
+    // every draw of a point is the same instance: run the first one met, copy its outcome.
+    let point = |id: u64| id - plan.locate(id).draw;
+    let mut first_of: std::collections::HashMap<u64, usize> = Default::default();
+    let mut source: Vec<usize> = Vec::with_capacity(ids.len());
+    let mut unique: Vec<usize> = Vec::new();
+    for (i, (&id, inst)) in ids.iter().zip(&insts).enumerate() {
+        let draw_free = plan.base.clearances_file.is_some() || inst.params.error_sd == 0.0;
+        let slot = if draw_free {
+            *first_of.entry(point(id)).or_insert_with(|| {
+                unique.push(i);
+                unique.len() - 1
+            })
+        } else {
+            unique.push(i);
+            unique.len() - 1
+        };
+        source.push(slot);
+    }
+    let outcomes = if unique.len() == insts.len() {
+        engine.run_batch(&insts, progress)?
+    } else {
+        let run: Vec<Instance> = unique.iter().map(|&i| insts[i].clone()).collect();
+        let copies = (insts.len() - run.len()) as u64;
+        let out = engine.run_batch(&run, progress)?;
+        progress(copies);
+        source.iter().map(|&u| out[u].clone()).collect()
+    };
     drop(insts);
     let mut fin: Vec<Finished> = ids
         .iter()
