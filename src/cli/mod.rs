@@ -53,6 +53,17 @@ enum Command {
     },
 }
 
+/// Rejects a `--tolerance` that is not a finite number ≥ 0 (run, validate, reproduce).
+pub fn check_tolerance(t: f64) -> Result<(), UsageError> {
+    if t.is_finite() && t >= 0.0 {
+        Ok(())
+    } else {
+        Err(UsageError(format!(
+            "--tolerance = {t}: must be a finite number >= 0"
+        )))
+    }
+}
+
 /// Runs the parsed command; returns the process exit code.
 pub fn run(cli: Cli) -> anyhow::Result<i32> {
     match cli.command {

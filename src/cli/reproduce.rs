@@ -1,6 +1,5 @@
 //! `prsm reproduce`: the seed's cases from the presets into a results directory with its README.
 
-use super::UsageError;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use prsm::backend::{select, BackendKind};
 use prsm::reproduce::{run_case, write_readme, Case, Options, CASES};
@@ -53,13 +52,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
-    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
-        return Err(UsageError(format!(
-            "--tolerance = {}: must be a finite number >= 0",
-            a.tolerance
-        ))
-        .into());
-    }
+    super::check_tolerance(a.tolerance)?;
     let cases: Vec<Case> = match a.case {
         Which::All => CASES.to_vec(),
         Which::Adams => vec![Case::Adams],

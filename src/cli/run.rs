@@ -96,13 +96,7 @@ pub fn shard_of(shard: Option<&str>, count: Option<u64>) -> anyhow::Result<Shard
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
     set_threads(a.threads)?;
-    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
-        return Err(UsageError(format!(
-            "--tolerance = {}: must be a finite number >= 0",
-            a.tolerance
-        ))
-        .into());
-    }
+    super::check_tolerance(a.tolerance)?;
     if a.validate == Some(0) {
         return Err(UsageError("--validate = 0: must be >= 1 (or leave it out)".into()).into());
     }

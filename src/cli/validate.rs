@@ -36,13 +36,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     if a.sample == 0 {
         return Err(UsageError("--sample = 0: must be >= 1".into()).into());
     }
-    if !(a.tolerance.is_finite() && a.tolerance >= 0.0) {
-        return Err(UsageError(format!(
-            "--tolerance = {}: must be a finite number >= 0",
-            a.tolerance
-        ))
-        .into());
-    }
+    super::check_tolerance(a.tolerance)?;
     let spec = Spec::from_file(&a.spec)?;
     let plan = Plan::new(&spec)?;
     plan.check()?;
