@@ -181,10 +181,10 @@ pub struct Scan {
     pub steps: u64,
 }
 
-/// Reads `path` line by line (O(1) memory), keeps the header and every complete row whose
-/// field count matches it, and truncates the file after the last such row (a row cut short by
-/// a kill is dropped and will be run again). `header` must match the file's header.
-pub fn scan_and_truncate(path: &Path, header: &[String]) -> Result<Scan> {
+/// Opens `path` and reads it line by line (O(1) memory), offering each complete line (without
+/// its line end) to `keep` until it returns `Ok(false)`; then truncates the file after the last
+/// kept line, so a row cut short by a kill, and everything after a rejected line, is dropped.
+fn truncate_after_kept(path: &Path, mut keep: impl FnMut(&str) -> Result<bool>) -> Result<File> {
     let mut f = OpenOptions::new()
         .read(true)
         .write(true)
@@ -192,13 +192,8 @@ pub fn scan_and_truncate(path: &Path, header: &[String]) -> Result<Scan> {
         .map_err(io_err(path))?;
     let mut r = BufReader::new(&mut f);
     let mut line = Vec::new();
-    let mut good_end: u64 = 0;
     let mut pos: u64 = 0;
-    let mut scan = Scan::default();
-    let want = header.join(",");
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let (status_col, steps_col, rerun_col) = (col("status"), col("steps"), col("rerun"));
-    let mut first = true;
+    let mut good_end: u64 = 0;
     loop {
         line.clear();
         let n = r.read_until(b'\n', &mut line).map_err(io_err(path))?;
@@ -207,7 +202,27 @@ pub fn scan_and_truncate(path: &Path, header: &[String]) -> Result<Scan> {
         }
         pos += n as u64;
         let text = String::from_utf8_lossy(&line[..n - 1]);
-        let text = text.trim_end_matches('\r');
+        if !keep(text.trim_end_matches('\r'))? {
+            break;
+        }
+        good_end = pos;
+    }
+    drop(r);
+    f.set_len(good_end).map_err(io_err(path))?;
+    Ok(f)
+}
+
+/// Keeps the header and every complete row of `path` whose field count matches it, in
+/// ascending instance order, and truncates the file after the last such row (a row cut short
+/// by a kill is dropped and will be run again). `header` must match the file's header; a file
+/// without even a header is emptied, and the appender writes it again.
+pub fn scan_and_truncate(path: &Path, header: &[String]) -> Result<Scan> {
+    let want = header.join(",");
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let (status_col, steps_col, rerun_col) = (col("status"), col("steps"), col("rerun"));
+    let mut scan = Scan::default();
+    let mut first = true;
+    let mut f = truncate_after_kept(path, |text| {
         if first {
             first = false;
             if text != want {
@@ -220,15 +235,14 @@ pub fn scan_and_truncate(path: &Path, header: &[String]) -> Result<Scan> {
                     text,
                 ));
             }
-            good_end = pos;
-            continue;
+            return Ok(true);
         }
         let fields: Vec<&str> = text.split(',').collect();
         if fields.len() != header.len() {
-            break;
+            return Ok(false);
         }
         let Ok(id) = fields[0].parse::<u64>() else {
-            break;
+            return Ok(false);
         };
         if scan.last_id.is_some_and(|l| id <= l) {
             return Err(PrsmError::invalid(
@@ -251,13 +265,8 @@ pub fn scan_and_truncate(path: &Path, header: &[String]) -> Result<Scan> {
         if rerun_col.is_some_and(|c| fields[c] == "1") {
             scan.reruns += 1;
         }
-        good_end = pos;
-    }
-    drop(r);
-    if first {
-        good_end = 0; // not even a header: the appender writes it again
-    }
-    f.set_len(good_end).map_err(io_err(path))?;
+        Ok(true)
+    })?;
     f.seek(SeekFrom::End(0)).map_err(io_err(path))?;
     Ok(scan)
 }
@@ -267,37 +276,15 @@ pub fn truncate_probes(path: &Path, last_id: Option<u64>) -> Result<()> {
     if !path.exists() {
         return Ok(());
     }
-    let mut f = OpenOptions::new()
-        .read(true)
-        .write(true)
-        .open(path)
-        .map_err(io_err(path))?;
-    let mut r = BufReader::new(&mut f);
-    let mut line = Vec::new();
-    let mut pos: u64 = 0;
-    let mut good_end: u64 = 0;
     let mut first = true;
-    loop {
-        line.clear();
-        let n = r.read_until(b'\n', &mut line).map_err(io_err(path))?;
-        if n == 0 || line.last() != Some(&b'\n') {
-            break;
-        }
-        pos += n as u64;
+    truncate_after_kept(path, |text| {
         if first {
             first = false;
-            good_end = pos;
-            continue;
+            return Ok(true);
         }
-        let text = String::from_utf8_lossy(&line);
         let fields: Vec<&str> = text.trim_end().split(',').collect();
         let id = fields.first().and_then(|s| s.parse::<u64>().ok());
-        match (id, last_id) {
-            (Some(id), Some(last)) if fields.len() == 4 && id <= last => good_end = pos,
-            _ => break,
-        }
-    }
-    drop(r);
-    f.set_len(good_end).map_err(io_err(path))?;
+        Ok(matches!((id, last_id), (Some(id), Some(last)) if fields.len() == 4 && id <= last))
+    })?;
     Ok(())
 }
