@@ -3,13 +3,16 @@
 //! the reference RKF45 and the CPU RK4.
 
 use prsm::model::friction::stribeck;
-use prsm::model::{Derived, Params};
+use prsm::model::Params;
 use prsm::observe::{Metrics, Status};
 use prsm::scenario::{HarmonicCase, Profile, Scenario, SpeedCase, StepChoice};
 use prsm::simulate::{run_reference, run_rk4, Instance, Outcome};
 use prsm::spec::Spec;
 use std::path::Path;
 use std::sync::OnceLock;
+
+mod common;
+use common::static_compliance;
 
 fn spec(name: &str) -> Spec {
     Spec::from_file(
@@ -159,15 +162,6 @@ fn rk4_energy_residual_converges_on_a_harmonic_case_with_clearance_and_errors() 
 /// The bound. At 20 Hz the lowest mode (≈2.3 kHz) amplifies the static response by
 /// 1/(1 − (20/2300)²) − 1 ≈ 8e-5, and the LuGre bristles stiffen the torsion by ~0.02 %.
 const COMPLIANCE_RTOL: f64 = 5e-3;
-
-/// δ_SR + δ_RN + F/K2 + a² F/K1, with the flank deflections at the thread load F/(N n), m.
-fn static_compliance(d: &Derived, f: f64) -> f64 {
-    let per_thread = f / (d.rollers * d.threads) as f64;
-    Derived::flank_deflection(d.k_sr, per_thread)
-        + Derived::flank_deflection(d.k_rn, per_thread)
-        + f / d.k2
-        + d.a * d.a * f / d.k1
-}
 
 #[test]
 fn quasi_static_compliance_matches_the_series_springs() {

@@ -5,6 +5,9 @@ use nalgebra::{DMatrix, SymmetricEigen};
 use prsm::model::{nut_displacement, rhs, Clearances, Derived, Drive, Params, Plant};
 use prsm::modes::{equilibrium, modes, Body};
 
+mod common;
+use common::static_compliance;
+
 /// The bound. Both sides solve a 4×4 symmetric eigenproblem in f64 (rounding ~1e-15);
 /// the only other difference is the Newton equilibrium, converged to 1e-12 of the load.
 const MODES_RTOL: f64 = 1e-6;
@@ -111,16 +114,6 @@ fn lowest_mode_is_screw_torsion_and_bodies_are_named() {
     }
 }
 
-/// x_N under a static load F (towards −x): −(δ_SR + δ_RN + F/K2 + a² F/K1), flank deflections
-/// at the thread load F/(N n).
-fn compliance(d: &Derived, f: f64) -> f64 {
-    let per_thread = f / (d.rollers * d.threads) as f64;
-    Derived::flank_deflection(d.k_sr, per_thread)
-        + Derived::flank_deflection(d.k_rn, per_thread)
-        + f / d.k2
-        + d.a * d.a * f / d.k1
-}
-
 #[test]
 fn equilibrium_matches_the_quasi_static_compliance() {
     for rollers in [1, 5] {
@@ -128,7 +121,7 @@ fn equilibrium_matches_the_quasi_static_compliance() {
         for load in [1600.0, 16000.0] {
             let y = equilibrium(&plant, load).unwrap();
             let x_n = nut_displacement(&plant, &y, 0.0);
-            let want = -compliance(&d, load);
+            let want = -static_compliance(&d, load);
             let rel = (x_n / want - 1.0).abs();
             assert!(
                 rel < EQUILIBRIUM_RTOL,
@@ -201,7 +194,7 @@ fn equilibrium_with_clearance_and_errors_balances_the_load() {
     // The nut moved further than without clearance: by about b on each interface.
     let x_n = nut_displacement(&plant, &y, 0.0);
     assert!(
-        x_n < -compliance(&d, load) - 1.5 * p.clearance,
+        x_n < -static_compliance(&d, load) - 1.5 * p.clearance,
         "x_N {x_n:e}"
     );
     // Modes exist and are positive.
