@@ -157,7 +157,9 @@ fn sample<T: Real>(plant: &Plant<T>, y: &[T], aux: &Aux<T>, theta_in: T) -> Samp
     }
 }
 
-fn running_residual<T: Real>(plant: &Plant<T>, y: &[T], e0: f64) -> f64 {
+/// Signed energy residual (E(y) − E0 − W) / max(A, 1e-12) of state `y` (MODEL.md §7); the
+/// run's residual is its magnitude at the end.
+pub fn running_residual<T: Real>(plant: &Plant<T>, y: &[T], e0: f64) -> f64 {
     let l = plant.layout;
     let a = y[l.abs_work()].f64().max(ENERGY_FLOOR);
     (energy(plant, y).f64() - e0 - y[l.work()].f64()) / a
@@ -222,8 +224,7 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
     let residual = if status == Status::Nonfinite {
         f64::NAN
     } else {
-        let a = y[l.abs_work()].f64().max(ENERGY_FLOOR);
-        (energy(&plant, &y).f64() - e0 - y[l.work()].f64()).abs() / a
+        running_residual(&plant, &y, e0).abs()
     };
     if status == Status::Ok && obs.step_limited(&grid) {
         status = Status::StepLimited;
@@ -341,7 +342,7 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
     let residual = if status == Status::Nonfinite {
         f64::NAN
     } else {
-        (energy(&plant, &y) - e0 - y[l.work()]).abs() / y[l.abs_work()].max(ENERGY_FLOOR)
+        running_residual(&plant, &y, e0).abs()
     };
     let q = [y[l.q_velocity()], y[l.q_friction()], y[l.q_torque()]];
     let end = RunEnd {

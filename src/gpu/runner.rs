@@ -12,7 +12,7 @@ use crate::observe::{
     Channel, Metrics, Observer, ProbeSchedule, ProbeSeries, RawTrackers, RunEnd, Status,
 };
 use crate::scenario::{Grid, Profile, Scenario};
-use crate::simulate::{Instance, Outcome, ENERGY_FLOOR};
+use crate::simulate::{running_residual, Instance, Outcome};
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 
@@ -831,8 +831,7 @@ fn outcome(inst: &Instance, p: &Prepared, tr: &GpuTracker, y: &[f32], probes: &[
     let obs = Observer::from_raw(&inst.scenario, raw, series, friction_series);
     let residual = if status == Status::Ok {
         let yl: Vec<f32> = (0..l.len()).map(|k| y[kl.index_of(l, k)]).collect();
-        let a = yk(l.abs_work()).max(ENERGY_FLOOR);
-        (energy(&p.plant, &yl) as f64 - tr.e0 as f64 - yk(l.work())).abs() / a
+        running_residual(&p.plant, &yl, tr.e0 as f64).abs()
     } else {
         f64::NAN
     };
