@@ -332,9 +332,8 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
                 status = Status::Nonfinite;
                 break;
             }
-            Err(e @ (PrsmError::StepUnderflow { .. } | PrsmError::StepLimit { .. })) => {
-                return Err(e)
-            }
+            // Step underflow and the step budget carry t to the caller (the batch backends
+            // turn them into `diverged`).
             Err(e) => return Err(e),
         }
         t0 = t_b;
