@@ -319,6 +319,28 @@ impl Scenario {
         }
     }
 
+    /// θ_in at step k in precision `T`, computed as the GPU kernel's `theta_in` does (the
+    /// harmonic screw is held: 0).
+    pub fn theta_at<T: Real>(&self, g: &Grid, k: u64) -> T {
+        let Scenario::Speed(s) = self else {
+            return T::zero();
+        };
+        let t = T::c(k as f64) * T::c(g.dt);
+        let omega = T::c(s.omega);
+        match s.profile {
+            Profile::Step => omega * t.max(T::zero()),
+            Profile::Ramp => {
+                let tr = T::c(s.ramp_time);
+                if t >= tr {
+                    omega * (t - T::c(0.5) * tr)
+                } else {
+                    let x = (t / tr).max(T::zero());
+                    omega * tr * (x * x * x - T::c(0.5) * x * x * x * x)
+                }
+            }
+        }
+    }
+
     /// Drive at time (k + c)·dt computed as the GPU kernel does, in precision `T`: time from the
     /// integer step index, the sine phase from k mod (steps per period) (MODEL.md §11).
     pub fn drive_at<T: Real>(&self, g: &Grid, k: u64, c: f64) -> Drive<T> {

@@ -187,7 +187,7 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
             next_probe += 1;
             probes += 1;
         }
-        let theta = theta_at::<T>(&inst.scenario, &grid, k);
+        let theta = inst.scenario.theta_at::<T>(&grid, k);
         let mut s = sample(&plant, y, aux, theta);
         if probes > 0 && obs.wants_energy() {
             s.energy_residual = running_residual(&plant, y, e0);
@@ -246,11 +246,6 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
         metrics,
         probes: obs.probes,
     })
-}
-
-/// θ_in at step `k` in precision `T` (closed form; the harmonic screw is held).
-fn theta_at<T: Real>(s: &Scenario, g: &Grid, k: u64) -> T {
-    T::c(s.theta_in(g.time(k)))
 }
 
 /// The adaptive RKF45 reference in f64. It lands exactly on every probe time and window edge
