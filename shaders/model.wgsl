@@ -1,4 +1,4 @@
-// The planetary roller screw model (shared/MODEL.md) in f32: shared types, the kernel's
+// The planetary roller screw model (docs/model.md) in f32: shared types, the kernel's
 // resources, the flank law (§4), LuGre and rolling friction (§5), the right-hand side (§6) and
 // the stored energy (§7). Line-for-line twin of src/model/{contact,friction,rhs}.rs.
 //
@@ -21,7 +21,7 @@
 const MAX_ROLLERS: u32 = 16u;
 const MAX_THREADS: u32 = 64u;
 
-// Kernel state layout (kept in sync with src/gpu/layout.rs `KernelLayout`): MODEL.md §3 order
+// Kernel state layout (kept in sync with src/gpu/layout.rs `KernelLayout`): docs/model.md §3 order
 // with the roller blocks R wide, then W, A and the three window quadratures.
 const NP: u32 = 5u + 4u * R;
 const NS: u32 = NP + 5u;

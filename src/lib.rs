@@ -1,6 +1,6 @@
 //! prsm: batch dynamics of planetary roller screw mechanisms.
 //!
-//! One model (`shared/MODEL.md`, summarised in `docs/model.md`), three integrators:
+//! One model (`docs/model.md`, the project's complete specification), three integrators:
 //! a WGSL fixed-step RK4 on the GPU, the same RK4 on the CPU (generic over f32/f64), and an
 //! adaptive f64 RKF45 reference that validates both.
 

@@ -1,4 +1,4 @@
-//! On-the-fly metrics (MODEL.md §9) and probe recording, shared by every CPU path; the WGSL
+//! On-the-fly metrics (docs/model.md §9) and probe recording, shared by every CPU path; the WGSL
 //! kernel tracks the same quantities at the same step points.
 
 use crate::error::{PrsmError, Result};
@@ -155,7 +155,7 @@ pub struct ProbeSeries {
     pub values: Vec<Vec<f64>>,
 }
 
-/// Instance status (MODEL.md §9).
+/// Instance status (docs/model.md §9).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
@@ -181,11 +181,11 @@ impl Status {
     }
 }
 
-/// Energy residual above which an instance is marked diverged (MODEL.md §7).
+/// Energy residual above which an instance is marked diverged (docs/model.md §7).
 pub const DIVERGED_RESIDUAL: f64 = 1e-2;
 /// The step check: penetrations beyond this multiple of δ* mean the step was too coarse (§11).
 pub const STEP_CHECK_FACTOR: f64 = 2.0;
-/// Band around F_ss that defines the friction response time (MODEL.md §9).
+/// Band around F_ss that defines the friction response time (docs/model.md §9).
 pub const RESPONSE_BAND: f64 = 0.05;
 
 /// Harmonic metrics.
@@ -427,7 +427,7 @@ impl Observer {
         }
     }
 
-    /// True when a penetration exceeded the step check (MODEL.md §11).
+    /// True when a penetration exceeded the step check (docs/model.md §11).
     pub fn step_limited(&self, grid: &Grid) -> bool {
         self.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr
             || self.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn

@@ -1,4 +1,4 @@
-//! Scenarios (MODEL.md §8): the inputs ω_in(t) and F_a(t), their closed-form θ_in(t), the
+//! Scenarios (docs/model.md §8): the inputs ω_in(t) and F_a(t), their closed-form θ_in(t), the
 //! automatic step (§11) and the step grid with its metric window.
 
 use crate::error::{PrsmError, Result};
@@ -20,7 +20,7 @@ pub enum Profile {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Initial {
-    /// At rest, every thread centred in its clearance (MODEL.md §3).
+    /// At rest, every thread centred in its clearance (docs/model.md §3).
     Rest,
     /// Static equilibrium under the load (`prsm info --modes` solves it).
     Equilibrium,
@@ -94,7 +94,7 @@ pub enum Scenario {
 /// How the fixed step is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub enum StepChoice {
-    /// dt = 1/ω_max (MODEL.md §11).
+    /// dt = 1/ω_max (docs/model.md §11).
     Auto,
     /// A step in seconds, shortened so the step grid lands on the run's end and window edges.
     Fixed(f64),
@@ -111,12 +111,12 @@ pub struct AutoStep {
     pub delta_star_rn: f64,
 }
 
-/// Thread load the automatic step is sized for: 3 max(|F_a|, 1000 N) / (N n), N (MODEL.md §11).
+/// Thread load the automatic step is sized for: 3 max(|F_a|, 1000 N) / (N n), N (docs/model.md §11).
 pub fn design_thread_load(d: &Derived, load: f64) -> f64 {
     3.0 * load.abs().max(1000.0) / (d.rollers * d.threads) as f64
 }
 
-/// The automatic step of MODEL.md §11 for a load scale `load` (N).
+/// The automatic step of docs/model.md §11 for a load scale `load` (N).
 pub fn auto_step(d: &Derived, load: f64) -> AutoStep {
     let f_star = design_thread_load(d, load);
     let ds_sr = Derived::flank_deflection(d.k_sr, f_star);
@@ -342,7 +342,7 @@ impl Scenario {
     }
 
     /// Drive at time (k + c)·dt computed as the GPU kernel does, in precision `T`: time from the
-    /// integer step index, the sine phase from k mod (steps per period) (MODEL.md §11).
+    /// integer step index, the sine phase from k mod (steps per period) (docs/model.md §11).
     pub fn drive_at<T: Real>(&self, g: &Grid, k: u64, c: f64) -> Drive<T> {
         let window = if k >= g.window_start {
             T::one()

@@ -14,7 +14,7 @@ use serde::Serialize;
 pub const DEFAULT_RTOL: f64 = 1e-8;
 /// Default number of probe samples.
 pub const DEFAULT_PROBE_SAMPLES: u32 = 2000;
-/// Floor of A in the energy residual's denominator, J (MODEL.md §7).
+/// Floor of A in the energy residual's denominator, J (docs/model.md §7).
 pub const ENERGY_FLOOR: f64 = 1e-12;
 
 /// Everything one run needs.
@@ -91,7 +91,7 @@ impl Instance {
         Plant::new(&self.params, &self.derived, &self.clearances)
     }
 
-    /// Initial state (MODEL.md §3), f64, full integrated length.
+    /// Initial state (docs/model.md §3), f64, full integrated length.
     pub fn initial_state(&self) -> Result<Vec<f64>> {
         let plant = self.plant::<f64>()?;
         match &self.scenario {
@@ -157,7 +157,7 @@ fn sample<T: Real>(plant: &Plant<T>, y: &[T], aux: &Aux<T>, theta_in: T) -> Samp
     }
 }
 
-/// Signed energy residual (E(y) − E0 − W) / max(A, 1e-12) of state `y` (MODEL.md §7); the
+/// Signed energy residual (E(y) − E0 − W) / max(A, 1e-12) of state `y` (docs/model.md §7); the
 /// run's residual is its magnitude at the end.
 pub fn running_residual<T: Real>(plant: &Plant<T>, y: &[T], e0: f64) -> f64 {
     let l = plant.layout;

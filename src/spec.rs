@@ -30,7 +30,7 @@ pub struct Spec {
     pub name: String,
     /// Scenario to run.
     pub scenario: ScenarioKind,
-    /// Machining-error stream seed (MODEL.md §10). Default 1.
+    /// Machining-error stream seed (docs/model.md §10). Default 1.
     pub seed: u64,
     /// Model parameters.
     pub model: Params,
@@ -335,7 +335,7 @@ impl Spec {
         }
     }
 
-    /// Clearances for error draw `draw`: the measured file when given, else drawn (MODEL.md §10).
+    /// Clearances for error draw `draw`: the measured file when given, else drawn (docs/model.md §10).
     pub fn clearances(&self, params: &Params, draw: u64) -> Result<Clearances> {
         match &self.clearances_file {
             Some(f) => Clearances::read_csv(f, params.rollers as usize, params.threads as usize),

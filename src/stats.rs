@@ -1,4 +1,4 @@
-//! Statistics across instances, in f64 on the CPU (MODEL.md §9): per-cell summaries, the
+//! Statistics across instances, in f64 on the CPU (docs/model.md §9): per-cell summaries, the
 //! turning point of a K_d(f) curve, and paired ratios.
 //!
 //! Definitions (so the numbers can be checked by hand):
@@ -234,7 +234,7 @@ pub fn parabola_vertex(x: [f64; 3], y: [f64; 3]) -> Option<(f64, f64)> {
     Some((xv, c - b * b / (4.0 * a)))
 }
 
-/// Turning point of y(f) (MODEL.md §9): the interior minimum of the curve when it has one (the
+/// Turning point of y(f) (docs/model.md §9): the interior minimum of the curve when it has one (the
 /// resonance dip of the dynamic stiffness), else its interior maximum; refined by the parabola
 /// through the extreme sample and its two neighbours in log f. `None` for a monotonic curve
 /// (the extremum sits at an end) or fewer than 3 finite points. Points need not be sorted.

@@ -343,7 +343,7 @@ fn bondgraph_prints_dot_with_zone_clusters_and_state_labels() {
         );
         assert!(out.contains(&format!("zone {z}")), "zone {z} label missing");
     }
-    // Every storage element labelled with its state (MODEL.md §3), for each of the 5 rollers.
+    // Every storage element labelled with its state (docs/model.md §3), for each of the 5 rollers.
     for s in [
         "state phi",
         "state omega_S",

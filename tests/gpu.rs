@@ -24,7 +24,7 @@ const TRAJECTORY_TOL: f64 = 1e-3;
 /// GPU against the adaptive f64 reference away from resonance: the fixed step's truncation
 /// error plus f32 rounding.
 const REFERENCE_TOL: f64 = 1e-2;
-/// Largest acceptable energy residual of the GPU run (MODEL.md §7 marks 1e-2 as diverged).
+/// Largest acceptable energy residual of the GPU run (docs/model.md §7 marks 1e-2 as diverged).
 const RESIDUAL_MAX: f64 = 2e-3;
 /// The GPU's residual may be at most this multiple of the CPU f32 RK4's at the same dt.
 const RESIDUAL_RATIO: f64 = 2.0;

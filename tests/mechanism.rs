@@ -85,7 +85,7 @@ fn print(label: &str, m: &Metrics) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Energy balance (MODEL.md §7)
+// Energy balance (docs/model.md §7)
 // ---------------------------------------------------------------------------------------------
 
 /// The bound on the reference path: at rtol 1e-8 the integration error in E − W is of

@@ -1,4 +1,4 @@
-//! The model's static parts against MODEL.md: the §2 reference values, one test per §1
+//! The model's static parts against docs/model.md: the §2 reference values, one test per §1
 //! validation rule, the §4 contact law, and the §10 machining-error draws and clearance files.
 
 use prsm::model::clearance::xi_stream;
@@ -6,7 +6,7 @@ use prsm::model::contact::{flank_energy, flank_force, interface_energy, interfac
 use prsm::model::{Clearances, Derived, Interface, Params, MAX_ROLLERS, MAX_THREADS};
 use prsm::PrsmError;
 
-/// MODEL.md §2 quotes its reference values to 5 significant figures; 1e-4 relative is what the
+/// docs/model.md §2 quotes its reference values to 5 significant figures; 1e-4 relative is what the
 /// issue asks and still resolves the last quoted digit of every value but the stiffnesses'.
 const REFERENCE_RTOL: f64 = 1e-4;
 
@@ -19,7 +19,7 @@ fn assert_rel(name: &str, got: f64, want: f64, rtol: f64) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// MODEL.md §2 reference values
+// docs/model.md §2 reference values
 // ---------------------------------------------------------------------------------------------
 
 #[test]
@@ -45,7 +45,7 @@ fn derived_quantities_match_model_md_reference_values() {
     assert_rel("s", d.slide_roll_ratio, 0.163236, r);
 }
 
-/// The quantities MODEL.md §2 defines by formula but gives no number for, recomputed here from
+/// The quantities docs/model.md §2 defines by formula but gives no number for, recomputed here from
 /// the formulas (catches a wrong formula in derived.rs that the reference list cannot see).
 #[test]
 fn derived_formulas_without_reference_values() {
@@ -87,7 +87,7 @@ fn derived_formulas_without_reference_values() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// MODEL.md §1 validation: one test per rule, each asserting the error names the parameter
+// docs/model.md §1 validation: one test per rule, each asserting the error names the parameter
 // ---------------------------------------------------------------------------------------------
 
 /// Asserts that `p` fails validation with an `InvalidParameter` naming `model.<key>`, and that
@@ -353,7 +353,7 @@ fn non_finite_values_are_rejected_everywhere() {
         .collect();
     assert!(
         float_keys.len() > 30,
-        "expected every float key of MODEL.md §1"
+        "expected every float key of docs/model.md §1"
     );
     for key in float_keys {
         for v in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
@@ -386,7 +386,7 @@ fn unknown_model_key_suggests_the_nearest() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// MODEL.md §4 contact law
+// docs/model.md §4 contact law
 // ---------------------------------------------------------------------------------------------
 
 const K: f64 = 3.854e9;
@@ -546,7 +546,7 @@ fn interface_sum_does_not_depend_on_clearance_order_beyond_sorting() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// MODEL.md §10 machining errors: common random numbers; clearance files
+// docs/model.md §10 machining errors: common random numbers; clearance files
 // ---------------------------------------------------------------------------------------------
 
 fn params(rollers: u32, threads: u32, b: f64, sd: f64) -> Params {

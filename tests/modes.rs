@@ -106,7 +106,7 @@ fn one_roller_modes_equal_the_hand_derived_chain() {
 fn lowest_mode_is_screw_torsion_and_bodies_are_named() {
     let (_, _, plant) = plant(1);
     let (_, ms) = modes(&plant, 16000.0).unwrap();
-    // K1/J_eq gives ≈ 2.4 kHz, far below the axial and roller modes (MODEL.md §11).
+    // K1/J_eq gives ≈ 2.4 kHz, far below the axial and roller modes (docs/model.md §11).
     assert_eq!(ms[0].body, Body::ScrewTorsion, "{ms:?}");
     assert!(ms.iter().any(|m| m.body == Body::Roller(0)), "{ms:?}");
     for w in ms.windows(2) {

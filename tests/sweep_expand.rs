@@ -199,7 +199,7 @@ error_sd = [0.44e-6, 1.1e-6]
                 );
             }
         }
-        // What every backend gets is this CPU-drawn pattern (MODEL.md §10).
+        // What every backend gets is this CPU-drawn pattern (docs/model.md §10).
         let inst = p.instance(ids[3]).unwrap();
         assert_eq!(inst.clearances, Clearances::drawn(&inst.params, 5, d));
     }

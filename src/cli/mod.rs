@@ -46,7 +46,7 @@ enum Command {
     Bench(bench::Args),
     /// Run the seed paper's cases and compare: DIR/<case>/ (CSV + SVG) and DIR/README.md.
     Reproduce(reproduce::Args),
-    /// Print the bond graph (MODEL.md §12) as Graphviz DOT.
+    /// Print the bond graph (docs/model.md §12) as Graphviz DOT.
     Bondgraph {
         /// Spec whose model to draw (defaults when omitted).
         spec: Option<PathBuf>,

@@ -23,7 +23,7 @@ pub struct Args {
     /// Integrator.
     #[arg(long, value_enum, default_value = "reference")]
     backend: Backend,
-    /// Machining-error draw index (MODEL.md §10).
+    /// Machining-error draw index (docs/model.md §10).
     #[arg(long, default_value_t = 0)]
     draw: u64,
     /// Write the probe series (long format: t, channel, value) to this CSV.

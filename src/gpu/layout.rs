@@ -221,7 +221,7 @@ impl GpuTracker {
     }
 }
 
-/// The kernel's state layout for a roller stride `r` (WGSL `NS`, `i_zsr`, …): MODEL.md §3 order
+/// The kernel's state layout for a roller stride `r` (WGSL `NS`, `i_zsr`, …): docs/model.md §3 order
 /// with every roller block `r` wide, then W, A and the window quadratures.
 /// Kept in sync with shaders/model.wgsl.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

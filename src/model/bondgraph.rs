@@ -1,4 +1,4 @@
-//! Bond graph of MODEL.md §12 as Graphviz DOT: zones a–e as clusters, each storage element
+//! Bond graph of docs/model.md §12 as Graphviz DOT: zones a–e as clusters, each storage element
 //! labelled with its state.
 
 use super::{Derived, Params};
@@ -18,7 +18,7 @@ pub fn dot(p: &Params) -> Result<String> {
     );
     let _ = writeln!(
         w,
-        "  label=\"PRSM bond graph: {} rollers x {} threads (MODEL.md 12)\";",
+        "  label=\"PRSM bond graph: {} rollers x {} threads (docs/model.md §12)\";",
         n, d.threads
     );
     let _ = writeln!(w, "  subgraph cluster_a {{ label=\"zone a: screw\";");

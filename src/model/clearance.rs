@@ -1,4 +1,4 @@
-//! Per-thread effective clearances c_ij = b + S_d ξ_ij (MODEL.md §4, §10): drawn from the
+//! Per-thread effective clearances c_ij = b + S_d ξ_ij (docs/model.md §4, §10): drawn from the
 //! machining-error stream, or read from an engineer's measured thread data.
 
 use super::params::Params;
@@ -39,7 +39,7 @@ impl Interface {
     }
 }
 
-/// Standard-normal machining-error variate ξ for one thread (MODEL.md §10).
+/// Standard-normal machining-error variate ξ for one thread (docs/model.md §10).
 ///
 /// It depends only on (seed, draw, interface, roller, thread): each (seed, draw, interface,
 /// roller) owns a ChaCha8 stream and thread j takes its j-th normal, so ξ does not change when

@@ -1,4 +1,4 @@
-//! Thread-flank contact law (MODEL.md §4): switched Hertz spring with damping, pushing only.
+//! Thread-flank contact law (docs/model.md §4): switched Hertz spring with damping, pushing only.
 
 use super::real::Real;
 

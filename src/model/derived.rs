@@ -1,4 +1,4 @@
-//! Derived quantities (MODEL.md §2): kinematic ratios, shaft stiffnesses, inertias and Hertz
+//! Derived quantities (docs/model.md §2): kinematic ratios, shaft stiffnesses, inertias and Hertz
 //! contact stiffnesses, all in f64.
 
 use super::params::Params;

@@ -1,4 +1,4 @@
-//! Friction (MODEL.md §5): the LuGre element at each screw–roller contact and rolling resistance.
+//! Friction (docs/model.md §5): the LuGre element at each screw–roller contact and rolling resistance.
 
 use super::real::Real;
 

@@ -1,6 +1,6 @@
-//! State layout (MODEL.md §3), extended by the integrated bookkeeping quantities.
+//! State layout (docs/model.md §3), extended by the integrated bookkeeping quantities.
 //!
-//! Physical states first (5 + 4N), in MODEL.md's order, then W (net work in), A (∫|P_in|) and
+//! Physical states first (5 + 4N), in the order of docs/model.md §3, then W (net work in), A (∫|P_in|) and
 //! three window quadratures used by the speed metrics: ∫v_N, ∫F_L and ∫T_S over the last 20 %
 //! of the run (their integrand is multiplied by the window weight, 0 or 1).
 //! Kept in sync with the index helpers in `shaders/model.wgsl`.

@@ -1,4 +1,4 @@
-//! The planetary roller screw model of `shared/MODEL.md`: parameters, derived quantities,
+//! The planetary roller screw model of `docs/model.md`: parameters, derived quantities,
 //! state layout, contact and friction laws, the right-hand side and the energy terms.
 
 pub mod bondgraph;

@@ -1,4 +1,4 @@
-//! Model parameters (MODEL.md §1): every key of the spec's `[model]` table, its default and unit,
+//! Model parameters (docs/model.md §1): every key of the spec's `[model]` table, its default and unit,
 //! and the validation rules.
 
 use crate::error::{PrsmError, Result};
@@ -10,7 +10,7 @@ pub const MAX_ROLLERS: u32 = 16;
 /// Most engaged threads per roller and interface (kept in sync with `shaders/model.wgsl`).
 pub const MAX_THREADS: u32 = 64;
 
-/// Relative tolerance of the geometric rule d_N = d_S + 2 d_R and of t being integral (MODEL.md §1).
+/// Relative tolerance of the geometric rule d_N = d_S + 2 d_R and of t being integral (docs/model.md §1).
 const GEOMETRY_RTOL: f64 = 1e-9;
 
 macro_rules! param_type {
@@ -22,7 +22,7 @@ macro_rules! param_type {
 macro_rules! params {
     ($( $(#[doc = $doc:literal])* $name:ident : $kind:ident = $default:expr, $unit:literal; )*) => {
         /// All parameters of one mechanism, SI units (the flank angle in degrees).
-        /// `Option` fields are derived from the geometry when `None` (MODEL.md §1–§2).
+        /// `Option` fields are derived from the geometry when `None` (docs/model.md §1–§2).
         #[derive(Debug, Clone, PartialEq, Serialize)]
         pub struct Params {
             $( $(#[doc = $doc])* pub $name: param_type!($kind), )*
@@ -47,7 +47,7 @@ macro_rules! params {
             pub derived_default: bool,
         }
 
-        /// Every `[model]` key, in the order of MODEL.md §1.
+        /// Every `[model]` key, in the order of docs/model.md §1.
         pub const PARAMS: &[ParamInfo] = &[
             $( ParamInfo {
                 key: stringify!($name),
@@ -142,9 +142,9 @@ params! {
     carrier_inertia: F = 0.0, "kg*m^2";
     /// Nut mass m_N without payload, kg. Default ρ π (D_N² − d_N²) l_N / 4.
     nut_mass: O = None, "kg";
-    /// Axial Hertz stiffness of one screw–roller flank K_SR, N/m^1.5. Default from Hertz (MODEL.md §2).
+    /// Axial Hertz stiffness of one screw–roller flank K_SR, N/m^1.5. Default from Hertz (docs/model.md §2).
     stiffness_sr: O = None, "N/m^1.5";
-    /// Axial Hertz stiffness of one roller–nut flank K_RN, N/m^1.5. Default from Hertz (MODEL.md §2).
+    /// Axial Hertz stiffness of one roller–nut flank K_RN, N/m^1.5. Default from Hertz (docs/model.md §2).
     stiffness_rn: O = None, "N/m^1.5";
     /// Damping of one screw–roller flank c_SR, N·s/m. Default 10.
     damping_sr: F = 10.0, "N*s/m";
@@ -202,7 +202,7 @@ fn rule(key: &str, rule: &str, value: f64) -> PrsmError {
 }
 
 impl Params {
-    /// Checks every rule of MODEL.md §1; the first broken rule is returned, naming the parameter.
+    /// Checks every rule of docs/model.md §1; the first broken rule is returned, naming the parameter.
     pub fn validate(&self) -> Result<()> {
         for p in PARAMS {
             if let Some(v) = self.get(p.key) {

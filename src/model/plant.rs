@@ -8,7 +8,7 @@ use super::params::Params;
 use super::real::Real;
 use crate::error::{PrsmError, Result};
 
-/// Constants of the right-hand side (MODEL.md §4–§6) in precision `T`.
+/// Constants of the right-hand side (docs/model.md §4–§6) in precision `T`.
 /// The GPU's `Plant` struct in `shaders/model.wgsl` carries the same fields.
 #[derive(Debug, Clone)]
 pub struct Plant<T> {

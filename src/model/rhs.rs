@@ -1,4 +1,4 @@
-//! The right-hand side (MODEL.md §6) and the energy terms (§7), generic over the precision.
+//! The right-hand side (docs/model.md §6) and the energy terms (§7), generic over the precision.
 //! `shaders/model.wgsl` is its line-for-line twin.
 
 use super::contact::{interface_energy, interface_sum};
@@ -117,7 +117,7 @@ pub fn rhs<T: Real>(p: &Plant<T>, d: &Drive<T>, y: &[T], dy: &mut [T]) -> Aux<T>
     }
 }
 
-/// Stored energy E (MODEL.md §7): kinetic, shaft springs, flanks and bristles, J.
+/// Stored energy E (docs/model.md §7): kinetic, shaft springs, flanks and bristles, J.
 pub fn energy<T: Real>(p: &Plant<T>, y: &[T]) -> T {
     let l = p.layout;
     let half = T::c(0.5);
@@ -136,7 +136,7 @@ pub fn energy<T: Real>(p: &Plant<T>, y: &[T]) -> T {
     e
 }
 
-/// Nut displacement x_N = x_S + z_SR,1 + z_RN,1 + a (θ_in − φ), m (MODEL.md §6).
+/// Nut displacement x_N = x_S + z_SR,1 + z_RN,1 + a (θ_in − φ), m (docs/model.md §6).
 pub fn nut_displacement<T: Real>(p: &Plant<T>, y: &[T], theta_in: T) -> T {
     let l = p.layout;
     y[2] + y[l.z_sr(0)] + y[l.z_rn(0)] + p.a * (theta_in - y[0])

@@ -98,7 +98,7 @@ pub struct Manifest {
     pub batch_size: u64,
     /// Worker threads.
     pub threads: u64,
-    /// Instances re-run at dt/2 by the step check (MODEL.md §11).
+    /// Instances re-run at dt/2 by the step check (docs/model.md §11).
     pub reruns: u64,
     /// Instances per final status.
     pub status_counts: BTreeMap<String, u64>,

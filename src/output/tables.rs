@@ -1,4 +1,4 @@
-//! Statistics tables computed from a run's `instances.csv` (MODEL.md §9): `summary.csv`,
+//! Statistics tables computed from a run's `instances.csv` (docs/model.md §9): `summary.csv`,
 //! `turning_points.csv`, `error_ratio.csv`.
 //!
 //! Values enter the statistics when the instance's status is `ok` or `step_limited` (the latter

@@ -1,4 +1,4 @@
-//! `prsm reproduce`: the seed paper's cases (MODEL.md §8) run from ready presets, with our
+//! `prsm reproduce`: the seed paper's cases (docs/model.md §8) run from ready presets, with our
 //! numbers computed from the CSV files and set side by side with the seed's statements.
 
 pub mod cases;

@@ -321,7 +321,7 @@ fn adams(dir: &Path, spec: &Spec, a: &mut Analysis) -> Result<()> {
             Verdict::Differs
         },
         Some(
-            "the steady state is the kinematic v = a·ω of MODEL.md §2; a larger error means the \
+            "the steady state is the kinematic v = a·ω of docs/model.md §2; a larger error means the \
              run had not settled in its last 20 %"
                 .into(),
         ),
@@ -350,8 +350,8 @@ fn adams(dir: &Path, spec: &Spec, a: &mut Analysis) -> Result<()> {
     );
     a.notes.push(
         "The seed compares its bond-graph model with an Adams multibody model; we compare with the \
-         exact rigid-body answer v_N(t) = a·ω_in(t) (MODEL.md §8), which Adams approximates for this \
-         case. The ramp is MODEL.md's version of the Adams STEP function (smooth cubic, 10 ms). \
+         exact rigid-body answer v_N(t) = a·ω_in(t) (docs/model.md §8), which Adams approximates for this \
+         case. The ramp is the model's version (docs/model.md §8) of the Adams STEP function (smooth cubic, 10 ms). \
          The preset starts at the static equilibrium under the load (`initial = \"equilibrium\"`): \
          a rigid model has no load take-up; from rest the nut first falls back onto the threads \
          under the 16 kN, a transient of the contacts that has no rigid counterpart."
@@ -427,7 +427,7 @@ const SPEED_FIG10: SpeedCase = SpeedCase {
 };
 
 /// Largest dip of F_L below its running maximum before t_r, as a fraction of F_ss: 0 for a
-/// monotonic rise; the size of the early oscillation otherwise (MODEL.md §9 has no metric for
+/// monotonic rise; the size of the early oscillation otherwise (docs/model.md §9 has no metric for
 /// it; this is ours, from the probe series).
 pub fn initial_oscillation(series: &[(f64, f64)], t_r: f64, f_ss: f64) -> f64 {
     let mut top = f64::NEG_INFINITY;
@@ -518,7 +518,7 @@ fn speed_case(dir: &Path, c: &SpeedCase, a: &mut Analysis) -> Result<()> {
             percent_verdict(fall, seed),
             Some(format!(
                 "the LuGre bristle state settles with the time constant g/(k0·|v_r|) ∝ 1/v_r \
-                 (MODEL.md §5), and v_r ∝ {sym}, so t_r ∝ 1/{sym} would fall {}; ours follows that \
+                 (docs/model.md §5), and v_r ∝ {sym}, so t_r ∝ 1/{sym} would fall {}; ours follows that \
                  law; the seed defines neither its response-time criterion nor how its \
                  slide-roll ratio enters v_r (we use v_r = s·(d_S/2)·ω_S and a ±5 % band)",
                 pct(law),
@@ -580,7 +580,7 @@ fn speed_case(dir: &Path, c: &SpeedCase, a: &mut Analysis) -> Result<()> {
     );
     a.notes.push(format!(
         "Response times t_r = {list} s at {} = {values} (the earliest time after which F_L stays \
-         within ±5 % of its mean over the last 20 % of the run, MODEL.md §9). The friction never \
+         within ±5 % of its mean over the last 20 % of the run, docs/model.md §9). The friction never \
          overshoots its steady value here (friction_overshoot ≤ 0.1 % in instances.csv): the \
          early oscillation is the dip of the rising F_L in the first milliseconds, while the \
          threads take up their clearance.",
@@ -792,9 +792,9 @@ fn fig11(dir: &Path, a: &mut Analysis) -> Result<()> {
             Verdict::Differs
         },
         Some(
-            "K_d = F₀/x_amp of a lightly damped chain (MODEL.md §9): quasi-static below the \
-             screw's torsional mode (≈2.4 kHz, MODEL.md §11), a resonance dip where x_amp peaks, \
-             inertia-dominated (rising) above; the extremum MODEL.md §9 asks for is therefore a \
+            "K_d = F₀/x_amp of a lightly damped chain (docs/model.md §9): quasi-static below the \
+             screw's torsional mode (≈2.4 kHz, docs/model.md §11), a resonance dip where x_amp peaks, \
+             inertia-dominated (rising) above; the extremum docs/model.md §9 asks for is therefore a \
              minimum; the seed gives no damping, nut mass or amplitude definition that would turn \
              the dip into a peak"
                 .into(),
@@ -857,7 +857,7 @@ fn fig11(dir: &Path, a: &mut Analysis) -> Result<()> {
     a.notes.push(format!(
         "{} of {} (cell, draw) values entered the statistics; {} were excluded (diverged or \
          nonfinite after the dt/2 re-run, all near the resonances where contact forces reach many \
-         times the load, MODEL.md §11).",
+         times the load, docs/model.md §11).",
         excl.0,
         excl.0 + excl.1,
         excl.1
@@ -1028,7 +1028,7 @@ fn fig12(dir: &Path, a: &mut Analysis) -> Result<()> {
     };
     let why_heavy = match heavy.and_then(|h| excess(h.0, h.1).map(|e| (h, e))) {
         Some((h, (ex, base))) => format!(
-            "MODEL.md §9 takes δ_max as the deepest single flank, |z| − min_j c_ij: with errors \
+            "docs/model.md §9 takes δ_max as the deepest single flank, |z| − min_j c_ij: with errors \
              that flank's clearance is short by the most negative of the thread errors (about 2 S_d \
              for normal draws over a roller's threads) at every load. At {:.0} N the error-free \
              δ_max is {:.2} µm and the errors add {:.2} µm = {:.1} S_d, so the ratio stays well \
@@ -1039,7 +1039,7 @@ fn fig12(dir: &Path, a: &mut Analysis) -> Result<()> {
             ex * 1e6,
             ex / 1.1e-6
         ),
-        None => "δ_max is the deepest single flank (MODEL.md §9), which carries the extreme of \
+        None => "δ_max is the deepest single flank (docs/model.md §9), which carries the extreme of \
                  the thread errors at every load"
             .into(),
     };
@@ -1095,7 +1095,7 @@ fn fig12(dir: &Path, a: &mut Analysis) -> Result<()> {
     }
     a.notes.push(
         "Each error draw k is paired with the error-free run at the same load (common random \
-         numbers, MODEL.md §10); the seed gives no frequency or clearance for this figure, the \
+         numbers, docs/model.md §10); the seed gives no frequency or clearance for this figure, the \
          preset uses 100 Hz (far below the resonances) and b = 0.02 mm."
             .into(),
     );

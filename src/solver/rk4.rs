@@ -1,6 +1,6 @@
 //! Classical fixed-step fourth-order Runge–Kutta. The caller maps each [`Stage`] to a time from
 //! the integer step index (t = (k + c)·dt), so time never accumulates rounding error
-//! (MODEL.md §11). `shaders/rk4.wgsl` follows the same stage order.
+//! (docs/model.md §11). `shaders/rk4.wgsl` follows the same stage order.
 
 use crate::model::Real;
 

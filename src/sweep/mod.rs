@@ -6,7 +6,7 @@
 //! ```toml
 //! [sweep]
 //! mode = "grid"            # "grid" (default) | "monte-carlo" | "lhs"
-//! draws = 16               # machining-error draws per point (MODEL.md §10), default 1
+//! draws = 16               # machining-error draws per point (docs/model.md §10), default 1
 //! samples = 1000           # points per grid cell, required for monte-carlo and lhs
 //! order = ["frequency", "clearance"]   # optional: axis order (default: alphabetical)
 //! [sweep.axes]             # any numeric [model] key, or a key of the scenario's section

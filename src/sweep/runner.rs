@@ -1,7 +1,7 @@
 //! Running a sweep: batches streamed through a backend into the run directory.
 //!
 //! Instances are built from their ids one batch at a time (never the whole sweep), run, re-run
-//! at dt/2 when the step check flags them (MODEL.md §11), and appended to `instances.csv` (and
+//! at dt/2 when the step check flags them (docs/model.md §11), and appended to `instances.csv` (and
 //! `probes.csv`), which is flushed and synced after every batch: a run killed at any point loses
 //! at most the batch in flight, and `--resume` continues after the last complete row. The stop
 //! flag (Ctrl-C) is looked at between batches only, so a stopped run always ends on a boundary.
@@ -384,7 +384,7 @@ fn io(path: &Path, e: std::io::Error) -> PrsmError {
 }
 
 /// Runs the instances `ids` of `plan` on `engine`, re-running at dt/2 those the step check
-/// flags (MODEL.md §11) and, on the fixed-step backends, those whose energy residual marked
+/// flags (docs/model.md §11) and, on the fixed-step backends, those whose energy residual marked
 /// them diverged: near resonances the fastest (roller) mode can go unstable at the automatic
 /// step while the step check stays quiet (once; the re-run's outcome is reported whatever its
 /// status). `progress` counts the first runs only.
