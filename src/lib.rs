@@ -13,6 +13,7 @@ pub mod modes;
 pub mod observe;
 pub mod output;
 pub mod plot;
+pub mod progress;
 pub mod reproduce;
 pub mod scenario;
 pub mod simulate;

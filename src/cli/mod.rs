@@ -4,6 +4,7 @@ mod bench;
 mod info;
 mod merge;
 mod plot;
+mod progress;
 mod reproduce;
 mod run;
 mod simulate;

@@ -1,7 +1,8 @@
 //! `prsm reproduce`: the seed's cases from the presets into a results directory with its README.
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use super::progress::Bar;
 use prsm::backend::{select, BackendKind};
+use prsm::progress::ProgressSink;
 use prsm::reproduce::{run_case, write_readme, Case, Options, CASES};
 use prsm::sweep::DEFAULT_TOLERANCE;
 use std::path::PathBuf;
@@ -78,18 +79,12 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                 engine.describe()
             );
         }
-        let pb = if a.quiet {
-            ProgressBar::hidden()
-        } else {
-            ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
-        };
-        pb.set_style(
-            ProgressStyle::with_template("{elapsed_precise} [{wide_bar}] {pos}/{len} instances")
-                .unwrap_or_else(|_| ProgressStyle::default_bar())
-                .progress_chars("=> "),
+        let pb = Bar::new(
+            a.quiet,
+            "{elapsed_precise} [{wide_bar}] {pos}/{len} instances",
         );
         let r = run_case(case, &opts, engine.as_ref(), &pb)?;
-        pb.finish_and_clear();
+        pb.finish();
         println!(
             "{}: {} instances on {} in {:.1} s",
             case.name(),

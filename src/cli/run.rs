@@ -1,8 +1,9 @@
 //! `prsm run`: a sweep into a run directory (instances.csv, summary.csv, manifest.json, …).
 
+use super::progress::Bar;
 use super::UsageError;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use prsm::backend::{select, BackendKind};
+use prsm::progress::ProgressSink;
 use prsm::spec::Spec;
 use prsm::sweep::{execute, prepare, Plan, RunOptions, Shard, DEFAULT_TOLERANCE};
 use std::path::PathBuf;
@@ -136,17 +137,9 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             eprintln!("\nstopping after the batch in flight (Ctrl-C again to quit now)…");
         });
     }
-    let pb = if a.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
-    };
-    pb.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} [{wide_bar}] {pos}/{len} instances · {msg} · ETA {eta}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
+    let pb = Bar::new(
+        a.quiet,
+        "{elapsed_precise} [{wide_bar}] {pos}/{len} instances · {msg} · ETA {eta}",
     );
     if !a.quiet {
         eprintln!(
@@ -161,7 +154,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         );
     }
     let report = execute(prepared, engine.as_ref(), &stop, &pb)?;
-    pb.finish_and_clear();
+    pb.finish();
     let m = &report.manifest;
     if report.interrupted {
         let mut cmd = format!(

@@ -12,8 +12,8 @@ pub use report::{
 
 use crate::batch::Engine;
 use crate::error::{PrsmError, Result};
+use crate::progress::ProgressSink;
 use crate::sweep::{execute, prepare, Plan, RunOptions, DEFAULT_TOLERANCE};
-use indicatif::ProgressBar;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -51,12 +51,12 @@ fn io(path: &Path, e: std::io::Error) -> PrsmError {
 }
 
 /// Runs one case into `opts.out/<case>/` (replacing an earlier run there), analyses it, writes
-/// its plots and `report.json`. `pb` shows the run's progress (hidden in tests).
+/// its plots and `report.json`. `progress` receives the run's progress.
 pub fn run_case(
     case: Case,
     opts: &Options,
     engine: &dyn Engine,
-    pb: &ProgressBar,
+    progress: &dyn ProgressSink,
 ) -> Result<CaseReport> {
     let t0 = Instant::now();
     let text = case.spec_text(opts.quick)?;
@@ -72,7 +72,7 @@ pub fn run_case(
     .filter(|n| *n > 0);
     ro.tolerance = opts.tolerance;
     let prepared = prepare(plan, ro, engine)?;
-    let run = execute(prepared, engine, &AtomicBool::new(false), pb)?;
+    let run = execute(prepared, engine, &AtomicBool::new(false), progress)?;
     let spec_path = dir.join("spec.toml");
     std::fs::write(&spec_path, &text).map_err(|e| io(&spec_path, e))?;
     let analysis = analyse(case, &dir, &spec)?;

@@ -17,9 +17,9 @@ use crate::output::csv::{
 };
 use crate::output::manifest::{available_memory, peak_rss_kib, Manifest, StepRecord};
 use crate::output::tables;
+use crate::progress::ProgressSink;
 use crate::scenario::StepChoice;
 use crate::simulate::{Instance, Outcome};
-use indicatif::ProgressBar;
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -483,7 +483,7 @@ pub fn execute(
     p: Prepared,
     engine: &dyn Engine,
     stop: &AtomicBool,
-    pb: &ProgressBar,
+    progress: &dyn ProgressSink,
 ) -> Result<RunReport> {
     let started = Instant::now();
     let Prepared {
@@ -554,9 +554,8 @@ pub fn execute(
     } else {
         None
     };
-    pb.set_length(n_shard);
-    pb.set_position(done);
-    pb.set_message("– instance-steps/s");
+    progress.start(n_shard, done);
+    progress.message("– instance-steps/s");
     let sim_start = Instant::now();
     let mut steps_run: u64 = 0;
     let mut batches: u64 = 0;
@@ -568,7 +567,7 @@ pub fn execute(
         }
         let end = (done + batch_size as u64).min(n_shard);
         let ids: Vec<u64> = (done..end).map(|j| shard.id(j)).collect();
-        let inc = |n: u64| pb.inc(n);
+        let inc = |n: u64| progress.advance(n);
         let fin = run_ids(&plan, engine, &ids, &inc)?;
         for f in &fin {
             let loc = plan.locate(f.id);
@@ -597,8 +596,7 @@ pub fn execute(
         done = end;
         batches += 1;
         let rate = steps_run as f64 / sim_start.elapsed().as_secs_f64().max(1e-9);
-        pb.set_position(done);
-        pb.set_message(format!("{rate:.3e} instance-steps/s"));
+        progress.message(&format!("{rate:.3e} instance-steps/s"));
     }
     drop(rows);
     drop(probes);
@@ -613,7 +611,7 @@ pub fn execute(
     if interrupted {
         manifest.state = "interrupted".into();
     } else {
-        pb.finish_and_clear();
+        progress.finish();
         let t0 = Instant::now();
         let tables = tables::compute(
             &inst_path,
