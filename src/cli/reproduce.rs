@@ -1,34 +1,31 @@
 //! `prsm reproduce`: the seed's cases from the presets into a results directory with its README.
 
 use super::progress::Bar;
+use clap::builder::{PossibleValue, PossibleValuesParser};
 use prsm::backend::{select, BackendKind};
 use prsm::progress::ProgressSink;
 use prsm::reproduce::{run_case, write_readme, Case, Options, CASES};
 use prsm::sweep::DEFAULT_TOLERANCE;
 use std::path::PathBuf;
 
-/// Which case to run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-enum Which {
-    /// The rigid check (the seed's Adams comparison).
-    Adams,
-    /// Figure 9.
-    Fig9,
-    /// Figure 10.
-    Fig10,
-    /// Figure 11.
-    Fig11,
-    /// Figure 12.
-    Fig12,
-    /// Every case.
-    All,
+/// The choice that runs every case.
+const ALL: &str = "all";
+
+/// The choices of CASE: the library's registered cases, then [`ALL`].
+fn case_choices() -> PossibleValuesParser {
+    PossibleValuesParser::new(
+        CASES
+            .iter()
+            .map(|c| PossibleValue::new(c.name()).help(c.title()))
+            .chain([PossibleValue::new(ALL).help("Every case")]),
+    )
 }
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Case to run.
-    #[arg(value_enum, default_value = "all")]
-    case: Which,
+    #[arg(default_value = ALL, value_parser = case_choices())]
+    case: String,
     /// Results directory (each case in DIR/<case>/, the comparison in DIR/README.md).
     #[arg(long, default_value = "results")]
     out: PathBuf,
@@ -54,13 +51,12 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
     super::check_tolerance(a.tolerance)?;
-    let cases: Vec<Case> = match a.case {
-        Which::All => CASES.to_vec(),
-        Which::Adams => vec![Case::Adams],
-        Which::Fig9 => vec![Case::Fig9],
-        Which::Fig10 => vec![Case::Fig10],
-        Which::Fig11 => vec![Case::Fig11],
-        Which::Fig12 => vec![Case::Fig12],
+    let cases: Vec<Case> = if a.case == ALL {
+        CASES.to_vec()
+    } else {
+        // clap accepted it, so it is a registered name.
+        vec![Case::from_name(&a.case)
+            .ok_or_else(|| anyhow::anyhow!("no case named `{}`", a.case))?]
     };
     let engine = select(a.backend, a.adapter.as_deref())?;
     let opts = Options {

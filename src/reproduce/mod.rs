@@ -1,18 +1,35 @@
 //! `prsm reproduce`: the seed paper's cases (docs/model.md §8) run from ready presets, with our
 //! numbers computed from the CSV files and set side by side with the seed's statements.
+//!
+//! - [`case`]: the [`PaperCase`] trait a case implements and the [`Case`] handle naming it;
+//! - [`cases`]: one file per case (preset, `--quick` reduction, claims, analysis, plots) and
+//!   the registry [`CASES`];
+//! - [`analysis`], [`table`], [`preset`]: what the cases share (findings and verdict rules,
+//!   reading the CSV files, editing a preset);
+//! - [`report`]: `report.json`; [`readme`](mod@readme): the results directory's README.
+//!
+//! Everything a case reports is read from what the run wrote (`instances.csv`, `summary.csv`,
+//! `turning_points.csv`, `error_ratio.csv`, `probes.csv`), never the in-memory outcomes, so the
+//! README states exactly what the committed CSV files hold.
 
+pub mod analysis;
+pub mod case;
 pub mod cases;
+pub mod preset;
+pub mod readme;
 pub mod report;
+pub mod table;
 
-pub use cases::{Case, CASES};
-pub use report::{
-    analyse, initial_oscillation, readme, reports_in, Analysis, CaseReport, Finding, PlotRecord,
-    ValidationBrief, Verdict,
-};
+pub use analysis::{Analysis, Claim, StatedChange, Statement, PERCENT_MARGIN};
+pub use case::{Case, PaperCase, QUICK_VALIDATION_SAMPLE};
+pub use cases::{initial_oscillation, CASES};
+pub use readme::{readme, reports_in};
+pub use report::{CaseReport, Finding, PlotRecord, ValidationBrief, Verdict};
 
 use crate::batch::Engine;
 use crate::error::{PrsmError, Result};
 use crate::progress::ProgressSink;
+use crate::spec::Spec;
 use crate::sweep::{execute, prepare, Plan, RunOptions, DEFAULT_TOLERANCE};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -112,6 +129,11 @@ pub fn run_case(
     };
     report.write(&dir)?;
     Ok(report)
+}
+
+/// Analyses the run directory `dir` of `case` (run from `spec`) and writes its plots there.
+pub fn analyse(case: Case, dir: &Path, spec: &Spec) -> Result<Analysis> {
+    case.analyse(dir, spec)
 }
 
 /// Writes `out/README.md` from every case report found under `out`.
