@@ -155,6 +155,18 @@ fn reproduce_all_quick_keeps_the_seeds_trends() {
         let rep = CaseReport::read(&out.join(c.name())).unwrap();
         assert!(rep.quick);
         assert!(!rep.findings.is_empty(), "{}", c.name());
+        // The findings are the case's claim table, in order, whatever the numbers came out as.
+        let said: Vec<(&str, &str)> = rep
+            .findings
+            .iter()
+            .map(|f| (f.claim.as_str(), f.seed.as_str()))
+            .collect();
+        let claims = c.claims();
+        let table: Vec<(&str, &str)> = claims
+            .iter()
+            .map(|k| (k.claim.as_str(), k.seed.as_str()))
+            .collect();
+        assert_eq!(said, table, "{}: findings against its claims", c.name());
         assert!(
             rep.validation.is_some(),
             "{}: validated on a sample",
@@ -190,5 +202,34 @@ fn reproduce_all_quick_keeps_the_seeds_trends() {
             "{}",
             c.name()
         );
+    }
+}
+
+/// The CLI's choices are the library's registry plus `all`: the help lists them, and an unknown
+/// name is a usage error (exit 2) that lists them too.
+#[test]
+fn reproduce_cli_lists_the_registered_cases() {
+    let help = Command::new(BIN)
+        .args(["reproduce", "--help"])
+        .output()
+        .expect("prsm runs");
+    assert!(help.status.success());
+    let help = String::from_utf8_lossy(&help.stdout);
+    let bad = Command::new(BIN)
+        .args(["reproduce", "no-such-case", "--quiet"])
+        .output()
+        .expect("prsm runs");
+    assert_eq!(
+        bad.status.code(),
+        Some(2),
+        "an unknown case is a usage error"
+    );
+    let err = String::from_utf8_lossy(&bad.stderr);
+    for name in CASES.iter().map(|c| c.name()).chain(["all"]) {
+        assert!(
+            help.contains(&format!("- {name}:")),
+            "help lists {name}:\n{help}"
+        );
+        assert!(err.contains(name), "the error lists {name}:\n{err}");
     }
 }
