@@ -2,7 +2,7 @@
 //! `report.json` and on the command line.
 //!
 //! A case is a type implementing [`PaperCase`] in its own file under `cases/`, registered once
-//! in [`CASES`](super::cases::CASES); nothing else dispatches on cases.
+//! in [`CASES`]; nothing else dispatches on cases.
 
 use super::analysis::{Analysis, Claim};
 use super::cases::CASES;

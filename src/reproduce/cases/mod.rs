@@ -1,31 +1,27 @@
 //! The registry of the seed paper's cases, one file each.
 //!
 //! Adding a figure: a new file here with a type implementing
-//! [`PaperCase`](super::case::PaperCase), its preset in `sweeps/`, and one line in [`CASES`].
+//! [`PaperCase`](super::case::PaperCase) (its `mod` line below), its preset in `sweeps/`, and
+//! one line in [`CASES`].
 
-mod adams;
-mod fig10;
-mod fig11;
-mod fig12;
-mod fig9;
-mod speed;
+pub mod adams;
+pub mod fig10;
+pub mod fig11;
+pub mod fig12;
+pub mod fig9;
+pub mod speed;
 
-pub use adams::Adams;
-pub use fig10::Fig10;
-pub use fig11::Fig11;
-pub use fig12::Fig12;
-pub use fig9::Fig9;
-pub use speed::{initial_oscillation, SpeedCase};
+pub use speed::initial_oscillation;
 
 use super::case::Case;
 
 /// Every case, in report order.
 pub static CASES: &[Case] = &[
-    Case(&Adams),
-    Case(&Fig9),
-    Case(&Fig10),
-    Case(&Fig11),
-    Case(&Fig12),
+    Case(&adams::Adams),
+    Case(&fig9::Fig9),
+    Case(&fig10::Fig10),
+    Case(&fig11::Fig11),
+    Case(&fig12::Fig12),
 ];
 
 #[cfg(test)]
