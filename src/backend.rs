@@ -1,10 +1,16 @@
-//! Backend selection: `--backend auto|gpu|cpu|reference`.
+//! Backend selection: `auto`, `gpu`, `cpu` or `reference`.
+//!
+//! The library reports and never prints: [`open`] returns the engine with the reason `auto`
+//! fell back to the CPU, and the binary prints it.
 
 use crate::batch::{CpuEngine, Engine, Precision, ReferenceEngine};
-use crate::error::Result;
-use crate::gpu::GpuEngine;
+use crate::error::{PrsmError, Result};
+use crate::gpu::{GpuEngine, GpuError};
 
 /// A backend as named on the command line.
+// The clap derive is a compatibility shim for `cli/reproduce.rs`, which still takes this type
+// as its `--backend` value; the binary's own enum is `cli::backend::BackendKind`. Remove the
+// derive once every subcommand uses that one.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendKind {
@@ -18,23 +24,95 @@ pub enum BackendKind {
     Reference,
 }
 
+impl BackendKind {
+    /// Every backend, in the order the command line lists them.
+    pub const ALL: [BackendKind; 4] = [
+        BackendKind::Auto,
+        BackendKind::Gpu,
+        BackendKind::Cpu,
+        BackendKind::Reference,
+    ];
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            BackendKind::Auto => "auto",
+            BackendKind::Gpu => "gpu",
+            BackendKind::Cpu => "cpu",
+            BackendKind::Reference => "reference",
+        }
+    }
+}
+
+impl std::fmt::Display for BackendKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for BackendKind {
+    type Err = PrsmError;
+
+    fn from_str(s: &str) -> Result<Self> {
+        BackendKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| PrsmError::invalid("--backend", "must be auto, gpu, cpu or reference", s))
+    }
+}
+
+/// Why `auto` runs on the CPU: no GPU engine could be built.
+#[derive(Debug)]
+pub struct Fallback {
+    /// Why the GPU engine could not be built.
+    pub reason: GpuError,
+}
+
+impl std::fmt::Display for Fallback {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "using the cpu backend: {}", self.reason)
+    }
+}
+
+/// The engine a backend name gave.
+pub struct Selection {
+    /// The engine.
+    pub engine: Box<dyn Engine>,
+    /// Set when `auto` fell back to the CPU: the caller tells the user.
+    pub fallback: Option<Fallback>,
+}
+
+fn cpu() -> Box<dyn Engine> {
+    Box::new(CpuEngine {
+        precision: Precision::F64,
+    })
+}
+
 /// Builds the engine for `kind`. `adapter` picks a GPU adapter by name (case-insensitive
 /// substring; `WGPU_ADAPTER_NAME` when `None`).
-pub fn select(kind: BackendKind, adapter: Option<&str>) -> Result<Box<dyn Engine>> {
-    match kind {
-        BackendKind::Cpu => Ok(Box::new(CpuEngine {
-            precision: Precision::F64,
-        })),
-        BackendKind::Reference => Ok(Box::new(ReferenceEngine)),
-        BackendKind::Gpu => Ok(Box::new(GpuEngine::new(adapter)?)),
+pub fn open(kind: BackendKind, adapter: Option<&str>) -> Result<Selection> {
+    let engine: Box<dyn Engine> = match kind {
+        BackendKind::Cpu => cpu(),
+        BackendKind::Reference => Box::new(ReferenceEngine),
+        BackendKind::Gpu => Box::new(GpuEngine::new(adapter)?),
         BackendKind::Auto => match GpuEngine::new(adapter) {
-            Ok(g) => Ok(Box::new(g)),
-            Err(e) => {
-                eprintln!("note: using the cpu backend: {e}");
-                Ok(Box::new(CpuEngine {
-                    precision: Precision::F64,
-                }))
+            Ok(g) => Box::new(g),
+            Err(reason) => {
+                return Ok(Selection {
+                    engine: cpu(),
+                    fallback: Some(Fallback { reason }),
+                })
             }
         },
-    }
+    };
+    Ok(Selection {
+        engine,
+        fallback: None,
+    })
+}
+
+/// The engine of [`open`] without its fallback notice: a compatibility shim for callers that
+/// have not moved to [`open`] (the binary's `cli::backend::select` prints the notice).
+pub fn select(kind: BackendKind, adapter: Option<&str>) -> Result<Box<dyn Engine>> {
+    open(kind, adapter).map(|s| s.engine)
 }

@@ -23,14 +23,66 @@ pub enum Precision {
 /// Progress callback: called with the number of instances just finished.
 pub type Progress<'a> = &'a (dyn Fn(u64) + Sync);
 
+/// Instances per batch on the engines that share a batch among CPU threads.
+pub const CPU_MAX_BATCH: usize = 4096;
+/// Instances per batch on an engine that runs a whole batch on a device (the GPU).
+pub const DEVICE_MAX_BATCH: usize = 65_536;
+/// Instance-steps per batch and worker thread a CPU engine aims at (about a second of work).
+const CPU_STEPS_PER_THREAD: u64 = 1_000_000;
+/// Instance-steps per batch a device engine aims at (enough work to hide the dispatch cost).
+const DEVICE_STEPS_PER_BATCH: u64 = 1_000_000_000;
+
+/// The batch size an engine works best with, from which a sweep picks its own (within its
+/// memory budget): about `instance_steps` of work, at most `max_instances`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BatchHint {
+    /// Instance-steps one batch should hold.
+    pub instance_steps: u64,
+    /// Most instances per batch.
+    pub max_instances: usize,
+}
+
+impl BatchHint {
+    /// An engine that runs a whole batch at once on a device: large batches hide the cost of
+    /// each dispatch and readback.
+    pub const DEVICE: BatchHint = BatchHint {
+        instance_steps: DEVICE_STEPS_PER_BATCH,
+        max_instances: DEVICE_MAX_BATCH,
+    };
+
+    /// An engine that shares a batch among the rayon worker threads: about a second of work per
+    /// thread, so a batch (the unit of flushing and of stopping) stays short.
+    pub fn cpu_threads() -> BatchHint {
+        BatchHint {
+            instance_steps: CPU_STEPS_PER_THREAD * rayon::current_num_threads().max(1) as u64,
+            max_instances: CPU_MAX_BATCH,
+        }
+    }
+}
+
 /// A batch integrator.
 pub trait Engine: Send + Sync {
     /// Short backend name (`gpu`, `cpu`, `reference`).
     fn name(&self) -> &'static str;
     /// One line describing the hardware (adapter name, cores).
     fn describe(&self) -> String;
-    /// Runs every instance; outcome `i` belongs to `batch[i]`.
+    /// Runs every instance; outcome `i` belongs to `batch[i]`. An instance that fails comes
+    /// back with its status (see [`failure`]); an error of the engine itself (the device, a
+    /// file) is returned as the batch's error.
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>>;
+    /// True when the engine integrates at the instance's fixed grid step (RK4), so that a
+    /// `diverged` status (the energy residual, docs/model.md §7) may be cured by a run at dt/2;
+    /// false for an adaptive integrator, whose `diverged` means its own step control gave up.
+    /// The default suits the RK4 engines (cpu, gpu).
+    fn fixed_step(&self) -> bool {
+        true
+    }
+    /// The batch size the engine works best with. The default suits an engine that runs a
+    /// whole batch on a device (the GPU); engines that share a batch among CPU threads return
+    /// [`BatchHint::cpu_threads`].
+    fn batch_hint(&self) -> BatchHint {
+        BatchHint::DEVICE
+    }
 }
 
 /// The CPU RK4 backend.
@@ -52,7 +104,7 @@ impl Engine for CpuEngine {
         format!("CPU RK4 ({p}), {} threads", rayon::current_num_threads())
     }
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
-        Ok(batch
+        batch
             .par_iter()
             .map(|inst| {
                 let out = match self.precision {
@@ -60,9 +112,15 @@ impl Engine for CpuEngine {
                     Precision::F32 => run_rk4::<f32>(inst),
                 };
                 progress(1);
-                out.unwrap_or_else(|e| failed(inst, &e))
+                out.or_else(|e| failure(inst, e))
             })
-            .collect())
+            .collect()
+    }
+    fn fixed_step(&self) -> bool {
+        true
+    }
+    fn batch_hint(&self) -> BatchHint {
+        BatchHint::cpu_threads()
     }
 }
 
@@ -81,24 +139,64 @@ impl Engine for ReferenceEngine {
         )
     }
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
-        Ok(batch
+        batch
             .par_iter()
             .map(|inst| {
-                let out = run_reference(inst).unwrap_or_else(|e| failed(inst, &e));
+                let out = run_reference(inst).or_else(|e| failure(inst, e));
                 progress(1);
                 out
             })
-            .collect())
+            .collect()
+    }
+    fn fixed_step(&self) -> bool {
+        false
+    }
+    fn batch_hint(&self) -> BatchHint {
+        BatchHint::cpu_threads()
     }
 }
 
-/// The outcome of an instance whose run failed: NaN metrics (with the scenario's metric names,
-/// so tables keep their columns) and a status saying why.
+/// The status of an instance whose run failed with `e`, or `None` when `e` is no failure of
+/// the instance but of the engine (the GPU, a file) and must stop the batch.
+///
+/// The integrator giving up (RKF45 step underflow or step budget) is `diverged`; an instance
+/// rejected for a reason that is not numerical (a parameter, its grid, its probes) is
+/// `failed`, never disguised as a numerical status.
+pub fn failure_status(e: &PrsmError) -> Option<Status> {
+    match e {
+        PrsmError::NonFinite { .. } => Some(Status::Nonfinite),
+        PrsmError::StepUnderflow { .. } | PrsmError::StepLimit { .. } => Some(Status::Diverged),
+        PrsmError::InvalidParameter { .. }
+        | PrsmError::Spec { .. }
+        | PrsmError::Clearances { .. } => Some(Status::Failed),
+        PrsmError::Gpu(_)
+        | PrsmError::Io { .. }
+        | PrsmError::Csv { .. }
+        | PrsmError::Json { .. }
+        | PrsmError::Plot { .. }
+        | PrsmError::DataFile { .. } => None,
+    }
+}
+
+/// What a failed run of `inst` means for its batch: the instance's outcome with its status
+/// (see [`failure_status`]), or `e` itself when the engine, not the instance, failed.
+pub fn failure(inst: &Instance, e: PrsmError) -> Result<Outcome> {
+    match failure_status(&e) {
+        Some(status) => Ok(failed_with(inst, status)),
+        None => Err(e),
+    }
+}
+
+/// The outcome of an instance whose run failed with `e` (see [`failure_status`]); an error of
+/// the engine rather than the instance gives `failed` here. Prefer [`failure`], which returns
+/// such an error instead.
 pub fn failed(inst: &Instance, e: &PrsmError) -> Outcome {
-    let status = match e {
-        PrsmError::NonFinite { .. } => Status::Nonfinite,
-        _ => Status::Diverged,
-    };
+    failed_with(inst, failure_status(e).unwrap_or(Status::Failed))
+}
+
+/// The outcome of a failed instance: NaN metrics (with the scenario's metric names, so tables
+/// keep their columns) and `status`.
+fn failed_with(inst: &Instance, status: Status) -> Outcome {
     let dt = inst.grid().map_or(f64::NAN, |g| g.dt);
     let metrics = Metrics {
         status,

@@ -54,11 +54,8 @@ pub enum PrsmError {
         t: f64,
     },
     /// The GPU backend failed (no adapter, device lost, a buffer beyond the adapter's limits).
-    #[error("gpu: {message}")]
-    Gpu {
-        /// What went wrong, from wgpu or the runner.
-        message: String,
-    },
+    #[error("gpu: {0}")]
+    Gpu(#[from] crate::gpu::GpuError),
     /// File input/output failed.
     #[error("{path}: {source}")]
     Io {
@@ -67,6 +64,50 @@ pub enum PrsmError {
         /// Underlying error.
         #[source]
         source: std::io::Error,
+    },
+    /// A CSV file could not be parsed or written (a malformed record, invalid UTF-8). Failures
+    /// to open, read or write the file itself are [`PrsmError::Io`] (see [`PrsmError::csv`]).
+    #[error("{path}: {source}")]
+    Csv {
+        /// File involved.
+        path: String,
+        /// Underlying error.
+        #[source]
+        source: csv::Error,
+    },
+    /// Serializing a record to JSON failed (the manifest, the validation report).
+    #[error("{path}: {source}")]
+    Json {
+        /// File (or part of a file) being written.
+        path: String,
+        /// Underlying error.
+        #[source]
+        source: serde_json::Error,
+    },
+    /// Drawing a plot failed.
+    #[error("{path}: {source}")]
+    Plot {
+        /// SVG file being drawn.
+        path: String,
+        /// Underlying error, from the plotting backend.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A data file of a run directory is malformed or foreign: it lacks a column its own
+    /// manifest (or the file format) says it has.
+    ///
+    /// Not a user error (exit code 1, not 2): by the time a file's columns are looked up, the
+    /// user's choices (the directory, `--by`, `--metric`, `--x`/`--y`) have been checked against
+    /// the directory's manifest, and a directory without a readable manifest was already
+    /// rejected as "not a prsm run directory" (a user error). What is left is a directory whose
+    /// files disagree with each other (edited, damaged, or mixed from two runs) or a bug in
+    /// the program that wrote them: no change to the command line fixes it.
+    #[error("{path}: {message}")]
+    DataFile {
+        /// File the problem is in.
+        path: String,
+        /// What is wrong (the missing column).
+        message: String,
     },
 }
 
@@ -87,15 +128,47 @@ impl PrsmError {
         }
     }
 
+    /// Shorthand for [`PrsmError::Io`] on `path`.
+    pub fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+        PrsmError::Io {
+            path: path.display().to_string(),
+            source,
+        }
+    }
+
+    /// The error of CSV file `path`: [`PrsmError::Io`] when the file itself could not be
+    /// opened, read or written, [`PrsmError::Csv`] when its content is at fault.
+    pub fn csv(path: &std::path::Path, e: csv::Error) -> Self {
+        let path = path.display().to_string();
+        if e.is_io_error() {
+            match e.into_kind() {
+                csv::ErrorKind::Io(source) => PrsmError::Io { path, source },
+                _ => unreachable!("is_io_error() promised an Io kind"),
+            }
+        } else {
+            PrsmError::Csv { path, source: e }
+        }
+    }
+
     /// True for errors caused by user input (exit code 2 in the CLI). File errors count: every
-    /// path the library opens was named by the user (a spec, a clearances file, an output dir).
+    /// path the library opens was named by the user (a spec, a clearances file, an output dir),
+    /// and so does a plot that cannot be drawn into the file named. Not counted: numerical
+    /// failures, the GPU, a malformed data file that prsm wrote itself ([`PrsmError::Csv`],
+    /// [`PrsmError::DataFile`]: see there) and a record that cannot be serialized (a bug).
     pub fn is_user_error(&self) -> bool {
-        matches!(
-            self,
+        match self {
             PrsmError::InvalidParameter { .. }
-                | PrsmError::Spec { .. }
-                | PrsmError::Clearances { .. }
-                | PrsmError::Io { .. }
-        )
+            | PrsmError::Spec { .. }
+            | PrsmError::Clearances { .. }
+            | PrsmError::Io { .. }
+            | PrsmError::Plot { .. } => true,
+            PrsmError::StepUnderflow { .. }
+            | PrsmError::StepLimit { .. }
+            | PrsmError::NonFinite { .. }
+            | PrsmError::Gpu(_)
+            | PrsmError::Csv { .. }
+            | PrsmError::Json { .. }
+            | PrsmError::DataFile { .. } => false,
+        }
     }
 }

@@ -167,6 +167,9 @@ pub enum Status {
     Diverged,
     /// The state became NaN or infinite.
     Nonfinite,
+    /// The run could not be carried out at all, for a reason that is not numerical (an
+    /// instance the integrator rejects before its first step): the metrics are NaN.
+    Failed,
 }
 
 impl Status {
@@ -177,6 +180,7 @@ impl Status {
             Status::StepLimited => "step_limited",
             Status::Diverged => "diverged",
             Status::Nonfinite => "nonfinite",
+            Status::Failed => "failed",
         }
     }
 }

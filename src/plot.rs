@@ -187,9 +187,9 @@ pub fn tick(v: f64) -> String {
 
 /// Writes `fig` as SVG to `path`.
 pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
-    let err = |e: String| PrsmError::Io {
+    let err = |e: Box<dyn std::error::Error + Send + Sync>| PrsmError::Plot {
         path: path.display().to_string(),
-        source: std::io::Error::other(e),
+        source: e,
     };
     let series: Vec<Series> = fig
         .series
@@ -219,7 +219,7 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
     });
     let (y0, y1) = range(ys, false);
     let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    root.fill(&WHITE).map_err(|e| err(Box::new(e)))?;
     let mut builder = ChartBuilder::on(&root);
     builder
         .caption(&fig.title, ("sans-serif", 22))
@@ -238,7 +238,7 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
                 .axis_desc_style(("sans-serif", 16))
                 .y_label_formatter(&|v| tick(*v))
                 .draw()
-                .map_err(|e| err(e.to_string()))?;
+                .map_err(|e| err(Box::new(e)))?;
             for (i, s) in series.iter().enumerate() {
                 let color = COLORS[i % COLORS.len()];
                 if !s.band.is_empty() {
@@ -250,19 +250,19 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
                         .collect();
                     chart
                         .draw_series(std::iter::once(Polygon::new(poly, color.mix(0.2).filled())))
-                        .map_err(|e| err(e.to_string()))?;
+                        .map_err(|e| err(Box::new(e)))?;
                 }
                 let pts = s.points.iter().copied();
                 let anno = match s.style {
                     Style::Line => chart
                         .draw_series(LineSeries::new(pts, color.stroke_width(2)))
-                        .map_err(|e| err(e.to_string()))?,
+                        .map_err(|e| err(Box::new(e)))?,
                     Style::Dashed => chart
                         .draw_series(DashedLineSeries::new(pts, 8, 6, BLACK.stroke_width(2)))
-                        .map_err(|e| err(e.to_string()))?,
+                        .map_err(|e| err(Box::new(e)))?,
                     Style::Markers => chart
                         .draw_series(pts.map(|p| Circle::new(p, 5, BLACK.stroke_width(2))))
-                        .map_err(|e| err(e.to_string()))?,
+                        .map_err(|e| err(Box::new(e)))?,
                 };
                 let style = s.style;
                 anno.label(s.label.clone()).legend(
@@ -295,19 +295,19 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
                     Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
                 })
                 .draw()
-                .map_err(|e| err(e.to_string()))?;
+                .map_err(|e| err(Box::new(e)))?;
         }};
     }
     if fig.logx {
         draw!(builder
             .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
-            .map_err(|e| err(e.to_string()))?);
+            .map_err(|e| err(Box::new(e)))?);
     } else {
         draw!(builder
             .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| err(e.to_string()))?);
+            .map_err(|e| err(Box::new(e)))?);
     }
-    root.present().map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(Box::new(e)))?;
     Ok(())
 }
 
@@ -323,14 +323,11 @@ pub struct Table {
 impl Table {
     /// Reads `path`.
     pub fn read(path: &Path) -> Result<Self> {
-        let bad = |m: String| PrsmError::Spec {
-            path: path.display().to_string(),
-            message: m,
-        };
-        let mut r = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
+        let bad = |e: csv::Error| PrsmError::csv(path, e);
+        let mut r = csv::Reader::from_path(path).map_err(bad)?;
         let header = r
             .headers()
-            .map_err(|e| bad(e.to_string()))?
+            .map_err(bad)?
             .iter()
             .map(str::to_string)
             .collect();
@@ -338,7 +335,7 @@ impl Table {
             .records()
             .map(|rec| rec.map(|r| r.iter().map(str::to_string).collect()))
             .collect::<std::result::Result<_, _>>()
-            .map_err(|e| bad(e.to_string()))?;
+            .map_err(bad)?;
         Ok(Table { header, rows })
     }
     /// Index of column `name`.
@@ -428,8 +425,10 @@ pub fn series_from_table(
 /// one series per instance.
 pub fn series_from_probes(t: &Table, channel: &str) -> Result<Vec<Series>> {
     let col = |c: &str| {
-        t.column(c)
-            .ok_or_else(|| PrsmError::invalid("probes.csv", format!("missing column `{c}`"), c))
+        t.column(c).ok_or_else(|| PrsmError::DataFile {
+            path: "probes.csv".into(),
+            message: format!("missing column `{c}`"),
+        })
     };
     let (ii, ti, ci, vi) = (col("instance")?, col("t")?, col("channel")?, col("value")?);
     let mut by: BTreeMap<u64, Series> = BTreeMap::new();

@@ -1,7 +1,7 @@
 //! `prsm bench`: throughput of each backend on the same harmonic workload (the default model,
 //! 16 kN at 200 Hz, automatic step), measured in one run so the ratios compare like with like.
 
-use prsm::backend::{select, BackendKind};
+use super::backend::{select, BackendKind};
 use prsm::batch::Engine;
 use prsm::model::{Clearances, Params};
 use prsm::scenario::{HarmonicCase, Scenario, StepChoice};

@@ -1,5 +1,6 @@
 //! Subcommands of the `prsm` binary.
 
+mod backend;
 mod bench;
 mod info;
 mod merge;

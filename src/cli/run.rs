@@ -2,7 +2,7 @@
 
 use super::progress::Bar;
 use super::UsageError;
-use prsm::backend::{select, BackendKind};
+use super::backend::{select, BackendKind};
 use prsm::progress::ProgressSink;
 use prsm::spec::Spec;
 use prsm::sweep::{execute, prepare, Plan, RunOptions, Shard, DEFAULT_TOLERANCE};
@@ -164,7 +164,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             m.backend
         );
         if m.shard.count > 1 {
-            cmd.push_str(&format!(" --shard {}", m.shard.label()));
+            cmd.push_str(&format!(" --shard {}", Shard::from(m.shard).label()));
         }
         if let Some(b) = a.batch_size {
             cmd.push_str(&format!(" --batch-size {b}"));

@@ -2,7 +2,7 @@
 
 use super::run::set_threads;
 use super::UsageError;
-use prsm::backend::{select, BackendKind};
+use super::backend::{select, BackendKind};
 use prsm::spec::Spec;
 use prsm::sweep::{spread_ids, validate, Plan, Shard, DEFAULT_TOLERANCE};
 use std::path::PathBuf;

@@ -64,14 +64,6 @@ pub enum GpuError {
     },
 }
 
-impl From<GpuError> for crate::PrsmError {
-    fn from(e: GpuError) -> Self {
-        crate::PrsmError::Gpu {
-            message: e.to_string(),
-        }
-    }
-}
-
 /// The generated header fixing a batch's strides, followed by the WGSL files with every
 /// `// #unroll` loop expanded (see [`expand_unroll`]).
 pub fn shader_source(rollers: u32, threads: u32, workgroup: u32) -> String {

@@ -49,17 +49,11 @@ pub fn num(x: f64) -> String {
 }
 
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> PrsmError + '_ {
-    move |e| PrsmError::Io {
-        path: path.display().to_string(),
-        source: e,
-    }
+    move |e| PrsmError::io(path, e)
 }
 
 fn csv_err(path: &Path) -> impl Fn(csv::Error) -> PrsmError + '_ {
-    move |e| PrsmError::Io {
-        path: path.display().to_string(),
-        source: std::io::Error::other(e.to_string()),
-    }
+    move |e| PrsmError::csv(path, e)
 }
 
 /// The header of `instances.csv` for these axes and metrics.

@@ -1,7 +1,8 @@
 //! `manifest.json`: what was run, how, on what, and how it went.
+//!
+//! Plain records, read and written here; the sweep fills them in (`crate::sweep::record`).
 
 use crate::error::{PrsmError, Result};
-use crate::sweep::{AxisValues, Plan, Shard};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -49,6 +50,23 @@ pub struct StepRecord {
     pub max: f64,
 }
 
+/// The shard a run directory holds: the instances whose id ≡ `index` (mod `count`); the
+/// sweep's `Shard` converts to and from it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardRecord {
+    /// K, from 0.
+    pub index: u64,
+    /// N ≥ 1.
+    pub count: u64,
+}
+
+impl Default for ShardRecord {
+    /// The whole sweep: shard 0 of 1.
+    fn default() -> Self {
+        ShardRecord { index: 0, count: 1 }
+    }
+}
+
 /// The manifest.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
@@ -81,7 +99,7 @@ pub struct Manifest {
     /// Instances in the whole sweep.
     pub instances: u64,
     /// This directory's shard.
-    pub shard: Shard,
+    pub shard: ShardRecord,
     /// Instances of this shard.
     pub shard_instances: u64,
     /// Instances finished and written.
@@ -118,58 +136,7 @@ pub struct Manifest {
     pub outputs: Vec<String>,
 }
 
-fn fnv_hex(s: &str) -> String {
-    format!("{:016x}", crate::sweep::sampling::fnv1a(s))
-}
-
 impl Manifest {
-    /// The parts fixed by the plan (no run state yet).
-    pub fn for_plan(plan: &Plan, metrics: &[&str]) -> Result<Manifest> {
-        let spec = serde_json::to_value(&plan.base).map_err(|e| json_err("spec", e))?;
-        let sweep = match &plan.original_sweep {
-            Some(t) => serde_json::to_value(t).map_err(|e| json_err("sweep", e))?,
-            None => serde_json::Value::Null,
-        };
-        let fingerprint = fnv_hex(&format!("{spec}|{sweep}"));
-        let axes = plan
-            .axes
-            .iter()
-            .map(|a| {
-                let (kind, values) = match &a.values {
-                    AxisValues::Grid(v) => ("grid", serde_json::to_value(v)),
-                    AxisValues::Random(d) => ("random", serde_json::to_value(d)),
-                };
-                Ok(AxisRecord {
-                    key: a.key.name.to_string(),
-                    section: a.key.section.name().to_string(),
-                    kind: kind.to_string(),
-                    values: values.map_err(|e| json_err("axes", e))?,
-                })
-            })
-            .collect::<Result<Vec<_>>>()?;
-        Ok(Manifest {
-            prsm_version: env!("CARGO_PKG_VERSION").to_string(),
-            name: plan.base.name.clone(),
-            scenario: match plan.base.scenario {
-                crate::spec::ScenarioKind::Speed => "speed".into(),
-                crate::spec::ScenarioKind::Harmonic => "harmonic".into(),
-            },
-            fingerprint,
-            spec,
-            sweep,
-            mode: plan.mode.name().to_string(),
-            seed: plan.base.seed,
-            draws: plan.draws,
-            samples: plan.samples,
-            cells: plan.cells,
-            axes,
-            metrics: metrics.iter().map(|s| s.to_string()).collect(),
-            instances: plan.total,
-            state: "running".into(),
-            ..Default::default()
-        })
-    }
-
     /// Axis columns.
     pub fn axis_names(&self) -> Vec<String> {
         self.axes.iter().map(|a| a.key.clone()).collect()
@@ -205,16 +172,12 @@ impl Manifest {
             path: path.display().to_string(),
             source: e,
         };
-        let text = serde_json::to_string_pretty(self).map_err(|e| json_err("manifest", e))?;
+        let text = serde_json::to_string_pretty(self).map_err(|e| PrsmError::Json {
+            path: path.display().to_string(),
+            source: e,
+        })?;
         std::fs::write(&tmp, text + "\n").map_err(io)?;
         std::fs::rename(&tmp, &path).map_err(io)
-    }
-}
-
-fn json_err(what: &str, e: serde_json::Error) -> PrsmError {
-    PrsmError::Io {
-        path: what.into(),
-        source: std::io::Error::other(e.to_string()),
     }
 }
 

@@ -68,10 +68,7 @@ pub struct Tables {
 }
 
 fn csv_err(path: &Path) -> impl Fn(csv::Error) -> PrsmError + '_ {
-    move |e| PrsmError::Io {
-        path: path.display().to_string(),
-        source: std::io::Error::other(e.to_string()),
-    }
+    move |e| PrsmError::csv(path, e)
 }
 
 struct Group {
@@ -91,13 +88,13 @@ pub fn compute(
     let mut r = csv::Reader::from_path(instances).map_err(csv_err(instances))?;
     let header = r.headers().map_err(csv_err(instances))?.clone();
     let col = |name: &str| -> Result<usize> {
-        header.iter().position(|h| h == name).ok_or_else(|| {
-            PrsmError::invalid(
-                format!("{}", instances.display()),
-                format!("has no column `{name}`"),
-                name,
-            )
-        })
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| PrsmError::DataFile {
+                path: instances.display().to_string(),
+                message: format!("has no column `{name}`"),
+            })
     };
     for b in by {
         if !axes.contains(b) {

@@ -11,10 +11,7 @@ use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 fn io(path: &Path, e: std::io::Error) -> PrsmError {
-    PrsmError::Io {
-        path: path.display().to_string(),
-        source: e,
-    }
+    PrsmError::io(path, e)
 }
 
 fn user(param: &str, rule: impl Into<String>, value: impl ToString) -> PrsmError {
@@ -167,7 +164,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
                 format!(
                     "{} is shard {} but {} is one of {n}",
                     d.display(),
-                    m.shard.label(),
+                    super::Shard::from(m.shard).label(),
                     dirs[0].display()
                 ),
                 d.display(),
@@ -191,7 +188,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
                 "merge",
                 format!(
                     "shard {} is given twice: {} and {}",
-                    m.shard.label(),
+                    super::Shard::from(m.shard).label(),
                     other.display(),
                     d.display()
                 ),
@@ -260,7 +257,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
         merge_sorted(&probes, &out.join("probes.csv"))?;
         m.outputs.push("probes.csv".into());
     }
-    m.shard = super::Shard::default();
+    m.shard = Default::default();
     m.shard_instances = m.instances;
     m.completed = rows;
     m.state = if rows == m.instances {

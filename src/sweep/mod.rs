@@ -1,6 +1,11 @@
 //! Sweeps: axes and sampling, lazy expansion into instances, shards, the batch runner, the
 //! merge of shards and the validation against the reference.
 //!
+//! Layers, each using only those below it: [`batch`] (one batch of ids through an engine, with
+//! the dt/2 re-run) under [`validate`] under [`runner`] (which [`prepare`] and [`budget`]
+//! set up, and [`record`] fills the manifest for); [`merge`] joins finished runs. The sweep
+//! writes through [`crate::output`], which knows nothing of sweeps.
+//!
 //! # The `[sweep]` section
 //!
 //! ```toml
@@ -27,8 +32,12 @@
 //! [`crate::output::tables`] and [`crate::stats`].
 
 pub mod axes;
+pub mod batch;
+pub mod budget;
 pub mod expand;
 pub mod merge;
+pub mod prepare;
+pub mod record;
 pub mod runner;
 pub mod sampling;
 pub mod shard;
@@ -37,8 +46,10 @@ pub mod validate;
 pub use axes::{sweepable_keys, Axis, AxisKey, AxisValues, Distribution, Section};
 pub use expand::{Location, Mode, Plan, PlanCheck};
 pub use merge::merge;
-pub use runner::{
-    execute, prepare, run_ids, Finished, Prepared, RunOptions, RunReport, OUTPUT_FILES,
-};
+pub use batch::{run_ids, Finished};
+pub use budget::{default_batch_size, memory_estimate};
+pub use prepare::{prepare, Prepared, RunOptions};
+pub use record::manifest_for;
+pub use runner::{execute, RunReport, OUTPUT_FILES};
 pub use shard::Shard;
 pub use validate::{spread_ids, validate, ValidationReport, DEFAULT_TOLERANCE};

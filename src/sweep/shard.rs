@@ -1,6 +1,7 @@
 //! Shards: `--shard K/N` runs the instances whose id ≡ K (mod N), K from 0.
 
 use crate::error::{PrsmError, Result};
+use crate::output::manifest::ShardRecord;
 use serde::{Deserialize, Serialize};
 
 /// One shard of a sweep.
@@ -120,6 +121,25 @@ impl Shard {
     /// `K/N`.
     pub fn label(&self) -> String {
         format!("{}/{}", self.index, self.count)
+    }
+}
+
+impl From<Shard> for ShardRecord {
+    fn from(s: Shard) -> Self {
+        ShardRecord {
+            index: s.index,
+            count: s.count,
+        }
+    }
+}
+
+impl From<ShardRecord> for Shard {
+    /// The shard a manifest records (unchecked: merge checks what it reads).
+    fn from(r: ShardRecord) -> Self {
+        Shard {
+            index: r.index,
+            count: r.count,
+        }
     }
 }
 

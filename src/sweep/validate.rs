@@ -10,7 +10,7 @@
 //! nonfinite against ok or step_limited) is a failure too.
 
 use super::expand::Plan;
-use super::runner::run_ids;
+use super::batch::run_ids;
 use super::shard::Shard;
 use crate::batch::{Engine, ReferenceEngine};
 use crate::error::Result;

@@ -1,0 +1,112 @@
+//! One batch of a sweep: its instances built from their ids, run on an engine, and re-run at
+//! dt/2 where the step check asks (docs/model.md §11). The runner and the validation both run
+//! their instances through here.
+
+use super::expand::Plan;
+use crate::batch::{Engine, Progress};
+use crate::error::Result;
+use crate::observe::Status;
+use crate::scenario::StepChoice;
+use crate::simulate::{Instance, Outcome};
+use rayon::prelude::*;
+
+/// One finished instance.
+#[derive(Debug, Clone)]
+pub struct Finished {
+    /// Instance id.
+    pub id: u64,
+    /// Its outcome (after the dt/2 re-run, if there was one).
+    pub outcome: Outcome,
+    /// Whether the step check re-ran it at dt/2.
+    pub rerun: bool,
+    /// The step choice of the reported outcome.
+    pub step: StepChoice,
+}
+
+/// Runs the instances `ids` of `plan` on `engine`, re-running at dt/2 those the step check
+/// flags (docs/model.md §11) and, on the fixed-step backends, those whose energy residual marked
+/// them diverged: near resonances the fastest (roller) mode can go unstable at the automatic
+/// step while the step check stays quiet (once; the re-run's outcome is reported whatever its
+/// status). `progress` counts the first runs only.
+pub fn run_ids(
+    plan: &Plan,
+    engine: &dyn Engine,
+    ids: &[u64],
+    progress: Progress<'_>,
+) -> Result<Vec<Finished>> {
+    let insts = ids
+        .par_iter()
+        .map(|&id| plan.instance(id))
+        .collect::<Result<Vec<_>>>()?;
+    // Where the clearances do not depend on the draw (S_d = 0, or a measured clearances file),
+    // every draw of a point is the same instance: run the first one met, copy its outcome.
+    let point = |id: u64| id - plan.locate(id).draw;
+    let mut first_of: std::collections::HashMap<u64, usize> = Default::default();
+    let mut source: Vec<usize> = Vec::with_capacity(ids.len());
+    let mut unique: Vec<usize> = Vec::new();
+    for (i, (&id, inst)) in ids.iter().zip(&insts).enumerate() {
+        let draw_free = plan.base.clearances_file.is_some() || inst.params.error_sd == 0.0;
+        let slot = if draw_free {
+            *first_of.entry(point(id)).or_insert_with(|| {
+                unique.push(i);
+                unique.len() - 1
+            })
+        } else {
+            unique.push(i);
+            unique.len() - 1
+        };
+        source.push(slot);
+    }
+    let outcomes = if unique.len() == insts.len() {
+        engine.run_batch(&insts, progress)?
+    } else {
+        let run: Vec<Instance> = unique.iter().map(|&i| insts[i].clone()).collect();
+        let copies = (insts.len() - run.len()) as u64;
+        let out = engine.run_batch(&run, progress)?;
+        progress(copies);
+        source.iter().map(|&u| out[u].clone()).collect()
+    };
+    drop(insts);
+    let mut fin: Vec<Finished> = ids
+        .iter()
+        .zip(outcomes)
+        .map(|(&id, outcome)| Finished {
+            id,
+            outcome,
+            rerun: false,
+            step: plan.base.dt,
+        })
+        .collect();
+    let fixed_step = engine.fixed_step();
+    let limited: Vec<usize> = fin
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| match f.outcome.metrics.status {
+            Status::StepLimited => true,
+            Status::Diverged => fixed_step && f.outcome.metrics.dt.is_finite(),
+            _ => false,
+        })
+        .map(|(i, _)| i)
+        .collect();
+    if !limited.is_empty() {
+        let steps: Vec<StepChoice> = limited
+            .iter()
+            .map(|&i| StepChoice::Fixed(fin[i].outcome.metrics.dt / 2.0))
+            .collect();
+        let again = limited
+            .par_iter()
+            .zip(&steps)
+            .map(|(&i, &s)| plan.instance_with_step(fin[i].id, s))
+            .collect::<Result<Vec<_>>>()?;
+        let outs = engine.run_batch(&again, &|_| {})?;
+        for ((&i, s), o) in limited.iter().zip(steps).zip(outs) {
+            fin[i] = Finished {
+                id: fin[i].id,
+                outcome: o,
+                rerun: true,
+                step: s,
+            };
+        }
+    }
+    Ok(fin)
+}

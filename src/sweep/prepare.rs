@@ -1,0 +1,244 @@
+//! Preparing a run: every check made before anything is written (the points, the memory
+//! estimate, the output directory), and the manifest the run starts from.
+
+use super::budget::{default_batch_size, gib, memory_estimate};
+use super::expand::{Plan, PlanCheck};
+use super::record::manifest_for;
+use super::shard::Shard;
+use crate::batch::{Engine, CPU_MAX_BATCH};
+use crate::error::{PrsmError, Result};
+use crate::output::csv::metric_names;
+use crate::output::manifest::{available_memory, Manifest, StepRecord};
+use crate::scenario::StepChoice;
+use std::path::{Path, PathBuf};
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Output directory.
+    pub out: PathBuf,
+    /// Shard of the sweep to run.
+    pub shard: Shard,
+    /// Instances per batch; `None` picks one from the work per instance.
+    pub batch_size: Option<usize>,
+    /// Continue a run in `out`.
+    pub resume: bool,
+    /// Replace the run files in `out`.
+    pub force: bool,
+    /// Stop (as if interrupted) after this many batches: a test knob.
+    pub max_batches: Option<u64>,
+    /// Validate this many instances against the reference after the run.
+    pub validate: Option<u64>,
+    /// Tolerance of that validation (relative difference).
+    pub tolerance: f64,
+}
+
+impl RunOptions {
+    /// Options for `out` with everything else at its default.
+    pub fn new(out: impl Into<PathBuf>) -> Self {
+        RunOptions {
+            out: out.into(),
+            shard: Shard::default(),
+            batch_size: None,
+            resume: false,
+            force: false,
+            max_batches: None,
+            validate: None,
+            tolerance: super::validate::DEFAULT_TOLERANCE,
+        }
+    }
+}
+
+/// A checked run, ready to execute: nothing has been written yet.
+#[derive(Debug)]
+pub struct Prepared {
+    /// The sweep.
+    pub plan: Plan,
+    /// What the pass over every point found.
+    pub check: PlanCheck,
+    /// The options.
+    pub opts: RunOptions,
+    /// Instances per batch.
+    pub batch_size: usize,
+    /// Estimated peak memory, bytes.
+    pub memory_estimate: u64,
+    /// The manifest of the run being resumed.
+    pub(super) previous: Option<Manifest>,
+    /// The new manifest, before the run.
+    pub(super) manifest: Manifest,
+}
+
+fn user(param: &str, rule: impl Into<String>, value: impl ToString) -> PrsmError {
+    PrsmError::invalid(param, rule, value)
+}
+
+/// Checks that `dir` can be created or written, without leaving anything behind.
+fn check_writable(dir: &Path) -> Result<()> {
+    let mut probe_dir = dir.to_path_buf();
+    while !probe_dir.exists() {
+        match probe_dir.parent() {
+            Some(p) if !p.as_os_str().is_empty() => probe_dir = p.to_path_buf(),
+            _ => {
+                probe_dir = PathBuf::from(".");
+                break;
+            }
+        }
+    }
+    if !probe_dir.is_dir() {
+        return Err(user(
+            "--out",
+            format!(
+                "cannot be created: {} is not a directory",
+                probe_dir.display()
+            ),
+            dir.display(),
+        ));
+    }
+    let probe = probe_dir.join(format!(".prsm-write-test-{}", std::process::id()));
+    match std::fs::File::create(&probe) {
+        Ok(_) => {
+            let _ = std::fs::remove_file(&probe);
+            Ok(())
+        }
+        Err(e) => Err(user(
+            "--out",
+            format!("is not writable ({}: {e})", probe_dir.display()),
+            dir.display(),
+        )),
+    }
+}
+
+/// Checks everything a run needs before writing anything: every point's values, the memory
+/// estimate, the output directory (empty, or `--resume` of the same sweep, or `--force`).
+pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prepared> {
+    if opts.resume && opts.force {
+        return Err(user(
+            "--resume",
+            "and --force exclude each other",
+            "--resume --force",
+        ));
+    }
+    // The estimate first: a sweep too large must fail before the pass over its points.
+    let guess = memory_estimate(
+        &plan,
+        opts.batch_size
+            .unwrap_or(CPU_MAX_BATCH)
+            .min(plan.total.max(1) as usize),
+    );
+    if let Some(avail) = available_memory() {
+        if guess > avail {
+            return Err(user(
+                "sweep",
+                format!(
+                    "is too large for memory: {} instances need an estimated {} (statistics keep 16 bytes per \
+                     instance and metric), {} are available; reduce samples, draws or axis points, or split it \
+                     with --shard",
+                    plan.total,
+                    gib(guess),
+                    gib(avail)
+                ),
+                plan.total,
+            ));
+        }
+    }
+    let check = plan.check()?;
+    if opts.batch_size == Some(0) {
+        return Err(user("--batch-size", "must be >= 1", 0));
+    }
+    let batch_size = opts
+        .batch_size
+        .unwrap_or_else(|| default_batch_size(&plan, &check, engine));
+    let memory_estimate = memory_estimate(&plan, batch_size);
+    let out = &opts.out;
+    let mut previous = None;
+    if out.exists() && !out.is_dir() {
+        return Err(user(
+            "--out",
+            "exists and is not a directory",
+            out.display(),
+        ));
+    }
+    let non_empty = out.is_dir()
+        && std::fs::read_dir(out)
+            .map_err(|e| PrsmError::io(out, e))?
+            .next()
+            .is_some();
+    let mut manifest = manifest_for(&plan, metric_names(plan.base.scenario))?;
+    if non_empty {
+        if opts.resume {
+            let prev = Manifest::read(out).map_err(|_| {
+                user(
+                    "--resume",
+                    "found no readable manifest.json: this is not a prsm run directory",
+                    out.display(),
+                )
+            })?;
+            if prev.fingerprint != manifest.fingerprint {
+                return Err(user(
+                    "--resume",
+                    format!(
+                        "{} holds another sweep (fingerprint {} ≠ {}); use another --out, or --force to replace it",
+                        out.display(),
+                        prev.fingerprint,
+                        manifest.fingerprint
+                    ),
+                    out.display(),
+                ));
+            }
+            if Shard::from(prev.shard) != opts.shard {
+                return Err(user(
+                    "--shard",
+                    format!(
+                        "must be {} to resume {} (it was run with that shard)",
+                        Shard::from(prev.shard).label(),
+                        out.display()
+                    ),
+                    opts.shard.label(),
+                ));
+            }
+            if prev.backend != engine.name() {
+                return Err(user(
+                    "--backend",
+                    format!(
+                        "must be {} to resume {} (rows of two backends would mix)",
+                        prev.backend,
+                        out.display()
+                    ),
+                    engine.name(),
+                ));
+            }
+            previous = Some(prev);
+        } else if !opts.force {
+            return Err(user(
+                "--out",
+                "is not empty: add --resume to continue the run there, or --force to replace its run files",
+                out.display(),
+            ));
+        }
+    }
+    check_writable(out)?;
+    manifest.shard = opts.shard.into();
+    manifest.shard_instances = opts.shard.len(plan.total);
+    manifest.backend = engine.name().to_string();
+    manifest.adapter = engine.describe();
+    manifest.dt = StepRecord {
+        choice: match plan.base.dt {
+            StepChoice::Auto => "auto".into(),
+            StepChoice::Fixed(dt) => format!("{dt:e}"),
+        },
+        min: check.dt_min,
+        max: check.dt_max,
+    };
+    manifest.batch_size = batch_size as u64;
+    manifest.threads = rayon::current_num_threads() as u64;
+    manifest.memory_estimate_bytes = memory_estimate;
+    Ok(Prepared {
+        plan,
+        check,
+        opts,
+        batch_size,
+        memory_estimate,
+        previous,
+        manifest,
+    })
+}
