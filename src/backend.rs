@@ -116,3 +116,34 @@ pub fn open(kind: BackendKind, adapter: Option<&str>) -> Result<Selection> {
 pub fn select(kind: BackendKind, adapter: Option<&str>) -> Result<Box<dyn Engine>> {
     open(kind, adapter).map(|s| s.engine)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip() {
+        for k in BackendKind::ALL {
+            assert_eq!(k.to_string().parse::<BackendKind>().unwrap(), k);
+        }
+        let e = "vulkan".parse::<BackendKind>().unwrap_err();
+        assert!(e.is_user_error() && e.to_string().contains("--backend"), "{e}");
+    }
+
+    #[test]
+    fn cpu_and_reference_open_without_a_notice() {
+        for (k, name) in [(BackendKind::Cpu, "cpu"), (BackendKind::Reference, "reference")] {
+            let s = open(k, None).unwrap();
+            assert_eq!(s.engine.name(), name);
+            assert!(s.fallback.is_none());
+        }
+    }
+
+    #[test]
+    fn the_fallback_notice_reads_as_before() {
+        let f = Fallback {
+            reason: GpuError::Readback("x".into()),
+        };
+        assert_eq!(f.to_string(), "using the cpu backend: GPU readback failed: x");
+    }
+}

@@ -228,3 +228,73 @@ fn failed_with(inst: &Instance, status: Status) -> Outcome {
         probes: ProbeSeries::default(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_numerical_failures_get_numerical_statuses() {
+        let status = |e: PrsmError| failure_status(&e);
+        assert_eq!(
+            status(PrsmError::NonFinite { t: 1.0 }),
+            Some(Status::Nonfinite)
+        );
+        assert_eq!(
+            status(PrsmError::StepUnderflow { t: 1.0, h: 1e-300 }),
+            Some(Status::Diverged)
+        );
+        assert_eq!(
+            status(PrsmError::StepLimit {
+                t: 1.0,
+                max_steps: 10
+            }),
+            Some(Status::Diverged)
+        );
+        assert_eq!(
+            status(PrsmError::invalid("output.probe_samples", "must be >= 2", 1)),
+            Some(Status::Failed)
+        );
+        assert_eq!(
+            status(crate::gpu::GpuError::Readback("device lost".into()).into()),
+            None
+        );
+        assert_eq!(
+            status(PrsmError::io(
+                std::path::Path::new("x"),
+                std::io::Error::other("disk full")
+            )),
+            None
+        );
+    }
+
+    struct Bare;
+
+    impl Engine for Bare {
+        fn name(&self) -> &'static str {
+            "bare"
+        }
+        fn describe(&self) -> String {
+            String::new()
+        }
+        fn run_batch(&self, _: &[Instance], _: Progress<'_>) -> Result<Vec<Outcome>> {
+            Ok(vec![])
+        }
+    }
+
+    #[test]
+    fn capabilities_of_each_engine() {
+        let cpu = CpuEngine::default();
+        assert!(cpu.fixed_step());
+        assert!(!ReferenceEngine.fixed_step());
+        for e in [&cpu as &dyn Engine, &ReferenceEngine] {
+            let h = e.batch_hint();
+            assert_eq!(h, BatchHint::cpu_threads(), "{}", e.name());
+            assert_eq!(h.max_instances, CPU_MAX_BATCH);
+        }
+        // The defaults are the GPU engine's: fixed step, device-sized batches.
+        assert!(Bare.fixed_step());
+        assert_eq!(Bare.batch_hint(), BatchHint::DEVICE);
+        assert_eq!(BatchHint::DEVICE.max_instances, DEVICE_MAX_BATCH);
+    }
+}
