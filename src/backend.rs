@@ -57,7 +57,9 @@ impl std::str::FromStr for BackendKind {
         BackendKind::ALL
             .into_iter()
             .find(|k| k.name() == s)
-            .ok_or_else(|| PrsmError::invalid("--backend", "must be auto, gpu, cpu or reference", s))
+            .ok_or_else(|| {
+                PrsmError::invalid("--backend", "must be auto, gpu, cpu or reference", s)
+            })
     }
 }
 
@@ -127,12 +129,18 @@ mod tests {
             assert_eq!(k.to_string().parse::<BackendKind>().unwrap(), k);
         }
         let e = "vulkan".parse::<BackendKind>().unwrap_err();
-        assert!(e.is_user_error() && e.to_string().contains("--backend"), "{e}");
+        assert!(
+            e.is_user_error() && e.to_string().contains("--backend"),
+            "{e}"
+        );
     }
 
     #[test]
     fn cpu_and_reference_open_without_a_notice() {
-        for (k, name) in [(BackendKind::Cpu, "cpu"), (BackendKind::Reference, "reference")] {
+        for (k, name) in [
+            (BackendKind::Cpu, "cpu"),
+            (BackendKind::Reference, "reference"),
+        ] {
             let s = open(k, None).unwrap();
             assert_eq!(s.engine.name(), name);
             assert!(s.fallback.is_none());
@@ -144,6 +152,9 @@ mod tests {
         let f = Fallback {
             reason: GpuError::Readback("x".into()),
         };
-        assert_eq!(f.to_string(), "using the cpu backend: GPU readback failed: x");
+        assert_eq!(
+            f.to_string(),
+            "using the cpu backend: GPU readback failed: x"
+        );
     }
 }

@@ -252,7 +252,11 @@ mod tests {
             Some(Status::Diverged)
         );
         assert_eq!(
-            status(PrsmError::invalid("output.probe_samples", "must be >= 2", 1)),
+            status(PrsmError::invalid(
+                "output.probe_samples",
+                "must be >= 2",
+                1
+            )),
             Some(Status::Failed)
         );
         assert_eq!(

@@ -578,7 +578,10 @@ impl prsm::batch::Engine for Scripted {
             return Err(prsm::gpu::GpuError::Readback("device lost".into()).into());
         };
         let e = match status {
-            prsm::observe::Status::Diverged => prsm::PrsmError::StepLimit { t: 0.0, max_steps: 1 },
+            prsm::observe::Status::Diverged => prsm::PrsmError::StepLimit {
+                t: 0.0,
+                max_steps: 1,
+            },
             _ => prsm::PrsmError::invalid("test", "rejects every instance", 0),
         };
         Ok(batch

@@ -1,8 +1,8 @@
 //! `prsm run`: a sweep into a run directory (instances.csv, summary.csv, manifest.json, …).
 
+use super::backend::{select, BackendKind};
 use super::progress::Bar;
 use super::UsageError;
-use super::backend::{select, BackendKind};
 use prsm::progress::ProgressSink;
 use prsm::spec::Spec;
 use prsm::sweep::{execute, prepare, Plan, RunOptions, Shard, DEFAULT_TOLERANCE};

@@ -1,8 +1,8 @@
 //! `prsm validate`: a sample of a sweep on a backend and on the reference, compared per metric.
 
+use super::backend::{select, BackendKind};
 use super::run::set_threads;
 use super::UsageError;
-use super::backend::{select, BackendKind};
 use prsm::spec::Spec;
 use prsm::sweep::{spread_ids, validate, Plan, Shard, DEFAULT_TOLERANCE};
 use std::path::PathBuf;

@@ -44,10 +44,10 @@ pub mod shard;
 pub mod validate;
 
 pub use axes::{sweepable_keys, Axis, AxisKey, AxisValues, Distribution, Section};
-pub use expand::{Location, Mode, Plan, PlanCheck};
-pub use merge::merge;
 pub use batch::{run_ids, Finished};
 pub use budget::{default_batch_size, memory_estimate};
+pub use expand::{Location, Mode, Plan, PlanCheck};
+pub use merge::merge;
 pub use prepare::{prepare, Prepared, RunOptions};
 pub use record::manifest_for;
 pub use runner::{execute, RunReport, OUTPUT_FILES};

@@ -195,13 +195,10 @@ pub fn execute(
         if let Some(n) = opts.validate {
             let ids = super::validate::spread_ids(shard, plan.total, n);
             let v = super::validate::validate(&plan, engine, &ids, opts.tolerance)?;
-            manifest.validation =
-                Some(
-                    serde_json::to_value(&v).map_err(|e| PrsmError::Json {
-                        path: out.join("manifest.json").display().to_string(),
-                        source: e,
-                    })?,
-                );
+            manifest.validation = Some(serde_json::to_value(&v).map_err(|e| PrsmError::Json {
+                path: out.join("manifest.json").display().to_string(),
+                source: e,
+            })?);
             validation = Some(v);
         }
         manifest.state = "complete".into();

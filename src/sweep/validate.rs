@@ -9,8 +9,8 @@
 //! relative difference of the deviations would measure rounding noise. A status that fails on one path only (diverged or
 //! nonfinite against ok or step_limited) is a failure too.
 
-use super::expand::Plan;
 use super::batch::run_ids;
+use super::expand::Plan;
 use super::shard::Shard;
 use crate::batch::{Engine, ReferenceEngine};
 use crate::error::Result;
