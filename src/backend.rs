@@ -8,10 +8,7 @@ use crate::error::{PrsmError, Result};
 use crate::gpu::{GpuEngine, GpuError};
 
 /// A backend as named on the command line.
-// The clap derive is a compatibility shim for `cli/reproduce.rs`, which still takes this type
-// as its `--backend` value; the binary's own enum is `cli::backend::BackendKind`. Remove the
-// derive once every subcommand uses that one.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendKind {
     /// `gpu` when an adapter exists, else `cpu` (with a one-line notice naming why).
@@ -32,6 +29,18 @@ impl BackendKind {
         BackendKind::Cpu,
         BackendKind::Reference,
     ];
+
+    /// One line saying what the backend is (the command line's help text).
+    pub fn summary(self) -> &'static str {
+        match self {
+            BackendKind::Auto => {
+                "`gpu` when an adapter exists, else `cpu` (with a notice naming why)"
+            }
+            BackendKind::Gpu => "the WGSL RK4 kernel (f32) through wgpu",
+            BackendKind::Cpu => "the CPU RK4 (f64) across all cores",
+            BackendKind::Reference => "the adaptive RKF45 reference (f64)",
+        }
+    }
 
     /// The name on the command line.
     pub fn name(self) -> &'static str {
@@ -111,12 +120,6 @@ pub fn open(kind: BackendKind, adapter: Option<&str>) -> Result<Selection> {
         engine,
         fallback: None,
     })
-}
-
-/// The engine of [`open`] without its fallback notice: a compatibility shim for callers that
-/// have not moved to [`open`] (the binary's `cli::backend::select` prints the notice).
-pub fn select(kind: BackendKind, adapter: Option<&str>) -> Result<Box<dyn Engine>> {
-    open(kind, adapter).map(|s| s.engine)
 }
 
 #[cfg(test)]

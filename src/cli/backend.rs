@@ -1,34 +1,42 @@
-//! `--backend`: the command line's names for the library's backends, and the fallback notice.
+//! `--backend`: the library's backends as a clap value, and the fallback notice on stderr.
 
+use clap::builder::PossibleValue;
+pub use prsm::backend::BackendKind;
 use prsm::batch::Engine;
 
-/// A backend as named on the command line (mapped onto [`prsm::backend::BackendKind`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum BackendKind {
-    /// `gpu` when an adapter exists, else `cpu` (with a one-line notice naming why).
-    Auto,
-    /// The WGSL RK4 kernel through wgpu.
-    Gpu,
-    /// The CPU RK4 (f64) across all cores.
-    Cpu,
-    /// The adaptive RKF45 reference.
-    Reference,
+/// [`BackendKind`] as a command-line value: names and help come from the library's
+/// [`BackendKind::name`] and [`BackendKind::summary`], so the list is written once.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BackendArg(pub BackendKind);
+
+impl From<BackendArg> for BackendKind {
+    fn from(a: BackendArg) -> Self {
+        a.0
+    }
 }
 
-impl From<BackendKind> for prsm::backend::BackendKind {
-    fn from(k: BackendKind) -> Self {
-        match k {
-            BackendKind::Auto => prsm::backend::BackendKind::Auto,
-            BackendKind::Gpu => prsm::backend::BackendKind::Gpu,
-            BackendKind::Cpu => prsm::backend::BackendKind::Cpu,
-            BackendKind::Reference => prsm::backend::BackendKind::Reference,
-        }
+const VARIANTS: [BackendArg; 4] = [
+    BackendArg(BackendKind::ALL[0]),
+    BackendArg(BackendKind::ALL[1]),
+    BackendArg(BackendKind::ALL[2]),
+    BackendArg(BackendKind::ALL[3]),
+];
+
+impl clap::ValueEnum for BackendArg {
+    fn value_variants<'a>() -> &'a [Self] {
+        &VARIANTS
+    }
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.0.name()).help(self.0.summary()))
     }
 }
 
 /// Builds the engine for `kind` (see [`prsm::backend::open`]); when `auto` falls back to the
 /// CPU, says so on stderr.
-pub fn select(kind: BackendKind, adapter: Option<&str>) -> prsm::Result<Box<dyn Engine>> {
+pub fn select(
+    kind: impl Into<BackendKind>,
+    adapter: Option<&str>,
+) -> prsm::Result<Box<dyn Engine>> {
     let s = prsm::backend::open(kind.into(), adapter)?;
     if let Some(f) = s.fallback {
         eprintln!("note: {f}");

@@ -1,7 +1,7 @@
 //! `prsm bench`: throughput of each backend on the same harmonic workload (the default model,
 //! 16 kN at 200 Hz, automatic step), measured in one run so the ratios compare like with like.
 
-use super::backend::{select, BackendKind};
+use super::backend::{select, BackendArg, BackendKind};
 use prsm::batch::Engine;
 use prsm::model::{Clearances, Params};
 use prsm::scenario::{HarmonicCase, Scenario, StepChoice};
@@ -18,7 +18,7 @@ pub struct Args {
     steps: u64,
     /// Backends to measure, in order (repeatable). Default: gpu (when an adapter exists) and cpu.
     #[arg(long = "backend", value_enum)]
-    backends: Vec<BackendKind>,
+    backends: Vec<BackendArg>,
     /// GPU adapter name (case-insensitive substring; default `WGPU_ADAPTER_NAME`, else wgpu's choice).
     #[arg(long)]
     adapter: Option<String>,

@@ -1,8 +1,8 @@
 //! `prsm reproduce`: the seed's cases from the presets into a results directory with its README.
 
+use super::backend::{select, BackendArg};
 use super::progress::Bar;
 use clap::builder::{PossibleValue, PossibleValuesParser};
-use prsm::backend::{select, BackendKind};
 use prsm::progress::ProgressSink;
 use prsm::reproduce::{run_case, write_readme, Case, Options, CASES};
 use prsm::sweep::DEFAULT_TOLERANCE;
@@ -34,7 +34,7 @@ pub struct Args {
     quick: bool,
     /// Backend (auto: the GPU when an adapter exists, else the CPU RK4).
     #[arg(long, value_enum, default_value = "auto")]
-    backend: BackendKind,
+    backend: BackendArg,
     /// GPU adapter to use (part of its name).
     #[arg(long)]
     adapter: Option<String>,

@@ -1,6 +1,6 @@
 //! `prsm run`: a sweep into a run directory (instances.csv, summary.csv, manifest.json, …).
 
-use super::backend::{select, BackendKind};
+use super::backend::{select, BackendArg};
 use super::progress::Bar;
 use super::UsageError;
 use prsm::progress::ProgressSink;
@@ -19,7 +19,7 @@ pub struct Args {
     spec: PathBuf,
     /// Backend: gpu when an adapter exists (auto), the CPU RK4, or the RKF45 reference.
     #[arg(long, value_enum, default_value = "auto")]
-    backend: BackendKind,
+    backend: BackendArg,
     /// GPU adapter to use (part of its name).
     #[arg(long)]
     adapter: Option<String>,

@@ -1,6 +1,6 @@
 //! `prsm validate`: a sample of a sweep on a backend and on the reference, compared per metric.
 
-use super::backend::{select, BackendKind};
+use super::backend::{select, BackendArg};
 use super::run::set_threads;
 use super::UsageError;
 use prsm::spec::Spec;
@@ -19,7 +19,7 @@ pub struct Args {
     tolerance: f64,
     /// Backend to validate.
     #[arg(long, value_enum, default_value = "auto")]
-    backend: BackendKind,
+    backend: BackendArg,
     /// GPU adapter to use (part of its name).
     #[arg(long)]
     adapter: Option<String>,

@@ -126,17 +126,20 @@ impl CaseReport {
     /// Writes `dir/report.json`.
     pub fn write(&self, dir: &Path) -> Result<()> {
         let path = dir.join("report.json");
-        let text = serde_json::to_string_pretty(self).map_err(|e| io_err(&path, e))?;
-        std::fs::write(&path, text + "\n").map_err(|e| io_err(&path, e))
+        let text = serde_json::to_string_pretty(self).map_err(|source| PrsmError::Json {
+            path: path.display().to_string(),
+            source,
+        })?;
+        std::fs::write(&path, text + "\n").map_err(|e| PrsmError::io(&path, e))
     }
 
     /// Reads `dir/report.json`.
     pub fn read(dir: &Path) -> Result<CaseReport> {
         let path = dir.join("report.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| io_err(&path, e))?;
-        serde_json::from_str(&text).map_err(|e| PrsmError::Spec {
+        let text = std::fs::read_to_string(&path).map_err(|e| PrsmError::io(&path, e))?;
+        serde_json::from_str(&text).map_err(|source| PrsmError::Json {
             path: path.display().to_string(),
-            message: e.to_string(),
+            source,
         })
     }
 }
@@ -160,12 +163,5 @@ mod nan {
         Ok(v.into_iter()
             .map(|(m, n, x, ok)| (m, n, x.unwrap_or(f64::NAN), ok))
             .collect())
-    }
-}
-
-fn io_err(path: &Path, e: impl std::fmt::Display) -> PrsmError {
-    PrsmError::Io {
-        path: path.display().to_string(),
-        source: std::io::Error::other(e.to_string()),
     }
 }

@@ -6,8 +6,19 @@ use std::collections::BTreeMap;
 
 /// Index of column `name` of `t`, read from `file` (an error naming both when it is missing).
 pub fn col(t: &Table, name: &str, file: &str) -> Result<usize> {
-    t.column(name)
-        .ok_or_else(|| PrsmError::invalid(file, format!("has no column `{name}`"), name))
+    t.column(name).ok_or_else(|| PrsmError::DataFile {
+        path: file.to_string(),
+        message: format!("has no column `{name}`"),
+    })
+}
+
+/// A run directory's file `dir/file` lacks what the analysis needs (`what`, e.g. "has no rows"):
+/// a data error, not a usage error (see [`PrsmError::DataFile`]).
+pub fn missing(dir: &std::path::Path, file: &str, what: &str) -> PrsmError {
+    PrsmError::DataFile {
+        path: dir.join(file).display().to_string(),
+        message: what.to_string(),
+    }
 }
 
 /// Cell `c` of `row` as a number (NaN when empty or not a number, as the CSV writes nonfinite

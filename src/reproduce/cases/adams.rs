@@ -2,14 +2,14 @@
 //! ramp to 62.8 rad/s and 16 kN; we compare with the exact rigid-body answer v_N(t) = a·ω_in(t)
 //! (docs/model.md §8), which Adams approximates for this case.
 
-use crate::error::{PrsmError, Result};
+use crate::error::Result;
 use crate::model::Derived;
 use crate::plot::{label, series_from_probes, Figure, Legend, Series, Style, Table};
 use crate::reproduce::analysis::{pct, Analysis, Claim, Statement};
 use crate::reproduce::case::PaperCase;
 use crate::reproduce::preset::set;
 use crate::reproduce::report::Verdict;
-use crate::reproduce::table::{col, num};
+use crate::reproduce::table::{col, missing, num};
 use crate::spec::Spec;
 use std::path::Path;
 use toml::{Table as Toml, Value};
@@ -69,7 +69,7 @@ impl PaperCase for Adams {
         let row = inst
             .rows
             .first()
-            .ok_or_else(|| PrsmError::invalid(file, "has no rows", dir.display()))?;
+            .ok_or_else(|| missing(dir, file, "has no rows"))?;
         let err = num(row, col(&inst, "velocity_error", file)?);
         let v_ss = num(row, col(&inst, "nut_velocity_ss", file)?);
         let status = row[col(&inst, "status", file)?].clone();

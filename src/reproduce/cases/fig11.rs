@@ -1,13 +1,13 @@
 //! Figure 11 of the seed: the dynamic stiffness against frequency for three clearances
 //! (S_d = 0.44 µm, 16 kN), with its turning points.
 
-use crate::error::{PrsmError, Result};
+use crate::error::Result;
 use crate::plot::{label, series_from_dir, statistics_of, Figure, Legend, Series, Style, Table};
 use crate::reproduce::analysis::{mm, percent_verdict, Analysis, Claim, StatedChange, Statement};
 use crate::reproduce::case::PaperCase;
 use crate::reproduce::preset::{range, set, set_axis};
 use crate::reproduce::report::Verdict;
-use crate::reproduce::table::{col, curves, num, Curve};
+use crate::reproduce::table::{col, curves, missing, num, Curve};
 use crate::spec::Spec;
 use std::path::Path;
 use toml::{Table as Toml, Value};
@@ -105,9 +105,8 @@ impl PaperCase for Fig11 {
 
     fn analyse(&self, dir: &Path, _spec: &Spec) -> Result<Analysis> {
         let mut a = Analysis::default();
-        let t = statistics_of(dir, "dyn_stiffness")?.ok_or_else(|| {
-            PrsmError::invalid("summary.csv", "has no dyn_stiffness rows", dir.display())
-        })?;
+        let t = statistics_of(dir, "dyn_stiffness")?
+            .ok_or_else(|| missing(dir, "summary.csv", "has no dyn_stiffness rows"))?;
         let cs = curves(&t, "clearance", "frequency", "summary.csv")?;
         let low = against_clearance(&cs, &mut a);
         let tps = turning_points(dir)?;

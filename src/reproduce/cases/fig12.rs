@@ -1,13 +1,13 @@
 //! Figure 12 of the seed: the deformation ratio δ_e,max/δ_max with and without machining errors
 //! against the load, for three error sizes S_d (IT5, IT6, IT7).
 
-use crate::error::{PrsmError, Result};
+use crate::error::Result;
 use crate::plot::{label, series_from_dir, statistics_of, Figure, Series, Style};
 use crate::reproduce::analysis::{pct, um, Analysis, Claim, Statement};
 use crate::reproduce::case::PaperCase;
 use crate::reproduce::preset::{floats, set, set_axis};
 use crate::reproduce::report::Verdict;
-use crate::reproduce::table::{col, curves, num, Curve};
+use crate::reproduce::table::{col, curves, missing, num, Curve};
 use crate::spec::Spec;
 use std::path::Path;
 use toml::{Table, Value};
@@ -93,9 +93,8 @@ impl PaperCase for Fig12 {
     fn analyse(&self, dir: &Path, _spec: &Spec) -> Result<Analysis> {
         let mut a = Analysis::default();
         let file = "error_ratio.csv";
-        let t = statistics_of(dir, "delta_max_ratio")?.ok_or_else(|| {
-            PrsmError::invalid(file, "has no delta_max_ratio rows", dir.display())
-        })?;
+        let t = statistics_of(dir, "delta_max_ratio")?
+            .ok_or_else(|| missing(dir, file, "has no delta_max_ratio rows"))?;
         let cs = curves(&t, "error_sd", "load_amplitude", file)?;
         let min_c = col(&t, "min", file)?;
         let smallest = t
