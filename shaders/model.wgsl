@@ -1,6 +1,10 @@
-// The planetary roller screw model (docs/model.md) in f32: shared types, the kernel's
-// resources, the flank law (§4), LuGre and rolling friction (§5), the right-hand side (§6) and
-// the stored energy (§7). Line-for-line twin of src/model/{contact,friction,rhs}.rs.
+// The planetary roller screw model (docs/model.md) in f32: the kernel's resources, the flank
+// law (§4), LuGre and rolling friction (§5), the right-hand side (§6) and the stored energy (§7).
+// It follows src/model/{contact,friction,rhs}.rs operation for operation, with one deliberate
+// exception: `interface_sum` and `interface_energy` use a branch-free algorithm over every
+// thread (described at `interface_sum`) instead of the CPU's loop that stops at the first open
+// flank. Both give the same sums; `rhs_parity_random_states` in tests/gpu.rs checks the
+// GPU's right-hand side against the CPU's over open, closed and interfering contacts.
 //
 // A loop preceded by the line `// #unroll` (or `// #unroll M`: only when the trip count is at
 // most M, which bounds the code size and the driver's compile time) has a constant trip count;
@@ -9,166 +13,19 @@
 // llvmpipe/lavapipe otherwise index them per lane through memory and count every iteration
 // against a per-invocation loop limit.
 //
-// The loader (src/gpu/context.rs) prepends a header that fixes, for one batch:
-//   const R: u32        rollers stride (the batch's largest roller count, <= MAX_ROLLERS)
-//   const T: u32        threads stride (the batch's largest thread count, <= MAX_THREADS)
-//   const WG: u32       workgroup size
-//   const ROLLED: bool  true when T exceeds the thread unroll limit: clearances are then read
-//                       from storage instead of a private copy
-// so every private array has a compile-time size and the roller loops unroll.
+// The loader (src/gpu/shader.rs) prepends a header generated from Rust that declares, for one
+// batch, everything this file shares with Rust: the strides R, T, WG and ROLLED, MAX_ROLLERS and
+// MAX_THREADS, the state layout (NP, NS, I_PHI … I_QT, i_zsr, i_zrn, i_vr, i_beta), CL and NB,
+// the STATUS_*, SCENARIO_*, PROFILE_* and CH_* codes, NO_PROBE, the EVAL_IN_* / EVAL_OUT_*
+// positions, PAD_CLEARANCE, ENERGY_FLOOR, and the structs Dispatch, Instance and Tracker (from
+// `gpu_struct!` in src/gpu/layout.rs). Every private array thus has a compile-time size and the
+// roller loops unroll.
 
-// Compiled maxima (kept in sync with MAX_ROLLERS / MAX_THREADS in src/model/params.rs).
-const MAX_ROLLERS: u32 = 16u;
-const MAX_THREADS: u32 = 64u;
-
-// Kernel state layout (kept in sync with src/gpu/layout.rs `KernelLayout`): docs/model.md §3 order
-// with the roller blocks R wide, then W, A and the three window quadratures.
-const NP: u32 = 5u + 4u * R;
-const NS: u32 = NP + 5u;
-// Private clearance copy (a single dummy entry in ROLLED kernels).
-const CL: u32 = select(2u * R * T, 1u, ROLLED);
-const NB: u32 = 2u * R;
-// Clearance of padding threads (j >= n): no flank ever touches, m (kept in sync with
-// PAD_CLEARANCE in src/gpu/runner.rs).
-const PAD_CLEARANCE: f32 = 3.0e38;
-const I_VN: u32 = 4u + 3u * R;
-const I_W: u32 = NP;
-const I_A: u32 = NP + 1u;
-const I_QV: u32 = NP + 2u;
-const I_QF: u32 = NP + 3u;
-const I_QT: u32 = NP + 4u;
-fn i_zsr(i: u32) -> u32 { return 4u + i; }
-fn i_zrn(i: u32) -> u32 { return 4u + R + i; }
-fn i_vr(i: u32) -> u32 { return 4u + 2u * R + i; }
-fn i_beta(i: u32) -> u32 { return 5u + 3u * R + i; }
-
-const SCENARIO_SPEED: u32 = 0u;
-const SCENARIO_HARMONIC: u32 = 1u;
-const PROFILE_STEP: u32 = 0u;
-const PROFILE_RAMP: u32 = 1u;
-
-const STATUS_RUNNING: u32 = 0u;
-const STATUS_DONE: u32 = 1u;
-const STATUS_NONFINITE: u32 = 2u;
-const STATUS_LOOP_LIMIT: u32 = 3u;
-
-// Channel bits of `probe_mask`, in the order of `Channel::ALL` (src/observe.rs).
-const CH_NUT_DISPLACEMENT: u32 = 0u;
-const CH_NUT_VELOCITY: u32 = 1u;
-const CH_FRICTION: u32 = 2u;
-const CH_SCREW_SPEED: u32 = 3u;
-const CH_INPUT_TORQUE: u32 = 4u;
-const CH_FORCE_SR: u32 = 5u;
-const CH_FORCE_RN: u32 = 6u;
-const CH_ENERGY_RESIDUAL: u32 = 7u;
-const N_CHANNELS: u32 = 8u;
-
-const NO_PROBE: u32 = 0xffffffffu;
-// Floor of A in the energy residual (simulate.rs ENERGY_FLOOR).
-const ENERGY_FLOOR: f32 = 1e-12;
 // Most negative f32: stands for -inf in running maxima (WGSL has no infinite literals).
 const NEG_BIG: f32 = -3.4028235e38;
 // tanh saturates to 1 in f32 beyond |x| = 9.1; clamping keeps drivers that compute tanh from
 // exponentials away from inf/inf.
 const TANH_CLAMP: f32 = 20.0;
-
-// One dispatch's constants. Kept in sync with `GpuDispatch` in src/gpu/layout.rs.
-struct Dispatch {
-    // Instances in this batch.
-    count: u32,
-    // Steps each instance advances in this dispatch.
-    chunk: u32,
-    _pad0: u32,
-    _pad1: u32,
-}
-
-// Per-instance constants: the Plant (src/model/plant.rs) in f32 plus the scenario and grid.
-// Kept in sync with `GpuInstance` in src/gpu/layout.rs.
-struct Instance {
-    a: f32,
-    k1: f32,
-    c1: f32,
-    k2: f32,
-    c2: f32,
-    inv_j_eq: f32,
-    inv_m_s: f32,
-    inv_m_r: f32,
-    inv_m_n: f32,
-    k_sr: f32,
-    k_rn: f32,
-    c_sr: f32,
-    c_rn: f32,
-    inv_cos_sr: f32,
-    inv_cos_rn: f32,
-    slide_lever: f32,
-    mu_c: f32,
-    mu_s: f32,
-    v_s: f32,
-    k0: f32,
-    k1_lugre: f32,
-    k2_lugre: f32,
-    fn_min: f32,
-    mu_r: f32,
-    rho_roll: f32,
-    omega_eps: f32,
-    j_eq: f32,
-    m_s: f32,
-    m_r: f32,
-    m_n: f32,
-    // Step dt, s.
-    dt: f32,
-    // Speed: final screw speed ω_0, rad/s.
-    omega0: f32,
-    // Speed: ramp duration, s.
-    ramp_time: f32,
-    // Speed: constant load F_a; harmonic: amplitude F_0, N.
-    load: f32,
-    rollers: u32,
-    threads: u32,
-    scenario: u32,
-    profile: u32,
-    steps: u32,
-    window_start: u32,
-    window_end: u32,
-    period_steps: u32,
-    probe_samples: u32,
-    // steps = probe_q (samples - 1) + probe_r (ProbeSchedule::step_of).
-    probe_q: u32,
-    probe_r: u32,
-    probe_mask: u32,
-    // First f32 of this instance's probe block; sample s, slot c at offset + s * channels + c.
-    probe_offset: u32,
-    probe_channels: u32,
-    _pad0: u32,
-    _pad1: u32,
-}
-
-// Per-instance running trackers (Observer in src/observe.rs). Kept in sync with `GpuTracker` in
-// src/gpu/layout.rs.
-struct Tracker {
-    // Next step index k to take.
-    step: u32,
-    status: u32,
-    next_probe: u32,
-    next_probe_step: u32,
-    steps_done: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
-    x_min: f32,
-    x_max: f32,
-    pen_sr_window: f32,
-    pen_rn_window: f32,
-    pen_sr_all: f32,
-    pen_rn_all: f32,
-    friction_max: f32,
-    // E(0), J (computed on the CPU, used by the energy-residual probe channel).
-    e0: f32,
-    _pad6: f32,
-    _pad3: f32,
-    _pad4: f32,
-    _pad5: f32,
-}
 
 struct Drive {
     omega_in: f32,
@@ -192,6 +49,8 @@ struct FlankSum {
     elastic: f32,
 }
 
+// Bindings: BINDINGS in src/gpu/layout.rs builds the bind group layout and every bind group;
+// tests/gpu_layout.rs checks these declarations against it by name.
 @group(0) @binding(0) var<uniform> dispatch: Dispatch;
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
 // Sorted clearances, m, instance-fastest: ((iface * R + i) * T + j) * count + inst.
@@ -250,10 +109,12 @@ fn theta_in(p: Instance, k: u32) -> f32 {
     return p.omega0 * p.ramp_time * (x * x * x - 0.5 * x * x * x * x);
 }
 
-// Flank sums of one interface at approach z (contact.rs interface_sum) over the clearances
+// Flank sums of one interface at approach z (the same sums as contact.rs interface_sum, by a
+// different algorithm) over the clearances
 // cl[base .. base + T], ascending, of interface block `blk`.
 //
-// The CPU loops over the threads with both flanks per thread and stops at the first
+// Deliberately not the CPU's algorithm (tests/gpu.rs rhs_parity_random_states proves they
+// agree). The CPU loops over the threads with both flanks per thread and stops at the first
 // c_j >= |z|. Here, for SIMD lanes that all run to the end anyway: with δa = |z| − c_j (the
 // flank on z's side) and δb = −|z| − c_j (the other one, which can touch only where c_j < 0,
 // i.e. interference), every thread's z-side flank is evaluated branch-free with one square root
@@ -289,7 +150,8 @@ fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32, blk: u32) -> Fla
     return FlankSum(sg * (fa - fb), fa + fb, sg * (ea - eb));
 }
 
-// Elastic energy of one interface's flanks (contact.rs interface_energy), split as above.
+// Elastic energy of one interface's flanks (contact.rs interface_energy), split and branch-free
+// as in interface_sum.
 fn interface_energy(k: f32, z: f32, base: u32, blk: u32) -> f32 {
     let az = abs(z);
     var e = 0.0;
@@ -353,10 +215,10 @@ fn rolling_torque(mu_r: f32, rho_roll: f32, omega_eps: f32, fn_total: f32, omega
 
 // dy = f(ys) for the drive d (rhs.rs rhs); returns the auxiliary outputs.
 fn rhs(p: Instance, d: Drive) -> Aux {
-    let phi = ys[0];
-    let omega = ys[1];
-    let x_s = ys[2];
-    let v_s = ys[3];
+    let phi = ys[I_PHI];
+    let omega = ys[I_OMEGA];
+    let x_s = ys[I_XS];
+    let v_s = ys[I_VS];
     let v_n = ys[I_VN];
 
     let slip = d.omega_in - omega;
@@ -414,10 +276,10 @@ fn rhs(p: Instance, d: Drive) -> Aux {
     }
     let t_rr = rolling_torque(p.mu_r, p.rho_roll, p.omega_eps, sum_fn, omega);
 
-    dy[0] = slip;
-    dy[1] = (torque_in + p.a * sum_f_sr - p.slide_lever * sum_fl - t_rr) * p.inv_j_eq;
-    dy[2] = v_s;
-    dy[3] = (sum_f_sr - p.k2 * x_s - p.c2 * v_s) * p.inv_m_s;
+    dy[I_PHI] = slip;
+    dy[I_OMEGA] = (torque_in + p.a * sum_f_sr - p.slide_lever * sum_fl - t_rr) * p.inv_j_eq;
+    dy[I_XS] = v_s;
+    dy[I_VS] = (sum_f_sr - p.k2 * x_s - p.c2 * v_s) * p.inv_m_s;
     dy[I_VN] = (-sum_f_rn - d.load) * p.inv_m_n;
 
     let power_in = torque_in * d.omega_in - d.load * v_n;
@@ -433,11 +295,11 @@ fn rhs(p: Instance, d: Drive) -> Aux {
 
 // Stored energy E of ys (rhs.rs energy), J.
 fn energy(p: Instance) -> f32 {
-    var e = 0.5 * p.j_eq * ys[1] * ys[1]
-        + 0.5 * p.m_s * ys[3] * ys[3]
+    var e = 0.5 * p.j_eq * ys[I_OMEGA] * ys[I_OMEGA]
+        + 0.5 * p.m_s * ys[I_VS] * ys[I_VS]
         + 0.5 * p.m_n * ys[I_VN] * ys[I_VN]
-        + 0.5 * p.k1 * ys[0] * ys[0]
-        + 0.5 * p.k2 * ys[2] * ys[2];
+        + 0.5 * p.k1 * ys[I_PHI] * ys[I_PHI]
+        + 0.5 * p.k2 * ys[I_XS] * ys[I_XS];
     // #unroll 8
     for (var i = 0u; i < R; i++) {
         if i < p.rollers {
@@ -453,7 +315,7 @@ fn energy(p: Instance) -> f32 {
 
 // x_N = x_S + z_SR,1 + z_RN,1 + a (θ_in − φ) of ys (rhs.rs nut_displacement), m.
 fn nut_displacement(p: Instance, theta: f32) -> f32 {
-    return ys[2] + ys[i_zsr(0u)] + ys[i_zrn(0u)] + p.a * (theta - ys[0]);
+    return ys[I_XS] + ys[i_zsr(0u)] + ys[i_zrn(0u)] + p.a * (theta - ys[I_PHI]);
 }
 
 // True when x is NaN or ±inf (all exponent bits set); immune to fast-math folding.

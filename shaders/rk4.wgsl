@@ -25,11 +25,11 @@ fn write_probe(p: Instance, s: u32, x_n: f32, aux: Aux, inst: u32) {
         switch c {
             case CH_NUT_DISPLACEMENT: { v = x_n; }
             case CH_NUT_VELOCITY: { v = ys[I_VN]; }
-            case CH_FRICTION: { v = aux.friction; }
-            case CH_SCREW_SPEED: { v = ys[1]; }
+            case CH_FRICTION_FORCE: { v = aux.friction; }
+            case CH_SCREW_SPEED: { v = ys[I_OMEGA]; }
             case CH_INPUT_TORQUE: { v = aux.input_torque; }
-            case CH_FORCE_SR: { v = aux.force_sr; }
-            case CH_FORCE_RN: { v = aux.force_rn; }
+            case CH_CONTACT_FORCE_SR: { v = aux.force_sr; }
+            case CH_CONTACT_FORCE_RN: { v = aux.force_rn; }
             default: { v = (energy(p) - tr.e0 - ys[I_W]) / max(ys[I_A], ENERGY_FLOOR); }
         }
         probes[slot] = v;
@@ -158,8 +158,9 @@ fn step_chunk(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 // Evaluates the right-hand side once per instance: input state[s * count + inst] for s < NS,
-// then ω_in, F_a and the window weight; output probes[s * count + inst]: dy (NS values), the
-// seven Aux fields in declaration order, then the stored energy.
+// then the drive at the EVAL_IN_* positions; output probes[s * count + inst]: dy (NS values),
+// then the Aux fields and the stored energy at the EVAL_OUT_* positions (both orders are the
+// EvalInput / EvalOutput tables of src/gpu/layout.rs, which the readback uses too).
 @compute @workgroup_size(WG)
 fn eval_rhs(@builtin(global_invocation_id) gid: vec3<u32>) {
     let count = dispatch.count;
@@ -173,19 +174,22 @@ fn eval_rhs(@builtin(global_invocation_id) gid: vec3<u32>) {
     for (var s = 0u; s < NS; s++) {
         ys[s] = state[s * count + inst];
     }
-    let d = Drive(state[NS * count + inst], state[(NS + 1u) * count + inst], state[(NS + 2u) * count + inst]);
+    var d: Drive;
+    d.omega_in = state[(NS + EVAL_IN_OMEGA_IN) * count + inst];
+    d.load = state[(NS + EVAL_IN_LOAD) * count + inst];
+    d.window = state[(NS + EVAL_IN_WINDOW) * count + inst];
     let aux = rhs(p, d);
     let e = energy(p);
     // #unroll
     for (var s = 0u; s < NS; s++) {
         probes[s * count + inst] = dy[s];
     }
-    probes[NS * count + inst] = aux.friction;
-    probes[(NS + 1u) * count + inst] = aux.input_torque;
-    probes[(NS + 2u) * count + inst] = aux.force_sr;
-    probes[(NS + 3u) * count + inst] = aux.force_rn;
-    probes[(NS + 4u) * count + inst] = aux.penetration_sr;
-    probes[(NS + 5u) * count + inst] = aux.penetration_rn;
-    probes[(NS + 6u) * count + inst] = aux.power_in;
-    probes[(NS + 7u) * count + inst] = e;
+    probes[(NS + EVAL_OUT_FRICTION) * count + inst] = aux.friction;
+    probes[(NS + EVAL_OUT_INPUT_TORQUE) * count + inst] = aux.input_torque;
+    probes[(NS + EVAL_OUT_FORCE_SR) * count + inst] = aux.force_sr;
+    probes[(NS + EVAL_OUT_FORCE_RN) * count + inst] = aux.force_rn;
+    probes[(NS + EVAL_OUT_PENETRATION_SR) * count + inst] = aux.penetration_sr;
+    probes[(NS + EVAL_OUT_PENETRATION_RN) * count + inst] = aux.penetration_rn;
+    probes[(NS + EVAL_OUT_POWER_IN) * count + inst] = aux.power_in;
+    probes[(NS + EVAL_OUT_ENERGY) * count + inst] = e;
 }

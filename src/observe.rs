@@ -28,7 +28,8 @@ pub enum Channel {
 }
 
 impl Channel {
-    /// Every channel, in the GPU's channel-index order (kept in sync with `shaders/rk4.wgsl`).
+    /// Every channel, in the GPU's channel-index order: bit c of the kernel's `probe_mask` is
+    /// `ALL[c]`, and the WGSL `CH_*` constants are generated from this list (src/gpu/shader.rs).
     pub const ALL: [Channel; 8] = [
         Channel::NutDisplacement,
         Channel::NutVelocity,
@@ -297,16 +298,60 @@ impl RunEnd {
     }
 }
 
+/// Declares [`Trackers`] from one list of fields with their starting values, plus the
+/// (name, byte offset) table the GPU side flattens into the WGSL `Tracker` (src/gpu/layout.rs).
+macro_rules! trackers {
+    ($( $(#[doc = $d:literal])* $f:ident = $start:ident ),* $(,)?) => {
+        /// The running extrema of one run (docs/model.md §9), in the precision of the path that
+        /// tracks them: f64 in [`Observer`], f32 in the GPU kernel's `Tracker`. `#[repr(C)]`
+        /// with every member a `T`, so the f32 one embeds in `GpuTracker` as the WGSL sees it.
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy, Default, PartialEq)]
+        pub struct Trackers<T> {
+            $( $(#[doc = $d])* pub $f: T, )*
+        }
+
+        impl<T: Copy> Trackers<T> {
+            /// Every field converted by `f` (the GPU's f32 trackers widen to f64 this way).
+            pub fn map<U>(self, f: impl Fn(T) -> U) -> Trackers<U> {
+                Trackers { $( $f: f(self.$f), )* }
+            }
+        }
+
+        impl Trackers<f64> {
+            /// Before the first point: minima at +inf, maxima at −inf.
+            pub const START: Trackers<f64> = Trackers { $( $f: f64::$start, )* };
+        }
+
+        impl Trackers<f32> {
+            /// (member name, byte offset) of every field, in declaration order.
+            pub const MEMBERS: &'static [(&'static str, usize)] =
+                &[ $( (stringify!($f), std::mem::offset_of!(Trackers<f32>, $f)), )* ];
+        }
+    };
+}
+
+trackers! {
+    /// Window minimum of x_N, m (+inf when no point was observed in the window).
+    x_min = INFINITY,
+    /// Window maximum of x_N, m.
+    x_max = NEG_INFINITY,
+    /// Largest SR penetration in the window, m.
+    pen_sr_window = NEG_INFINITY,
+    /// Largest RN penetration in the window, m.
+    pen_rn_window = NEG_INFINITY,
+    /// Largest SR penetration over the run, m.
+    pen_sr_all = NEG_INFINITY,
+    /// Largest RN penetration over the run, m.
+    pen_rn_all = NEG_INFINITY,
+    /// Largest Σ F_L over the run, N.
+    friction_max = NEG_INFINITY,
+}
+
 /// Tracks the metrics of one run at its step points.
 #[derive(Debug, Clone)]
 pub struct Observer {
-    x_min: f64,
-    x_max: f64,
-    pen_sr_window: f64,
-    pen_rn_window: f64,
-    pen_sr_all: f64,
-    pen_rn_all: f64,
-    friction_max: f64,
+    trackers: Trackers<f64>,
     friction_series: Vec<(f64, f64)>,
     keep_friction: bool,
     /// Probe series being recorded.
@@ -317,13 +362,7 @@ impl Observer {
     /// An observer recording `channels`; speed runs also keep the friction series for t_r.
     pub fn new(scenario: &Scenario, channels: &[Channel]) -> Self {
         Observer {
-            x_min: f64::INFINITY,
-            x_max: f64::NEG_INFINITY,
-            pen_sr_window: f64::NEG_INFINITY,
-            pen_rn_window: f64::NEG_INFINITY,
-            pen_sr_all: f64::NEG_INFINITY,
-            pen_rn_all: f64::NEG_INFINITY,
-            friction_max: f64::NEG_INFINITY,
+            trackers: Trackers::START,
             friction_series: Vec::new(),
             keep_friction: matches!(scenario, Scenario::Speed(_)),
             probes: ProbeSeries {
@@ -341,14 +380,15 @@ impl Observer {
 
     /// Records the step point at time `t`; `probe` marks a probe sample.
     pub fn observe(&mut self, t: f64, s: &Sample, in_window: bool, probe: bool) {
-        self.pen_sr_all = self.pen_sr_all.max(s.pen_sr);
-        self.pen_rn_all = self.pen_rn_all.max(s.pen_rn);
-        self.friction_max = self.friction_max.max(s.friction);
+        let tr = &mut self.trackers;
+        tr.pen_sr_all = tr.pen_sr_all.max(s.pen_sr);
+        tr.pen_rn_all = tr.pen_rn_all.max(s.pen_rn);
+        tr.friction_max = tr.friction_max.max(s.friction);
         if in_window {
-            self.x_min = self.x_min.min(s.x_n);
-            self.x_max = self.x_max.max(s.x_n);
-            self.pen_sr_window = self.pen_sr_window.max(s.pen_sr);
-            self.pen_rn_window = self.pen_rn_window.max(s.pen_rn);
+            tr.x_min = tr.x_min.min(s.x_n);
+            tr.x_max = tr.x_max.max(s.x_n);
+            tr.pen_sr_window = tr.pen_sr_window.max(s.pen_sr);
+            tr.pen_rn_window = tr.pen_rn_window.max(s.pen_rn);
         }
         if probe {
             // Without channels the times would be dead weight in every outcome of a sweep.
@@ -381,16 +421,17 @@ impl Observer {
         if status == Status::Ok && residual > DIVERGED_RESIDUAL {
             status = Status::Diverged;
         }
+        let tr = &self.trackers;
         let (harmonic, speed) = match scenario {
             Scenario::Harmonic(h) => {
-                let x_amp = 0.5 * (self.x_max - self.x_min);
-                let dmax = self.pen_sr_window.max(self.pen_rn_window);
+                let x_amp = 0.5 * (tr.x_max - tr.x_min);
+                let dmax = tr.pen_sr_window.max(tr.pen_rn_window);
                 (
                     Some(HarmonicMetrics {
                         x_amp,
                         dyn_stiffness: h.load_amplitude.abs() / x_amp,
-                        delta_max_sr: self.pen_sr_window,
-                        delta_max_rn: self.pen_rn_window,
+                        delta_max_sr: tr.pen_sr_window,
+                        delta_max_rn: tr.pen_rn_window,
                         delta_max: dmax,
                     }),
                     None,
@@ -408,7 +449,7 @@ impl Observer {
                         friction_ss: f_ss,
                         torque_ss: window_integrals[2] / tw,
                         response_time: response_time(&self.friction_series, f_ss),
-                        friction_overshoot: self.friction_max / f_ss - 1.0,
+                        friction_overshoot: tr.friction_max / f_ss - 1.0,
                     }),
                 )
             }
@@ -418,8 +459,8 @@ impl Observer {
             steps,
             dt: grid.dt,
             energy_residual: residual,
-            delta_obs_sr: self.pen_sr_all,
-            delta_obs_rn: self.pen_rn_all,
+            delta_obs_sr: tr.pen_sr_all,
+            delta_obs_rn: tr.pen_rn_all,
             harmonic,
             speed,
             evaluations: 0,
@@ -429,8 +470,8 @@ impl Observer {
 
     /// True when a penetration exceeded the step check (docs/model.md §11).
     pub fn step_limited(&self, grid: &Grid) -> bool {
-        self.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr
-            || self.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
+        self.trackers.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr
+            || self.trackers.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
     }
 }
 
@@ -452,43 +493,17 @@ pub fn response_time(series: &[(f64, f64)], f_ss: f64) -> f64 {
     }
 }
 
-/// The running trackers of one run as a batch kernel keeps them (the GPU's `Tracker`, widened
-/// to f64), to rebuild an [`Observer`] whose `finish` then gives the same metrics as the CPU's.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RawTrackers {
-    /// Window minimum of x_N, m (+inf when no point was observed in the window).
-    pub x_min: f64,
-    /// Window maximum of x_N, m.
-    pub x_max: f64,
-    /// Largest SR penetration in the window, m.
-    pub pen_sr_window: f64,
-    /// Largest RN penetration in the window, m.
-    pub pen_rn_window: f64,
-    /// Largest SR penetration over the run, m.
-    pub pen_sr_all: f64,
-    /// Largest RN penetration over the run, m.
-    pub pen_rn_all: f64,
-    /// Largest Σ F_L over the run, N.
-    pub friction_max: f64,
-}
-
 impl Observer {
     /// An observer holding trackers computed elsewhere (the GPU kernel), the recorded probe
     /// series and, for speed runs, the (t, Σ F_L) series at the probe points that t_r needs.
     pub fn from_raw(
         scenario: &Scenario,
-        raw: RawTrackers,
+        trackers: Trackers<f64>,
         probes: ProbeSeries,
         friction_series: Vec<(f64, f64)>,
     ) -> Self {
         Observer {
-            x_min: raw.x_min,
-            x_max: raw.x_max,
-            pen_sr_window: raw.pen_sr_window,
-            pen_rn_window: raw.pen_rn_window,
-            pen_sr_all: raw.pen_sr_all,
-            pen_rn_all: raw.pen_rn_all,
-            friction_max: raw.friction_max,
+            trackers,
             friction_series,
             keep_friction: matches!(scenario, Scenario::Speed(_)),
             probes,

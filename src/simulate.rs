@@ -2,7 +2,9 @@
 //! and the adaptive RKF45 reference (f64).
 
 use crate::error::{PrsmError, Result};
-use crate::model::{energy, nut_displacement, rhs, Aux, Clearances, Derived, Params, Plant, Real};
+use crate::model::{
+    energy, nut_displacement, rhs, Aux, Clearances, Derived, Layout, Params, Plant, Real, Slot,
+};
 use crate::observe::{
     Channel, Metrics, Observer, ProbeSchedule, ProbeSeries, RunEnd, Sample, Status,
 };
@@ -14,7 +16,8 @@ use serde::Serialize;
 pub const DEFAULT_RTOL: f64 = 1e-8;
 /// Default number of probe samples.
 pub const DEFAULT_PROBE_SAMPLES: u32 = 2000;
-/// Floor of A in the energy residual's denominator, J (docs/model.md §7).
+/// Floor of A in the energy residual's denominator, J (docs/model.md §7); the WGSL's f32
+/// `ENERGY_FLOOR` is generated from it.
 pub const ENERGY_FLOOR: f64 = 1e-12;
 
 /// Everything one run needs.
@@ -111,21 +114,18 @@ impl Instance {
         let auto = auto_step(d, load);
         let ell = auto.delta_star_sr.max(auto.delta_star_rn);
         let vel = ell / auto.dt;
-        let l = crate::model::Layout::new(d.rollers);
+        let l = Layout::new(d.rollers);
         let beta =
             self.params.friction_static * load / (d.rollers as f64 * self.params.bristle_stiffness);
         (0..l.len())
             .map(|k| {
-                let scale = match k {
-                    0 => ell / d.a,
-                    1 => vel / d.a,
-                    2 => ell,
-                    3 => vel,
-                    k if k < l.v_r(0) => ell,
-                    k if k <= l.v_n() => vel,
-                    k if k < l.work() => beta,
-                    k if k == l.q_velocity() => ell,
-                    _ => load * ell,
+                let scale = match l.slot(k).expect("inside the state") {
+                    Slot::Phi => ell / d.a,
+                    Slot::Omega => vel / d.a,
+                    Slot::Xs | Slot::ZSr(_) | Slot::ZRn(_) | Slot::QVelocity => ell,
+                    Slot::Vs | Slot::VR(_) | Slot::VN => vel,
+                    Slot::Beta(_) => beta,
+                    Slot::Work | Slot::AbsWork | Slot::QFriction | Slot::QTorque => load * ell,
                 };
                 self.rtol * scale
             })
@@ -221,12 +221,56 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
         let aux = rhs(&plant, &drive, &y, &mut dy);
         observe_point(k, &y, &aux, &mut obs);
     }
-    let residual = if status == Status::Nonfinite {
-        f64::NAN
+    Ok(finish_rk4(
+        inst,
+        &grid,
+        &plant,
+        obs,
+        Rk4End {
+            y: &y,
+            e0,
+            status,
+            steps: steps_done,
+        },
+    ))
+}
+
+/// Where a fixed-step RK4 run stopped, as the CPU loop or the GPU kernel leaves it.
+#[derive(Debug, Clone, Copy)]
+pub struct Rk4End<'a, T> {
+    /// Final state, instance layout.
+    pub y: &'a [T],
+    /// E(0), J.
+    pub e0: f64,
+    /// `Ok` (finished), `Nonfinite`, or `Diverged` (the GPU could not finish the run).
+    pub status: Status,
+    /// Steps taken.
+    pub steps: u64,
+}
+
+/// The end of every fixed-step RK4 run, CPU ([`run_rk4`]) and GPU alike: the final energy
+/// residual (finished runs only), the step check, the window integrals, the metrics and the
+/// evaluation count.
+pub fn finish_rk4<T: Real>(
+    inst: &Instance,
+    grid: &Grid,
+    plant: &Plant<T>,
+    obs: Observer,
+    end: Rk4End<'_, T>,
+) -> Outcome {
+    let Rk4End {
+        y,
+        e0,
+        mut status,
+        steps,
+    } = end;
+    let l = plant.layout;
+    let residual = if status == Status::Ok {
+        running_residual(plant, y, e0).abs()
     } else {
-        running_residual(&plant, &y, e0).abs()
+        f64::NAN
     };
-    if status == Status::Ok && obs.step_limited(&grid) {
+    if status == Status::Ok && obs.step_limited(grid) {
         status = Status::StepLimited;
     }
     let q = [
@@ -238,14 +282,14 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
         window_integrals: q,
         residual,
         status,
-        steps: steps_done,
+        steps,
     };
-    let mut metrics = obs.finish(&inst.scenario, &grid, inst.derived.a, end);
+    let mut metrics = obs.finish(&inst.scenario, grid, inst.derived.a, end);
     metrics.evaluations = end.rk4_evaluations();
-    Ok(Outcome {
+    Outcome {
         metrics,
         probes: obs.probes,
-    })
+    }
 }
 
 /// The adaptive RKF45 reference in f64. It lands exactly on every probe time and window edge

@@ -7,7 +7,7 @@
 
 use prsm::batch::{CpuEngine, Engine, Precision};
 use prsm::gpu::{GpuConfig, GpuContext, GpuEngine};
-use prsm::model::{rhs, Clearances, Drive, Layout, Params, Plant};
+use prsm::model::{rhs, Clearances, Drive, Layout, Params, Plant, Slot};
 use prsm::observe::{Channel, Metrics};
 use prsm::scenario::{HarmonicCase, Profile, Scenario, SpeedCase, StepChoice};
 use prsm::simulate::{run_reference, run_rk4, Instance, Outcome};
@@ -167,16 +167,7 @@ fn trajectory_parity_harmonic_and_speed() {
 
 /// Kind of state entry k (for per-kind magnitude scales).
 fn kind(l: Layout, k: usize) -> usize {
-    let n = l.rollers;
-    match k {
-        0..=3 => k,
-        k if k < 4 + n => 4,
-        k if k < 4 + 2 * n => 5,
-        k if k < 4 + 3 * n => 6,
-        k if k == 4 + 3 * n => 7,
-        k if k < 5 + 4 * n => 8,
-        k => 9 + (k - l.physical()),
-    }
+    l.slot(k).expect("inside the state").kind()
 }
 
 fn random_case(rng: &mut ChaCha8Rng, case: u64) -> (Instance, Vec<f64>, Drive<f64>) {
@@ -297,8 +288,8 @@ fn rhs_parity_random_states() {
         "the random set must cover every contact regime"
     );
     // Per-kind RMS magnitude of each derivative over the set.
-    let mut sum = [0.0f64; 14];
-    let mut cnt = [0usize; 14];
+    let mut sum = [0.0f64; Slot::KINDS];
+    let mut cnt = [0usize; Slot::KINDS];
     for ((inst, _, _), (dy, _, _)) in cases.iter().zip(&want) {
         let l = Layout::new(inst.params.rollers as usize);
         for (k, v) in dy.iter().enumerate() {

@@ -2,17 +2,10 @@
 //! explicit name), a device with the adapter's own limits, the bind group layout, and compiled
 //! pipelines cached per batch shape.
 
+use super::layout::BINDINGS;
+use super::shader::shader_source;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
-
-/// The WGSL files, concatenated in this order after a generated header (vello-style).
-pub const SHADER_FILES: [(&str, &str); 2] = [
-    (
-        "shaders/model.wgsl",
-        include_str!("../../shaders/model.wgsl"),
-    ),
-    ("shaders/rk4.wgsl", include_str!("../../shaders/rk4.wgsl")),
-];
 
 /// Errors of the GPU path.
 #[derive(Debug, thiserror::Error)]
@@ -70,118 +63,6 @@ impl From<GpuError> for crate::PrsmError {
             message: e.to_string(),
         }
     }
-}
-
-/// The generated header fixing a batch's strides, followed by the WGSL files with every
-/// `// #unroll` loop expanded (see [`expand_unroll`]).
-pub fn shader_source(rollers: u32, threads: u32, workgroup: u32) -> String {
-    let consts = [
-        ("R", rollers),
-        ("T", threads),
-        ("NS", 10 + 4 * rollers),
-        (
-            "CL",
-            if threads > UNROLL_THREADS_MAX {
-                1
-            } else {
-                2 * rollers * threads
-            },
-        ),
-        ("NB", 2 * rollers),
-    ];
-    expand_unroll(&raw_shader_source(rollers, threads, workgroup), &consts)
-}
-
-/// Thread loops are unrolled up to this trip count (`// #unroll 32` in the WGSL), roller loops
-/// up to [`UNROLL_ROLLERS_MAX`] (`// #unroll 8`); the loop budget of the runner must agree.
-pub const UNROLL_THREADS_MAX: u32 = 32;
-/// See [`UNROLL_THREADS_MAX`].
-pub const UNROLL_ROLLERS_MAX: u32 = 8;
-
-/// Expands each loop preceded by a line `// #unroll` (or `// #unroll M`, only when the trip
-/// count is at most M): the loop must read
-/// `for (var X = 0u; X < N; X++) {` with N a literal (`4u`) or one of `consts`, and is replaced
-/// by N blocks `{ let X = ku; body }`. Nested marked loops expand too. Unmarked loops stay.
-pub fn expand_unroll(src: &str, consts: &[(&str, u32)]) -> String {
-    let lines: Vec<&str> = src.lines().collect();
-    let mut out = String::with_capacity(src.len() * 4);
-    expand_lines(&lines, consts, &mut out);
-    out
-}
-
-fn expand_lines(lines: &[&str], consts: &[(&str, u32)], out: &mut String) {
-    let mut i = 0;
-    while i < lines.len() {
-        let marker = lines[i]
-            .trim()
-            .strip_prefix("// #unroll")
-            .filter(|r| r.is_empty() || r.starts_with(' '));
-        if let (Some(limit), true) = (marker, i + 1 < lines.len()) {
-            let limit: u32 = limit.trim().parse().unwrap_or(u32::MAX);
-            let head = lines[i + 1].trim();
-            let parsed = head
-                .strip_prefix("for (var ")
-                .and_then(|r| r.split_once(" = 0u; "))
-                .and_then(|(var, r)| r.strip_prefix(&format!("{var} < ")).map(|r| (var, r)))
-                .and_then(|(var, r)| r.strip_suffix(&format!("; {var}++) {{")).map(|n| (var, n)));
-            let (var, n) = parsed.unwrap_or_else(|| {
-                panic!(
-                    "`// #unroll` must precede `for (var X = 0u; X < N; X++) {{`, found `{head}`"
-                )
-            });
-            let count = consts
-                .iter()
-                .find(|(name, _)| *name == n)
-                .map(|c| c.1)
-                .or_else(|| n.trim_end_matches('u').parse().ok())
-                .unwrap_or_else(|| panic!("unknown trip count `{n}` in `{head}`"));
-            // The body runs to the brace that closes the loop.
-            let mut depth = 1i32;
-            let mut end = i + 2;
-            while end < lines.len() {
-                depth +=
-                    lines[end].matches('{').count() as i32 - lines[end].matches('}').count() as i32;
-                if depth == 0 {
-                    break;
-                }
-                end += 1;
-            }
-            let body = &lines[i + 2..end];
-            if count > limit {
-                // Too long to unroll here: keep the loop (its inner marked loops may expand).
-                out.push_str(lines[i + 1]);
-                out.push('\n');
-                expand_lines(body, consts, out);
-                out.push_str(lines[end]);
-                out.push('\n');
-                i = end + 1;
-                continue;
-            }
-            for k in 0..count {
-                out.push_str(&format!("{{ let {var} = {k}u;\n"));
-                expand_lines(body, consts, out);
-                out.push_str("}\n");
-            }
-            i = end + 1;
-        } else {
-            out.push_str(lines[i]);
-            out.push('\n');
-            i += 1;
-        }
-    }
-}
-
-/// The header and the WGSL files as written (loops not expanded; valid WGSL too).
-pub fn raw_shader_source(rollers: u32, threads: u32, workgroup: u32) -> String {
-    let mut s = format!(
-        "// Generated by src/gpu/context.rs for one batch shape.\nconst R: u32 = {rollers}u;\nconst T: u32 = {threads}u;\nconst WG: u32 = {workgroup}u;\nconst ROLLED: bool = {};\n",
-        threads > UNROLL_THREADS_MAX
-    );
-    for (name, text) in SHADER_FILES {
-        s.push_str(&format!("\n// ---- {name} ----\n"));
-        s.push_str(text);
-    }
-    s
 }
 
 /// What `prsm info` prints about one adapter.
@@ -291,7 +172,7 @@ pub struct GpuContext {
     pub info: wgpu::AdapterInfo,
     /// The limits requested (the adapter's own).
     pub limits: wgpu::Limits,
-    /// Bind group layout shared by both entry points.
+    /// Bind group layout shared by both entry points (group [`BIND_GROUP`](super::layout::BIND_GROUP), from [`BINDINGS`]).
     pub bind_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     pipelines: Mutex<PipelineCache>,
@@ -368,35 +249,18 @@ impl GpuContext {
             adapter: info.name.clone(),
             reason: e.to_string(),
         })?;
-        let storage = |binding: u32, read_only: bool| wgpu::BindGroupLayoutEntry {
-            binding,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Storage { read_only },
-                has_dynamic_offset: false,
-                min_binding_size: None,
-            },
-            count: None,
-        };
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = BINDINGS
+            .iter()
+            .map(|b| wgpu::BindGroupLayoutEntry {
+                binding: b.binding,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: b.access.binding_type(),
+                count: None,
+            })
+            .collect();
         let bind_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("prsm rk4"),
-            entries: &[
-                wgpu::BindGroupLayoutEntry {
-                    binding: 0,
-                    visibility: wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Buffer {
-                        ty: wgpu::BufferBindingType::Uniform,
-                        has_dynamic_offset: false,
-                        min_binding_size: None,
-                    },
-                    count: None,
-                },
-                storage(1, true),
-                storage(2, true),
-                storage(3, false),
-                storage(4, false),
-                storage(5, false),
-            ],
+            entries: &entries,
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("prsm rk4"),

@@ -1,9 +1,76 @@
-//! Structs that cross to the GPU, `#[repr(C)]` and Pod with explicit padding.
-//! Kept in sync with `shaders/model.wgsl` (`Dispatch`, `Instance`, `Tracker`, the state layout);
-//! `tests/gpu_layout.rs` parses the WGSL with naga and checks every size and offset.
+//! Everything that crosses to the GPU, written once in Rust: the `#[repr(C)]` Pod structs (from
+//! which `src/gpu/shader.rs` generates the WGSL `Dispatch`, `Instance` and `Tracker`), the
+//! kernel's status, scenario and profile codes, the debug entry point's input and output order,
+//! and the resource bindings. `tests/gpu_layout.rs` checks the generated WGSL against Rust's
+//! layout with naga (sizes, offsets, WGSL alignment rules) and the bindings against naga's
+//! reflection of the shader.
 
-use crate::model::Layout;
+use crate::model::PlantConstants;
+use crate::observe::Trackers;
 use bytemuck::{Pod, Zeroable};
+
+/// One scalar member of a GPU struct as the WGSL declares it (nested structs flattened).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Member {
+    /// Member name (the Rust field's, or the nested struct's field's).
+    pub name: &'static str,
+    /// Byte offset in the Rust struct.
+    pub offset: usize,
+    /// WGSL type (`f32`, `u32`).
+    pub wgsl_type: &'static str,
+}
+
+/// A field type of a GPU struct: a 4-byte scalar with its WGSL name, or a `#[repr(C)]` struct of
+/// such scalars whose members are spliced into the parent (same layout, since every member is
+/// 4 bytes wide and 4-aligned in both languages).
+pub trait WgslField {
+    /// Appends the members of a field `name` at byte `offset`.
+    fn flatten(name: &'static str, offset: usize, out: &mut Vec<Member>);
+}
+
+macro_rules! wgsl_scalar {
+    ($t:ty, $w:literal) => {
+        impl WgslField for $t {
+            fn flatten(name: &'static str, offset: usize, out: &mut Vec<Member>) {
+                out.push(Member {
+                    name,
+                    offset,
+                    wgsl_type: $w,
+                });
+            }
+        }
+    };
+}
+wgsl_scalar!(f32, "f32");
+wgsl_scalar!(u32, "u32");
+
+/// Splices a struct whose `MEMBERS` are all f32.
+fn splice_f32(members: &[(&'static str, usize)], offset: usize, out: &mut Vec<Member>) {
+    out.extend(members.iter().map(|&(name, o)| Member {
+        name,
+        offset: offset + o,
+        wgsl_type: "f32",
+    }));
+}
+
+impl WgslField for PlantConstants<f32> {
+    fn flatten(_: &'static str, offset: usize, out: &mut Vec<Member>) {
+        splice_f32(PlantConstants::<f32>::MEMBERS, offset, out);
+    }
+}
+
+impl WgslField for Trackers<f32> {
+    fn flatten(_: &'static str, offset: usize, out: &mut Vec<Member>) {
+        splice_f32(Trackers::<f32>::MEMBERS, offset, out);
+    }
+}
+
+// SAFETY: both are `#[repr(C)]` with only f32 members (4-byte size and alignment), so they have
+// no padding, every bit pattern is valid, and all-zero is a valid value.
+unsafe impl Zeroable for PlantConstants<f32> {}
+unsafe impl Pod for PlantConstants<f32> {}
+unsafe impl Zeroable for Trackers<f32> {}
+unsafe impl Pod for Trackers<f32> {}
 
 macro_rules! gpu_struct {
     ($(#[doc = $sd:literal])* $name:ident = $wgsl:literal { $( $(#[doc = $d:literal])* $f:ident : $t:ty ),* $(,)? }) => {
@@ -14,17 +81,29 @@ macro_rules! gpu_struct {
             $( $(#[doc = $d])* pub $f: $t, )*
         }
         impl $name {
-            /// Name of the twin struct in the WGSL.
+            /// Name of the generated WGSL struct.
             pub const WGSL_NAME: &'static str = $wgsl;
-            /// (member name, byte offset) of every field, in declaration order.
-            pub const MEMBERS: &'static [(&'static str, usize)] =
-                &[ $( (stringify!($f), std::mem::offset_of!($name, $f)), )* ];
+            /// Every scalar member as the WGSL declares it, in order (nested structs flattened).
+            pub fn members() -> Vec<Member> {
+                let mut out = Vec::new();
+                $( <$t as WgslField>::flatten(stringify!($f), std::mem::offset_of!($name, $f), &mut out); )*
+                out
+            }
+            /// The WGSL declaration of the struct.
+            pub fn wgsl_decl() -> String {
+                let mut s = format!("struct {} {{\n", $wgsl);
+                for m in Self::members() {
+                    s.push_str(&format!("    {}: {},\n", m.name, m.wgsl_type));
+                }
+                s.push_str("}\n");
+                s
+            }
         }
     };
 }
 
 gpu_struct! {
-    /// One dispatch's constants (WGSL `Dispatch`, a uniform). Kept in sync with shaders/model.wgsl.
+    /// One dispatch's constants (WGSL `Dispatch`, a uniform).
     GpuDispatch = "Dispatch" {
         /// Instances in the batch.
         count: u32,
@@ -38,69 +117,11 @@ gpu_struct! {
 }
 
 gpu_struct! {
-    /// Per-instance constants: the f32 [`crate::model::Plant`] plus scenario and grid
-    /// (WGSL `Instance`). Kept in sync with shaders/model.wgsl.
+    /// Per-instance constants (WGSL `Instance`): the f32 plant constants, then scenario, grid
+    /// and probe schedule.
     GpuInstance = "Instance" {
-        /// a, m/rad.
-        a: f32,
-        /// K1, N·m/rad.
-        k1: f32,
-        /// c1, N·m·s/rad.
-        c1: f32,
-        /// K2, N/m.
-        k2: f32,
-        /// c2, N·s/m.
-        c2: f32,
-        /// 1/J_eq, 1/(kg·m²).
-        inv_j_eq: f32,
-        /// 1/m_S, 1/kg.
-        inv_m_s: f32,
-        /// 1/m_R, 1/kg.
-        inv_m_r: f32,
-        /// 1/m_N, 1/kg.
-        inv_m_n: f32,
-        /// K_SR, N/m^1.5.
-        k_sr: f32,
-        /// K_RN, N/m^1.5.
-        k_rn: f32,
-        /// c_SR, N·s/m.
-        c_sr: f32,
-        /// c_RN, N·s/m.
-        c_rn: f32,
-        /// 1/(cos β cos λ_S).
-        inv_cos_sr: f32,
-        /// 1/(cos β cos λ_R).
-        inv_cos_rn: f32,
-        /// s d_S/2, m/rad.
-        slide_lever: f32,
-        /// μ_c.
-        mu_c: f32,
-        /// μ_s.
-        mu_s: f32,
-        /// v_s, m/s.
-        v_s: f32,
-        /// k0, N/m.
-        k0: f32,
-        /// k1 (LuGre), N·s/m.
-        k1_lugre: f32,
-        /// k2 (LuGre), N·s/m.
-        k2_lugre: f32,
-        /// F_n,min, N.
-        fn_min: f32,
-        /// μ_r.
-        mu_r: f32,
-        /// ρ_roll, m.
-        rho_roll: f32,
-        /// ω_ε, rad/s.
-        omega_eps: f32,
-        /// J_eq, kg·m².
-        j_eq: f32,
-        /// m_S, kg.
-        m_s: f32,
-        /// m_R, kg.
-        m_r: f32,
-        /// m_N, kg.
-        m_n: f32,
+        /// The right-hand side's constants (flattened into the WGSL struct).
+        plant: PlantConstants<f32>,
         /// Step dt, s.
         dt: f32,
         /// Speed: ω_0, rad/s.
@@ -113,9 +134,9 @@ gpu_struct! {
         rollers: u32,
         /// Threads n.
         threads: u32,
-        /// 0 speed, 1 harmonic.
+        /// [`scenario_code`].
         scenario: u32,
-        /// 0 step, 1 ramp.
+        /// [`profile_code`].
         profile: u32,
         /// Steps of the run.
         steps: u32,
@@ -127,13 +148,13 @@ gpu_struct! {
         period_steps: u32,
         /// Probe samples S.
         probe_samples: u32,
-        /// steps / (S − 1).
+        /// steps / (S − 1) (steps = probe_q (S − 1) + probe_r, `ProbeSchedule::step_of`).
         probe_q: u32,
         /// steps mod (S − 1).
         probe_r: u32,
         /// Bit c set: channel `Channel::ALL[c]` is written.
         probe_mask: u32,
-        /// First f32 of the instance's probe block.
+        /// First f32 of the instance's probe block; sample s, slot c at offset + s · channels + c.
         probe_offset: u32,
         /// Channels written per sample (popcount of the mask).
         probe_channels: u32,
@@ -146,15 +167,14 @@ gpu_struct! {
 
 gpu_struct! {
     /// Per-instance running trackers (WGSL `Tracker`), the kernel's `Observer`.
-    /// Kept in sync with shaders/model.wgsl.
     GpuTracker = "Tracker" {
         /// Next step index to take.
         step: u32,
-        /// 0 running, 1 done, 2 non-finite.
+        /// A [`status`] code.
         status: u32,
         /// Next probe sample index.
         next_probe: u32,
-        /// Step of the next probe sample (u32::MAX: none).
+        /// Step of the next probe sample ([`NO_PROBE`]: none).
         next_probe_step: u32,
         /// Steps taken when the run ended.
         steps_done: u32,
@@ -164,20 +184,8 @@ gpu_struct! {
         _pad1: u32,
         /// Padding.
         _pad2: u32,
-        /// Window minimum of x_N, m.
-        x_min: f32,
-        /// Window maximum of x_N, m.
-        x_max: f32,
-        /// Largest SR penetration in the window, m.
-        pen_sr_window: f32,
-        /// Largest RN penetration in the window, m.
-        pen_rn_window: f32,
-        /// Largest SR penetration over the run, m.
-        pen_sr_all: f32,
-        /// Largest RN penetration over the run, m.
-        pen_rn_all: f32,
-        /// Largest Σ F_L, N.
-        friction_max: f32,
+        /// The running extrema (flattened into the WGSL struct).
+        extrema: Trackers<f32>,
         /// E(0), J (set by the CPU; the energy-residual probe channel uses it).
         e0: f32,
         /// Padding.
@@ -191,6 +199,18 @@ gpu_struct! {
     }
 }
 
+impl GpuTracker {
+    /// A tracker at step 0 with the Observer's initial values (±inf) and E(0) = `e0`.
+    pub fn start(next_probe_step: u32, e0: f32) -> Self {
+        GpuTracker {
+            next_probe_step,
+            e0,
+            extrema: Trackers::START.map(|v| v as f32),
+            ..Default::default()
+        }
+    }
+}
+
 /// Tracker status codes (WGSL `STATUS_*`).
 pub mod status {
     /// Still stepping.
@@ -199,58 +219,225 @@ pub mod status {
     pub const DONE: u32 = 1;
     /// Stopped on a non-finite state.
     pub const NONFINITE: u32 = 2;
-    /// A dispatch was cut short by the driver's loop limit (the runner retries shorter).
+    /// A dispatch was cut short by the driver's loop limit (the engine retries shorter).
     pub const LOOP_LIMIT: u32 = 3;
 }
 
-impl GpuTracker {
-    /// A tracker at step 0 with the Observer's initial values (±inf) and E(0) = `e0`.
-    pub fn start(next_probe_step: u32, e0: f32) -> Self {
-        GpuTracker {
-            next_probe_step,
-            e0,
-            x_min: f32::INFINITY,
-            x_max: f32::NEG_INFINITY,
-            pen_sr_window: f32::NEG_INFINITY,
-            pen_rn_window: f32::NEG_INFINITY,
-            pen_sr_all: f32::NEG_INFINITY,
-            pen_rn_all: f32::NEG_INFINITY,
-            friction_max: f32::NEG_INFINITY,
-            ..Default::default()
+/// `GpuInstance::scenario` codes (WGSL `SCENARIO_*`).
+pub mod scenario_code {
+    /// Speed input against a constant load.
+    pub const SPEED: u32 = 0;
+    /// Harmonic load, screw held.
+    pub const HARMONIC: u32 = 1;
+}
+
+/// `GpuInstance::profile` codes of speed runs (WGSL `PROFILE_*`).
+pub mod profile_code {
+    /// ω_in = ω_0 from t = 0.
+    pub const STEP: u32 = 0;
+    /// The smooth ramp.
+    pub const RAMP: u32 = 1;
+}
+
+/// `GpuTracker::next_probe_step` when no probe sample is left (WGSL `NO_PROBE`).
+pub const NO_PROBE: u32 = u32::MAX;
+
+/// Clearance of padding threads and rollers: no flank ever touches (WGSL `PAD_CLEARANCE`), m.
+pub const PAD_CLEARANCE: f32 = 3.0e38;
+
+/// Every named u32 code the WGSL shares with Rust, with its WGSL name.
+pub const SHARED_CODES: [(&str, u32); 9] = [
+    ("STATUS_RUNNING", status::RUNNING),
+    ("STATUS_DONE", status::DONE),
+    ("STATUS_NONFINITE", status::NONFINITE),
+    ("STATUS_LOOP_LIMIT", status::LOOP_LIMIT),
+    ("SCENARIO_SPEED", scenario_code::SPEED),
+    ("SCENARIO_HARMONIC", scenario_code::HARMONIC),
+    ("PROFILE_STEP", profile_code::STEP),
+    ("PROFILE_RAMP", profile_code::RAMP),
+    ("NO_PROBE", NO_PROBE),
+];
+
+/// What the debug entry point `eval_rhs` reads per instance after the NS state entries, in
+/// order (WGSL `EVAL_IN_*` give the positions).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EvalInput {
+    /// ω_in, rad/s.
+    OmegaIn,
+    /// F_a, N.
+    Load,
+    /// Window weight.
+    Window,
+}
+
+impl EvalInput {
+    /// The order in the buffer.
+    pub const ALL: [EvalInput; 3] = [EvalInput::OmegaIn, EvalInput::Load, EvalInput::Window];
+
+    /// Entry after the state.
+    pub fn slot(self) -> usize {
+        Self::ALL.iter().position(|&e| e == self).expect("listed")
+    }
+    /// WGSL constant holding [`EvalInput::slot`].
+    pub fn wgsl_name(self) -> &'static str {
+        match self {
+            EvalInput::OmegaIn => "EVAL_IN_OMEGA_IN",
+            EvalInput::Load => "EVAL_IN_LOAD",
+            EvalInput::Window => "EVAL_IN_WINDOW",
         }
     }
 }
 
-/// The kernel's state layout for a roller stride `r` (WGSL `NS`, `i_zsr`, …): docs/model.md §3 order
-/// with every roller block `r` wide, then W, A and the window quadratures.
-/// Kept in sync with shaders/model.wgsl.
+/// What `eval_rhs` writes per instance after the NS derivatives, in order (WGSL `EVAL_OUT_*`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct KernelLayout {
-    /// Roller stride R.
-    pub r: usize,
+pub enum EvalOutput {
+    /// `Aux::friction`.
+    Friction,
+    /// `Aux::input_torque`.
+    InputTorque,
+    /// `Aux::force_sr`.
+    ForceSr,
+    /// `Aux::force_rn`.
+    ForceRn,
+    /// `Aux::penetration_sr`.
+    PenetrationSr,
+    /// `Aux::penetration_rn`.
+    PenetrationRn,
+    /// `Aux::power_in`.
+    PowerIn,
+    /// Stored energy E.
+    Energy,
 }
 
-impl KernelLayout {
-    /// Entries of the kernel state, 5 + 4R + 5.
-    pub const fn len(&self) -> usize {
-        5 + 4 * self.r + 5
+impl EvalOutput {
+    /// The order in the buffer.
+    pub const ALL: [EvalOutput; 8] = [
+        EvalOutput::Friction,
+        EvalOutput::InputTorque,
+        EvalOutput::ForceSr,
+        EvalOutput::ForceRn,
+        EvalOutput::PenetrationSr,
+        EvalOutput::PenetrationRn,
+        EvalOutput::PowerIn,
+        EvalOutput::Energy,
+    ];
+
+    /// Entry after the derivatives.
+    pub fn slot(self) -> usize {
+        Self::ALL.iter().position(|&e| e == self).expect("listed")
     }
-    /// Always false.
-    pub const fn is_empty(&self) -> bool {
-        false
+    /// WGSL constant holding [`EvalOutput::slot`].
+    pub fn wgsl_name(self) -> &'static str {
+        match self {
+            EvalOutput::Friction => "EVAL_OUT_FRICTION",
+            EvalOutput::InputTorque => "EVAL_OUT_INPUT_TORQUE",
+            EvalOutput::ForceSr => "EVAL_OUT_FORCE_SR",
+            EvalOutput::ForceRn => "EVAL_OUT_FORCE_RN",
+            EvalOutput::PenetrationSr => "EVAL_OUT_PENETRATION_SR",
+            EvalOutput::PenetrationRn => "EVAL_OUT_PENETRATION_RN",
+            EvalOutput::PowerIn => "EVAL_OUT_POWER_IN",
+            EvalOutput::Energy => "EVAL_OUT_ENERGY",
+        }
     }
-    /// Kernel index of entry `k` of an instance state with layout `l` (l.rollers ≤ r).
-    pub fn index_of(&self, l: Layout, k: usize) -> usize {
-        let n = l.rollers;
-        let r = self.r;
-        match k {
-            0..=3 => k,
-            k if k < 4 + n => k,
-            k if k < 4 + 2 * n => 4 + r + (k - 4 - n),
-            k if k < 4 + 3 * n => 4 + 2 * r + (k - 4 - 2 * n),
-            k if k == 4 + 3 * n => 4 + 3 * r,
-            k if k < 5 + 4 * n => 5 + 3 * r + (k - 5 - 3 * n),
-            k => 5 + 4 * r + (k - l.physical()),
+}
+
+/// How the kernel accesses a bound buffer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Access {
+    /// `var<uniform>`.
+    Uniform,
+    /// `var<storage, read>`.
+    StorageRead,
+    /// `var<storage, read_write>`.
+    StorageReadWrite,
+}
+
+/// The buffers of a sub-batch, one per binding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Resource {
+    /// [`GpuDispatch`].
+    Dispatch,
+    /// [`GpuInstance`] per instance.
+    Instances,
+    /// Sorted clearances, instance-fastest.
+    Clearances,
+    /// Kernel state, instance-fastest (debug entry: states then the drive).
+    State,
+    /// [`GpuTracker`] per instance.
+    Trackers,
+    /// Probe samples (debug entry: derivatives, aux and energy).
+    Probes,
+}
+
+/// One resource binding of the kernel (group 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Binding {
+    /// `@binding(n)`.
+    pub binding: u32,
+    /// Name of the WGSL global.
+    pub name: &'static str,
+    /// Its address space and access.
+    pub access: Access,
+    /// The buffer bound to it.
+    pub resource: Resource,
+}
+
+/// Bind group of both entry points.
+pub const BIND_GROUP: u32 = 0;
+
+/// The kernel's bindings: the bind group layout and every bind group are built from this table,
+/// and `tests/gpu_layout.rs` checks it against naga's reflection of the shader.
+pub const BINDINGS: [Binding; 6] = [
+    Binding {
+        binding: 0,
+        name: "dispatch",
+        access: Access::Uniform,
+        resource: Resource::Dispatch,
+    },
+    Binding {
+        binding: 1,
+        name: "instances",
+        access: Access::StorageRead,
+        resource: Resource::Instances,
+    },
+    Binding {
+        binding: 2,
+        name: "clearances",
+        access: Access::StorageRead,
+        resource: Resource::Clearances,
+    },
+    Binding {
+        binding: 3,
+        name: "state",
+        access: Access::StorageReadWrite,
+        resource: Resource::State,
+    },
+    Binding {
+        binding: 4,
+        name: "trackers",
+        access: Access::StorageReadWrite,
+        resource: Resource::Trackers,
+    },
+    Binding {
+        binding: 5,
+        name: "probes",
+        access: Access::StorageReadWrite,
+        resource: Resource::Probes,
+    },
+];
+
+impl Access {
+    /// The wgpu binding type.
+    pub fn binding_type(self) -> wgpu::BindingType {
+        let ty = match self {
+            Access::Uniform => wgpu::BufferBindingType::Uniform,
+            Access::StorageRead => wgpu::BufferBindingType::Storage { read_only: true },
+            Access::StorageReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+        };
+        wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: None,
         }
     }
 }

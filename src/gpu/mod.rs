@@ -2,14 +2,25 @@
 //!
 //! [`GpuContext`] is created once (adapter, device, pipelines); [`GpuEngine`] runs batches as
 //! many short dispatches of a chunk of steps each, with the state kept in storage buffers
-//! between dispatches.
+//! between dispatches. One job per file: the shared structs, codes and bindings (`layout`), the
+//! generated WGSL header (`shader`), adapter and pipelines (`context`), packing (`pack`), the
+//! buffer pool (`buffers`), the llvmpipe loop budget (`budget`), sub-batches and dispatches
+//! (`dispatch`), results to outcomes (`readback`), the debug entry point (`eval`) and the
+//! [`crate::batch::Engine`] itself (`engine`).
 
+mod budget;
+mod buffers;
 pub mod context;
+mod dispatch;
+mod engine;
+mod eval;
 pub mod layout;
-pub mod runner;
+mod pack;
+mod readback;
+pub mod shader;
 
-pub use context::{
-    list_adapters, shader_source, AdapterSummary, GpuContext, GpuError, SHADER_FILES,
-};
-pub use layout::{GpuDispatch, GpuInstance, GpuTracker, KernelLayout};
-pub use runner::{GpuConfig, GpuEngine, RhsEval};
+pub use context::{list_adapters, AdapterSummary, GpuContext, GpuError};
+pub use engine::{GpuConfig, GpuEngine};
+pub use eval::RhsEval;
+pub use layout::{GpuDispatch, GpuInstance, GpuTracker, BINDINGS};
+pub use shader::{shader_source, SHADER_FILES};

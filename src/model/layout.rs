@@ -1,9 +1,15 @@
 //! State layout (docs/model.md §3), extended by the integrated bookkeeping quantities.
 //!
-//! Physical states first (5 + 4N), in the order of docs/model.md §3, then W (net work in), A (∫|P_in|) and
-//! three window quadratures used by the speed metrics: ∫v_N, ∫F_L and ∫T_S over the last 20 %
-//! of the run (their integrand is multiplied by the window weight, 0 or 1).
-//! Kept in sync with the index helpers in `shaders/model.wgsl`.
+//! Physical states first (5 + 4N), in the order of docs/model.md §3, then W (net work in), A
+//! (∫|P_in|) and three window quadratures used by the speed metrics: ∫v_N, ∫F_L and ∫T_S over
+//! the last 20 % of the run (their integrand is multiplied by the window weight, 0 or 1).
+//!
+//! This is the one definition of the layout: [`Layout::slot`] decodes an index, [`Layout::index`]
+//! encodes one. The GPU kernel's layout for a roller stride R is `Layout::new(R)` (narrower
+//! instances leave rollers n..R as padding), and the WGSL index helpers and sizes (`NP`, `NS`,
+//! `I_VN`, `i_zsr`, …) are generated from it by `src/gpu/shader.rs`.
+
+use std::fmt;
 
 /// Index map of the state vector of a mechanism with `rollers` rollers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -12,15 +18,93 @@ pub struct Layout {
     pub rollers: usize,
 }
 
-impl Layout {
+/// What one entry of the state vector is (docs/model.md §3 order).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Slot {
     /// φ = θ_in − θ_S, rad.
-    pub const PHI: usize = 0;
+    Phi,
     /// ω_S, rad/s.
-    pub const OMEGA: usize = 1;
+    Omega,
     /// x_S, axial deflection of the screw, m.
-    pub const XS: usize = 2;
+    Xs,
     /// v_S, axial velocity of the screw, m/s.
-    pub const VS: usize = 3;
+    Vs,
+    /// z_SR,i, screw–roller approach of roller i, m.
+    ZSr(usize),
+    /// z_RN,i, roller–nut approach of roller i, m.
+    ZRn(usize),
+    /// v_R,i, axial velocity of roller i, m/s.
+    VR(usize),
+    /// v_N, nut velocity, m/s.
+    VN,
+    /// β_i, LuGre bristle deflection of roller i, m.
+    Beta(usize),
+    /// W, net work done on the mechanism, J.
+    Work,
+    /// A = ∫|P_in| dt, J.
+    AbsWork,
+    /// ∫ v_N dt over the metric window, m.
+    QVelocity,
+    /// ∫ F_L dt over the metric window, N·s.
+    QFriction,
+    /// ∫ T_S dt over the metric window, N·m·s.
+    QTorque,
+}
+
+impl Slot {
+    /// Number of distinct kinds (see [`Slot::kind`]).
+    pub const KINDS: usize = 14;
+
+    /// Dense index of the slot's kind, roller index dropped (0 = φ … 13 = ∫T_S), in layout order.
+    pub fn kind(self) -> usize {
+        match self {
+            Slot::Phi => 0,
+            Slot::Omega => 1,
+            Slot::Xs => 2,
+            Slot::Vs => 3,
+            Slot::ZSr(_) => 4,
+            Slot::ZRn(_) => 5,
+            Slot::VR(_) => 6,
+            Slot::VN => 7,
+            Slot::Beta(_) => 8,
+            Slot::Work => 9,
+            Slot::AbsWork => 10,
+            Slot::QVelocity => 11,
+            Slot::QFriction => 12,
+            Slot::QTorque => 13,
+        }
+    }
+}
+
+/// Human-readable name, for tolerance tables and debugging (`z_sr[2]`, `W`, …).
+impl fmt::Display for Slot {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Slot::Phi => f.write_str("phi"),
+            Slot::Omega => f.write_str("omega_s"),
+            Slot::Xs => f.write_str("x_s"),
+            Slot::Vs => f.write_str("v_s"),
+            Slot::ZSr(i) => write!(f, "z_sr[{i}]"),
+            Slot::ZRn(i) => write!(f, "z_rn[{i}]"),
+            Slot::VR(i) => write!(f, "v_r[{i}]"),
+            Slot::VN => f.write_str("v_n"),
+            Slot::Beta(i) => write!(f, "beta[{i}]"),
+            Slot::Work => f.write_str("W"),
+            Slot::AbsWork => f.write_str("A"),
+            Slot::QVelocity => f.write_str("q_velocity"),
+            Slot::QFriction => f.write_str("q_friction"),
+            Slot::QTorque => f.write_str("q_torque"),
+        }
+    }
+}
+
+impl Layout {
+    /// Physical entries that do not depend on the roller count (φ, ω_S, x_S, v_S, v_N).
+    const SHAFT: usize = 5;
+    /// Physical entries per roller (z_SR, z_RN, v_R, β).
+    const PER_ROLLER: usize = 4;
+    /// Integrated bookkeeping entries after the physical ones (W, A, three quadratures).
+    pub const BOOKKEEPING: usize = 5;
 
     /// Layout for `rollers` rollers.
     pub const fn new(rollers: usize) -> Self {
@@ -53,7 +137,7 @@ impl Layout {
     }
     /// Number of physical states, 5 + 4N.
     pub const fn physical(&self) -> usize {
-        5 + 4 * self.rollers
+        Self::SHAFT + Self::PER_ROLLER * self.rollers
     }
     /// W, net work done on the mechanism, J.
     pub const fn work(&self) -> usize {
@@ -77,31 +161,93 @@ impl Layout {
     }
     /// Total length of the integrated vector.
     pub const fn len(&self) -> usize {
-        self.physical() + 5
+        self.physical() + Self::BOOKKEEPING
     }
     /// Always false: a mechanism has at least the shaft states.
     pub const fn is_empty(&self) -> bool {
         false
     }
+
+    /// Index of `slot` (its roller index must be below `rollers`).
+    pub const fn index(&self, slot: Slot) -> usize {
+        match slot {
+            Slot::Phi => 0,
+            Slot::Omega => 1,
+            Slot::Xs => 2,
+            Slot::Vs => 3,
+            Slot::ZSr(i) => self.z_sr(i),
+            Slot::ZRn(i) => self.z_rn(i),
+            Slot::VR(i) => self.v_r(i),
+            Slot::VN => self.v_n(),
+            Slot::Beta(i) => self.beta(i),
+            Slot::Work => self.work(),
+            Slot::AbsWork => self.abs_work(),
+            Slot::QVelocity => self.q_velocity(),
+            Slot::QFriction => self.q_friction(),
+            Slot::QTorque => self.q_torque(),
+        }
+    }
+
+    /// What entry `k` is; `None` past the end.
+    pub fn slot(&self, k: usize) -> Option<Slot> {
+        let p = self.physical();
+        Some(match k {
+            0 => Slot::Phi,
+            1 => Slot::Omega,
+            2 => Slot::Xs,
+            3 => Slot::Vs,
+            k if k < self.z_rn(0) => Slot::ZSr(k - self.z_sr(0)),
+            k if k < self.v_r(0) => Slot::ZRn(k - self.z_rn(0)),
+            k if k < self.v_n() => Slot::VR(k - self.v_r(0)),
+            k if k == self.v_n() => Slot::VN,
+            k if k < p => Slot::Beta(k - self.beta(0)),
+            k if k == p => Slot::Work,
+            k if k == p + 1 => Slot::AbsWork,
+            k if k == p + 2 => Slot::QVelocity,
+            k if k == p + 3 => Slot::QFriction,
+            k if k == p + 4 => Slot::QTorque,
+            _ => return None,
+        })
+    }
+
+    /// Index in `self` of entry `k` of a state laid out as `from` (`from.rollers` ≤
+    /// `self.rollers`): how a narrower instance sits in a kernel of wider roller stride.
+    pub fn remap(&self, from: Layout, k: usize) -> usize {
+        let slot = from
+            .slot(k)
+            .unwrap_or_else(|| panic!("state index {k} past the end of {from:?}"));
+        self.index(slot)
+    }
+
     /// Human-readable name of state `k`, for tolerance tables and debugging.
     pub fn name(&self, k: usize) -> String {
-        let n = self.rollers;
-        match k {
-            0 => "phi".into(),
-            1 => "omega_s".into(),
-            2 => "x_s".into(),
-            3 => "v_s".into(),
-            k if k < 4 + n => format!("z_sr[{}]", k - 4),
-            k if k < 4 + 2 * n => format!("z_rn[{}]", k - 4 - n),
-            k if k < 4 + 3 * n => format!("v_r[{}]", k - 4 - 2 * n),
-            k if k == 4 + 3 * n => "v_n".into(),
-            k if k < 5 + 4 * n => format!("beta[{}]", k - 5 - 3 * n),
-            k if k == self.work() => "W".into(),
-            k if k == self.abs_work() => "A".into(),
-            k if k == self.q_velocity() => "q_velocity".into(),
-            k if k == self.q_friction() => "q_friction".into(),
-            k if k == self.q_torque() => "q_torque".into(),
-            _ => format!("?{k}"),
+        self.slot(k).map_or_else(|| format!("?{k}"), |s| s.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slot_and_index_are_inverse_and_cover_the_state() {
+        for n in [1, 3, 16] {
+            let l = Layout::new(n);
+            for k in 0..l.len() {
+                let s = l.slot(k).expect("inside the state");
+                assert_eq!(l.index(s), k, "{s} of {n} rollers");
+            }
+            assert_eq!(l.slot(l.len()), None);
+            assert_eq!(l.name(l.v_n()), "v_n");
+            assert_eq!(l.name(l.beta(n - 1)), format!("beta[{}]", n - 1));
+            assert_eq!(l.slot(l.q_torque()).map(Slot::kind), Some(Slot::KINDS - 1));
         }
+        // A 3-roller state in a 5-wide kernel: every entry lands on a distinct kernel slot.
+        let (kl, l) = (Layout::new(5), Layout::new(3));
+        let mut seen: Vec<usize> = (0..l.len()).map(|k| kl.remap(l, k)).collect();
+        seen.sort();
+        seen.dedup();
+        assert_eq!(seen.len(), l.len());
+        assert!(seen.iter().all(|&i| i < kl.len()));
     }
 }

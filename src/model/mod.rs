@@ -14,8 +14,8 @@ pub mod rhs;
 
 pub use clearance::{Clearances, Interface};
 pub use derived::Derived;
-pub use layout::Layout;
+pub use layout::{Layout, Slot};
 pub use params::{Params, MAX_ROLLERS, MAX_THREADS, PARAMS};
-pub use plant::Plant;
+pub use plant::{Plant, PlantConstants};
 pub use real::Real;
 pub use rhs::{energy, nut_displacement, rhs, Aux, Drive};

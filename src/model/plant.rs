@@ -7,77 +7,111 @@ use super::layout::Layout;
 use super::params::Params;
 use super::real::Real;
 use crate::error::{PrsmError, Result};
+use std::ops::Deref;
 
-/// Constants of the right-hand side (docs/model.md §4–§6) in precision `T`.
-/// The GPU's `Plant` struct in `shaders/model.wgsl` carries the same fields.
+/// Declares [`PlantConstants`] from one list of fields, with the (name, byte offset) table the
+/// GPU side flattens into the WGSL `Instance` (src/gpu/layout.rs).
+macro_rules! plant_constants {
+    ($( $(#[doc = $d:literal])* $f:ident ),* $(,)?) => {
+        /// The scalar constants of the right-hand side (docs/model.md §4–§6) in precision `T`.
+        /// `#[repr(C)]` with every member a `T`: the GPU's `GpuInstance` embeds the f32 one as
+        /// its first member, and the WGSL `Instance` generated from it lists the same members.
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy, Default, PartialEq)]
+        pub struct PlantConstants<T> {
+            $( $(#[doc = $d])* pub $f: T, )*
+        }
+
+        impl PlantConstants<f32> {
+            /// (member name, byte offset) of every field, in declaration order.
+            pub const MEMBERS: &'static [(&'static str, usize)] =
+                &[ $( (stringify!($f), std::mem::offset_of!(PlantConstants<f32>, $f)), )* ];
+        }
+    };
+}
+
+plant_constants! {
+    /// a, m/rad.
+    a,
+    /// K1, N·m/rad.
+    k1,
+    /// c1, N·m·s/rad.
+    c1,
+    /// K2, N/m.
+    k2,
+    /// c2, N·s/m.
+    c2,
+    /// 1 / J_eq, 1/(kg·m²).
+    inv_j_eq,
+    /// 1 / m_S, 1/kg.
+    inv_m_s,
+    /// 1 / m_R, 1/kg.
+    inv_m_r,
+    /// 1 / m_N, 1/kg.
+    inv_m_n,
+    /// K_SR, N/m^1.5.
+    k_sr,
+    /// K_RN, N/m^1.5.
+    k_rn,
+    /// c_SR, N·s/m.
+    c_sr,
+    /// c_RN, N·s/m.
+    c_rn,
+    /// 1 / (cos β cos λ_S).
+    inv_cos_sr,
+    /// 1 / (cos β cos λ_R).
+    inv_cos_rn,
+    /// s d_S / 2, m/rad.
+    slide_lever,
+    /// μ_c.
+    mu_c,
+    /// μ_s.
+    mu_s,
+    /// v_s, m/s.
+    v_s,
+    /// k0, N/m.
+    k0,
+    /// k1 (LuGre), N·s/m.
+    k1_lugre,
+    /// k2 (LuGre), N·s/m.
+    k2_lugre,
+    /// F_n,min, N.
+    fn_min,
+    /// μ_r.
+    mu_r,
+    /// ρ_roll, m.
+    rho_roll,
+    /// ω_ε, rad/s.
+    omega_eps,
+    /// J_eq, kg·m² (energy).
+    j_eq,
+    /// m_S, kg (energy).
+    m_s,
+    /// m_R, kg (energy).
+    m_r,
+    /// m_N, kg (energy).
+    m_n,
+}
+
+/// The mechanism prepared for the right-hand side in precision `T`: the scalar constants
+/// (reached through `Deref`, so `p.k1` reads `p.constants.k1`) and the clearance table.
 #[derive(Debug, Clone)]
 pub struct Plant<T> {
     /// State layout.
     pub layout: Layout,
     /// Threads per roller and interface n.
     pub threads: usize,
-    /// a, m/rad.
-    pub a: T,
-    /// K1, N·m/rad.
-    pub k1: T,
-    /// c1, N·m·s/rad.
-    pub c1: T,
-    /// K2, N/m.
-    pub k2: T,
-    /// c2, N·s/m.
-    pub c2: T,
-    /// 1 / J_eq, 1/(kg·m²).
-    pub inv_j_eq: T,
-    /// 1 / m_S, 1/kg.
-    pub inv_m_s: T,
-    /// 1 / m_R, 1/kg.
-    pub inv_m_r: T,
-    /// 1 / m_N, 1/kg.
-    pub inv_m_n: T,
-    /// K_SR, N/m^1.5.
-    pub k_sr: T,
-    /// K_RN, N/m^1.5.
-    pub k_rn: T,
-    /// c_SR, N·s/m.
-    pub c_sr: T,
-    /// c_RN, N·s/m.
-    pub c_rn: T,
-    /// 1 / (cos β cos λ_S).
-    pub inv_cos_sr: T,
-    /// 1 / (cos β cos λ_R).
-    pub inv_cos_rn: T,
-    /// s d_S / 2, m/rad.
-    pub slide_lever: T,
-    /// μ_c.
-    pub mu_c: T,
-    /// μ_s.
-    pub mu_s: T,
-    /// v_s, m/s.
-    pub v_s: T,
-    /// k0, N/m.
-    pub k0: T,
-    /// k1 (LuGre), N·s/m.
-    pub k1_lugre: T,
-    /// k2 (LuGre), N·s/m.
-    pub k2_lugre: T,
-    /// F_n,min, N.
-    pub fn_min: T,
-    /// μ_r.
-    pub mu_r: T,
-    /// ρ_roll, m.
-    pub rho_roll: T,
-    /// ω_ε, rad/s.
-    pub omega_eps: T,
-    /// J_eq, kg·m² (energy).
-    pub j_eq: T,
-    /// m_S, kg (energy).
-    pub m_s: T,
-    /// m_R, kg (energy).
-    pub m_r: T,
-    /// m_N, kg (energy).
-    pub m_n: T,
+    /// The scalar constants.
+    pub constants: PlantConstants<T>,
     /// Clearances `[interface][roller][thread]`, m, ascending within each (interface, roller).
     pub clearances: Vec<T>,
+}
+
+impl<T> Deref for Plant<T> {
+    type Target = PlantConstants<T>;
+    fn deref(&self) -> &PlantConstants<T> {
+        &self.constants
+    }
 }
 
 impl<T: Real> Plant<T> {
@@ -100,6 +134,7 @@ impl<T: Real> Plant<T> {
         Ok(Plant {
             layout: Layout::new(d.rollers),
             threads: d.threads,
+            constants: PlantConstants {
             a: t(d.a),
             k1: t(d.k1),
             c1: t(d.c1),
@@ -130,6 +165,7 @@ impl<T: Real> Plant<T> {
             m_s: t(d.m_s),
             m_r: t(d.m_r),
             m_n: t(d.m_n),
+            },
             clearances: clearances.into_iter().map(t).collect(),
         })
     }

@@ -1,0 +1,200 @@
+//! Running sub-batches: splitting a group of one stride into sub-batches within the adapter's
+//! limits, and running one to completion as many short dispatches of a chunk of steps each
+//! (the state stays in the storage buffers between dispatches).
+
+use super::buffers::{BufferSet, BufferSizes, ReadSizes, INSTANCE_BYTES, TRACKER_BYTES};
+use super::context::GpuError;
+use super::engine::{GpuConfig, GpuEngine};
+use super::layout::{EvalInput, GpuDispatch, GpuTracker, BIND_GROUP};
+use super::pack::{place_state, Prepared};
+use super::readback::KernelResult;
+use crate::error::Result;
+use crate::model::{energy, Layout};
+
+impl GpuEngine {
+    /// The adapter's largest storage binding, bytes.
+    pub(super) fn max_binding(&self) -> u64 {
+        self.ctx
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.ctx.limits.max_buffer_size)
+    }
+
+    /// Most instances of stride (r, t) in one sub-batch, ignoring probes.
+    fn max_count(&self, r: usize, t: usize, wg: u32) -> usize {
+        let kl = Layout::new(r);
+        let per = [
+            INSTANCE_BYTES,
+            (2 * r * t * 4) as u64,
+            ((kl.len() + EvalInput::ALL.len()) * 4) as u64,
+            TRACKER_BYTES,
+        ];
+        let lim = self.max_binding();
+        let by_buffers = per.iter().map(|&b| lim / b).min().unwrap_or(0) as usize;
+        let by_groups = self
+            .ctx
+            .limits
+            .max_compute_workgroups_per_dimension
+            .min(65_535) as usize
+            * wg as usize;
+        let mut n = by_buffers.min(by_groups);
+        if let Some(m) = self.config.max_batch {
+            n = n.min(m.max(1));
+        }
+        n.max(1)
+    }
+
+    /// Steps per dispatch for a sub-batch of `count` instances, before the loop budget.
+    pub(super) fn chunk(&self, count: usize) -> u32 {
+        if self.config.chunk_steps > 0 {
+            self.config.chunk_steps
+        } else {
+            (GpuConfig::TARGET_WORK / count.max(1) as u64).clamp(16, 4096) as u32
+        }
+    }
+
+    /// Waits for the queue.
+    fn wait(&self) -> Result<()> {
+        self.ctx
+            .device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        Ok(())
+    }
+
+    /// Runs one sub-batch of prepared instances with strides (r, t) to completion.
+    pub(super) fn run_sub(
+        &self,
+        pipe: &wgpu::ComputePipeline,
+        preps: &mut [&mut Prepared],
+        r: usize,
+        t: usize,
+        chunk: u32,
+    ) -> Result<Vec<KernelResult>> {
+        let count = preps.len();
+        let kl = Layout::new(r);
+        let ns = kl.len();
+        let mut offset = 0u64;
+        for p in preps.iter_mut() {
+            p.gpu.probe_offset = offset as u32;
+            offset += p.probe_floats;
+        }
+        let probe_bytes = offset * 4;
+        let mut state = vec![0f32; ns * count];
+        let mut trackers = Vec::with_capacity(count);
+        for (n, p) in preps.iter().enumerate() {
+            place_state(kl, p.layout(), p.y0.iter().copied(), count, n, &mut state);
+            let e0 = energy(&p.plant, &p.y0);
+            trackers.push(GpuTracker::start(p.first_probe_step(), e0));
+        }
+        let sizes = BufferSizes::new(count, r, t, ns * count, probe_bytes.max(4));
+        let mut pool = self
+            .buffers
+            .lock()
+            .map_err(|e| GpuError::Readback(e.to_string()))?;
+        let b = BufferSet::ensure(&self.ctx, &mut pool, sizes, self.max_binding());
+        let refs: Vec<&Prepared> = preps.iter().map(|p| &**p).collect();
+        b.upload(&self.ctx, &refs, r, t, &state);
+        b.write_trackers(&self.ctx, &trackers);
+        b.write_dispatch(
+            &self.ctx,
+            &GpuDispatch {
+                count: count as u32,
+                chunk,
+                _pad0: 0,
+                _pad1: 0,
+            },
+        );
+        let max_steps = preps.iter().map(|p| p.grid.steps).max().unwrap_or(0);
+        let dispatches = max_steps.div_ceil(chunk as u64).max(1);
+        let groups = (count as u32).div_ceil(self.config.workgroup);
+        let per_submit = self.config.dispatches_per_submit.max(1) as u64;
+        let mut done = 0u64;
+        while done < dispatches {
+            let n = per_submit.min(dispatches - done);
+            let mut enc = self
+                .ctx
+                .device
+                .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                    label: Some("rk4 chunks"),
+                });
+            {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("rk4"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(pipe);
+                pass.set_bind_group(BIND_GROUP, &b.bind, &[]);
+                for _ in 0..n {
+                    pass.dispatch_workgroups(groups, 1, 1);
+                }
+            }
+            self.ctx.queue.submit([enc.finish()]);
+            self.wait()?;
+            done += n;
+        }
+        let back = b.read_back(
+            &self.ctx,
+            ReadSizes {
+                state: sizes.state,
+                trackers: sizes.trackers,
+                probes: probe_bytes,
+            },
+        )?;
+        drop(pool);
+        let st: &[f32] = bytemuck::cast_slice(&back.state);
+        let tr: &[GpuTracker] = bytemuck::cast_slice(&back.trackers);
+        let pr: &[f32] = if probe_bytes > 0 {
+            bytemuck::cast_slice(&back.probes)
+        } else {
+            &[]
+        };
+        Ok((0..count)
+            .map(|n| {
+                let p = &preps[n];
+                let o = p.gpu.probe_offset as usize;
+                KernelResult {
+                    tracker: tr[n],
+                    state: (0..ns).map(|k| st[k * count + n]).collect(),
+                    probes: pr[o..o + p.probe_floats as usize].to_vec(),
+                }
+            })
+            .collect())
+    }
+
+    /// Splits `idx` (instances of one stride) into sub-batches within the adapter's limits.
+    pub(super) fn sub_batches(
+        &self,
+        preps: &[Option<Prepared>],
+        idx: &[usize],
+        r: usize,
+        t: usize,
+    ) -> Result<Vec<Vec<usize>>> {
+        let max_count = self.max_count(r, t, self.config.workgroup);
+        let lim = self.max_binding();
+        let mut out: Vec<Vec<usize>> = vec![];
+        let mut cur: Vec<usize> = vec![];
+        let mut probe_bytes = 0u64;
+        for &i in idx {
+            let pb = preps[i].as_ref().map_or(0, |p| p.probe_floats * 4);
+            if pb > lim {
+                return Err(GpuError::TooLarge {
+                    index: i,
+                    bytes: pb,
+                    limit: lim,
+                }
+                .into());
+            }
+            if !cur.is_empty() && (cur.len() >= max_count || probe_bytes + pb > lim) {
+                out.push(std::mem::take(&mut cur));
+                probe_bytes = 0;
+            }
+            cur.push(i);
+            probe_bytes += pb;
+        }
+        if !cur.is_empty() {
+            out.push(cur);
+        }
+        Ok(out)
+    }
+}

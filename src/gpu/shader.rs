@@ -1,0 +1,283 @@
+//! The kernel's WGSL source: a header generated from Rust for one batch shape, then the files
+//! in `shaders/`, with every `// #unroll` loop expanded.
+//!
+//! The header carries every fact Rust and WGSL share, so the WGSL never restates one: the
+//! strides, the compiled maxima, the state layout (from [`Layout`]), the structs that cross to the
+//! GPU (from `gpu_struct!` in src/gpu/layout.rs), the status / scenario / profile codes, the
+//! probe channel bits (from [`Channel::ALL`]), the debug entry point's input and output order,
+//! and the numeric constants `PAD_CLEARANCE` and `ENERGY_FLOOR`.
+
+use super::layout::{
+    EvalInput, EvalOutput, GpuDispatch, GpuInstance, GpuTracker, PAD_CLEARANCE, SHARED_CODES,
+};
+use crate::model::{Layout, Slot, MAX_ROLLERS, MAX_THREADS};
+use crate::observe::Channel;
+use crate::simulate::ENERGY_FLOOR;
+use std::fmt::Write;
+
+/// The WGSL files, concatenated in this order after the generated header (vello-style).
+pub const SHADER_FILES: [(&str, &str); 2] = [
+    (
+        "shaders/model.wgsl",
+        include_str!("../../shaders/model.wgsl"),
+    ),
+    ("shaders/rk4.wgsl", include_str!("../../shaders/rk4.wgsl")),
+];
+
+/// One batch shape: the strides every private array and unrolled loop is sized by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ShaderShape {
+    /// Roller stride R (the batch's largest roller count).
+    pub rollers: u32,
+    /// Thread stride T (the batch's largest thread count).
+    pub threads: u32,
+    /// Workgroup size.
+    pub workgroup: u32,
+}
+
+impl ShaderShape {
+    /// The kernel's state layout: an R-roller layout (narrower instances pad rollers n..R).
+    pub fn layout(&self) -> Layout {
+        Layout::new(self.rollers as usize)
+    }
+    /// True when the thread loops are too long to unroll: clearances are then read from
+    /// storage instead of a private copy.
+    pub fn rolled(&self) -> bool {
+        self.threads > UNROLL_THREADS_MAX
+    }
+    /// Entries of the private clearance copy (a single dummy entry when rolled).
+    pub fn private_clearances(&self) -> u32 {
+        if self.rolled() {
+            1
+        } else {
+            2 * self.rollers * self.threads
+        }
+    }
+    /// (interface, roller) clearance blocks.
+    pub fn blocks(&self) -> u32 {
+        2 * self.rollers
+    }
+    /// The named trip counts `// #unroll` loops may use.
+    fn trip_counts(&self) -> [(&'static str, u32); 5] {
+        [
+            ("R", self.rollers),
+            ("T", self.threads),
+            ("NS", self.layout().len() as u32),
+            ("CL", self.private_clearances()),
+            ("NB", self.blocks()),
+        ]
+    }
+}
+
+/// The generated header followed by the WGSL files with every `// #unroll` loop expanded
+/// (see [`expand_unroll`]).
+pub fn shader_source(rollers: u32, threads: u32, workgroup: u32) -> String {
+    let shape = ShaderShape {
+        rollers,
+        threads,
+        workgroup,
+    };
+    expand_unroll(
+        &raw_shader_source(rollers, threads, workgroup),
+        &shape.trip_counts(),
+    )
+}
+
+/// Thread loops are unrolled up to this trip count (`// #unroll 32` in the WGSL), roller loops
+/// up to [`UNROLL_ROLLERS_MAX`] (`// #unroll 8`); the loop budget of the runner must agree.
+pub const UNROLL_THREADS_MAX: u32 = 32;
+/// See [`UNROLL_THREADS_MAX`].
+pub const UNROLL_ROLLERS_MAX: u32 = 8;
+
+/// Expands each loop preceded by a line `// #unroll` (or `// #unroll M`, only when the trip
+/// count is at most M): the loop must read
+/// `for (var X = 0u; X < N; X++) {` with N a literal (`4u`) or one of `consts`, and is replaced
+/// by N blocks `{ let X = ku; body }`. Nested marked loops expand too. Unmarked loops stay.
+pub fn expand_unroll(src: &str, consts: &[(&str, u32)]) -> String {
+    let lines: Vec<&str> = src.lines().collect();
+    let mut out = String::with_capacity(src.len() * 4);
+    expand_lines(&lines, consts, &mut out);
+    out
+}
+
+fn expand_lines(lines: &[&str], consts: &[(&str, u32)], out: &mut String) {
+    let mut i = 0;
+    while i < lines.len() {
+        let marker = lines[i]
+            .trim()
+            .strip_prefix("// #unroll")
+            .filter(|r| r.is_empty() || r.starts_with(' '));
+        if let (Some(limit), true) = (marker, i + 1 < lines.len()) {
+            let limit: u32 = limit.trim().parse().unwrap_or(u32::MAX);
+            let head = lines[i + 1].trim();
+            let parsed = head
+                .strip_prefix("for (var ")
+                .and_then(|r| r.split_once(" = 0u; "))
+                .and_then(|(var, r)| r.strip_prefix(&format!("{var} < ")).map(|r| (var, r)))
+                .and_then(|(var, r)| r.strip_suffix(&format!("; {var}++) {{")).map(|n| (var, n)));
+            let (var, n) = parsed.unwrap_or_else(|| {
+                panic!(
+                    "`// #unroll` must precede `for (var X = 0u; X < N; X++) {{`, found `{head}`"
+                )
+            });
+            let count = consts
+                .iter()
+                .find(|(name, _)| *name == n)
+                .map(|c| c.1)
+                .or_else(|| n.trim_end_matches('u').parse().ok())
+                .unwrap_or_else(|| panic!("unknown trip count `{n}` in `{head}`"));
+            // The body runs to the brace that closes the loop.
+            let mut depth = 1i32;
+            let mut end = i + 2;
+            while end < lines.len() {
+                depth +=
+                    lines[end].matches('{').count() as i32 - lines[end].matches('}').count() as i32;
+                if depth == 0 {
+                    break;
+                }
+                end += 1;
+            }
+            let body = &lines[i + 2..end];
+            if count > limit {
+                // Too long to unroll here: keep the loop (its inner marked loops may expand).
+                out.push_str(lines[i + 1]);
+                out.push('\n');
+                expand_lines(body, consts, out);
+                out.push_str(lines[end]);
+                out.push('\n');
+                i = end + 1;
+                continue;
+            }
+            for k in 0..count {
+                out.push_str(&format!("{{ let {var} = {k}u;\n"));
+                expand_lines(body, consts, out);
+                out.push_str("}\n");
+            }
+            i = end + 1;
+        } else {
+            out.push_str(lines[i]);
+            out.push('\n');
+            i += 1;
+        }
+    }
+}
+
+/// The header and the WGSL files as written (loops not expanded; valid WGSL too).
+pub fn raw_shader_source(rollers: u32, threads: u32, workgroup: u32) -> String {
+    let mut s = header(ShaderShape {
+        rollers,
+        threads,
+        workgroup,
+    });
+    for (name, text) in SHADER_FILES {
+        s.push_str(&format!("\n// ---- {name} ----\n"));
+        s.push_str(text);
+    }
+    s
+}
+
+/// An f32 as a WGSL literal that denotes exactly it: its exact value written as the shortest
+/// f64 decimal (WGSL reads the literal as an abstract float, exact here, then converts to f32
+/// without rounding).
+pub fn wgsl_f32(x: f32) -> String {
+    format!("{:?}", x as f64)
+}
+
+/// WGSL name of a probe channel's bit constant (`CH_FRICTION_FORCE`).
+pub fn channel_const(c: Channel) -> String {
+    format!("CH_{}", c.name().to_uppercase())
+}
+
+/// The generated header of one batch shape.
+pub fn header(shape: ShaderShape) -> String {
+    let l = shape.layout();
+    let u = |s: &mut String, name: &str, v: usize| {
+        let v = u32::try_from(v).expect("fits u32");
+        writeln!(s, "const {name}: u32 = {v}u;").expect("write to String");
+    };
+    let mut s = format!(
+        "// Generated by src/gpu/shader.rs for R = {}, T = {}, WG = {}: every constant and struct\n\
+         // below is written from its Rust definition; the WGSL files only use them.\n",
+        shape.rollers, shape.threads, shape.workgroup
+    );
+    s.push_str("\n// Batch shape and compiled maxima (src/model/params.rs).\n");
+    u(&mut s, "R", shape.rollers as usize);
+    u(&mut s, "T", shape.threads as usize);
+    u(&mut s, "WG", shape.workgroup as usize);
+    writeln!(s, "const ROLLED: bool = {};", shape.rolled()).expect("write to String");
+    u(&mut s, "MAX_ROLLERS", MAX_ROLLERS as usize);
+    u(&mut s, "MAX_THREADS", MAX_THREADS as usize);
+
+    s.push_str("\n// State layout (src/model/layout.rs, R rollers): NP physical entries, NS in all.\n");
+    u(&mut s, "NP", l.physical());
+    u(&mut s, "NS", l.len());
+    for (name, slot) in [
+        ("I_PHI", Slot::Phi),
+        ("I_OMEGA", Slot::Omega),
+        ("I_XS", Slot::Xs),
+        ("I_VS", Slot::Vs),
+        ("I_VN", Slot::VN),
+        ("I_W", Slot::Work),
+        ("I_A", Slot::AbsWork),
+        ("I_QV", Slot::QVelocity),
+        ("I_QF", Slot::QFriction),
+        ("I_QT", Slot::QTorque),
+    ] {
+        u(&mut s, name, l.index(slot));
+    }
+    for (name, slot) in [
+        ("i_zsr", Slot::ZSr(0)),
+        ("i_zrn", Slot::ZRn(0)),
+        ("i_vr", Slot::VR(0)),
+        ("i_beta", Slot::Beta(0)),
+    ] {
+        writeln!(
+            s,
+            "fn {name}(i: u32) -> u32 {{ return {}u + i; }}",
+            l.index(slot)
+        )
+        .expect("write to String");
+    }
+    s.push_str("// Private clearance copy (one dummy entry when ROLLED) and clearance blocks.\n");
+    u(&mut s, "CL", shape.private_clearances() as usize);
+    u(&mut s, "NB", shape.blocks() as usize);
+
+    s.push_str("\n// Codes (src/gpu/layout.rs).\n");
+    for (name, v) in SHARED_CODES {
+        u(&mut s, name, v as usize);
+    }
+    s.push_str("// Probe channel bits of `probe_mask`, in the order of `Channel::ALL` (src/observe.rs).\n");
+    for (bit, c) in Channel::ALL.into_iter().enumerate() {
+        u(&mut s, &channel_const(c), bit);
+    }
+    u(&mut s, "N_CHANNELS", Channel::ALL.len());
+    s.push_str("// eval_rhs: inputs after the NS states, outputs after the NS derivatives.\n");
+    for e in EvalInput::ALL {
+        u(&mut s, e.wgsl_name(), e.slot());
+    }
+    u(&mut s, "EVAL_IN", EvalInput::ALL.len());
+    for e in EvalOutput::ALL {
+        u(&mut s, e.wgsl_name(), e.slot());
+    }
+    u(&mut s, "EVAL_OUT", EvalOutput::ALL.len());
+
+    s.push_str("\n// Clearance of padding threads and rollers, m (src/gpu/layout.rs).\n");
+    writeln!(s, "const PAD_CLEARANCE: f32 = {};", wgsl_f32(PAD_CLEARANCE)).expect("write to String");
+    s.push_str("// Floor of A in the energy residual, J (src/simulate.rs, in f32).\n");
+    writeln!(
+        s,
+        "const ENERGY_FLOOR: f32 = {};",
+        wgsl_f32(ENERGY_FLOOR as f32)
+    )
+    .expect("write to String");
+
+    s.push_str("\n// Structs that cross to the GPU (src/gpu/layout.rs).\n");
+    for decl in [
+        GpuDispatch::wgsl_decl(),
+        GpuInstance::wgsl_decl(),
+        GpuTracker::wgsl_decl(),
+    ] {
+        s.push_str(&decl);
+    }
+    s
+}
