@@ -1,10 +1,18 @@
 //! The WGSL and the Rust structs that cross to the GPU agree, and every shader validates:
-//! naga parses the concatenated source (as the loader builds it) for several batch shapes,
-//! validates it, and lays out each shared struct; sizes and member offsets must equal Rust's.
-//! No adapter needed.
+//! naga parses the concatenated source (as the loader builds it: generated header, then the
+//! files) for several batch shapes and validates it; naga's layout of each generated struct
+//! (WGSL alignment rules included) must equal Rust's repr(C) sizes and offsets; the generated
+//! constants must read back as Rust's values; and every resource binding of the shader must
+//! match the `BINDINGS` table by name. No adapter needed.
 
-use prsm::gpu::{shader_source, GpuDispatch, GpuInstance, GpuTracker, KernelLayout, SHADER_FILES};
-use prsm::model::{Layout, MAX_ROLLERS, MAX_THREADS};
+use prsm::gpu::layout::{
+    Access, Member, EvalInput, EvalOutput, BIND_GROUP, NO_PROBE, PAD_CLEARANCE, SHARED_CODES,
+};
+use prsm::gpu::shader::channel_const;
+use prsm::gpu::{shader_source, GpuDispatch, GpuInstance, GpuTracker, BINDINGS, SHADER_FILES};
+use prsm::model::{Layout, Slot, MAX_ROLLERS, MAX_THREADS};
+use prsm::observe::Channel;
+use prsm::simulate::ENERGY_FLOOR;
 
 fn module(r: u32, t: u32, wg: u32) -> naga::Module {
     let src = shader_source(r, t, wg);
@@ -43,7 +51,7 @@ fn every_shader_validates_for_every_stride_extreme() {
             );
         }
     }
-    // Each file is non-empty and names the Rust twin it is kept in sync with.
+    // Each file is non-empty and names where its shared declarations come from.
     for (name, text) in SHADER_FILES {
         assert!(!text.trim().is_empty(), "{name} is empty");
     }
@@ -53,7 +61,32 @@ fn every_shader_validates_for_every_stride_extreme() {
     );
 }
 
-fn check_struct(m: &naga::Module, wgsl: &str, size: usize, members: &[(&str, usize)]) {
+/// The files declare none of what the header generates (a second copy could drift).
+#[test]
+fn shader_files_do_not_restate_generated_declarations() {
+    for (name, text) in SHADER_FILES {
+        for decl in [
+            "struct Dispatch",
+            "struct Instance",
+            "struct Tracker",
+            "const NS:",
+            "const NP:",
+            "const PAD_CLEARANCE",
+            "const ENERGY_FLOOR",
+            "const STATUS_",
+            "const CH_",
+            "const SCENARIO_",
+            "const PROFILE_",
+            "const NO_PROBE",
+            "const MAX_ROLLERS",
+            "fn i_zsr",
+        ] {
+            assert!(!text.contains(decl), "{name} declares `{decl}` itself");
+        }
+    }
+}
+
+fn check_struct(m: &naga::Module, wgsl: &str, size: usize, members: &[Member]) {
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(m.to_ctx()).expect("layout");
     let (handle, ty) = m
@@ -76,14 +109,24 @@ fn check_struct(m: &naga::Module, wgsl: &str, size: usize, members: &[(&str, usi
         .iter()
         .map(|x| x.name.clone().unwrap_or_default())
         .collect();
-    let rust: Vec<_> = members.iter().map(|(n, _)| n.to_string()).collect();
+    let rust: Vec<_> = members.iter().map(|m| m.name.to_string()).collect();
     assert_eq!(names, rust, "{wgsl}: member names and order");
-    for (w, (n, off)) in wm.iter().zip(members) {
+    for (w, r) in wm.iter().zip(members) {
         assert_eq!(
-            w.offset as usize, *off,
-            "{wgsl}.{n}: WGSL offset {} vs Rust {off}",
-            w.offset
+            w.offset as usize, r.offset,
+            "{wgsl}.{}: WGSL offset {} vs Rust {}",
+            r.name, w.offset, r.offset
         );
+        let scalar = match m.types[w.ty].inner {
+            naga::TypeInner::Scalar(s) => s,
+            ref t => panic!("{wgsl}.{}: not a scalar: {t:?}", r.name),
+        };
+        let want = match r.wgsl_type {
+            "f32" => naga::Scalar::F32,
+            "u32" => naga::Scalar::U32,
+            t => panic!("{wgsl}.{}: unexpected type {t}", r.name),
+        };
+        assert_eq!(scalar, want, "{wgsl}.{}: type", r.name);
     }
 }
 
@@ -94,19 +137,19 @@ fn shared_structs_match_rust() {
         &m,
         GpuDispatch::WGSL_NAME,
         std::mem::size_of::<GpuDispatch>(),
-        GpuDispatch::MEMBERS,
+        &GpuDispatch::members(),
     );
     check_struct(
         &m,
         GpuInstance::WGSL_NAME,
         std::mem::size_of::<GpuInstance>(),
-        GpuInstance::MEMBERS,
+        &GpuInstance::members(),
     );
     check_struct(
         &m,
         GpuTracker::WGSL_NAME,
         std::mem::size_of::<GpuTracker>(),
-        GpuTracker::MEMBERS,
+        &GpuTracker::members(),
     );
 }
 
@@ -123,29 +166,114 @@ fn const_u32(m: &naga::Module, name: &str) -> u32 {
     }
 }
 
+fn const_f32(m: &naga::Module, name: &str) -> f32 {
+    let c = m
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("const {name}"))
+        .1;
+    match m.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::F32(v)) => v,
+        ref e => panic!("const {name} is not an f32 literal after evaluation: {e:?}"),
+    }
+}
+
 #[test]
 fn state_layout_and_maxima_match_rust() {
     for r in [1u32, 5, 16] {
         let m = module(r, 20, 64);
-        let kl = KernelLayout { r: r as usize };
+        let kl = Layout::new(r as usize);
         assert_eq!(const_u32(&m, "NS") as usize, kl.len(), "NS for R={r}");
-        assert_eq!(
-            const_u32(&m, "I_VN") as usize,
-            kl.index_of(Layout::new(r as usize), Layout::new(r as usize).v_n())
-        );
-        assert_eq!(
-            const_u32(&m, "I_W") as usize,
-            kl.index_of(Layout::new(r as usize), Layout::new(r as usize).work())
-        );
+        assert_eq!(const_u32(&m, "NP") as usize, kl.physical(), "NP for R={r}");
+        for (name, slot) in [
+            ("I_PHI", Slot::Phi),
+            ("I_OMEGA", Slot::Omega),
+            ("I_XS", Slot::Xs),
+            ("I_VS", Slot::Vs),
+            ("I_VN", Slot::VN),
+            ("I_W", Slot::Work),
+            ("I_A", Slot::AbsWork),
+            ("I_QV", Slot::QVelocity),
+            ("I_QF", Slot::QFriction),
+            ("I_QT", Slot::QTorque),
+        ] {
+            assert_eq!(const_u32(&m, name) as usize, kl.index(slot), "{name} for R={r}");
+        }
         assert_eq!(const_u32(&m, "MAX_ROLLERS"), MAX_ROLLERS);
         assert_eq!(const_u32(&m, "MAX_THREADS"), MAX_THREADS);
     }
     // A 3-roller instance in a 5-wide kernel layout: every entry maps to a distinct slot.
-    let kl = KernelLayout { r: 5 };
+    let kl = Layout::new(5);
     let l = Layout::new(3);
-    let mut seen: Vec<usize> = (0..l.len()).map(|k| kl.index_of(l, k)).collect();
+    let mut seen: Vec<usize> = (0..l.len()).map(|k| kl.remap(l, k)).collect();
     seen.sort();
     seen.dedup();
     assert_eq!(seen.len(), l.len());
     assert!(seen.iter().all(|&i| i < kl.len()));
+}
+
+#[test]
+fn generated_constants_read_back_as_rust_values() {
+    let m = module(5, 20, 64);
+    for (name, v) in SHARED_CODES {
+        assert_eq!(const_u32(&m, name), v, "{name}");
+    }
+    assert_eq!(const_u32(&m, "NO_PROBE"), NO_PROBE);
+    for (bit, c) in Channel::ALL.into_iter().enumerate() {
+        assert_eq!(const_u32(&m, &channel_const(c)) as usize, bit, "{c:?}");
+    }
+    assert_eq!(const_u32(&m, "N_CHANNELS") as usize, Channel::ALL.len());
+    for e in EvalInput::ALL {
+        assert_eq!(const_u32(&m, e.wgsl_name()) as usize, e.slot());
+    }
+    for e in EvalOutput::ALL {
+        assert_eq!(const_u32(&m, e.wgsl_name()) as usize, e.slot());
+    }
+    // Bit for bit: the header writes each f32 so that WGSL reads exactly Rust's value.
+    assert_eq!(
+        const_f32(&m, "PAD_CLEARANCE").to_bits(),
+        PAD_CLEARANCE.to_bits()
+    );
+    assert_eq!(
+        const_f32(&m, "ENERGY_FLOOR").to_bits(),
+        (ENERGY_FLOOR as f32).to_bits()
+    );
+}
+
+#[test]
+fn bindings_match_the_shader_by_name() {
+    for (r, t) in [(5, 20), (2, 40)] {
+        let m = module(r, t, 64);
+        let mut seen = vec![];
+        for (_, g) in m.global_variables.iter() {
+            let Some(rb) = &g.binding else { continue };
+            let name = g.name.clone().unwrap_or_default();
+            let b = BINDINGS
+                .iter()
+                .find(|b| b.name == name)
+                .unwrap_or_else(|| panic!("WGSL global `{name}` is not in BINDINGS"));
+            assert_eq!(rb.group, BIND_GROUP, "{name}: group");
+            assert_eq!(rb.binding, b.binding, "{name}: binding");
+            let space = match b.access {
+                Access::Uniform => naga::AddressSpace::Uniform,
+                Access::StorageRead => naga::AddressSpace::Storage {
+                    access: naga::StorageAccess::LOAD,
+                },
+                Access::StorageReadWrite => naga::AddressSpace::Storage {
+                    access: naga::StorageAccess::LOAD | naga::StorageAccess::STORE,
+                },
+            };
+            assert_eq!(g.space, space, "{name}: address space");
+            seen.push(name);
+        }
+        for b in BINDINGS {
+            assert!(
+                seen.iter().any(|s| s == b.name),
+                "BINDINGS names `{}`, which the shader does not bind",
+                b.name
+            );
+        }
+        assert_eq!(seen.len(), BINDINGS.len(), "one global per binding");
+    }
 }
