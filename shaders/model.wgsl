@@ -1,10 +1,11 @@
 // The planetary roller screw model (docs/model.md) in f32: the kernel's resources, the flank
 // law (§4), LuGre and rolling friction (§5), the right-hand side (§6) and the stored energy (§7).
 // It follows src/model/{contact,friction,rhs}.rs operation for operation, with one deliberate
-// exception: `interface_sum` and `interface_energy` use a branch-free algorithm over every
-// thread (described at `interface_sum`) instead of the CPU's loop that stops at the first open
-// flank. Both give the same sums; `rhs_parity_random_states` in tests/gpu.rs checks the
-// GPU's right-hand side against the CPU's over open, closed and interfering contacts.
+// exception: `interface_sum` and `interface_energy` use a branch-free algorithm (described at
+// `interface_sum`) instead of the CPU's loop over both flanks of each thread (which, in
+// interface_sum, stops at the first open thread). Both give the same sums up to rounding;
+// `rhs_parity_random_states` in tests/gpu.rs checks the GPU's right-hand side against the
+// CPU's over open, closed and interfering contacts.
 //
 // A loop preceded by the line `// #unroll` (or `// #unroll M`: only when the trip count is at
 // most M, which bounds the code size and the driver's compile time) has a constant trip count;

@@ -4,10 +4,10 @@
 use crate::error::{PrsmError, Result};
 use serde::Serialize;
 
-/// Most rollers one instance may have; the GPU kernel's private arrays are sized by it
-/// (kept in sync with `MAX_ROLLERS` in `shaders/model.wgsl`).
+/// Most rollers one instance may have; the GPU kernel's private arrays are sized by it (the
+/// WGSL `MAX_ROLLERS` is generated from this constant by src/gpu/shader.rs).
 pub const MAX_ROLLERS: u32 = 16;
-/// Most engaged threads per roller and interface (kept in sync with `shaders/model.wgsl`).
+/// Most engaged threads per roller and interface (the WGSL `MAX_THREADS` is generated from it).
 pub const MAX_THREADS: u32 = 64;
 
 /// Relative tolerance of the geometric rule d_N = d_S + 2 d_R and of t being integral (docs/model.md §1).

@@ -1,5 +1,10 @@
 //! The right-hand side (docs/model.md §6) and the energy terms (§7), generic over the precision.
-//! `shaders/model.wgsl` is its line-for-line twin.
+//! `shaders/model.wgsl` follows it operation for operation, except the flank sums: the WGSL's
+//! `interface_sum` / `interface_energy` are a different, branch-free algorithm (every thread's
+//! flank on z's side, then the other flank only for the threads with negative clearance),
+//! where contact.rs evaluates both flanks per thread (and `interface_sum` stops at the first
+//! thread whose clearance exceeds |z|). `rhs_parity_random_states` in tests/gpu.rs proves they
+//! agree.
 
 use super::contact::{interface_energy, interface_sum};
 use super::friction::{lugre, rolling_torque, stribeck};
