@@ -6,7 +6,7 @@
 //! match the `BINDINGS` table by name. No adapter needed.
 
 use prsm::gpu::layout::{
-    Access, Member, EvalInput, EvalOutput, BIND_GROUP, NO_PROBE, PAD_CLEARANCE, SHARED_CODES,
+    Access, EvalInput, EvalOutput, Member, BIND_GROUP, NO_PROBE, PAD_CLEARANCE, SHARED_CODES,
 };
 use prsm::gpu::shader::channel_const;
 use prsm::gpu::{shader_source, GpuDispatch, GpuInstance, GpuTracker, BINDINGS, SHADER_FILES};
@@ -198,7 +198,11 @@ fn state_layout_and_maxima_match_rust() {
             ("I_QF", Slot::QFriction),
             ("I_QT", Slot::QTorque),
         ] {
-            assert_eq!(const_u32(&m, name) as usize, kl.index(slot), "{name} for R={r}");
+            assert_eq!(
+                const_u32(&m, name) as usize,
+                kl.index(slot),
+                "{name} for R={r}"
+            );
         }
         assert_eq!(const_u32(&m, "MAX_ROLLERS"), MAX_ROLLERS);
         assert_eq!(const_u32(&m, "MAX_THREADS"), MAX_THREADS);

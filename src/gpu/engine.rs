@@ -155,9 +155,9 @@ impl Engine for GpuEngine {
                     .map(|&i| preps[i].take().expect("prepared once"))
                     .collect();
                 let mut refs: Vec<&mut Prepared> = taken.iter_mut().collect();
-                let mut chunk = self
-                    .chunk(refs.len())
-                    .min(budget_chunk(self.loop_budget(), &refs, r));
+                let mut chunk =
+                    self.chunk(refs.len())
+                        .min(budget_chunk(self.loop_budget(), &refs, r));
                 let res = loop {
                     let res = self.run_sub(&pipe, &mut refs, r, t, chunk)?;
                     if chunk == 1 || !res.iter().any(|x| x.tracker.status == status::LOOP_LIMIT) {

@@ -40,7 +40,14 @@ impl GpuEngine {
         let count = items.len();
         let mut input = vec![0f32; (ns + EvalInput::ALL.len()) * count];
         for (n, ((_, y, d), p)) in items.iter().zip(&preps).enumerate() {
-            place_state(kl, p.layout(), y.iter().map(|&v| v as f32), count, n, &mut input);
+            place_state(
+                kl,
+                p.layout(),
+                y.iter().map(|&v| v as f32),
+                count,
+                n,
+                &mut input,
+            );
             for e in EvalInput::ALL {
                 let v = match e {
                     EvalInput::OmegaIn => d.omega_in,

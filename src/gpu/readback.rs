@@ -31,7 +31,12 @@ fn run_status(code: u32) -> Status {
 }
 
 /// Metrics of one instance from the kernel's result (`kernel`: the kernel's state layout).
-pub(super) fn outcome(inst: &Instance, p: &Prepared, kernel: Layout, res: &KernelResult) -> Outcome {
+pub(super) fn outcome(
+    inst: &Instance,
+    p: &Prepared,
+    kernel: Layout,
+    res: &KernelResult,
+) -> Outcome {
     let grid = &p.grid;
     let tr = &res.tracker;
     let probes = &res.probes;
@@ -45,7 +50,8 @@ pub(super) fn outcome(inst: &Instance, p: &Prepared, kernel: Layout, res: &Kerne
         tr.next_probe as usize
     };
     // Slot of channel c within a sample: the number of lower mask bits set.
-    let slot_of = |c: Channel| (p.gpu.probe_mask & (channel_bit(c).wrapping_sub(1))).count_ones() as usize;
+    let slot_of =
+        |c: Channel| (p.gpu.probe_mask & (channel_bit(c).wrapping_sub(1))).count_ones() as usize;
     let nch = p.gpu.probe_channels as usize;
     let times: Vec<f64> = (0..written as u32)
         .map(|s| grid.time(sched.step_of(s)))
@@ -84,7 +90,9 @@ pub(super) fn outcome(inst: &Instance, p: &Prepared, kernel: Layout, res: &Kerne
         friction_series,
     );
     let l = p.layout();
-    let y: Vec<f32> = (0..l.len()).map(|k| res.state[kernel.remap(l, k)]).collect();
+    let y: Vec<f32> = (0..l.len())
+        .map(|k| res.state[kernel.remap(l, k)])
+        .collect();
     finish_rk4(
         inst,
         grid,

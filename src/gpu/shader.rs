@@ -208,7 +208,9 @@ pub fn header(shape: ShaderShape) -> String {
     u(&mut s, "MAX_ROLLERS", MAX_ROLLERS as usize);
     u(&mut s, "MAX_THREADS", MAX_THREADS as usize);
 
-    s.push_str("\n// State layout (src/model/layout.rs, R rollers): NP physical entries, NS in all.\n");
+    s.push_str(
+        "\n// State layout (src/model/layout.rs, R rollers): NP physical entries, NS in all.\n",
+    );
     u(&mut s, "NP", l.physical());
     u(&mut s, "NS", l.len());
     for (name, slot) in [
@@ -246,7 +248,9 @@ pub fn header(shape: ShaderShape) -> String {
     for (name, v) in SHARED_CODES {
         u(&mut s, name, v as usize);
     }
-    s.push_str("// Probe channel bits of `probe_mask`, in the order of `Channel::ALL` (src/observe.rs).\n");
+    s.push_str(
+        "// Probe channel bits of `probe_mask`, in the order of `Channel::ALL` (src/observe.rs).\n",
+    );
     for (bit, c) in Channel::ALL.into_iter().enumerate() {
         u(&mut s, &channel_const(c), bit);
     }
@@ -262,7 +266,8 @@ pub fn header(shape: ShaderShape) -> String {
     u(&mut s, "EVAL_OUT", EvalOutput::ALL.len());
 
     s.push_str("\n// Clearance of padding threads and rollers, m (src/gpu/layout.rs).\n");
-    writeln!(s, "const PAD_CLEARANCE: f32 = {};", wgsl_f32(PAD_CLEARANCE)).expect("write to String");
+    writeln!(s, "const PAD_CLEARANCE: f32 = {};", wgsl_f32(PAD_CLEARANCE))
+        .expect("write to String");
     s.push_str("// Floor of A in the energy residual, J (src/simulate.rs, in f32).\n");
     writeln!(
         s,

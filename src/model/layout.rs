@@ -221,7 +221,8 @@ impl Layout {
 
     /// Human-readable name of state `k`, for tolerance tables and debugging.
     pub fn name(&self, k: usize) -> String {
-        self.slot(k).map_or_else(|| format!("?{k}"), |s| s.to_string())
+        self.slot(k)
+            .map_or_else(|| format!("?{k}"), |s| s.to_string())
     }
 }
 
