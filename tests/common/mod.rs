@@ -4,6 +4,7 @@
 #![allow(dead_code)]
 
 pub mod svg;
+pub mod sweep;
 
 use prsm::model::Derived;
 
