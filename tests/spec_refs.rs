@@ -29,6 +29,8 @@ const SCANNED: &[&str] = &[
     "benches",
     "sweeps",
     "README.md",
+    // What `prsm reproduce all --out results` wrote: its text cites the spec too.
+    "results",
 ];
 /// Sections the specification must have: the numbering every reference was written against.
 const REQUIRED_SECTIONS: std::ops::RangeInclusive<u32> = 1..=12;
