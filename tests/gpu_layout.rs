@@ -8,9 +8,9 @@
 use prsm::gpu::layout::{
     Access, EvalInput, EvalOutput, Member, BIND_GROUP, NO_PROBE, PAD_CLEARANCE, SHARED_CODES,
 };
-use prsm::gpu::shader::channel_const;
+use prsm::gpu::shader::{channel_const, SCALAR_SLOTS};
 use prsm::gpu::{shader_source, GpuDispatch, GpuInstance, GpuTracker, BINDINGS, SHADER_FILES};
-use prsm::model::{Layout, Slot, MAX_ROLLERS, MAX_THREADS};
+use prsm::model::{Layout, MAX_ROLLERS, MAX_THREADS};
 use prsm::observe::Channel;
 use prsm::simulate::ENERGY_FLOOR;
 
@@ -153,7 +153,8 @@ fn shared_structs_match_rust() {
     );
 }
 
-fn const_u32(m: &naga::Module, name: &str) -> u32 {
+/// The value of WGSL constant `name` after naga's constant evaluation.
+fn literal(m: &naga::Module, name: &str) -> naga::Literal {
     let c = m
         .constants
         .iter()
@@ -161,21 +162,22 @@ fn const_u32(m: &naga::Module, name: &str) -> u32 {
         .unwrap_or_else(|| panic!("const {name}"))
         .1;
     match m.global_expressions[c.init] {
-        naga::Expression::Literal(naga::Literal::U32(v)) => v,
-        ref e => panic!("const {name} is not a u32 literal after evaluation: {e:?}"),
+        naga::Expression::Literal(l) => l,
+        ref e => panic!("const {name} is not a literal after evaluation: {e:?}"),
+    }
+}
+
+fn const_u32(m: &naga::Module, name: &str) -> u32 {
+    match literal(m, name) {
+        naga::Literal::U32(v) => v,
+        l => panic!("const {name} is not a u32: {l:?}"),
     }
 }
 
 fn const_f32(m: &naga::Module, name: &str) -> f32 {
-    let c = m
-        .constants
-        .iter()
-        .find(|(_, c)| c.name.as_deref() == Some(name))
-        .unwrap_or_else(|| panic!("const {name}"))
-        .1;
-    match m.global_expressions[c.init] {
-        naga::Expression::Literal(naga::Literal::F32(v)) => v,
-        ref e => panic!("const {name} is not an f32 literal after evaluation: {e:?}"),
+    match literal(m, name) {
+        naga::Literal::F32(v) => v,
+        l => panic!("const {name} is not an f32: {l:?}"),
     }
 }
 
@@ -186,18 +188,7 @@ fn state_layout_and_maxima_match_rust() {
         let kl = Layout::new(r as usize);
         assert_eq!(const_u32(&m, "NS") as usize, kl.len(), "NS for R={r}");
         assert_eq!(const_u32(&m, "NP") as usize, kl.physical(), "NP for R={r}");
-        for (name, slot) in [
-            ("I_PHI", Slot::Phi),
-            ("I_OMEGA", Slot::Omega),
-            ("I_XS", Slot::Xs),
-            ("I_VS", Slot::Vs),
-            ("I_VN", Slot::VN),
-            ("I_W", Slot::Work),
-            ("I_A", Slot::AbsWork),
-            ("I_QV", Slot::QVelocity),
-            ("I_QF", Slot::QFriction),
-            ("I_QT", Slot::QTorque),
-        ] {
+        for (name, slot) in SCALAR_SLOTS {
             assert_eq!(
                 const_u32(&m, name) as usize,
                 kl.index(slot),

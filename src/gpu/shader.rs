@@ -15,6 +15,21 @@ use crate::observe::Channel;
 use crate::simulate::ENERGY_FLOOR;
 use std::fmt::Write;
 
+/// The header's names of the state's single entries (`const I_PHI: u32 = 0u;` …); the per-roller
+/// blocks get index functions instead (`i_zsr(i)` …).
+pub const SCALAR_SLOTS: [(&str, Slot); 10] = [
+    ("I_PHI", Slot::Phi),
+    ("I_OMEGA", Slot::Omega),
+    ("I_XS", Slot::Xs),
+    ("I_VS", Slot::Vs),
+    ("I_VN", Slot::VN),
+    ("I_W", Slot::Work),
+    ("I_A", Slot::AbsWork),
+    ("I_QV", Slot::QVelocity),
+    ("I_QF", Slot::QFriction),
+    ("I_QT", Slot::QTorque),
+];
+
 /// The WGSL files, concatenated in this order after the generated header (vello-style).
 pub const SHADER_FILES: [(&str, &str); 2] = [
     (
@@ -213,18 +228,7 @@ pub fn header(shape: ShaderShape) -> String {
     );
     u(&mut s, "NP", l.physical());
     u(&mut s, "NS", l.len());
-    for (name, slot) in [
-        ("I_PHI", Slot::Phi),
-        ("I_OMEGA", Slot::Omega),
-        ("I_XS", Slot::Xs),
-        ("I_VS", Slot::Vs),
-        ("I_VN", Slot::VN),
-        ("I_W", Slot::Work),
-        ("I_A", Slot::AbsWork),
-        ("I_QV", Slot::QVelocity),
-        ("I_QF", Slot::QFriction),
-        ("I_QT", Slot::QTorque),
-    ] {
+    for (name, slot) in SCALAR_SLOTS {
         u(&mut s, name, l.index(slot));
     }
     for (name, slot) in [
