@@ -9,7 +9,7 @@ use super::context::{Entry, GpuContext, GpuError};
 use super::layout::status;
 use super::pack::{prepare, Prepared};
 use super::readback::outcome;
-use crate::batch::{failure, Engine, Progress};
+use crate::batch::{failure, BatchHint, Engine, Progress};
 use crate::error::Result;
 use crate::model::Layout;
 use crate::simulate::{Instance, Outcome};
@@ -105,6 +105,14 @@ impl Engine for GpuEngine {
     }
     fn describe(&self) -> String {
         format!("GPU RK4 (f32) on {}", self.ctx.describe())
+    }
+    /// RK4 on the instance's grid: a `diverged` instance may be cured at dt/2.
+    fn fixed_step(&self) -> bool {
+        true
+    }
+    /// One device runs the whole batch: large batches keep its lanes busy.
+    fn batch_hint(&self) -> BatchHint {
+        BatchHint::DEVICE
     }
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
         let mut outs: Vec<Option<Outcome>> = vec![None; batch.len()];
