@@ -26,7 +26,8 @@ pub enum ScenarioKind {
 /// A parsed spec file.
 #[derive(Debug, Clone, Serialize)]
 pub struct Spec {
-    /// Study name (default: the file stem).
+    /// Study name (default: the file stem); a plain name ([`check_plain_name`]), as `prsm run`
+    /// writes to `runs/<name>`.
     pub name: String,
     /// Scenario to run.
     pub scenario: ScenarioKind,
@@ -120,6 +121,33 @@ fn table<'a>(key: &str, v: &'a Value) -> Result<&'a Table> {
     })
 }
 
+/// The rule a name that becomes a path component must follow (see [`check_plain_name`]).
+pub const PLAIN_NAME_RULE: &str =
+    "must be a plain name: ASCII letters, digits, `-`, `_` and `.` only (no path separators), \
+     not empty, not `.` or `..`";
+
+/// Checks that `value` (the setting `param`) is a plain name, safe to join under a directory
+/// prsm chooses (`runs/<name>`): a name with a separator or `..` would let a shared spec
+/// write outside that directory. `hint` is appended to the rule (how to fix it where the
+/// value came from somewhere else than the key itself).
+pub fn check_plain_name(param: &str, value: &str, hint: &str) -> Result<()> {
+    let plain = !value.is_empty()
+        && value != "."
+        && value != ".."
+        && value
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if plain {
+        Ok(())
+    } else {
+        Err(PrsmError::invalid(
+            param,
+            format!("{PLAIN_NAME_RULE}{hint}"),
+            format!("{value:?}"),
+        ))
+    }
+}
+
 fn check_keys(section: &str, t: &Table, valid: &[&str]) -> Result<()> {
     for k in t.keys() {
         if !valid.contains(&k.as_str()) {
@@ -201,6 +229,13 @@ impl Spec {
         spec.base_dir = base_dir.to_path_buf();
         if let Some(v) = root.get("name") {
             spec.name = string("spec", "name", v)?.to_string();
+            check_plain_name("name", &spec.name, "")?;
+        } else {
+            check_plain_name(
+                "name",
+                &spec.name,
+                " (the default name is the spec's file name without .toml; set `name = \"…\"` in the spec)",
+            )?;
         }
         if let Some(v) = root.get("seed") {
             spec.seed = integer("spec", "seed", v, u64::MAX >> 1)?;

@@ -2,6 +2,7 @@
 
 use super::UsageError;
 use prsm::plot::{label, series_from_dir, write_svg, Figure, Legend};
+use prsm::spec::check_plain_name;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -42,10 +43,16 @@ fn pair(flag: &str, s: &str, what: &str) -> anyhow::Result<(String, String)> {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| a.dir.join(format!("{}_vs_{}.svg", a.y, a.x)));
+    let out = match &a.out {
+        Some(o) => o.clone(),
+        None => {
+            // The default file is named after the columns: they must not lead out of DIR.
+            let hint = " (it names the default file DIR/Y_vs_X.svg; give --out to name another)";
+            check_plain_name("--x", &a.x, hint)?;
+            check_plain_name("--y", &a.y, hint)?;
+            a.dir.join(format!("{}_vs_{}.svg", a.y, a.x))
+        }
+    };
     let title = a
         .title
         .clone()
