@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::sweep::{ok, prsm, setup, text, SPEC};
+use common::sweep::{ok, prsm, read, run_cpu, setup, text, SPEC};
 use std::path::Path;
 
 /// The entries of `dir`, sorted.
@@ -92,4 +92,81 @@ fn plot_refuses_default_file_names_that_leave_the_run_directory() {
         "{err}"
     );
     assert_eq!(entries(d), ["r", "spec.toml"]);
+}
+
+/// Runs the two shards of [`SPEC`] into `s0` and `s1` under `d`.
+fn two_shards(d: &Path) {
+    for k in 0..2 {
+        ok(&run_cpu(
+            d,
+            &format!("s{k}"),
+            &["--shard", &format!("{k}/2"), "--batch-size", "4"],
+        ));
+    }
+}
+
+#[test]
+fn a_corrupt_shard_fails_merge_naming_its_file_and_line_and_nothing_is_written() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    two_shards(d);
+    // Cut the last row of shard 1 in the middle and append a line of garbage.
+    let path = d.join("s1/instances.csv");
+    let good = read(&path);
+    let rows = text(&good).lines().count(); // the header and 9 rows
+    let fields = text(&good).lines().next().unwrap().split(',').count();
+    let last_start = good[..good.len() - 1]
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .unwrap()
+        + 1;
+    let cut = last_start + (good.len() - last_start) / 2;
+    let mut bad = good[..cut].to_vec();
+    bad.extend_from_slice(b"\nthis is not a row\n");
+    std::fs::write(&path, &bad).unwrap();
+    // Into a new directory, and with --force into one that holds an earlier run and a user file.
+    std::fs::create_dir(d.join("old")).unwrap();
+    std::fs::write(d.join("old/instances.csv"), "earlier").unwrap();
+    std::fs::write(d.join("old/notes.txt"), "mine").unwrap();
+    for (out, force) in [("new/merged", false), ("old", true)] {
+        let mut args = vec!["merge", "s0", "s1", "--out", out];
+        if force {
+            args.push("--force");
+        }
+        let o = prsm(d, &args);
+        let err = text(&o.stderr);
+        // Exit 1: a damaged file prsm wrote is not fixed by changing the command line.
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        let at = format!("s1/instances.csv: line {rows}: ");
+        assert!(
+            err.contains(&at) && err.contains(&format!("fields where the header has {fields}")),
+            "names the shard's file, the line and what is wrong: {err}"
+        );
+        assert_eq!(err.matches(&at).count(), 1, "said once: {err}");
+        assert!(err.contains("--resume"), "says how to repair it: {err}");
+        assert!(!err.contains(out), "does not blame the output: {err}");
+    }
+    assert!(
+        !d.join("new").exists(),
+        "a failed merge creates no directory"
+    );
+    assert_eq!(entries(&d.join("old")), ["instances.csv", "notes.txt"]);
+    assert_eq!(read(d.join("old/instances.csv")), b"earlier");
+    // A shard cut at a row boundary has fewer rows than its manifest says.
+    std::fs::write(&path, &good[..last_start]).unwrap();
+    let o = prsm(d, &["merge", "s0", "s1", "--out", "m"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("s1/instances.csv: holds 8 rows where its manifest.json says 9"),
+        "{err}"
+    );
+    assert!(!d.join("m").exists());
+    // Repaired by --resume, the shard merges.
+    std::fs::write(&path, &bad).unwrap();
+    let o = run_cpu(d, "s1", &["--shard", "1/2", "--resume"]);
+    ok(&o);
+    assert_eq!(read(&path), good, "--resume repairs the shard");
+    ok(&prsm(d, &["merge", "s0", "s1", "--out", "new/merged"]));
+    assert!(!d.join("new/merged/.prsm-merge.partial").exists());
 }

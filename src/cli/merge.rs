@@ -10,7 +10,7 @@ pub struct Args {
     /// Directory to write the merged run into.
     #[arg(long)]
     out: PathBuf,
-    /// Replace the run files in a non-empty --out.
+    /// Replace the run files in a non-empty --out (what prsm wrote there; other files stay).
     #[arg(long)]
     force: bool,
     /// No closing summary.

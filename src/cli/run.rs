@@ -36,7 +36,8 @@ pub struct Args {
     /// Continue the run in the output directory, skipping finished instances.
     #[arg(long)]
     resume: bool,
-    /// Replace the run files in a non-empty output directory.
+    /// Replace the run files in a non-empty output directory (what prsm run, stats and plot
+    /// wrote there; other files stay).
     #[arg(long)]
     force: bool,
     /// After the run, compare N instances spread over it against the reference (exit 1 if any

@@ -1,14 +1,28 @@
 //! `prsm merge`: joins shard directories into one, row for row as an unsharded run writes them.
+//!
+//! Nothing is written before every shard has been read through and found whole: its header the
+//! one its sweep writes, every row complete with the header's field count, its ids its own
+//! shard's, ascending, and as many rows as its manifest says. A damaged shard fails naming its
+//! file, the line and what is wrong. The merged files are then written into a staging directory
+//! inside `--out` ([`MERGE_STAGING`]) and moved into place at the end, so a merge that fails or
+//! is killed never leaves a merged file that passes for complete.
 
-use super::runner::OUTPUT_FILES;
+use super::rundir::{remove_run_files_but, MERGE_STAGING};
+use super::Shard;
 use crate::error::{PrsmError, Result};
+use crate::output::csv::{instance_header, probe_header};
 use crate::output::manifest::Manifest;
 use crate::output::tables;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
+use std::fmt::Display;
 use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
+
+/// How to repair a damaged shard (`--resume` keeps its complete rows and runs the rest again).
+const REPAIR: &str = "the shard is damaged: repair it with `prsm run <its spec> --out <its \
+                      directory> --resume`, then merge again";
 
 fn io(path: &Path, e: std::io::Error) -> PrsmError {
     PrsmError::io(path, e)
@@ -18,52 +32,201 @@ fn user(param: &str, rule: impl Into<String>, value: impl ToString) -> PrsmError
     PrsmError::invalid(param, rule, value)
 }
 
+/// A shard's file is damaged at `line` (1-based; the header is line 1). A data-file error, not
+/// a user error: the command line is right, a file prsm wrote is not (see
+/// [`PrsmError::DataFile`]).
+fn damaged(path: &Path, line: u64, what: impl Display) -> PrsmError {
+    PrsmError::DataFile {
+        path: path.display().to_string(),
+        message: format!("line {line}: {what}; {REPAIR}"),
+    }
+}
+
+/// The lines of a shard's CSV file, each checked to be complete UTF-8 text.
 struct Lines {
     r: BufReader<File>,
     path: PathBuf,
-    buf: String,
+    buf: Vec<u8>,
+    /// Lines read so far.
+    line: u64,
 }
 
 impl Lines {
-    fn open(path: &Path) -> Result<(Lines, String)> {
+    /// Opens `path` and reads its header line (without its line end; `None` for an empty file).
+    fn open(path: &Path) -> Result<(Lines, Option<String>)> {
         let f = File::open(path).map_err(|e| io(path, e))?;
         let mut l = Lines {
             r: BufReader::new(f),
             path: path.to_path_buf(),
-            buf: String::new(),
+            buf: Vec::new(),
+            line: 0,
         };
-        let header = l.next_line()?.map(|(_, s)| s).unwrap_or_default();
-        Ok((l, header))
+        let header = l.next_text()?;
+        Ok((l, header.map(|h| h.trim_end().to_string())))
     }
 
-    /// The next complete line and its leading integer field (0 for the header).
-    fn next_line(&mut self) -> Result<Option<(u64, String)>> {
+    /// The next line, line end included; an error for a line cut short or not UTF-8.
+    fn next_text(&mut self) -> Result<Option<String>> {
         self.buf.clear();
         let n = self
             .r
-            .read_line(&mut self.buf)
+            .read_until(b'\n', &mut self.buf)
             .map_err(|e| io(&self.path, e))?;
         if n == 0 {
             return Ok(None);
         }
-        if !self.buf.ends_with('\n') {
-            return Err(user(
-                "merge",
-                format!(
-                    "{} ends in a cut row: resume that shard first (prsm run … --resume)",
-                    self.path.display()
-                ),
-                self.path.display(),
+        self.line += 1;
+        if self.buf.last() != Some(&b'\n') {
+            return Err(damaged(
+                &self.path,
+                self.line,
+                "the last row is cut short (no line end)",
             ));
         }
-        let id = self
-            .buf
-            .split(',')
-            .next()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(0);
-        Ok(Some((id, std::mem::take(&mut self.buf))))
+        match String::from_utf8(std::mem::take(&mut self.buf)) {
+            Ok(s) => Ok(Some(s)),
+            Err(_) => Err(damaged(&self.path, self.line, "not UTF-8 text")),
+        }
     }
+
+    /// The next line and its leading integer field (the instance id).
+    fn next_line(&mut self) -> Result<Option<(u64, String)>> {
+        let Some(text) = self.next_text()? else {
+            return Ok(None);
+        };
+        let first = text.split(',').next().unwrap_or_default().trim_end();
+        match first.parse() {
+            Ok(id) => Ok(Some((id, text))),
+            Err(_) => Err(damaged(
+                &self.path,
+                self.line,
+                format!("the instance id `{first}` is not a whole number"),
+            )),
+        }
+    }
+}
+
+/// How the ids of a shard's file follow each other.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum IdOrder {
+    /// One row per instance (`instances.csv`).
+    Ascending,
+    /// Several rows per instance (`probes.csv`).
+    NonDecreasing,
+}
+
+/// Reads the shard file `path` through (O(1) memory) and checks its header against `header`,
+/// every row's field count, and that its ids are `shard`'s, below `total`, in `order`; returns
+/// the number of rows.
+fn check_shard_file(
+    path: &Path,
+    header: &str,
+    shard: Shard,
+    total: u64,
+    order: IdOrder,
+) -> Result<u64> {
+    let (mut lines, found) = Lines::open(path)?;
+    match found {
+        None => return Err(damaged(path, 1, "the file is empty (no header)")),
+        Some(h) if h != header => {
+            return Err(damaged(
+                path,
+                1,
+                format!("the header is not the one this sweep writes (`{header}`)"),
+            ))
+        }
+        Some(_) => {}
+    }
+    let fields = header.split(',').count();
+    let mut last: Option<u64> = None;
+    let mut rows = 0;
+    while let Some((id, text)) = lines.next_line()? {
+        let line = lines.line;
+        let n = text.split(',').count();
+        if n != fields {
+            return Err(damaged(
+                path,
+                line,
+                format!("{n} fields where the header has {fields}"),
+            ));
+        }
+        if !shard.contains(id) || id >= total {
+            return Err(damaged(
+                path,
+                line,
+                format!(
+                    "instance {id} is not one of shard {}'s (ids ≡ {} mod {}, below {total})",
+                    shard.label(),
+                    shard.index,
+                    shard.count
+                ),
+            ));
+        }
+        if let Some(prev) = last {
+            let out_of_order = match order {
+                IdOrder::Ascending => id <= prev,
+                IdOrder::NonDecreasing => id < prev,
+            };
+            if out_of_order {
+                return Err(damaged(
+                    path,
+                    line,
+                    format!("instance {id} comes after instance {prev} (ids must ascend)"),
+                ));
+            }
+        }
+        last = Some(id);
+        rows += 1;
+    }
+    Ok(rows)
+}
+
+/// Checks every shard's files before anything is written (see the module docs); returns
+/// whether the shards have `probes.csv`.
+fn check_shards(dirs: &[PathBuf], manifests: &[Manifest]) -> Result<bool> {
+    let first = &manifests[0];
+    let axes = first.axis_names();
+    let axes: Vec<&str> = axes.iter().map(String::as_str).collect();
+    let metrics: Vec<&str> = first.metrics.iter().map(String::as_str).collect();
+    let header = instance_header(&axes, &metrics).join(",");
+    for (d, m) in dirs.iter().zip(manifests) {
+        let path = d.join("instances.csv");
+        let shard = Shard::from(m.shard);
+        let rows = check_shard_file(&path, &header, shard, m.instances, IdOrder::Ascending)?;
+        if rows != m.completed {
+            return Err(PrsmError::DataFile {
+                path: path.display().to_string(),
+                message: format!(
+                    "holds {rows} rows where its manifest.json says {} instances are complete; \
+                     {REPAIR}",
+                    m.completed
+                ),
+            });
+        }
+    }
+    let with_probes: Vec<&PathBuf> = dirs
+        .iter()
+        .filter(|d| d.join("probes.csv").exists())
+        .collect();
+    let Some(example) = with_probes.first() else {
+        return Ok(false);
+    };
+    let header = probe_header().join(",");
+    for (d, m) in dirs.iter().zip(manifests) {
+        let path = d.join("probes.csv");
+        if !path.exists() {
+            return Err(PrsmError::DataFile {
+                path: path.display().to_string(),
+                message: format!(
+                    "is missing while {} has one: the shard is damaged; run it again with --force",
+                    example.join("probes.csv").display()
+                ),
+            });
+        }
+        let shard = Shard::from(m.shard);
+        check_shard_file(&path, &header, shard, m.instances, IdOrder::NonDecreasing)?;
+    }
+    Ok(true)
 }
 
 /// K-way merge of CSV files sorted by their first (integer) column; identical headers required.
@@ -72,6 +235,7 @@ fn merge_sorted(inputs: &[PathBuf], out: &Path) -> Result<u64> {
     let mut header: Option<String> = None;
     for p in inputs {
         let (l, h) = Lines::open(p)?;
+        let h = h.unwrap_or_default() + "\n";
         match &header {
             None => header = Some(h),
             Some(h0) if *h0 != h => {
@@ -237,23 +401,68 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
             out.display(),
         ));
     }
+    let with_probes = check_shards(dirs, &manifests)?;
+    let created = first_missing_ancestor(out);
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
-    for f in OUTPUT_FILES {
-        let p = out.join(f);
-        if p.exists() {
-            std::fs::remove_file(&p).map_err(|e| io(&p, e))?;
-        }
+    let staging = out.join(MERGE_STAGING);
+    if staging.exists() {
+        // Left by a merge that was killed: nothing in it was ever moved into place.
+        std::fs::remove_dir_all(&staging).map_err(|e| io(&staging, e))?;
     }
+    std::fs::create_dir(&staging).map_err(|e| io(&staging, e))?;
+    let merged = write_merged(dirs, &manifests, with_probes, &staging);
+    let m = match merged {
+        Ok(m) => m,
+        Err(e) => {
+            // Best effort: the error at hand is the one to report.
+            let _ = std::fs::remove_dir_all(&staging);
+            if let Some(top) = created {
+                let _ = std::fs::remove_dir_all(top);
+            }
+            return Err(e);
+        }
+    };
+    if force {
+        remove_run_files_but(out, MERGE_STAGING)?;
+    }
+    // The manifest last: a merge killed while moving leaves no manifest claiming completeness.
+    let mut names = Vec::new();
+    for entry in std::fs::read_dir(&staging).map_err(|e| io(&staging, e))? {
+        let entry = entry.map_err(|e| io(&staging, e))?;
+        names.push(entry.file_name().to_string_lossy().into_owned());
+    }
+    names.sort_by_key(|n| (n == "manifest.json", n.clone()));
+    for name in &names {
+        let to = out.join(name);
+        std::fs::rename(staging.join(name), &to).map_err(|e| io(&to, e))?;
+    }
+    std::fs::remove_dir(&staging).map_err(|e| io(&staging, e))?;
+    Ok(m)
+}
+
+/// The outermost directory of `path` that does not exist yet (what `create_dir_all` creates,
+/// and a failed merge removes again); `None` when `path` exists.
+fn first_missing_ancestor(path: &Path) -> Option<PathBuf> {
+    path.ancestors()
+        .take_while(|a| !a.as_os_str().is_empty() && !a.exists())
+        .last()
+        .map(Path::to_path_buf)
+}
+
+/// Writes the merged run of the checked shards `dirs` into the empty directory `out`.
+fn write_merged(
+    dirs: &[PathBuf],
+    manifests: &[Manifest],
+    with_probes: bool,
+    out: &Path,
+) -> Result<Manifest> {
+    let first = &manifests[0];
     let inst: Vec<PathBuf> = dirs.iter().map(|d| d.join("instances.csv")).collect();
     let rows = merge_sorted(&inst, &out.join("instances.csv"))?;
     let mut m = first.clone();
     m.outputs = vec!["instances.csv".into(), "manifest.json".into()];
-    let probes: Vec<PathBuf> = dirs
-        .iter()
-        .map(|d| d.join("probes.csv"))
-        .filter(|p| p.exists())
-        .collect();
-    if !probes.is_empty() {
+    if with_probes {
+        let probes: Vec<PathBuf> = dirs.iter().map(|d| d.join("probes.csv")).collect();
         merge_sorted(&probes, &out.join("probes.csv"))?;
         m.outputs.push("probes.csv".into());
     }
@@ -271,7 +480,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
     m.peak_rss_kib = None;
     m.peak_rss_simulation_kib = None;
     let mut backends: Vec<String> = Vec::new();
-    for s in &manifests {
+    for s in manifests {
         for (k, v) in &s.status_counts {
             *m.status_counts.entry(k.clone()).or_default() += v;
         }

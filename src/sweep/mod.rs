@@ -3,7 +3,8 @@
 //!
 //! Layers, each using only those below it: [`batch`] (one batch of ids through an engine, with
 //! the dt/2 re-run) under [`validate`] under [`runner`] (which [`prepare`] and [`budget`]
-//! set up, and [`record`] fills the manifest for); [`merge`] joins finished runs. The sweep
+//! set up, and [`record`] fills the manifest for); [`merge`] joins finished runs; [`rundir`]
+//! knows which files of a run directory are prsm's. The sweep
 //! writes through [`crate::output`], which knows nothing of sweeps.
 //!
 //! # The `[sweep]` section
@@ -38,6 +39,7 @@ pub mod expand;
 pub mod merge;
 pub mod prepare;
 pub mod record;
+pub mod rundir;
 pub mod runner;
 pub mod sampling;
 pub mod shard;
@@ -50,6 +52,7 @@ pub use expand::{Location, Mode, Plan, PlanCheck};
 pub use merge::merge;
 pub use prepare::{prepare, Prepared, RunOptions};
 pub use record::manifest_for;
-pub use runner::{execute, RunReport, OUTPUT_FILES};
+pub use rundir::{is_run_file, remove_run_files, OUTPUT_FILES};
+pub use runner::{execute, RunReport};
 pub use shard::Shard;
 pub use validate::{spread_ids, validate, ValidationReport, DEFAULT_TOLERANCE};

@@ -20,16 +20,6 @@ use crate::progress::ProgressSink;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// Every file a run directory may hold (`--force` removes these, and only these).
-pub const OUTPUT_FILES: &[&str] = &[
-    "instances.csv",
-    "summary.csv",
-    "turning_points.csv",
-    "error_ratio.csv",
-    "probes.csv",
-    "manifest.json",
-];
-
 /// How a run ended.
 #[derive(Debug, Clone)]
 pub struct RunReport {
@@ -69,12 +59,7 @@ pub fn execute(
     let out = &opts.out;
     std::fs::create_dir_all(out).map_err(|e| PrsmError::io(out, e))?;
     if opts.force {
-        for f in OUTPUT_FILES {
-            let path = out.join(f);
-            if path.exists() {
-                std::fs::remove_file(&path).map_err(|e| PrsmError::io(&path, e))?;
-            }
-        }
+        super::rundir::remove_run_files(out)?;
     }
     let metrics = metric_names(plan.base.scenario);
     let axis_names = plan.axis_names();
