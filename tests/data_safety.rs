@@ -170,3 +170,54 @@ fn a_corrupt_shard_fails_merge_naming_its_file_and_line_and_nothing_is_written()
     ok(&prsm(d, &["merge", "s0", "s1", "--out", "new/merged"]));
     assert!(!d.join("new/merged/.prsm-merge.partial").exists());
 }
+
+#[test]
+fn force_removes_every_file_prsm_wrote_and_nothing_else() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "r", &[]));
+    let fresh = entries(&d.join("r"));
+    ok(&prsm(
+        d,
+        &["plot", "r", "--x", "frequency", "--y", "dyn_stiffness"],
+    ));
+    ok(&prsm(
+        d,
+        &["plot", "r", "--x", "t", "--y", "nut_displacement"],
+    ));
+    ok(&prsm(d, &["stats", "r", "--by", "frequency"]));
+    ok(&prsm(d, &["stats", "r", "--by", ""]));
+    let mine = [
+        "notes.txt",
+        "my_plot.svg",
+        "summary_by_me.csv",
+        "cats_vs_dogs.svg",
+    ];
+    for f in mine {
+        std::fs::write(d.join("r").join(f), "mine").unwrap();
+    }
+    let stale = [
+        "dyn_stiffness_vs_frequency.svg",
+        "nut_displacement_vs_t.svg",
+        "summary_by_frequency.csv",
+        "summary_by_all.csv",
+    ];
+    for f in stale {
+        assert!(d.join("r").join(f).exists(), "{f} was written");
+    }
+    let mut expected: Vec<String> = fresh
+        .iter()
+        .cloned()
+        .chain(mine.map(String::from))
+        .collect();
+    expected.sort();
+    ok(&run_cpu(d, "r", &["--force"]));
+    assert_eq!(entries(&d.join("r")), expected, "run --force");
+    // The same for merge --force.
+    two_shards(d);
+    for f in stale {
+        std::fs::write(d.join("r").join(f), "stale").unwrap();
+    }
+    ok(&prsm(d, &["merge", "s0", "s1", "--out", "r", "--force"]));
+    assert_eq!(entries(&d.join("r")), expected, "merge --force");
+}
