@@ -16,6 +16,11 @@ pub trait ProgressSink: Sync {
     fn message(&self, text: &str) {
         let _ = text;
     }
+    /// The first `done` units are safely stored (a sweep calls it when a batch's rows are
+    /// flushed and synced): what a process killed now keeps.
+    fn committed(&self, done: u64) {
+        let _ = done;
+    }
     /// The work ended (finished or interrupted); a bar clears itself.
     fn finish(&self) {}
 }

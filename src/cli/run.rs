@@ -7,7 +7,7 @@ use prsm::progress::ProgressSink;
 use prsm::spec::Spec;
 use prsm::sweep::{execute, prepare, Plan, RunOptions, Shard, DEFAULT_TOLERANCE};
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 
 /// Exit code of a run stopped early (Ctrl-C or the batch limit): 128 + SIGINT.
@@ -96,6 +96,30 @@ pub fn shard_of(shard: Option<&str>, count: Option<u64>) -> anyhow::Result<Shard
     })
 }
 
+/// The progress bar, and the count of instances on disk for the Ctrl-C handler's message.
+struct Committed<'a> {
+    bar: &'a Bar,
+    done: &'a AtomicU64,
+}
+
+impl ProgressSink for Committed<'_> {
+    fn start(&self, total: u64, done: u64) {
+        self.bar.start(total, done);
+    }
+    fn advance(&self, n: u64) {
+        self.bar.advance(n);
+    }
+    fn message(&self, text: &str) {
+        self.bar.message(text);
+    }
+    fn committed(&self, done: u64) {
+        self.done.store(done, Ordering::SeqCst);
+    }
+    fn finish(&self) {
+        self.bar.finish();
+    }
+}
+
 pub fn run(a: Args) -> anyhow::Result<i32> {
     set_threads(a.threads)?;
     super::check_tolerance(a.tolerance)?;
@@ -127,12 +151,33 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     opts.tolerance = a.tolerance;
     let prepared = prepare(plan, opts, engine.as_ref())?;
 
+    let mut resume_cmd = format!(
+        "prsm run {} --out {} --resume --backend {}",
+        a.spec.display(),
+        out.display(),
+        engine.name()
+    );
+    if prepared.opts.shard.count > 1 {
+        resume_cmd.push_str(&format!(" --shard {}", prepared.opts.shard.label()));
+    }
+    if let Some(b) = a.batch_size {
+        resume_cmd.push_str(&format!(" --batch-size {b}"));
+    }
     let stop = Arc::new(AtomicBool::new(false));
+    let committed = Arc::new(AtomicU64::new(0));
     {
         let stop = stop.clone();
-        // A second Ctrl-C ends the process at once (the finished batches are on disk already).
+        let committed = committed.clone();
+        let total = prepared.opts.shard.len(prepared.plan.total);
+        let (out, cmd) = (out.display().to_string(), resume_cmd.clone());
+        // A second Ctrl-C ends the process at once: the finished batches are on disk already
+        // (flushed and synced), and --resume drops whatever of the batch in flight got written.
         let _ = ctrlc::set_handler(move || {
             if stop.swap(true, Ordering::SeqCst) {
+                eprintln!(
+                    "\nquit: kept the {} of {total} instances of finished batches in {out}; resume with: {cmd}",
+                    committed.load(Ordering::SeqCst)
+                );
                 std::process::exit(EXIT_INTERRUPTED);
             }
             eprintln!("\nstopping after the batch in flight (Ctrl-C again to quit now)…");
@@ -154,29 +199,21 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             engine.describe()
         );
     }
-    let report = execute(prepared, engine.as_ref(), &stop, &pb)?;
+    let sink = Committed {
+        bar: &pb,
+        done: &committed,
+    };
+    let report = execute(prepared, engine.as_ref(), &stop, &sink)?;
     pb.finish();
     let m = &report.manifest;
     if report.interrupted {
-        let mut cmd = format!(
-            "prsm run {} --out {} --resume --backend {}",
-            a.spec.display(),
-            out.display(),
-            m.backend
-        );
-        if m.shard.count > 1 {
-            cmd.push_str(&format!(" --shard {}", Shard::from(m.shard).label()));
-        }
-        if let Some(b) = a.batch_size {
-            cmd.push_str(&format!(" --batch-size {b}"));
-        }
         eprintln!(
             "interrupted after {} of {} instances (all written to {}); resume with:",
             m.completed,
             m.shard_instances,
             out.display()
         );
-        eprintln!("  {cmd}");
+        eprintln!("  {resume_cmd}");
         return Ok(EXIT_INTERRUPTED);
     }
     if !a.quiet {

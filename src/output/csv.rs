@@ -74,7 +74,8 @@ pub struct Appender {
 }
 
 impl Appender {
-    /// Opens `path` for appending; writes `header` when the file is new or empty.
+    /// Opens `path` for appending; writes `header` when the file is new or empty, and commits
+    /// it at once, so the file on disk is never left empty by a kill before the first rows.
     pub fn open(path: &Path, header: &[String]) -> Result<Self> {
         let f = OpenOptions::new()
             .create(true)
@@ -82,14 +83,16 @@ impl Appender {
             .open(path)
             .map_err(io_err(path))?;
         let empty = f.metadata().map_err(io_err(path))?.len() == 0;
-        let mut w = csv::WriterBuilder::new().has_headers(false).from_writer(f);
-        if empty {
-            w.write_record(header).map_err(csv_err(path))?;
-        }
-        Ok(Appender {
+        let w = csv::WriterBuilder::new().has_headers(false).from_writer(f);
+        let mut a = Appender {
             w,
             path: path.to_path_buf(),
-        })
+        };
+        if empty {
+            a.row(header)?;
+            a.commit()?;
+        }
+        Ok(a)
     }
 
     /// Writes one row.

@@ -2,8 +2,9 @@
 //!
 //! Instances are built from their ids one batch at a time (never the whole sweep), run, re-run
 //! at dt/2 when the step check flags them (docs/model.md §11), and appended to `instances.csv` (and
-//! `probes.csv`), which is flushed and synced after every batch: a run killed at any point loses
-//! at most the batch in flight, and `--resume` continues after the last complete row. The stop
+//! `probes.csv`), which is flushed and synced after every batch (the header as soon as the file
+//! is created, the probes of a batch before its rows): a run killed at any point loses at most
+//! the batch in flight, and `--resume` continues after the last complete row. The stop
 //! flag (Ctrl-C) is looked at between batches only, so a stopped run always ends on a boundary.
 
 use super::batch::run_ids;
@@ -110,6 +111,7 @@ pub fn execute(
         None
     };
     progress.start(n_shard, done);
+    progress.committed(done);
     progress.message("– instance-steps/s");
     let sim_start = Instant::now();
     let mut steps_run: u64 = 0;
@@ -124,6 +126,14 @@ pub fn execute(
         let ids: Vec<u64> = (done..end).map(|j| shard.id(j)).collect();
         let inc = |n: u64| progress.advance(n);
         let fin = run_ids(&plan, engine, &ids, &inc)?;
+        // The batch's probes are on disk before any of its rows: a row that survives a kill
+        // (the writer may flush part of a batch early) always has all its probe rows.
+        if let Some(w) = probes.as_mut() {
+            for f in &fin {
+                write_probes(w, f.id, &f.outcome.probes)?;
+            }
+            w.commit()?;
+        }
         for f in &fin {
             let loc = plan.locate(f.id);
             rows.row(instance_row(
@@ -134,9 +144,6 @@ pub fn execute(
                 f.rerun,
                 metrics,
             ))?;
-            if let Some(w) = probes.as_mut() {
-                write_probes(w, f.id, &f.outcome.probes)?;
-            }
             steps_run += f.outcome.metrics.steps;
             *manifest
                 .status_counts
@@ -144,11 +151,9 @@ pub fn execute(
                 .or_default() += 1;
             manifest.reruns += u64::from(f.rerun);
         }
-        if let Some(w) = probes.as_mut() {
-            w.commit()?;
-        }
         rows.commit()?;
         done = end;
+        progress.committed(done);
         batches += 1;
         let rate = steps_run as f64 / sim_start.elapsed().as_secs_f64().max(1e-9);
         progress.message(&format!("{rate:.3e} instance-steps/s"));

@@ -1,0 +1,202 @@
+//! A run stopped the hard way (SIGKILL, or a second Ctrl-C that quits at once) leaves files that
+//! `--resume` continues from, and the resumed files are byte-identical to an uninterrupted run's.
+
+mod common;
+
+use common::sweep::{ok, read, run_cpu, setup, text, BIN};
+use prsm::output::csv::{instance_header, scan_and_truncate, Appender};
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+/// 400 harmonic instances of 120 cycles: about 2 s on one thread, 8 batches of 50, so a batch
+/// is in flight for a good tenth of a second after the first one is on disk.
+const SPEC: &str = r#"
+name = "kill"
+scenario = "harmonic"
+seed = 3
+[model]
+threads = 4
+rollers = 2
+[harmonic]
+settle_cycles = 100
+measure_cycles = 20
+[output]
+probes = ["nut_displacement"]
+probe_samples = 3
+[sweep]
+mode = "grid"
+draws = 40
+[sweep.axes]
+frequency = [1000.0, 1500.0, 2100.0, 2500.0, 3000.0]
+error_sd = [0.0, 1.1e-6]
+"#;
+
+/// Batch size of the interrupted runs (and of their resume commands).
+const BATCH: &str = "50";
+
+/// The longest any wait of these tests may take before it counts as a failure.
+const PATIENCE: Duration = Duration::from_secs(60);
+
+/// Starts `prsm run` on one thread into `out` under `d`, stderr piped.
+fn spawn_run(d: &Path, out: &str) -> Child {
+    Command::new(BIN)
+        .args([
+            "run",
+            "spec.toml",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--threads",
+            "1",
+        ])
+        .args(["--batch-size", BATCH, "--out", out])
+        .current_dir(d)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("prsm starts")
+}
+
+/// Polls (bounded by [`PATIENCE`]) until `path` holds a header and at least one data row;
+/// fails if the run ends first (the spec would be too small to interrupt).
+fn wait_for_a_row(child: &mut Child, path: &Path) {
+    let t0 = Instant::now();
+    loop {
+        let lines = std::fs::read(path).map_or(0, |b| b.iter().filter(|&&c| c == b'\n').count());
+        if lines >= 2 {
+            return;
+        }
+        if let Some(s) = child.try_wait().unwrap() {
+            panic!("the run ended ({s}) before a row was written");
+        }
+        assert!(t0.elapsed() < PATIENCE, "no row in {}", path.display());
+        std::thread::sleep(Duration::from_millis(2));
+    }
+}
+
+fn signal(child: &Child, sig: &str) {
+    let s = Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(s.success(), "kill {sig} failed");
+}
+
+/// Every CSV file of `dir`, by name.
+fn csv_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".csv"))
+        .map(|n| {
+            let b = read(dir.join(&n));
+            (n, b)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Resumes `out` and checks its CSV files against the uninterrupted run in `full`.
+fn resume_equals(d: &Path, out: &str, full: &[(String, Vec<u8>)]) {
+    ok(&run_cpu(d, out, &["--resume", "--batch-size", BATCH]));
+    let got = csv_files(&d.join(out));
+    let names = |v: &[(String, Vec<u8>)]| v.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&got), names(full), "{out}: the same CSV files");
+    for ((name, a), (_, b)) in got.iter().zip(full) {
+        assert!(a == b, "{out}/{name} differs from the uninterrupted run's");
+    }
+}
+
+#[test]
+fn a_killed_or_twice_interrupted_run_resumes_to_identical_files() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "full", &[]));
+    let full = csv_files(&d.join("full"));
+    assert!(full.iter().any(|f| f.0 == "probes.csv"));
+
+    // SIGKILL as soon as a row is on disk.
+    let mut child = spawn_run(d, "k");
+    wait_for_a_row(&mut child, &d.join("k/instances.csv"));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    resume_equals(d, "k", &full);
+
+    // Ctrl-C, and a second one once the first was seen: quits at once, saying what it kept.
+    let mut child = spawn_run(d, "i");
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = mpsc::channel();
+    let reader = std::thread::spawn(move || {
+        for line in BufReader::new(stderr).lines() {
+            if tx.send(line.unwrap()).is_err() {
+                break;
+            }
+        }
+    });
+    wait_for_a_row(&mut child, &d.join("i/instances.csv"));
+    signal(&child, "-INT");
+    let t0 = Instant::now();
+    let mut err = String::new();
+    while !err.contains("stopping after the batch in flight") {
+        let left = PATIENCE.saturating_sub(t0.elapsed());
+        err += &rx
+            .recv_timeout(left)
+            .expect("the first Ctrl-C is acknowledged");
+        err += "\n";
+    }
+    signal(&child, "-INT");
+    let status = child.wait().unwrap();
+    reader.join().unwrap();
+    err.extend(rx.try_iter().map(|l| l + "\n"));
+    assert_eq!(status.code(), Some(130), "{err}");
+    let quit = err
+        .lines()
+        .find(|l| l.starts_with("quit: "))
+        .unwrap_or_else(|| panic!("the second Ctrl-C says what it kept: {err}"));
+    assert!(
+        quit.contains(" of 400 instances of finished batches in i; resume with: prsm run spec.toml --out i --resume --backend cpu --batch-size 50"),
+        "{quit}"
+    );
+    let kept: u64 = quit["quit: kept the ".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let rows = text(&read(d.join("i/instances.csv"))).lines().count() as u64 - 1;
+    assert!(
+        kept >= 50 && rows >= kept,
+        "kept {kept}, {rows} rows on disk"
+    );
+    resume_equals(d, "i", &full);
+}
+
+/// What a kill can leave of `instances.csv` before its first rows (nothing, a torn header, the
+/// header alone) is resumed from zero, and the header is written again exactly once.
+#[test]
+fn resume_scan_accepts_an_empty_torn_or_header_only_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("instances.csv");
+    let header = instance_header(&["frequency"], &["x_amp"]);
+    let line = header.join(",") + "\n";
+    for (what, content) in [
+        ("empty", String::new()),
+        ("torn header", line[..7].to_string()),
+        ("header only", line.clone()),
+    ] {
+        std::fs::write(&path, &content).unwrap();
+        let scan = scan_and_truncate(&path, &header).unwrap();
+        assert_eq!((scan.rows, scan.last_id), (0, None), "{what}");
+        // Forgotten, not dropped: a killed process runs no destructor, so the header must be
+        // on disk when open returns.
+        std::mem::forget(Appender::open(&path, &header).unwrap());
+        assert_eq!(
+            text(&read(&path)),
+            line,
+            "{what}: the header, once, on disk"
+        );
+    }
+}
