@@ -233,3 +233,59 @@ fn reproduce_cli_lists_the_registered_cases() {
         assert!(err.contains(name), "the error lists {name}:\n{err}");
     }
 }
+
+/// Without `--out`, reproduce writes into `runs/reproduce` under the working directory (never
+/// the committed `results/`), and the README it writes says which case is a `--quick`
+/// reduction and which a full run.
+#[test]
+fn reproduce_defaults_to_runs_reproduce_and_its_readme_says_what_ran() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let run = |args: &[&str]| {
+        let o = Command::new(BIN)
+            .arg("reproduce")
+            .args(args)
+            .args(["--quiet", "--backend", "cpu"])
+            .current_dir(d)
+            .output()
+            .expect("prsm runs");
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    };
+    let entries = |p: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(p)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    let header = || {
+        let text = std::fs::read_to_string(d.join("runs/reproduce/README.md")).unwrap();
+        text.lines().take(3).collect::<Vec<_>>().join("\n")
+    };
+    run(&["fig10", "--quick"]);
+    assert_eq!(entries(d), ["runs"]);
+    assert_eq!(entries(&d.join("runs")), ["reproduce"]);
+    assert_eq!(entries(&d.join("runs/reproduce")), ["README.md", "fig10"]);
+    let h = header();
+    assert!(
+        h.contains("`prsm reproduce --quick`") && h.contains("These are the `--quick` reductions"),
+        "{h}"
+    );
+    run(&["adams"]);
+    assert_eq!(entries(d), ["runs"]);
+    assert_eq!(
+        entries(&d.join("runs/reproduce")),
+        ["README.md", "adams", "fig10"]
+    );
+    let h = header();
+    assert!(
+        h.contains("the `--quick` reductions (few draws, few axis points, short runs): trends only of `fig10`; the full presets of `adams`."),
+        "the header says which case is which: {h}"
+    );
+    assert!(!h.contains("These are the `--quick` reductions"), "{h}");
+}

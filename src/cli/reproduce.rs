@@ -26,8 +26,9 @@ pub struct Args {
     /// Case to run.
     #[arg(default_value = ALL, value_parser = case_choices())]
     case: String,
-    /// Results directory (each case in DIR/<case>/, the comparison in DIR/README.md).
-    #[arg(long, default_value = "results")]
+    /// Results directory (each case in DIR/<case>/, the comparison in DIR/README.md); outside
+    /// the committed results/ by default (`--out results` regenerates those).
+    #[arg(long, default_value = "runs/reproduce")]
     out: PathBuf,
     /// The reduced presets (few draws, few axis points, short runs): trends, in minutes.
     #[arg(long)]

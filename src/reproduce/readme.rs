@@ -32,23 +32,44 @@ pub fn readme(reports: &[CaseReport]) -> String {
     s
 }
 
+/// The cases of `reports`, as a Markdown list of code names (`` `fig9`, `fig11` ``).
+fn case_names(reports: &[&CaseReport]) -> String {
+    reports
+        .iter()
+        .map(|r| format!("`{}`", r.case.name()))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The title and what the directory holds: the full presets, the `--quick` reductions, or
+/// (cases run separately) which case is which.
 fn header(s: &mut String, reports: &[CaseReport]) {
-    let quick = reports.iter().any(|r| r.quick);
+    let (quick, full): (Vec<&CaseReport>, Vec<&CaseReport>) = reports.iter().partition(|r| r.quick);
+    let reduced = "(few draws, few axis points, short runs): trends only";
+    let (command, kind) = match (quick.is_empty(), full.is_empty()) {
+        (true, _) => ("`prsm reproduce`".to_string(), String::new()),
+        (false, true) => (
+            "`prsm reproduce --quick`".to_string(),
+            format!(" **These are the `--quick` reductions** {reduced}."),
+        ),
+        (false, false) => (
+            "`prsm reproduce`, case by case".to_string(),
+            format!(
+                " **Not one kind of run:** the `--quick` reductions {reduced} of {}; the full \
+                 presets of {}.",
+                case_names(&quick),
+                case_names(&full)
+            ),
+        ),
+    };
     let _ = writeln!(s, "# prsm against the seed paper\n");
     let _ = writeln!(
         s,
-        "Written by `prsm reproduce{}` (prsm {}). Each case directory holds the run (`spec.toml` as \
+        "Written by {command} (prsm {}). Each case directory holds the run (`spec.toml` as \
          run, `instances.csv`, `summary.csv`, … as `prsm run` writes them), its plots and \
          `report.json`; every number below is computed from those CSV files. Regenerate rather than \
-         edit.{}\n",
-        if quick { " --quick" } else { "" },
+         edit.{kind}\n",
         reports.first().map_or("?", |r| r.prsm_version.as_str()),
-        if quick {
-            " **These are the `--quick` reductions** (few draws, few axis points, short runs): \
-             trends only."
-        } else {
-            ""
-        }
     );
 }
 
