@@ -94,7 +94,8 @@ pub enum PrsmError {
         source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// A data file of a run directory is malformed or foreign: it lacks a column its own
-    /// manifest (or the file format) says it has.
+    /// manifest (or the file format) says it has, or (a shard given to `prsm merge`) a row is
+    /// cut short, has another field count than the header, or an id that is not the shard's.
     ///
     /// Not a user error (exit code 1, not 2): by the time a file's columns are looked up, the
     /// user's choices (the directory, `--by`, `--metric`, `--x`/`--y`) have been checked against
@@ -106,7 +107,7 @@ pub enum PrsmError {
     DataFile {
         /// File the problem is in.
         path: String,
-        /// What is wrong (the missing column).
+        /// What is wrong (the missing column; the line and what is wrong with it).
         message: String,
     },
 }
