@@ -1,0 +1,223 @@
+//! What prsm writes stays where it belongs and stays usable: a spec's name cannot lead out of
+//! the output folder, a corrupt shard fails `merge` before anything is written, a killed run
+//! resumes to byte-identical files, and `--force` removes exactly what prsm wrote before.
+
+mod common;
+
+use common::sweep::{ok, prsm, read, run_cpu, setup, text, SPEC};
+use std::path::Path;
+
+/// The entries of `dir`, sorted.
+fn entries(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_name_that_leaves_the_output_folder_is_refused_and_nothing_is_written() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The run's working directory is tmp/work, so `runs/../../x` would land in tmp itself.
+    let work = tmp.path().join("work");
+    std::fs::create_dir(&work).unwrap();
+    let body = SPEC.replace("name = \"det\"", "name = NAME");
+    for name in [
+        "../../escape",
+        "a/b",
+        "..",
+        ".",
+        "",
+        "/abs",
+        "a\\b",
+        "sp ace",
+    ] {
+        let quoted = format!("{name:?}");
+        std::fs::write(work.join("spec.toml"), body.replace("NAME", &quoted)).unwrap();
+        let o = prsm(&work, &["run", "spec.toml", "--backend", "cpu", "--quiet"]);
+        let err = text(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "name {quoted}: {err}");
+        assert!(
+            err.contains(&format!("name = {quoted}: must be a plain name"))
+                && err.contains("no path separators"),
+            "name {quoted}: the message states the value and the rule: {err}"
+        );
+        assert_eq!(
+            entries(&work),
+            ["spec.toml"],
+            "name {quoted}: wrote in work"
+        );
+        assert_eq!(
+            entries(tmp.path()),
+            ["work"],
+            "name {quoted}: wrote above work"
+        );
+    }
+    // A spec without `name` is named after its file: `...toml` would be `..`.
+    std::fs::write(work.join("...toml"), SPEC.replace("name = \"det\"", "")).unwrap();
+    let o = prsm(&work, &["run", "...toml", "--backend", "cpu", "--quiet"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("name = \"..\"") && err.contains("set `name ="),
+        "the message says the name came from the file name and how to set one: {err}"
+    );
+    assert_eq!(entries(&work), ["...toml", "spec.toml"]);
+    assert_eq!(entries(tmp.path()), ["work"]);
+    // A plain name with every allowed character runs into runs/<name>.
+    std::fs::write(
+        work.join("spec.toml"),
+        body.replace("NAME", "\"Fig-11_v2.b\""),
+    )
+    .unwrap();
+    ok(&prsm(
+        &work,
+        &["run", "spec.toml", "--backend", "cpu", "--quiet"],
+    ));
+    assert_eq!(entries(&work.join("runs")), ["Fig-11_v2.b"]);
+}
+
+#[test]
+fn plot_refuses_default_file_names_that_leave_the_run_directory() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    std::fs::create_dir(d.join("r")).unwrap();
+    let o = prsm(d, &["plot", "r", "--x", "frequency", "--y", "../../x"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--y = \"../../x\": must be a plain name") && err.contains("--out"),
+        "{err}"
+    );
+    assert_eq!(entries(d), ["r", "spec.toml"]);
+}
+
+/// Runs the two shards of [`SPEC`] into `s0` and `s1` under `d`.
+fn two_shards(d: &Path) {
+    for k in 0..2 {
+        ok(&run_cpu(
+            d,
+            &format!("s{k}"),
+            &["--shard", &format!("{k}/2"), "--batch-size", "4"],
+        ));
+    }
+}
+
+#[test]
+fn a_corrupt_shard_fails_merge_naming_its_file_and_line_and_nothing_is_written() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    two_shards(d);
+    // Cut the last row of shard 1 in the middle and append a line of garbage.
+    let path = d.join("s1/instances.csv");
+    let good = read(&path);
+    let rows = text(&good).lines().count(); // the header and 9 rows
+    let fields = text(&good).lines().next().unwrap().split(',').count();
+    let last_start = good[..good.len() - 1]
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .unwrap()
+        + 1;
+    let cut = last_start + (good.len() - last_start) / 2;
+    let mut bad = good[..cut].to_vec();
+    bad.extend_from_slice(b"\nthis is not a row\n");
+    std::fs::write(&path, &bad).unwrap();
+    // Into a new directory, and with --force into one that holds an earlier run and a user file.
+    std::fs::create_dir(d.join("old")).unwrap();
+    std::fs::write(d.join("old/instances.csv"), "earlier").unwrap();
+    std::fs::write(d.join("old/notes.txt"), "mine").unwrap();
+    for (out, force) in [("new/merged", false), ("old", true)] {
+        let mut args = vec!["merge", "s0", "s1", "--out", out];
+        if force {
+            args.push("--force");
+        }
+        let o = prsm(d, &args);
+        let err = text(&o.stderr);
+        // Exit 1: a damaged file prsm wrote is not fixed by changing the command line.
+        assert_eq!(o.status.code(), Some(1), "{err}");
+        let at = format!("s1/instances.csv: line {rows}: ");
+        assert!(
+            err.contains(&at) && err.contains(&format!("fields where the header has {fields}")),
+            "names the shard's file, the line and what is wrong: {err}"
+        );
+        assert_eq!(err.matches(&at).count(), 1, "said once: {err}");
+        assert!(err.contains("--resume"), "says how to repair it: {err}");
+        assert!(!err.contains(out), "does not blame the output: {err}");
+    }
+    assert!(
+        !d.join("new").exists(),
+        "a failed merge creates no directory"
+    );
+    assert_eq!(entries(&d.join("old")), ["instances.csv", "notes.txt"]);
+    assert_eq!(read(d.join("old/instances.csv")), b"earlier");
+    // A shard cut at a row boundary has fewer rows than its manifest says.
+    std::fs::write(&path, &good[..last_start]).unwrap();
+    let o = prsm(d, &["merge", "s0", "s1", "--out", "m"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("s1/instances.csv: holds 8 rows where its manifest.json says 9"),
+        "{err}"
+    );
+    assert!(!d.join("m").exists());
+    // Repaired by --resume, the shard merges.
+    std::fs::write(&path, &bad).unwrap();
+    let o = run_cpu(d, "s1", &["--shard", "1/2", "--resume"]);
+    ok(&o);
+    assert_eq!(read(&path), good, "--resume repairs the shard");
+    ok(&prsm(d, &["merge", "s0", "s1", "--out", "new/merged"]));
+    assert!(!d.join("new/merged/.prsm-merge.partial").exists());
+}
+
+#[test]
+fn force_removes_every_file_prsm_wrote_and_nothing_else() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "r", &[]));
+    let fresh = entries(&d.join("r"));
+    ok(&prsm(
+        d,
+        &["plot", "r", "--x", "frequency", "--y", "dyn_stiffness"],
+    ));
+    ok(&prsm(
+        d,
+        &["plot", "r", "--x", "t", "--y", "nut_displacement"],
+    ));
+    ok(&prsm(d, &["stats", "r", "--by", "frequency"]));
+    ok(&prsm(d, &["stats", "r", "--by", ""]));
+    let mine = [
+        "notes.txt",
+        "my_plot.svg",
+        "summary_by_me.csv",
+        "cats_vs_dogs.svg",
+    ];
+    for f in mine {
+        std::fs::write(d.join("r").join(f), "mine").unwrap();
+    }
+    let stale = [
+        "dyn_stiffness_vs_frequency.svg",
+        "nut_displacement_vs_t.svg",
+        "summary_by_frequency.csv",
+        "summary_by_all.csv",
+    ];
+    for f in stale {
+        assert!(d.join("r").join(f).exists(), "{f} was written");
+    }
+    let mut expected: Vec<String> = fresh
+        .iter()
+        .cloned()
+        .chain(mine.map(String::from))
+        .collect();
+    expected.sort();
+    ok(&run_cpu(d, "r", &["--force"]));
+    assert_eq!(entries(&d.join("r")), expected, "run --force");
+    // The same for merge --force.
+    two_shards(d);
+    for f in stale {
+        std::fs::write(d.join("r").join(f), "stale").unwrap();
+    }
+    ok(&prsm(d, &["merge", "s0", "s1", "--out", "r", "--force"]));
+    assert_eq!(entries(&d.join("r")), expected, "merge --force");
+}
