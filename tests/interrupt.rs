@@ -34,14 +34,19 @@ frequency = [1000.0, 1500.0, 2100.0, 2500.0, 3000.0]
 error_sd = [0.0, 1.1e-6]
 "#;
 
-/// Batch size of the interrupted runs (and of their resume commands).
+/// Batch size of the killed run (and of its resume command).
 const BATCH: &str = "50";
+
+/// Batch sizes of the twice-interrupted attempts. The second Ctrl-C must land while a batch is
+/// in flight; on a loaded machine the batch may end first (the run then stops after it, the
+/// way a single Ctrl-C does), so each further attempt has longer batches.
+const SECOND_SIGINT_BATCHES: [&str; 3] = ["100", "200", "200"];
 
 /// The longest any wait of these tests may take before it counts as a failure.
 const PATIENCE: Duration = Duration::from_secs(60);
 
-/// Starts `prsm run` on one thread into `out` under `d`, stderr piped.
-fn spawn_run(d: &Path, out: &str) -> Child {
+/// Starts `prsm run` on one thread into `out` under `d` with batches of `batch`, stderr piped.
+fn spawn_run(d: &Path, out: &str, batch: &str) -> Child {
     Command::new(BIN)
         .args([
             "run",
@@ -52,7 +57,7 @@ fn spawn_run(d: &Path, out: &str) -> Child {
             "--threads",
             "1",
         ])
-        .args(["--batch-size", BATCH, "--out", out])
+        .args(["--batch-size", batch, "--out", out])
         .current_dir(d)
         .stderr(Stdio::piped())
         .spawn()
@@ -99,9 +104,10 @@ fn csv_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     v
 }
 
-/// Resumes `out` and checks its CSV files against the uninterrupted run in `full`.
-fn resume_equals(d: &Path, out: &str, full: &[(String, Vec<u8>)]) {
-    ok(&run_cpu(d, out, &["--resume", "--batch-size", BATCH]));
+/// Resumes `out` (batches of `batch`) and checks its CSV files against the uninterrupted run in
+/// `full`.
+fn resume_equals(d: &Path, out: &str, batch: &str, full: &[(String, Vec<u8>)]) {
+    ok(&run_cpu(d, out, &["--resume", "--batch-size", batch]));
     let got = csv_files(&d.join(out));
     let names = |v: &[(String, Vec<u8>)]| v.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
     assert_eq!(names(&got), names(full), "{out}: the same CSV files");
@@ -119,14 +125,28 @@ fn a_killed_or_twice_interrupted_run_resumes_to_identical_files() {
     assert!(full.iter().any(|f| f.0 == "probes.csv"));
 
     // SIGKILL as soon as a row is on disk.
-    let mut child = spawn_run(d, "k");
+    let mut child = spawn_run(d, "k", BATCH);
     wait_for_a_row(&mut child, &d.join("k/instances.csv"));
     child.kill().unwrap();
     child.wait().unwrap();
-    resume_equals(d, "k", &full);
+    resume_equals(d, "k", BATCH, &full);
 
     // Ctrl-C, and a second one once the first was seen: quits at once, saying what it kept.
-    let mut child = spawn_run(d, "i");
+    let quit_seen = SECOND_SIGINT_BATCHES
+        .iter()
+        .enumerate()
+        .any(|(n, batch)| twice_interrupted(d, &format!("i{n}"), batch, &full));
+    assert!(
+        quit_seen,
+        "no attempt's second Ctrl-C arrived while a batch was in flight"
+    );
+}
+
+/// One twice-interrupted run into `out`; checks it resumes to `full`. True when the second
+/// Ctrl-C took the quit path (checked: exit 130, the kept count and the resume command), false
+/// when the batch in flight ended before it arrived and the run stopped after that batch.
+fn twice_interrupted(d: &Path, out: &str, batch: &str, full: &[(String, Vec<u8>)]) -> bool {
+    let mut child = spawn_run(d, out, batch);
     let stderr = child.stderr.take().unwrap();
     let (tx, rx) = mpsc::channel();
     let reader = std::thread::spawn(move || {
@@ -136,7 +156,8 @@ fn a_killed_or_twice_interrupted_run_resumes_to_identical_files() {
             }
         }
     });
-    wait_for_a_row(&mut child, &d.join("i/instances.csv"));
+    let csv = d.join(out).join("instances.csv");
+    wait_for_a_row(&mut child, &csv);
     signal(&child, "-INT");
     let t0 = Instant::now();
     let mut err = String::new();
@@ -147,31 +168,40 @@ fn a_killed_or_twice_interrupted_run_resumes_to_identical_files() {
             .expect("the first Ctrl-C is acknowledged");
         err += "\n";
     }
-    signal(&child, "-INT");
+    // The process may already have exited after its batch: then there is nobody to signal.
+    let _ = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status();
     let status = child.wait().unwrap();
     reader.join().unwrap();
     err.extend(rx.try_iter().map(|l| l + "\n"));
     assert_eq!(status.code(), Some(130), "{err}");
-    let quit = err
-        .lines()
-        .find(|l| l.starts_with("quit: "))
-        .unwrap_or_else(|| panic!("the second Ctrl-C says what it kept: {err}"));
-    assert!(
-        quit.contains(" of 400 instances of finished batches in i; resume with: prsm run spec.toml --out i --resume --backend cpu --batch-size 50"),
-        "{quit}"
+    let Some(quit) = err.lines().find(|l| l.starts_with("quit: ")) else {
+        assert!(
+            err.contains("interrupted after"),
+            "neither the quit line nor the interrupted summary: {err}"
+        );
+        resume_equals(d, out, batch, full);
+        return false;
+    };
+    let expected = format!(
+        " of 400 instances of finished batches in {out}; resume with: prsm run spec.toml --out {out} --resume --backend cpu --batch-size {batch}"
     );
+    assert!(quit.contains(&expected), "{quit}");
     let kept: u64 = quit["quit: kept the ".len()..]
         .split(' ')
         .next()
         .unwrap()
         .parse()
         .unwrap();
-    let rows = text(&read(d.join("i/instances.csv"))).lines().count() as u64 - 1;
+    let batch_n: u64 = batch.parse().unwrap();
+    let rows = text(&read(&csv)).lines().count() as u64 - 1;
     assert!(
-        kept >= 50 && rows >= kept,
+        kept >= batch_n && rows >= kept,
         "kept {kept}, {rows} rows on disk"
     );
-    resume_equals(d, "i", &full);
+    resume_equals(d, out, batch, full);
+    true
 }
 
 /// What a kill can leave of `instances.csv` before its first rows (nothing, a torn header, the
