@@ -234,7 +234,7 @@ fn console_blocks_run_and_match() {
 /// Long option names (`--out`, …) in a text, `--help` and `--version` left out.
 fn long_options<'a>(words: impl Iterator<Item = &'a str>) -> BTreeSet<String> {
     words
-        .filter_map(|w| w.strip_prefix("--"))
+        .filter_map(|w| w.trim_start_matches(['[', '(']).strip_prefix("--"))
         .map(|w| {
             w.chars()
                 .take_while(|c| c.is_ascii_alphanumeric() || *c == '-')
