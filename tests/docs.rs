@@ -150,7 +150,10 @@ fn every_code_block_is_run_or_marked_not_run() {
         for (i, line) in text.lines().enumerate() {
             let t = line.trim_start();
             let indented = line.len() - t.len() >= 4;
-            if indented && (t.starts_with("$ prsm") || t.starts_with("prsm ")) && !in_fence(&blocks, i + 1) {
+            if indented
+                && (t.starts_with("$ prsm") || t.starts_with("prsm "))
+                && !in_fence(&blocks, i + 1)
+            {
                 problems.push(format!(
                     "{}:{}: a command in an indented block: put it in a `console` block (run) or an `sh` block (not run)",
                     rel.display(),
@@ -214,7 +217,8 @@ fn console_blocks_run_and_match() {
     }
 
     let t = trycmd::TestCases::new();
-    t.register_bin("prsm", Path::new(PRSM)).timeout(COMMAND_TIMEOUT);
+    t.register_bin("prsm", Path::new(PRSM))
+        .timeout(COMMAND_TIMEOUT);
     for (_, copy) in &cases {
         t.case(copy);
     }
@@ -270,12 +274,16 @@ fn subcommands() -> Vec<String> {
 /// 6 (`--out <OUT>`); possible values and descriptions are indented further.
 fn help_options(cmd: &str) -> BTreeSet<String> {
     let text = help(&[cmd, "--help"]);
-    long_options(text.lines().filter_map(|l| {
-        let t = l.trim_start();
-        let indent = l.len() - t.len();
-        ((indent == 2 || indent == 6) && t.starts_with('-'))
-            .then(|| t.split_whitespace().take(2))
-    }).flatten())
+    long_options(
+        text.lines()
+            .filter_map(|l| {
+                let t = l.trim_start();
+                let indent = l.len() - t.len();
+                ((indent == 2 || indent == 6) && t.starts_with('-'))
+                    .then(|| t.split_whitespace().take(2))
+            })
+            .flatten(),
+    )
 }
 
 /// The README's command table: subcommand → the long options of its rows' first cells.
@@ -286,7 +294,11 @@ fn table_options() -> BTreeMap<String, BTreeSet<String>> {
             continue;
         };
         let cell = rest.split('`').next().unwrap_or_default();
-        let cmd = cell.split_whitespace().next().unwrap_or_default().to_owned();
+        let cmd = cell
+            .split_whitespace()
+            .next()
+            .unwrap_or_default()
+            .to_owned();
         table
             .entry(cmd)
             .or_default()
@@ -303,20 +315,28 @@ fn command_table_lists_every_option_of_help() {
     let mut problems = Vec::new();
     for cmd in &cmds {
         let Some(documented) = table.get(cmd) else {
-            problems.push(format!("`prsm {cmd}` has no row in the README's command table"));
+            problems.push(format!(
+                "`prsm {cmd}` has no row in the README's command table"
+            ));
             continue;
         };
         let shown = help_options(cmd);
         for o in shown.difference(documented) {
-            problems.push(format!("`prsm {cmd} --help` shows --{o}; the README's table does not"));
+            problems.push(format!(
+                "`prsm {cmd} --help` shows --{o}; the README's table does not"
+            ));
         }
         for o in documented.difference(&shown) {
-            problems.push(format!("the README's table gives `prsm {cmd} --{o}`; --help does not"));
+            problems.push(format!(
+                "the README's table gives `prsm {cmd} --{o}`; --help does not"
+            ));
         }
     }
     for cmd in table.keys() {
         if !cmds.contains(cmd) {
-            problems.push(format!("the README's table has `prsm {cmd}`; prsm --help does not"));
+            problems.push(format!(
+                "the README's table has `prsm {cmd}`; prsm --help does not"
+            ));
         }
     }
     assert!(problems.is_empty(), "{}", problems.join("\n"));
@@ -331,7 +351,11 @@ fn ci_runs_the_readme_test_command() {
         .filter(|b| b.lang == "sh" && b.body.starts_with("cargo test"))
         .map(|b| b.body.trim().to_owned())
         .collect();
-    assert_eq!(commands.len(), 1, "the README gives one test command: {commands:?}");
+    assert_eq!(
+        commands.len(),
+        1,
+        "the README gives one test command: {commands:?}"
+    );
     let ci = read(Path::new(".ci/run"));
     assert!(
         ci.lines().any(|l| l.trim() == commands[0]),
