@@ -20,6 +20,7 @@ pub mod simulate;
 pub mod solver;
 pub mod spec;
 pub mod stats;
+pub mod suggest;
 pub mod sweep;
 
 pub use error::{PrsmError, Result};

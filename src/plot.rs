@@ -369,25 +369,16 @@ pub fn series_from_table(
     group: Option<&str>,
     band: Option<(&str, &str)>,
 ) -> Result<Vec<Series>> {
-    let missing = |c: &str| {
-        PrsmError::invalid(
-            "--x/--y/--group/--band",
-            format!("no column `{c}`; columns: {}", t.header.join(", ")),
-            c,
-        )
+    let cols = || t.header.iter().map(String::as_str);
+    let col = |option: &str, c: &str| {
+        t.column(c)
+            .ok_or_else(|| crate::suggest::unknown_name(option, "column", c, cols()))
     };
-    let xi = t.column(x).ok_or_else(|| missing(x))?;
-    let yi = t.column(y).ok_or_else(|| missing(y))?;
-    let gi = group
-        .map(|g| t.column(g).ok_or_else(|| missing(g)))
-        .transpose()?;
+    let xi = col("--x", x)?;
+    let yi = col("--y", y)?;
+    let gi = group.map(|g| col("--group", g)).transpose()?;
     let bi = band
-        .map(|(lo, hi)| {
-            Ok::<_, PrsmError>((
-                t.column(lo).ok_or_else(|| missing(lo))?,
-                t.column(hi).ok_or_else(|| missing(hi))?,
-            ))
-        })
+        .map(|(lo, hi)| Ok::<_, PrsmError>((col("--band", lo)?, col("--band", hi)?)))
         .transpose()?;
     let mut groups: BTreeMap<String, Series> = BTreeMap::new();
     let mut order: Vec<String> = Vec::new();
@@ -446,10 +437,14 @@ pub fn series_from_probes(t: &Table, channel: &str) -> Result<Vec<Series>> {
             .push((tv, v));
     }
     if by.is_empty() {
-        return Err(PrsmError::invalid(
+        let mut channels: Vec<&str> = t.rows.iter().map(|r| r[ci].as_str()).collect();
+        channels.sort_unstable();
+        channels.dedup();
+        return Err(crate::suggest::unknown_name(
             "--y",
-            "no probe samples of this channel in probes.csv",
+            "probe channel in probes.csv",
             channel,
+            channels,
         ));
     }
     Ok(by.into_values().collect())
@@ -459,16 +454,20 @@ pub fn series_from_probes(t: &Table, channel: &str) -> Result<Vec<Series>> {
 /// axis column `group` of that instance in `instances` (`group = value`), in the order of that
 /// value; an error names the missing column.
 pub fn group_by_axis(series: Vec<Series>, instances: &Table, group: &str) -> Result<Vec<Series>> {
-    let (Some(ii), Some(gi)) = (instances.column("instance"), instances.column(group)) else {
-        return Err(PrsmError::invalid(
-            "--group",
-            format!(
-                "no such column in instances.csv; columns: {}",
-                instances.header.join(", ")
-            ),
-            group,
-        ));
+    let Some(ii) = instances.column("instance") else {
+        return Err(PrsmError::DataFile {
+            path: "instances.csv".into(),
+            message: "has no column `instance`".into(),
+        });
     };
+    let gi = instances.column(group).ok_or_else(|| {
+        crate::suggest::unknown_name(
+            "--group",
+            "column of instances.csv",
+            group,
+            instances.header.iter().map(String::as_str),
+        )
+    })?;
     let mut keyed: Vec<(f64, Series)> = series
         .into_iter()
         .map(|mut s| {

@@ -218,7 +218,10 @@ impl Spec {
                 other => {
                     return Err(PrsmError::invalid(
                         "scenario",
-                        "must be \"speed\" or \"harmonic\"",
+                        format!(
+                            "must be \"speed\" or \"harmonic\"{}",
+                            crate::suggest::did_you_mean(other, ["speed", "harmonic"])
+                        ),
                         other,
                     ))
                 }

@@ -1,7 +1,7 @@
 //! `prsm stats`: prints the statistics of a run directory again and writes them as CSV.
 
-use prsm::model::params::unknown_key;
 use prsm::output::{tables, Manifest};
+use prsm::suggest::unknown_name;
 use std::path::PathBuf;
 
 /// Rows printed before the rest is left to the CSV file.
@@ -27,7 +27,13 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let axes = m.axis_names();
     for x in &a.metric {
         if !m.metrics.contains(x) {
-            return Err(unknown_key("--metric", x, m.metrics.iter().map(String::as_str)).into());
+            return Err(unknown_name(
+                "--metric",
+                "metric",
+                x,
+                m.metrics.iter().map(String::as_str),
+            )
+            .into());
         }
     }
     let custom = a.by.is_some() || !a.metric.is_empty();
@@ -37,7 +43,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     };
     for b in &by {
         if !axes.contains(b) {
-            return Err(unknown_key("--by", b, axes.iter().map(String::as_str)).into());
+            return Err(unknown_name("--by", "axis", b, axes.iter().map(String::as_str)).into());
         }
     }
     let metrics = if a.metric.is_empty() {

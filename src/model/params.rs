@@ -186,14 +186,7 @@ pub fn unknown_key<'a>(
     key: &str,
     valid: impl Iterator<Item = &'a str>,
 ) -> PrsmError {
-    let nearest = valid
-        .map(|k| (strsim::damerau_levenshtein(key, k), k))
-        .min_by_key(|(d, _)| *d)
-        .filter(|(d, _)| *d <= key.len().max(3) / 2 + 1);
-    let rule = match nearest {
-        Some((_, k)) => format!("unknown key; did you mean `{k}`?"),
-        None => "unknown key".to_string(),
-    };
+    let rule = format!("unknown key{}", crate::suggest::did_you_mean(key, valid));
     PrsmError::invalid(format!("{section}.{key}"), rule, "(given)")
 }
 

@@ -9,7 +9,6 @@
 
 use super::csv::num;
 use crate::error::{PrsmError, Result};
-use crate::model::params::unknown_key;
 use crate::stats::{summarize, turning_point, Summary};
 use std::collections::HashMap;
 use std::path::Path;
@@ -98,7 +97,12 @@ pub fn compute(
     };
     for b in by {
         if !axes.contains(b) {
-            return Err(unknown_key("--by", b, axes.iter().map(String::as_str)));
+            return Err(crate::suggest::unknown_name(
+                "--by",
+                "axis",
+                b,
+                axes.iter().map(String::as_str),
+            ));
         }
     }
     let by_cols = by.iter().map(|b| col(b)).collect::<Result<Vec<_>>>()?;

@@ -367,9 +367,31 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
         .map(|(i, _)| format!("{i}/{n}"))
         .collect();
     if !missing.is_empty() {
+        let given: Vec<String> = seen
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| {
+                s.as_ref()
+                    .map(|d| format!("{} (shard {i}/{n})", d.display()))
+            })
+            .collect();
+        let (which, it) = if missing.len() == 1 {
+            (format!("the directory of shard {}", missing[0]), "it")
+        } else {
+            (
+                format!("the directories of shards {}", missing.join(", ")),
+                "them",
+            )
+        };
         return Err(user(
             "merge",
-            format!("shards {} are missing", missing.join(", ")),
+            format!(
+                "{which} is missing: the sweep has {n} shards and only {} given ({}); \
+                 add {it} (written by `prsm run --shard {}`)",
+                given.len(),
+                given.join(", "),
+                missing.join("`, `--shard ")
+            ),
             missing.join(","),
         ));
     }
