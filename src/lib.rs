@@ -7,6 +7,7 @@
 pub mod backend;
 pub mod batch;
 pub mod error;
+pub mod format;
 pub mod gpu;
 pub mod model;
 pub mod modes;

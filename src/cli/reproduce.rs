@@ -66,6 +66,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         validate: a.validate,
         tolerance: a.tolerance,
     };
+    let mut failed: Vec<(&str, Vec<String>)> = Vec::new();
     for case in cases {
         if !a.quiet {
             eprintln!(
@@ -94,14 +95,26 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         }
         if let Some(v) = &r.validation {
             if !v.pass {
-                eprintln!(
-                    "  note: validation against the reference: not every metric within {} (see the README)",
-                    v.tolerance
-                );
+                failed.push((case.name(), v.failures()));
             }
         }
     }
     let readme = write_readme(&a.out)?;
     println!("wrote {}", readme.display());
-    Ok(0)
+    if failed.is_empty() {
+        return Ok(0);
+    }
+    // Everything is written (the README states the same); the exit code says it is not right.
+    let names: Vec<&str> = failed.iter().map(|(c, _)| *c).collect();
+    eprintln!(
+        "error: validation against the reference outside tolerance in {} (details in {}):",
+        names.join(", "),
+        readme.display()
+    );
+    for (case, lines) in &failed {
+        for l in lines {
+            eprintln!("  {case}: {l}");
+        }
+    }
+    Ok(1)
 }

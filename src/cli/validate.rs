@@ -47,5 +47,15 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     if let Some(p) = &a.json {
         std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n")?;
     }
-    Ok(if report.pass { 0 } else { 1 })
+    if report.pass {
+        return Ok(0);
+    }
+    eprintln!(
+        "error: {} is outside the tolerance against the reference:",
+        report.backend
+    );
+    for f in report.failures() {
+        eprintln!("  {f}");
+    }
+    Ok(1)
 }

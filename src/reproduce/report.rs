@@ -82,6 +82,40 @@ pub struct ValidationBrief {
     pub reference_s: f64,
 }
 
+impl ValidationBrief {
+    /// What is outside tolerance, one line each: the metric, its largest relative difference
+    /// (and instance) against the tolerance; the count of status mismatches. Empty when it
+    /// passes.
+    pub fn failures(&self) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .metrics
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| !m.3)
+            .map(|(k, (name, compared, max, _))| {
+                let worst = self
+                    .worst_instances
+                    .get(k)
+                    .copied()
+                    .flatten()
+                    .map_or(String::new(), |i| format!(", instance {i}"));
+                format!(
+                    "{name}: largest relative difference {} ({compared} compared{worst}) > tolerance {}",
+                    crate::format::percent(*max),
+                    crate::format::percent(self.tolerance)
+                )
+            })
+            .collect();
+        if self.status_mismatches > 0 {
+            out.push(format!(
+                "{} instance(s) failed on one path only (status mismatch)",
+                self.status_mismatches
+            ));
+        }
+        out
+    }
+}
+
 /// Everything the README says about one case (also written as `<case>/report.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CaseReport {

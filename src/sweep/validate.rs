@@ -174,15 +174,43 @@ pub fn validate(
 }
 
 impl ValidationReport {
+    /// What is outside tolerance, one line each (the metric, its largest relative difference
+    /// and instance against the tolerance; each status mismatch). Empty when it passes.
+    pub fn failures(&self) -> Vec<String> {
+        let mut out: Vec<String> = self
+            .metrics
+            .iter()
+            .filter(|m| !m.pass)
+            .map(|m| {
+                format!(
+                    "{}: largest relative difference {} ({} compared{}) > tolerance {}",
+                    m.metric,
+                    crate::format::percent(m.max_rel_diff),
+                    m.compared,
+                    m.worst_instance
+                        .map_or(String::new(), |i| format!(", instance {i}")),
+                    crate::format::percent(self.tolerance)
+                )
+            })
+            .collect();
+        out.extend(self.status_mismatches.iter().map(|x| {
+            format!(
+                "instance {}: {} on {}, {} on the reference",
+                x.instance, x.backend, self.backend, x.reference
+            )
+        }));
+        out
+    }
+
     /// The table a person reads.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "{} vs reference on {} instances (tolerance {:e}; backend {:.2} s, reference {:.2} s)\n",
+            "{} vs reference on {} instances (tolerance {}; backend {} s, reference {} s)\n",
             self.backend,
             self.instances.len(),
-            self.tolerance,
-            self.backend_s,
-            self.reference_s
+            crate::format::percent(self.tolerance),
+            crate::format::sig(self.backend_s, 3),
+            crate::format::sig(self.reference_s, 3)
         );
         s.push_str(&format!(
             "{:<20} {:>8} {:>14} {:>14} {:>10}  {}\n",
@@ -190,11 +218,11 @@ impl ValidationReport {
         ));
         for m in &self.metrics {
             s.push_str(&format!(
-                "{:<20} {:>8} {:>14.3e} {:>14.3e} {:>10}  {}\n",
+                "{:<20} {:>8} {:>14} {:>14} {:>10}  {}\n",
                 m.metric,
                 m.compared,
-                m.max_rel_diff,
-                m.mean_rel_diff,
+                crate::format::number(m.max_rel_diff),
+                crate::format::number(m.mean_rel_diff),
                 m.worst_instance.map_or("-".to_string(), |i| i.to_string()),
                 if m.pass { "pass" } else { "FAIL" }
             ));

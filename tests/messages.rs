@@ -1,0 +1,149 @@
+//! Messages a person acts on (issue 14): each names what is wrong, where, and the allowed values
+//! or the nearest one; a validation outside tolerance exits 1 and says which case, metric and
+//! README; each cause of an error is printed once.
+
+mod common;
+
+use common::sweep::{ok, prsm, run_cpu, setup, text, SPEC};
+
+/// Runs `prsm` in `dir`; returns (exit code, stderr).
+fn fails(dir: &std::path::Path, args: &[&str]) -> (Option<i32>, String) {
+    let o = prsm(dir, args);
+    (o.status.code(), text(&o.stderr))
+}
+
+#[test]
+fn a_missing_file_is_named_once() {
+    let (dir, _) = setup(SPEC);
+    let (code, err) = fails(dir.path(), &["run", "nothere.toml"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("nothere.toml"), "{err}");
+    assert_eq!(
+        err.matches("No such file or directory").count(),
+        1,
+        "the cause once: {err}"
+    );
+}
+
+#[test]
+fn scenario_typo_suggests_the_scenario() {
+    let (dir, _) = setup("scenario = \"harmonc\"\n");
+    let (code, err) = fails(dir.path(), &["simulate", "spec.toml"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("harmonc"), "{err}");
+    assert!(err.contains("did you mean `harmonic`?"), "{err}");
+}
+
+#[test]
+fn stats_by_plot_columns_and_merge_name_what_to_fix() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "a", &[]));
+
+    let (code, err) = fails(d, &["stats", "a", "--by", "freq"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("--by = freq"), "names the option: {err}");
+    assert!(err.contains("did you mean `frequency`?"), "{err}");
+    assert!(
+        err.contains("one of: error_sd, frequency"),
+        "lists the axes: {err}"
+    );
+
+    let (code, err) = fails(d, &["stats", "a", "--metric", "dyn_stifness"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("did you mean `dyn_stiffness`?"), "{err}");
+
+    for (opt, args) in [
+        ("--x", vec!["--x", "freq", "--y", "dyn_stiffness"]),
+        ("--y", vec!["--x", "frequency", "--y", "dyn_stifness"]),
+        (
+            "--group",
+            vec!["--x", "frequency", "--y", "dyn_stiffness", "--group", "err"],
+        ),
+        (
+            "--band",
+            vec![
+                "--x",
+                "frequency",
+                "--y",
+                "dyn_stiffness",
+                "--band",
+                "p05,p96",
+            ],
+        ),
+    ] {
+        let mut all = vec!["plot", "a"];
+        all.extend(args);
+        let (code, err) = fails(d, &all);
+        assert_eq!(code, Some(2), "{opt}: {err}");
+        assert!(
+            err.contains(&format!("error: {opt} = ")),
+            "names {opt}: {err}"
+        );
+        assert!(err.contains("did you mean `"), "suggests for {opt}: {err}");
+        assert!(
+            err.contains("one of: "),
+            "lists the columns for {opt}: {err}"
+        );
+    }
+
+    ok(&run_cpu(d, "s0", &["--shard", "0/2"]));
+    let (code, err) = fails(d, &["merge", "s0", "--out", "m"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("the directory of shard 1/2 is missing"),
+        "says which shard in plain words: {err}"
+    );
+    assert!(err.contains("--shard 1/2"), "says how to make it: {err}");
+    assert!(!d.join("m").exists());
+}
+
+/// A tolerance of 0 cannot be met by RK4 against the RKF45 reference: the run must say so.
+#[test]
+fn validation_outside_tolerance_exits_1_and_names_case_metric_and_readme() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    let o = prsm(
+        d,
+        &[
+            "reproduce",
+            "adams",
+            "--quick",
+            "--backend",
+            "cpu",
+            "--out",
+            "r",
+            "--quiet",
+            "--tolerance",
+            "0",
+        ],
+    );
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(d.join("r/README.md").exists(), "everything written first");
+    assert!(err.contains("adams"), "names the case: {err}");
+    assert!(err.contains("> tolerance 0 %"), "size and tolerance: {err}");
+    assert!(
+        err.contains(&d.join("r").join("README.md").display().to_string())
+            || err.contains("r/README.md"),
+        "names the README: {err}"
+    );
+
+    let o = prsm(
+        d,
+        &[
+            "validate",
+            "spec.toml",
+            "--backend",
+            "cpu",
+            "--sample",
+            "2",
+            "--tolerance",
+            "0",
+        ],
+    );
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("largest relative difference"), "{err}");
+    assert!(err.contains("> tolerance 0 %"), "{err}");
+}
