@@ -5,6 +5,7 @@ mod cli;
 use clap::Parser;
 
 fn main() {
+    quiet_device_select_layer();
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(code) => std::process::exit(code),
@@ -34,4 +35,23 @@ fn message(e: &anyhow::Error) -> String {
         out.push_str(&text);
     }
     out
+}
+
+/// Turns off Mesa's Vulkan device-select layer (an implicit layer the Vulkan loader adds to every
+/// instance) unless the user steers it. wgpu enables `VK_KHR_wayland_surface` wherever the
+/// driver has it; the layer then calls libwayland-client's `wl_display_connect` to find the GPU
+/// of the desktop, and without a Wayland session libwayland prints `error: XDG_RUNTIME_DIR is
+/// invalid or not set in the environment.` once per instance, as if it were prsm's error. prsm
+/// never opens a window, so there is no desktop GPU to prefer: the adapter is chosen by
+/// `--adapter` / `WGPU_ADAPTER_NAME` as before. `NODEVICE_SELECT=1` is the layer's own
+/// off switch (its manifest's `disable_environment`), read by the loader at instance creation.
+/// A user who sets `NODEVICE_SELECT`, `MESA_VK_DEVICE_SELECT` or `DRI_PRIME` keeps the layer.
+fn quiet_device_select_layer() {
+    let steered = ["NODEVICE_SELECT", "MESA_VK_DEVICE_SELECT", "DRI_PRIME"]
+        .iter()
+        .any(|v| std::env::var_os(v).is_some());
+    if !steered {
+        // Before any thread exists (first line of main), so no other thread reads the environment.
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
 }

@@ -147,3 +147,34 @@ fn validation_outside_tolerance_exits_1_and_names_case_metric_and_readme() {
     assert!(err.contains("largest relative difference"), "{err}");
     assert!(err.contains("> tolerance 0 %"), "{err}");
 }
+
+/// No library's complaint about a missing desktop session reaches the user (Mesa's Vulkan
+/// device-select layer reaching libwayland without XDG_RUNTIME_DIR printed `error: …` twice).
+#[test]
+fn gpu_commands_print_no_window_system_noise() {
+    let (dir, _) = setup(SPEC);
+    for args in [
+        vec!["info", "--adapters"],
+        vec![
+            "run",
+            "spec.toml",
+            "--backend",
+            "auto",
+            "--quiet",
+            "--out",
+            "g",
+        ],
+    ] {
+        let o = std::process::Command::new(common::sweep::BIN)
+            .args(&args)
+            .current_dir(dir.path())
+            .env_remove("XDG_RUNTIME_DIR")
+            .env_remove("WAYLAND_DISPLAY")
+            .env_remove("NODEVICE_SELECT")
+            .output()
+            .expect("prsm runs");
+        let err = text(&o.stderr);
+        assert!(o.status.success(), "{args:?}: {err}");
+        assert!(!err.contains("XDG_RUNTIME_DIR"), "{args:?}: {err}");
+    }
+}
