@@ -125,6 +125,17 @@ pub fn quantity(name: &str, v: f64) -> String {
     }
 }
 
+/// A metric of one instance for the eye: [`quantity`], except a `response_time` that reached
+/// the run's `duration` (s; the speed never settled), which reads `not settled (> T s)`.
+pub fn metric(name: &str, v: f64, duration: Option<f64>) -> String {
+    match duration {
+        Some(d) if name == "response_time" && v >= d => {
+            format!("not settled (> {} s)", number(d))
+        }
+        _ => quantity(name, v),
+    }
+}
+
 /// A CSV cell of quantity `name` in its display unit ([`quantity`]); a non-number as it is.
 pub fn cell(name: &str, text: &str) -> String {
     match text.parse::<f64>() {

@@ -161,28 +161,9 @@ fn range(vals: impl Iterator<Item = f64>, log: bool) -> (f64, f64) {
     }
 }
 
-/// A tick label: plain for magnitudes in [1e-2, 1e5), else scientific, 4 significant digits.
+/// A tick label: [`crate::format::number`] (`2000`, not `2000.0`; `12.5e-6`).
 pub fn tick(v: f64) -> String {
-    let a = v.abs();
-    if v == 0.0 {
-        "0".into()
-    } else if (1e-2..1e5).contains(&a) {
-        let digits = (3 - a.log10().floor() as i32).max(0) as usize;
-        let s = format!("{v:.digits$}");
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s
-        }
-    } else {
-        let s = format!("{v:.3e}");
-        match s.split_once('e') {
-            Some((m, e)) if m.contains('.') => {
-                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
-            }
-            _ => s,
-        }
-    }
+    crate::format::number(v)
 }
 
 /// Writes `fig` as SVG to `path`.
@@ -218,6 +199,16 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
             .chain(s.band.iter().flat_map(|b| [b.1, b.2]))
     });
     let (y0, y1) = range(ys, false);
+    let all: Vec<(f64, f64)> = series
+        .iter()
+        .flat_map(|s| {
+            s.points
+                .iter()
+                .copied()
+                .chain(s.band.iter().flat_map(|b| [(b.0, b.1), (b.0, b.2)]))
+        })
+        .collect();
+    let legend = free_corner(fig.legend, &all, (x0, x1), (y0, y1), fig.logx);
     let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(Box::new(e)))?;
     let mut builder = ChartBuilder::on(&root);
@@ -236,6 +227,7 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
                 .x_labels(8)
                 .label_style(("sans-serif", 14))
                 .axis_desc_style(("sans-serif", 16))
+                .x_label_formatter(&|v| tick(*v))
                 .y_label_formatter(&|v| tick(*v))
                 .draw()
                 .map_err(|e| err(Box::new(e)))?;
@@ -248,9 +240,28 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
                         .map(|b| (b.0, b.2))
                         .chain(s.band.iter().rev().map(|b| (b.0, b.1)))
                         .collect();
+                    // A light fill, so overlapping bands stay visible, and an outline at lo and
+                    // hi in the series' colour, so each band reads on its own.
                     chart
-                        .draw_series(std::iter::once(Polygon::new(poly, color.mix(0.2).filled())))
+                        .draw_series(std::iter::once(Polygon::new(
+                            poly,
+                            color.mix(0.12).filled(),
+                        )))
                         .map_err(|e| err(Box::new(e)))?;
+                    for edge in [1, 2] {
+                        let line = s
+                            .band
+                            .iter()
+                            .map(|b| (b.0, if edge == 1 { b.1 } else { b.2 }));
+                        chart
+                            .draw_series(DashedLineSeries::new(
+                                line,
+                                4,
+                                3,
+                                color.mix(0.7).stroke_width(1),
+                            ))
+                            .map_err(|e| err(Box::new(e)))?;
+                    }
                 }
                 let pts = s.points.iter().copied();
                 let anno = match s.style {
@@ -288,7 +299,7 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 14))
-                .position(match fig.legend {
+                .position(match legend {
                     Legend::UpperRight => SeriesLabelPosition::UpperRight,
                     Legend::LowerRight => SeriesLabelPosition::LowerRight,
                     Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
@@ -300,7 +311,10 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
     }
     if fig.logx {
         draw!(builder
-            .build_cartesian_2d((x0..x1).log_scale(), y0..y1)
+            .build_cartesian_2d(
+                (x0..x1).log_scale().with_key_points(log_ticks(x0, x1)),
+                y0..y1
+            )
             .map_err(|e| err(Box::new(e)))?);
     } else {
         draw!(builder
@@ -474,7 +488,7 @@ pub fn group_by_axis(series: Vec<Series>, instances: &Table, group: &str) -> Res
             let id = s.label.trim_start_matches("instance ").to_string();
             let mut key = f64::INFINITY;
             if let Some(row) = instances.rows.iter().find(|r| r[ii] == id) {
-                s.label = format!("{group} = {}", short(&row[gi]));
+                s.label = legend_entry(group, &row[gi]);
                 key = row[gi].parse().unwrap_or(f64::INFINITY);
             }
             (key, s)
@@ -484,13 +498,95 @@ pub fn group_by_axis(series: Vec<Series>, instances: &Table, group: &str) -> Res
     Ok(keyed.into_iter().map(|(_, s)| s).collect())
 }
 
-/// A number from a CSV cell in a short form for legends (`1.25e1` → `12.5`, `2e-5` → `2e-5`).
+/// A number from a CSV cell in a short form for legends (`1.25e1` → `12.5`, `2e-5` → `20e-6`).
 pub fn short(cell: &str) -> String {
     match cell.parse::<f64>() {
-        Ok(v) if v != 0.0 && (v.abs() >= 1e4 || v.abs() < 1e-3) => format!("{v:e}"),
-        Ok(v) => format!("{v}"),
+        Ok(v) => crate::format::number(v),
         Err(_) => cell.to_string(),
     }
+}
+
+/// A legend entry `name = value unit` for a CSV cell of axis `name` (`clearance = 0.01 mm`).
+pub fn legend_entry(name: &str, cell: &str) -> String {
+    format!("{name} = {}", crate::format::cell(name, cell))
+}
+
+/// Ticks of a log axis over [lo, hi]: 1-2-5 in each decade; every 1–9 when that gives fewer
+/// than 3; decades only when 1-2-5 gives more than 12.
+pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    if !(lo > 0.0 && hi > lo && lo.is_finite() && hi.is_finite()) {
+        return vec![];
+    }
+    let within = |mults: &[f64]| -> Vec<f64> {
+        let (d0, d1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
+        let mut v = Vec::new();
+        for d in d0..=d1 {
+            for m in mults {
+                let x = m * 10f64.powi(d);
+                // A hair of slack so an end that is itself a tick (100 Hz) is kept.
+                if x >= lo * (1.0 - 1e-9) && x <= hi * (1.0 + 1e-9) {
+                    v.push(x);
+                }
+            }
+        }
+        v
+    };
+    let v = within(&[1.0, 2.0, 5.0]);
+    if v.len() < 3 {
+        within(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
+    } else if v.len() > 12 {
+        within(&[1.0])
+    } else {
+        v
+    }
+}
+
+/// The corner whose quarter of the plot holds the fewest points, `preferred` on a tie: the
+/// legend goes where it covers no data (fig10's transient sat under an upper-right legend).
+fn free_corner(
+    preferred: Legend,
+    pts: &[(f64, f64)],
+    x: (f64, f64),
+    y: (f64, f64),
+    logx: bool,
+) -> Legend {
+    let fx = |v: f64| {
+        if logx {
+            (v.ln() - x.0.ln()) / (x.1.ln() - x.0.ln())
+        } else {
+            (v - x.0) / (x.1 - x.0)
+        }
+    };
+    let fy = |v: f64| (v - y.0) / (y.1 - y.0);
+    // The legend box is about 40 % wide and 30 % high of the plot area.
+    let count = |c: Legend| {
+        pts.iter()
+            .filter(|p| {
+                let (u, w) = (fx(p.0), fy(p.1));
+                let left = u <= 0.4;
+                let right = u >= 0.6;
+                let top = w >= 0.7;
+                let bottom = w <= 0.3;
+                match c {
+                    Legend::UpperRight => right && top,
+                    Legend::LowerRight => right && bottom,
+                    Legend::UpperLeft => left && top,
+                    Legend::LowerLeft => left && bottom,
+                }
+            })
+            .count()
+    };
+    let order = [
+        preferred,
+        Legend::UpperRight,
+        Legend::UpperLeft,
+        Legend::LowerRight,
+        Legend::LowerLeft,
+    ];
+    order
+        .into_iter()
+        .min_by_key(|c| count(*c))
+        .unwrap_or(preferred)
 }
 
 /// The statistics table of a run directory that holds metric `y`: `summary.csv`, or
@@ -546,7 +642,7 @@ pub fn series_from_dir(
                 ser.label = match group {
                     Some(g) => {
                         let v = ser.label.trim_start_matches(&format!("{g} = ")).to_string();
-                        format!("{g} = {}", short(&v))
+                        legend_entry(g, &v)
                     }
                     None => format!("{y} (mean)"),
                 };

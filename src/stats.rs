@@ -275,6 +275,58 @@ pub fn turning_point(frequency: &[f64], y: &[f64]) -> Option<TurningPoint> {
     })
 }
 
+/// The shape of a curve y(f) that has no turning point, as a person reads it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CurveShape {
+    /// Fewer than 3 finite points: no shape to speak of.
+    TooFewPoints,
+    /// Every step up (or level).
+    Rising,
+    /// Every step down (or level).
+    Falling,
+    /// Every point equal.
+    Flat,
+    /// Up and down, with both its minimum and its maximum at the ends of the range.
+    ExtremaAtEnds,
+}
+
+impl CurveShape {
+    /// As printed in the `stats` table.
+    pub fn text(self) -> &'static str {
+        match self {
+            CurveShape::TooFewPoints => "none (fewer than 3 frequencies)",
+            CurveShape::Rising => "none (rising throughout)",
+            CurveShape::Falling => "none (falling throughout)",
+            CurveShape::Flat => "none (flat)",
+            CurveShape::ExtremaAtEnds => {
+                "none (not monotonic, but its minimum and maximum are at the ends of the range)"
+            }
+        }
+    }
+}
+
+/// The shape of y(f) over the finite points with f > 0 (the points [`turning_point`] uses).
+pub fn curve_shape(frequency: &[f64], y: &[f64]) -> CurveShape {
+    let mut pts: Vec<(f64, f64)> = frequency
+        .iter()
+        .zip(y)
+        .filter(|(f, v)| f.is_finite() && **f > 0.0 && v.is_finite())
+        .map(|(f, v)| (*f, *v))
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if pts.len() < 3 {
+        return CurveShape::TooFewPoints;
+    }
+    let up = pts.windows(2).all(|w| w[1].1 >= w[0].1);
+    let down = pts.windows(2).all(|w| w[1].1 <= w[0].1);
+    match (up, down) {
+        (true, true) => CurveShape::Flat,
+        (true, false) => CurveShape::Rising,
+        (false, true) => CurveShape::Falling,
+        (false, false) => CurveShape::ExtremaAtEnds,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -85,14 +85,18 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             a.draw
         );
         println!("  {:<20} {}", "status", m.status.name());
+        let duration = match &inst.scenario {
+            prsm::scenario::Scenario::Speed(c) => Some(c.duration),
+            prsm::scenario::Scenario::Harmonic(_) => None,
+        };
         for (k, v) in m.values() {
-            println!("  {k:<20} {v:.6e}");
+            println!("  {k:<20} {}", prsm::format::metric(k, v, duration));
         }
         println!("  {:<20} {}", "evaluations", m.evaluations);
         if a.backend == Backend::Reference {
             println!("  {:<20} {}", "rejected", m.rejected);
         }
-        println!("  {:<20} {wall:.3} s", "wall time");
+        println!("  {:<20} {} s", "wall time", prsm::format::sig(wall, 3));
     }
     Ok(0)
 }

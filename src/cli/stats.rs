@@ -1,5 +1,6 @@
 //! `prsm stats`: prints the statistics of a run directory again and writes them as CSV.
 
+use prsm::format::{axis_label, display_unit, number, DisplayUnit};
 use prsm::output::{tables, Manifest};
 use prsm::suggest::unknown_name;
 use std::path::PathBuf;
@@ -63,10 +64,10 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         );
     }
     // Print.
-    let mut header: Vec<String> = by.clone();
+    let mut header: Vec<String> = by.iter().map(|b| axis_label(b)).collect();
     header.extend(
         [
-            "metric", "n", "mean", "std", "p05", "p50", "p95", "ci95_lo", "ci95_hi",
+            "metric", "unit", "n", "mean", "std", "p05", "p50", "p95", "ci95_lo", "ci95_hi",
         ]
         .map(String::from),
     );
@@ -75,13 +76,18 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         .iter()
         .map(|r| {
             let s = &r.summary;
-            let mut f: Vec<String> = r.key.iter().map(|k| short(k)).collect();
+            let mut f: Vec<String> = key_cells(&by, &r.key);
+            let unit = display_unit(&r.metric).unwrap_or(DisplayUnit {
+                unit: "",
+                factor: 1.0,
+            });
             f.push(r.metric.clone());
+            f.push(unit.unit.to_string());
             f.push(r.summary.n.to_string());
             f.extend(
                 [s.mean, s.std, s.p05, s.p50, s.p95, s.ci95_lo, s.ci95_hi]
                     .iter()
-                    .map(|v| format!("{v:.5e}")),
+                    .map(|v| number(v * unit.factor)),
             );
             f
         })
@@ -92,19 +98,25 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             "\nturning point of mean {} over frequency:\n",
             tables::TURNING_METRIC
         );
-        let mut h = t.turning_axes.clone();
-        h.extend(["kind", "frequency", tables::TURNING_METRIC].map(String::from));
+        let mut h: Vec<String> = t.turning_axes.iter().map(|b| axis_label(b)).collect();
+        h.extend([
+            "kind".to_string(),
+            axis_label("frequency"),
+            axis_label(tables::TURNING_METRIC),
+        ]);
         let rows: Vec<Vec<String>> = tp
             .iter()
             .map(|r| {
-                let mut f: Vec<String> = r.key.iter().map(|k| short(k)).collect();
+                let mut f: Vec<String> = key_cells(&t.turning_axes, &r.key);
+                let scaled =
+                    |name: &str, v: f64| number(v * display_unit(name).map_or(1.0, |d| d.factor));
                 match &r.point {
                     Some(p) => f.extend([
                         p.kind.name().to_string(),
-                        format!("{:.5e}", p.frequency),
-                        format!("{:.5e}", p.value),
+                        scaled("frequency", p.frequency),
+                        scaled(tables::TURNING_METRIC, p.value),
                     ]),
-                    None => f.extend(["none (monotonic)".to_string(), "-".into(), "-".into()]),
+                    None => f.extend([r.shape.text().to_string(), "-".into(), "-".into()]),
                 }
                 f
             })
@@ -113,18 +125,18 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     }
     if let Some(er) = &t.error_ratio {
         o += "\nδ_e,max / δ_max paired by draw with the error-free run:\n";
-        let mut h = by.clone();
+        let mut h: Vec<String> = by.iter().map(|b| axis_label(b)).collect();
         h.extend(["n", "mean", "std", "p05", "p50", "p95"].map(String::from));
         let rows: Vec<Vec<String>> = er
             .iter()
             .map(|r| {
                 let s = &r.summary;
-                let mut f: Vec<String> = r.key.iter().map(|k| short(k)).collect();
+                let mut f: Vec<String> = key_cells(&by, &r.key);
                 f.push(s.n.to_string());
                 f.extend(
                     [s.mean, s.std, s.p05, s.p50, s.p95]
                         .iter()
-                        .map(|v| format!("{v:.5}")),
+                        .map(|v| number(*v)),
                 );
                 f
             })
@@ -158,29 +170,20 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     Ok(0)
 }
 
-/// An axis value for the eye: six significant digits (the CSV files keep every digit).
-fn short(v: &str) -> String {
-    match v.parse::<f64>() {
-        Ok(x) if x.is_finite() => {
-            let s = format!("{x:.5e}");
-            match s.split_once('e') {
-                Some((m, e)) => {
-                    let m = if m.contains('.') {
-                        m.trim_end_matches('0').trim_end_matches('.')
-                    } else {
-                        m
-                    };
-                    format!("{m}e{e}")
-                }
-                None => s,
-            }
-        }
-        _ => v.to_string(),
-    }
+/// The axis values of a row for the eye, each in its axis's display unit (the header names it);
+/// the CSV files keep every digit.
+fn key_cells(axes: &[String], key: &[String]) -> Vec<String> {
+    axes.iter()
+        .zip(key)
+        .map(|(a, k)| match k.parse::<f64>() {
+            Ok(v) => number(v * display_unit(a).map_or(1.0, |d| d.factor)),
+            Err(_) => k.clone(),
+        })
+        .collect()
 }
 
 fn print_table(o: &mut String, header: &[String], rows: &[Vec<String>]) {
-    let mut w: Vec<usize> = header.iter().map(|h| h.len()).collect();
+    let mut w: Vec<usize> = header.iter().map(|h| h.chars().count()).collect();
     for r in rows.iter().take(MAX_PRINTED_ROWS) {
         for (i, f) in r.iter().enumerate() {
             w[i] = w[i].max(f.chars().count());

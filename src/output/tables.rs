@@ -49,6 +49,8 @@ pub struct TurningRow {
     pub points: usize,
     /// The turning point, if the curve has an interior extremum.
     pub point: Option<crate::stats::TurningPoint>,
+    /// The curve's shape, which says why there is no turning point.
+    pub shape: crate::stats::CurveShape,
 }
 
 /// Every table of a run directory.
@@ -213,6 +215,7 @@ pub fn compute(
                         key,
                         points: f.len(),
                         point: turning_point(&f, &y),
+                        shape: crate::stats::curve_shape(&f, &y),
                     })
                     .collect(),
             );
