@@ -13,7 +13,7 @@ pub struct Args {
     /// Replace the run files in a non-empty --out (what prsm wrote there; other files stay).
     #[arg(long)]
     force: bool,
-    /// No closing summary.
+    /// No progress bar and no closing summary (errors and warnings still print).
     #[arg(long)]
     quiet: bool,
 }

@@ -30,7 +30,8 @@ pub struct Args {
     /// the committed results/ by default (`--out results` regenerates those).
     #[arg(long, default_value = "runs/reproduce")]
     out: PathBuf,
-    /// The reduced presets (few draws, few axis points, short runs): trends, in minutes.
+    /// The reduced presets (few draws, few axis points, short runs): the trends in seconds
+    /// (every case in about 3 s on a 2-core CPU with --backend cpu), not the paper's numbers.
     #[arg(long)]
     quick: bool,
     /// Backend (auto: the GPU when an adapter exists, else the CPU RK4).
@@ -45,7 +46,7 @@ pub struct Args {
     /// Tolerance of the validation (relative difference).
     #[arg(long, default_value_t = DEFAULT_TOLERANCE)]
     tolerance: f64,
-    /// No progress bar.
+    /// No progress bar and no closing summary (errors and warnings still print).
     #[arg(long)]
     quiet: bool,
 }
@@ -83,6 +84,12 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         );
         let r = run_case(case, &opts, engine.as_ref(), &pb)?;
         pb.finish();
+        if a.quiet {
+            if let Some(v) = r.validation.as_ref().filter(|v| !v.pass) {
+                failed.push((case.name(), v.failures()));
+            }
+            continue;
+        }
         println!(
             "{}: {} instances on {} in {:.1} s",
             case.name(),
@@ -100,7 +107,9 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         }
     }
     let readme = write_readme(&a.out)?;
-    println!("wrote {}", readme.display());
+    if !a.quiet {
+        println!("wrote {}", readme.display());
+    }
     if failed.is_empty() {
         return Ok(0);
     }
