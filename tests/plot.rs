@@ -98,7 +98,9 @@ fn tick_labels_are_short() {
     assert_eq!(tick(1.5), "1.5");
     assert_eq!(tick(688.04), "688");
     assert_eq!(tick(0.05), "0.05");
-    assert_eq!(tick(1.5e8), "1.5e8");
+    // Engineering notation beyond 1e6 (issue 14: exponents in multiples of 3, as in 150 MN/m).
+    assert_eq!(tick(1.5e8), "150e6");
+    assert_eq!(tick(2000.0), "2000");
     assert_eq!(tick(-2.5e-6), "-2.5e-6");
 }
 
