@@ -7,6 +7,7 @@
 pub mod backend;
 pub mod batch;
 pub mod error;
+pub mod format;
 pub mod gpu;
 pub mod model;
 pub mod modes;
@@ -20,6 +21,7 @@ pub mod simulate;
 pub mod solver;
 pub mod spec;
 pub mod stats;
+pub mod suggest;
 pub mod sweep;
 
 pub use error::{PrsmError, Result};

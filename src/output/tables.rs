@@ -9,7 +9,6 @@
 
 use super::csv::num;
 use crate::error::{PrsmError, Result};
-use crate::model::params::unknown_key;
 use crate::stats::{summarize, turning_point, Summary};
 use std::collections::HashMap;
 use std::path::Path;
@@ -50,6 +49,8 @@ pub struct TurningRow {
     pub points: usize,
     /// The turning point, if the curve has an interior extremum.
     pub point: Option<crate::stats::TurningPoint>,
+    /// The curve's shape, which says why there is no turning point.
+    pub shape: crate::stats::CurveShape,
 }
 
 /// Every table of a run directory.
@@ -98,7 +99,12 @@ pub fn compute(
     };
     for b in by {
         if !axes.contains(b) {
-            return Err(unknown_key("--by", b, axes.iter().map(String::as_str)));
+            return Err(crate::suggest::unknown_name(
+                "--by",
+                "axis",
+                b,
+                axes.iter().map(String::as_str),
+            ));
         }
     }
     let by_cols = by.iter().map(|b| col(b)).collect::<Result<Vec<_>>>()?;
@@ -209,6 +215,7 @@ pub fn compute(
                         key,
                         points: f.len(),
                         point: turning_point(&f, &y),
+                        shape: crate::stats::curve_shape(&f, &y),
                     })
                     .collect(),
             );
