@@ -9,6 +9,7 @@ use crate::observe::{HarmonicMetrics, Metrics, ProbeSeries, SpeedMetrics, Status
 use crate::scenario::Scenario;
 use crate::simulate::{run_reference, run_rk4, Instance, Outcome};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Precision of the CPU RK4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -29,25 +30,35 @@ pub const CPU_MAX_BATCH: usize = 4096;
 pub const DEVICE_MAX_BATCH: usize = 65_536;
 /// Instance-steps per batch and worker thread a CPU engine aims at (about a second of work).
 const CPU_STEPS_PER_THREAD: u64 = 1_000_000;
-/// Instance-steps per batch a device engine aims at (enough work to hide the dispatch cost).
-const DEVICE_STEPS_PER_BATCH: u64 = 1_000_000_000;
+/// Instance-steps of a device engine's first batch, before its throughput is measured: about
+/// a second on a software rasteriser (lavapipe), milliseconds on a discrete GPU, whose later
+/// batches grow to [`DEVICE_BATCH_SECONDS`].
+const DEVICE_FIRST_BATCH_STEPS: u64 = 1 << 21;
+/// Wall time one batch of a device engine aims at, s: short enough that the progress moves and
+/// Ctrl-C lands on a batch boundary within a few seconds, long enough to keep the lanes busy.
+pub const DEVICE_BATCH_SECONDS: f64 = 1.5;
 
 /// The batch size an engine works best with, from which a sweep picks its own (within its
-/// memory budget): about `instance_steps` of work, at most `max_instances`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// memory budget): about `instance_steps` of work, at most `max_instances`; with `seconds`, the
+/// first batch holds `instance_steps` and later ones aim at `seconds` of wall time each at the
+/// throughput measured so far.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BatchHint {
-    /// Instance-steps one batch should hold.
+    /// Instance-steps one batch (with `seconds`: the first batch) should hold.
     pub instance_steps: u64,
     /// Most instances per batch.
     pub max_instances: usize,
+    /// Wall time a batch aims at, s; `None` sizes every batch by `instance_steps`.
+    pub seconds: Option<f64>,
 }
 
 impl BatchHint {
     /// An engine that runs a whole batch at once on a device: large batches hide the cost of
     /// each dispatch and readback.
     pub const DEVICE: BatchHint = BatchHint {
-        instance_steps: DEVICE_STEPS_PER_BATCH,
+        instance_steps: DEVICE_FIRST_BATCH_STEPS,
         max_instances: DEVICE_MAX_BATCH,
+        seconds: Some(DEVICE_BATCH_SECONDS),
     };
 
     /// An engine that shares a batch among the rayon worker threads: about a second of work per
@@ -56,8 +67,55 @@ impl BatchHint {
         BatchHint {
             instance_steps: CPU_STEPS_PER_THREAD * rayon::current_num_threads().max(1) as u64,
             max_instances: CPU_MAX_BATCH,
+            seconds: None,
         }
     }
+}
+
+/// How a batch run that may be cancelled ended.
+#[derive(Debug, Clone)]
+pub enum BatchRun {
+    /// Every instance ran: outcome `i` belongs to `batch[i]`.
+    Complete(Vec<Outcome>),
+    /// The cancel flag was seen before the batch ended: nothing of it is kept.
+    Interrupted,
+}
+
+/// A cancel flag that is never set: what [`Engine::run_batch`] passes to
+/// [`Engine::run_batch_until`].
+pub(crate) static NEVER: AtomicBool = AtomicBool::new(false);
+
+/// The outcomes of a batch run under [`NEVER`], which always completes.
+pub(crate) fn complete(run: Result<BatchRun>) -> Result<Vec<Outcome>> {
+    match run? {
+        BatchRun::Complete(v) => Ok(v),
+        BatchRun::Interrupted => unreachable!("the never-set flag cancelled a batch"),
+    }
+}
+
+/// Runs `f` on every instance of `batch` across the rayon threads, skipping what is left once
+/// `cancel` is set (one relaxed load per instance): the shared body of the CPU engines.
+fn run_each(
+    batch: &[Instance],
+    progress: Progress<'_>,
+    cancel: &AtomicBool,
+    f: impl Fn(&Instance) -> Result<Outcome> + Sync,
+) -> Result<BatchRun> {
+    let outs: Vec<Option<Outcome>> = batch
+        .par_iter()
+        .map(|inst| {
+            if cancel.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
+            let out = f(inst).or_else(|e| failure(inst, e))?;
+            progress(1);
+            Ok(Some(out))
+        })
+        .collect::<Result<_>>()?;
+    Ok(outs
+        .into_iter()
+        .collect::<Option<Vec<_>>>()
+        .map_or(BatchRun::Interrupted, BatchRun::Complete))
 }
 
 /// A batch integrator.
@@ -70,6 +128,21 @@ pub trait Engine: Send + Sync {
     /// back with its status (see [`failure`]); an error of the engine itself (the device, a
     /// file) is returned as the batch's error.
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>>;
+    /// [`Engine::run_batch`] that stops early once `cancel` is set (polled between instances
+    /// or device submissions, so within about a second) and then returns
+    /// [`BatchRun::Interrupted`]. Results of the instances never depend on `cancel` or on which
+    /// other instances share the batch. The default looks at `cancel` before the batch only.
+    fn run_batch_until(
+        &self,
+        batch: &[Instance],
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<BatchRun> {
+        if cancel.load(Ordering::SeqCst) {
+            return Ok(BatchRun::Interrupted);
+        }
+        self.run_batch(batch, progress).map(BatchRun::Complete)
+    }
     /// True when the engine integrates at the instance's fixed grid step (RK4), so that a
     /// `diverged` status (the energy residual, docs/model.md §7) may be cured by a run at dt/2;
     /// false for an adaptive integrator, whose `diverged` means its own step control gave up.
@@ -104,17 +177,18 @@ impl Engine for CpuEngine {
         format!("CPU RK4 ({p}), {} threads", rayon::current_num_threads())
     }
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
-        batch
-            .par_iter()
-            .map(|inst| {
-                let out = match self.precision {
-                    Precision::F64 => run_rk4::<f64>(inst),
-                    Precision::F32 => run_rk4::<f32>(inst),
-                };
-                progress(1);
-                out.or_else(|e| failure(inst, e))
-            })
-            .collect()
+        complete(self.run_batch_until(batch, progress, &NEVER))
+    }
+    fn run_batch_until(
+        &self,
+        batch: &[Instance],
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<BatchRun> {
+        run_each(batch, progress, cancel, |inst| match self.precision {
+            Precision::F64 => run_rk4::<f64>(inst),
+            Precision::F32 => run_rk4::<f32>(inst),
+        })
     }
     fn fixed_step(&self) -> bool {
         true
@@ -139,14 +213,15 @@ impl Engine for ReferenceEngine {
         )
     }
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
-        batch
-            .par_iter()
-            .map(|inst| {
-                let out = run_reference(inst).or_else(|e| failure(inst, e));
-                progress(1);
-                out
-            })
-            .collect()
+        complete(self.run_batch_until(batch, progress, &NEVER))
+    }
+    fn run_batch_until(
+        &self,
+        batch: &[Instance],
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<BatchRun> {
+        run_each(batch, progress, cancel, run_reference)
     }
     fn fixed_step(&self) -> bool {
         false
@@ -300,5 +375,34 @@ mod tests {
         assert!(Bare.fixed_step());
         assert_eq!(Bare.batch_hint(), BatchHint::DEVICE);
         assert_eq!(BatchHint::DEVICE.max_instances, DEVICE_MAX_BATCH);
+        assert_eq!(BatchHint::DEVICE.seconds, Some(DEVICE_BATCH_SECONDS));
+        assert_eq!(BatchHint::cpu_threads().seconds, None);
+    }
+
+    #[test]
+    fn a_set_cancel_flag_interrupts_every_engine() {
+        let inst = Instance::new(
+            crate::model::Params::default(),
+            crate::model::Clearances::drawn(&crate::model::Params::default(), 1, 0),
+            Scenario::Harmonic(Default::default()),
+            crate::scenario::StepChoice::Auto,
+            1e-8,
+        )
+        .unwrap();
+        let batch = vec![inst; 3];
+        let cancel = AtomicBool::new(true);
+        let count = std::sync::atomic::AtomicU64::new(0);
+        let progress = |n: u64| {
+            count.fetch_add(n, Ordering::Relaxed);
+        };
+        for e in [
+            &CpuEngine::default() as &dyn Engine,
+            &ReferenceEngine,
+            &Bare,
+        ] {
+            let run = e.run_batch_until(&batch, &progress, &cancel).unwrap();
+            assert!(matches!(run, BatchRun::Interrupted), "{}", e.name());
+        }
+        assert_eq!(count.load(Ordering::Relaxed), 0, "nothing ran");
     }
 }

@@ -4,12 +4,18 @@
 
 use super::buffers::{BufferSet, BufferSizes, ReadSizes, INSTANCE_BYTES, TRACKER_BYTES};
 use super::context::GpuError;
-use super::engine::{GpuConfig, GpuEngine};
+use super::engine::{GpuConfig, GpuEngine, Watch};
 use super::layout::{EvalInput, GpuDispatch, GpuTracker, BIND_GROUP};
 use super::pack::{place_state, Prepared};
 use super::readback::KernelResult;
 use crate::error::Result;
 use crate::model::{energy, Layout};
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+/// Wall time one submission may take before the next ones record fewer dispatches: the
+/// granularity of progress and of cancellation within a sub-batch.
+const SUBMIT_TIME: Duration = Duration::from_millis(250);
 
 impl GpuEngine {
     /// The adapter's largest storage binding, bytes.
@@ -62,7 +68,13 @@ impl GpuEngine {
         Ok(())
     }
 
-    /// Runs one sub-batch of prepared instances with strides (r, t) to completion.
+    /// Runs one sub-batch of prepared instances with strides (r, t) to completion, or `None`
+    /// when `watch.cancel` was set between two submissions.
+    ///
+    /// Dispatch `j` covers only the instances up to the last one that still needs it (one
+    /// needs ⌈steps/chunk⌉ dispatches): with the longest first, the dispatches shrink as the
+    /// short ones finish. A finished instance would take no step and write nothing anyway, so
+    /// this changes no result.
     pub(super) fn run_sub(
         &self,
         pipe: &wgpu::ComputePipeline,
@@ -70,7 +82,8 @@ impl GpuEngine {
         r: usize,
         t: usize,
         chunk: u32,
-    ) -> Result<Vec<KernelResult>> {
+        watch: &mut Watch<'_>,
+    ) -> Result<Option<Vec<KernelResult>>> {
         let count = preps.len();
         let kl = Layout::new(r);
         let ns = kl.len();
@@ -105,13 +118,32 @@ impl GpuEngine {
                 _pad1: 0,
             },
         );
-        let max_steps = preps.iter().map(|p| p.grid.steps).max().unwrap_or(0);
-        let dispatches = max_steps.div_ceil(chunk as u64).max(1);
-        let groups = (count as u32).div_ceil(self.config.workgroup);
-        let per_submit = self.config.dispatches_per_submit.max(1) as u64;
+        let need: Vec<u64> = preps
+            .iter()
+            .map(|p| p.grid.steps.div_ceil(chunk as u64).max(1))
+            .collect();
+        let dispatches = need.iter().copied().max().unwrap_or(1);
+        // Largest need from each instance on (non-increasing): dispatch j covers the
+        // instances before the first whose suffix needs no more than j dispatches.
+        let mut suffix = need.clone();
+        for n in (0..count.saturating_sub(1)).rev() {
+            suffix[n] = suffix[n].max(suffix[n + 1]);
+        }
+        let mut sorted = need.clone();
+        sorted.sort_unstable();
+        let wg = self.config.workgroup;
+        let groups_at = |j: u64| {
+            let live = suffix.partition_point(|&x| x > j).max(1) as u32;
+            live.div_ceil(wg)
+        };
+        let mut per_submit = self.config.dispatches_per_submit.max(1) as u64;
         let mut done = 0u64;
         while done < dispatches {
+            if watch.cancel.load(Ordering::Relaxed) {
+                return Ok(None);
+            }
             let n = per_submit.min(dispatches - done);
+            let t0 = Instant::now();
             let mut enc = self
                 .ctx
                 .device
@@ -125,13 +157,22 @@ impl GpuEngine {
                 });
                 pass.set_pipeline(pipe);
                 pass.set_bind_group(BIND_GROUP, &b.bind, &[]);
-                for _ in 0..n {
-                    pass.dispatch_workgroups(groups, 1, 1);
+                for j in done..done + n {
+                    pass.dispatch_workgroups(groups_at(j), 1, 1);
                 }
             }
             self.ctx.queue.submit([enc.finish()]);
             self.wait()?;
             done += n;
+            if t0.elapsed() > SUBMIT_TIME {
+                per_submit = (per_submit / 2).max(1);
+            }
+            // Instances whose last dispatch ran are finished (or stopped early).
+            let finished = sorted.partition_point(|&x| x <= done) as u64;
+            if finished > watch.reported {
+                (watch.progress)(finished - watch.reported);
+                watch.reported = finished;
+            }
         }
         let back = b.read_back(
             &self.ctx,
@@ -149,17 +190,19 @@ impl GpuEngine {
         } else {
             &[]
         };
-        Ok((0..count)
-            .map(|n| {
-                let p = &preps[n];
-                let o = p.gpu.probe_offset as usize;
-                KernelResult {
-                    tracker: tr[n],
-                    state: (0..ns).map(|k| st[k * count + n]).collect(),
-                    probes: pr[o..o + p.probe_floats as usize].to_vec(),
-                }
-            })
-            .collect())
+        Ok(Some(
+            (0..count)
+                .map(|n| {
+                    let p = &preps[n];
+                    let o = p.gpu.probe_offset as usize;
+                    KernelResult {
+                        tracker: tr[n],
+                        state: (0..ns).map(|k| st[k * count + n]).collect(),
+                        probes: pr[o..o + p.probe_floats as usize].to_vec(),
+                    }
+                })
+                .collect(),
+        ))
     }
 
     /// Splits `idx` (instances of one stride) into sub-batches within the adapter's limits.

@@ -1,7 +1,9 @@
-//! [`GpuEngine`]: the batch engine on the GPU. Per batch: group the instances by shape, split
-//! each group into sub-batches that fit the adapter's limits (src/gpu/dispatch.rs), run each to
-//! completion, and turn the kernel's trackers into the same metrics as the CPU
-//! (src/gpu/readback.rs).
+//! [`GpuEngine`]: the batch engine on the GPU. Per batch: group the instances by shape, order
+//! each group by predicted step count (longest first, so that instances of similar length share
+//! a workgroup and the dispatches shrink as the short ones finish), split it into sub-batches
+//! that fit the adapter's limits (src/gpu/dispatch.rs), run each to completion, and turn the
+//! kernel's trackers into the same metrics as the CPU (src/gpu/readback.rs). An instance's
+//! results depend neither on its place in the buffers nor on the other instances there.
 
 use super::budget::{budget_chunk, default_loop_budget};
 use super::buffers::BufferSet;
@@ -9,11 +11,13 @@ use super::context::{Entry, GpuContext, GpuError};
 use super::layout::status;
 use super::pack::{prepare, Prepared};
 use super::readback::outcome;
-use crate::batch::{failure, BatchHint, Engine, Progress};
+use crate::batch::{complete, failure, BatchHint, BatchRun, Engine, Progress, NEVER};
 use crate::error::Result;
 use crate::model::Layout;
 use crate::simulate::{Instance, Outcome};
+use std::cmp::Reverse;
 use std::collections::BTreeMap;
+use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
 /// Tuning of the GPU engine. Every field has a working default.
@@ -57,6 +61,17 @@ impl Default for GpuConfig {
             loop_budget: None,
         }
     }
+}
+
+/// What a sub-batch run watches between submissions: the cancel flag, and the progress of its
+/// instances (counted across the loop-limit retries, so that none is reported twice).
+pub(super) struct Watch<'a> {
+    /// Set: stop at the next submission.
+    pub cancel: &'a AtomicBool,
+    /// Receives the instances that finished.
+    pub progress: Progress<'a>,
+    /// Instances of the sub-batch reported finished so far.
+    pub reported: u64,
 }
 
 /// The GPU batch engine.
@@ -115,6 +130,16 @@ impl Engine for GpuEngine {
         BatchHint::DEVICE
     }
     fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
+        complete(self.run_batch_until(batch, progress, &NEVER))
+    }
+    /// Looks at `cancel` between submissions (each kept under about a quarter of a second);
+    /// reports progress as instances finish, not only per sub-batch.
+    fn run_batch_until(
+        &self,
+        batch: &[Instance],
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<BatchRun> {
         let mut outs: Vec<Option<Outcome>> = vec![None; batch.len()];
         let mut preps: Vec<Option<Prepared>> = Vec::with_capacity(batch.len());
         for (i, inst) in batch.iter().enumerate() {
@@ -153,6 +178,10 @@ impl Engine for GpuEngine {
                 groups.entry(key).or_default().push(i);
             }
         }
+        // Longest first (stable: ties keep their batch order).
+        for idx in groups.values_mut() {
+            idx.sort_by_key(|&i| Reverse(preps[i].as_ref().map_or(0, |p| p.grid.steps)));
+        }
         for ((r, t), idx) in groups {
             let pipe = self
                 .ctx
@@ -166,8 +195,16 @@ impl Engine for GpuEngine {
                 let mut chunk =
                     self.chunk(refs.len())
                         .min(budget_chunk(self.loop_budget(), &refs, r));
+                let mut watch = Watch {
+                    cancel,
+                    progress,
+                    reported: 0,
+                };
                 let res = loop {
-                    let res = self.run_sub(&pipe, &mut refs, r, t, chunk)?;
+                    let run = self.run_sub(&pipe, &mut refs, r, t, chunk, &mut watch)?;
+                    let Some(res) = run else {
+                        return Ok(BatchRun::Interrupted);
+                    };
                     if chunk == 1 || !res.iter().any(|x| x.tracker.status == status::LOOP_LIMIT) {
                         break res;
                     }
@@ -177,12 +214,13 @@ impl Engine for GpuEngine {
                 for ((&i, p), kr) in sub.iter().zip(&taken).zip(&res) {
                     outs[i] = Some(outcome(&batch[i], p, Layout::new(r), kr));
                 }
-                progress(sub.len() as u64);
+                progress((sub.len() as u64).saturating_sub(watch.reported));
             }
         }
-        Ok(outs
-            .into_iter()
-            .map(|o| o.expect("every instance has an outcome"))
-            .collect())
+        Ok(BatchRun::Complete(
+            outs.into_iter()
+                .map(|o| o.expect("every instance has an outcome"))
+                .collect(),
+        ))
     }
 }

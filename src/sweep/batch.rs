@@ -3,12 +3,13 @@
 //! their instances through here.
 
 use super::expand::Plan;
-use crate::batch::{Engine, Progress};
+use crate::batch::{BatchRun, Engine, Progress, NEVER};
 use crate::error::Result;
 use crate::observe::Status;
 use crate::scenario::StepChoice;
 use crate::simulate::{Instance, Outcome};
 use rayon::prelude::*;
+use std::sync::atomic::AtomicBool;
 
 /// One finished instance.
 #[derive(Debug, Clone)]
@@ -34,10 +35,26 @@ pub fn run_ids(
     ids: &[u64],
     progress: Progress<'_>,
 ) -> Result<Vec<Finished>> {
-    let insts = ids
-        .par_iter()
-        .map(|&id| plan.instance(id))
-        .collect::<Result<Vec<_>>>()?;
+    let insts = build(plan, ids)?;
+    let fin = run_built(plan, engine, ids, insts, progress, &NEVER)?;
+    Ok(fin.expect("a run under a never-set flag completes"))
+}
+
+/// The instances `ids` of `plan`, built in parallel.
+pub fn build(plan: &Plan, ids: &[u64]) -> Result<Vec<Instance>> {
+    ids.par_iter().map(|&id| plan.instance(id)).collect()
+}
+
+/// [`run_ids`] of instances already built (`insts[i]` is instance `ids[i]`), stopping early
+/// once `cancel` is set: `None` then, and nothing of the batch is kept.
+pub fn run_built(
+    plan: &Plan,
+    engine: &dyn Engine,
+    ids: &[u64],
+    insts: Vec<Instance>,
+    progress: Progress<'_>,
+    cancel: &AtomicBool,
+) -> Result<Option<Vec<Finished>>> {
     // Where the clearances do not depend on the draw (S_d = 0, or a measured clearances file),
     // every draw of a point is the same instance: run the first one met, copy its outcome.
     let point = |id: u64| id - plan.locate(id).draw;
@@ -58,11 +75,17 @@ pub fn run_ids(
         source.push(slot);
     }
     let outcomes = if unique.len() == insts.len() {
-        engine.run_batch(&insts, progress)?
+        match engine.run_batch_until(&insts, progress, cancel)? {
+            BatchRun::Complete(v) => v,
+            BatchRun::Interrupted => return Ok(None),
+        }
     } else {
         let run: Vec<Instance> = unique.iter().map(|&i| insts[i].clone()).collect();
         let copies = (insts.len() - run.len()) as u64;
-        let out = engine.run_batch(&run, progress)?;
+        let out = match engine.run_batch_until(&run, progress, cancel)? {
+            BatchRun::Complete(v) => v,
+            BatchRun::Interrupted => return Ok(None),
+        };
         progress(copies);
         source.iter().map(|&u| out[u].clone()).collect()
     };
@@ -98,7 +121,10 @@ pub fn run_ids(
             .zip(&steps)
             .map(|(&i, &s)| plan.instance_with_step(fin[i].id, s))
             .collect::<Result<Vec<_>>>()?;
-        let outs = engine.run_batch(&again, &|_| {})?;
+        let outs = match engine.run_batch_until(&again, &|_| {}, cancel)? {
+            BatchRun::Complete(v) => v,
+            BatchRun::Interrupted => return Ok(None),
+        };
         for ((&i, s), o) in limited.iter().zip(steps).zip(outs) {
             fin[i] = Finished {
                 id: fin[i].id,
@@ -108,5 +134,5 @@ pub fn run_ids(
             };
         }
     }
-    Ok(fin)
+    Ok(Some(fin))
 }

@@ -82,3 +82,148 @@ pub fn default_batch_size(plan: &Plan, check: &PlanCheck, engine: &dyn Engine) -
     let by_memory = (BATCH_MEMORY / instance_bytes(plan)).max(1);
     by_work.min(by_memory) as usize
 }
+
+/// Fewest instances in a timed batch (one workgroup of the GPU kernel), unless fewer are left.
+const MIN_TIMED_BATCH: usize = 64;
+/// Most a timed batch's work may grow or shrink from one batch to the next: a batch slowed by
+/// a one-off cost (the first one compiles the kernel) or sped up by luck does not swing the
+/// next one far.
+const TIMED_STEP_RATIO: f64 = 4.0;
+
+/// How a run cuts its instances into batches (the unit of flushing, resuming and stopping).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Batching {
+    /// Every batch holds this many instances (the last one what is left).
+    Fixed(usize),
+    /// Batches of about `seconds` of work each, sized from every instance's predicted step
+    /// count and the throughput measured on the batches so far.
+    Timed {
+        /// Wall time one batch aims at, s.
+        seconds: f64,
+        /// Instance-steps of the first batch, before any throughput is known.
+        first_steps: u64,
+        /// Most instances per batch (the engine's limit and the memory budget).
+        max_instances: usize,
+    },
+}
+
+impl Batching {
+    /// Most instances one batch may hold.
+    pub fn max_instances(&self) -> usize {
+        match *self {
+            Batching::Fixed(n) => n,
+            Batching::Timed { max_instances, .. } => max_instances,
+        }
+    }
+}
+
+/// How `engine` batches this plan: `explicit` instances per batch when given (`--batch-size`),
+/// else the engine's hint ([`crate::batch::BatchHint`]): fixed batches of its work target, or,
+/// with a time target, batches sized as the run goes (see [`BatchClock`]).
+pub fn batching(
+    plan: &Plan,
+    check: &PlanCheck,
+    engine: &dyn Engine,
+    explicit: Option<usize>,
+) -> Batching {
+    if let Some(n) = explicit {
+        return Batching::Fixed(n);
+    }
+    let hint = engine.batch_hint();
+    match hint.seconds {
+        None => Batching::Fixed(default_batch_size(plan, check, engine)),
+        Some(seconds) => Batching::Timed {
+            seconds,
+            first_steps: hint.instance_steps,
+            max_instances: (BATCH_MEMORY / instance_bytes(plan))
+                .clamp(1, hint.max_instances.max(1) as u64) as usize,
+        },
+    }
+}
+
+/// The work the next batch of a timed run should hold, from the throughput of the last one.
+#[derive(Debug, Clone)]
+pub struct BatchClock {
+    batching: Batching,
+    /// Instance-steps the next batch aims at.
+    target_steps: u64,
+}
+
+impl BatchClock {
+    /// The clock of a run batched by `batching`.
+    pub fn new(batching: Batching) -> Self {
+        let target_steps = match batching {
+            Batching::Fixed(_) => 0,
+            Batching::Timed { first_steps, .. } => first_steps.max(1),
+        };
+        BatchClock {
+            batching,
+            target_steps,
+        }
+    }
+
+    /// How many of the upcoming instances, whose predicted step counts `steps` yields in
+    /// order, the next batch takes (at least one when any is left).
+    pub fn take(&self, steps: impl IntoIterator<Item = u64>) -> usize {
+        match self.batching {
+            Batching::Fixed(n) => steps.into_iter().take(n.max(1)).count(),
+            Batching::Timed { max_instances, .. } => {
+                let (mut n, mut work) = (0usize, 0u64);
+                for s in steps.into_iter().take(max_instances.max(1)) {
+                    if n >= MIN_TIMED_BATCH && work >= self.target_steps {
+                        break;
+                    }
+                    n += 1;
+                    work = work.saturating_add(s.max(1));
+                }
+                n
+            }
+        }
+    }
+
+    /// A batch of `steps` predicted instance-steps took `seconds`: aim the next one at the time
+    /// target at this throughput.
+    pub fn observe(&mut self, steps: u64, seconds: f64) {
+        if let Batching::Timed { seconds: aim, .. } = self.batching {
+            let rate = steps as f64 / seconds.max(1e-6);
+            let last = self.target_steps as f64;
+            let next = (rate * aim).clamp(last / TIMED_STEP_RATIO, last * TIMED_STEP_RATIO);
+            self.target_steps = (next as u64).max(1);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TIMED: Batching = Batching::Timed {
+        seconds: 1.0,
+        first_steps: 1000,
+        max_instances: 500,
+    };
+
+    #[test]
+    fn fixed_batches_take_their_size() {
+        let c = BatchClock::new(Batching::Fixed(3));
+        assert_eq!(c.take([5, 5, 5, 5, 5]), 3);
+        assert_eq!(c.take([5, 5]), 2);
+    }
+
+    #[test]
+    fn timed_batches_follow_the_measured_throughput() {
+        let mut c = BatchClock::new(TIMED);
+        // 1000 steps, but at least one workgroup's worth of instances.
+        assert_eq!(c.take(std::iter::repeat(10)), MIN_TIMED_BATCH.max(100));
+        assert_eq!(c.take(std::iter::repeat(100)), MIN_TIMED_BATCH);
+        assert_eq!(c.take([7; 3]), 3, "what is left");
+        // 1000 steps in 0.1 s: 10,000 steps/s, but at most 4x the last target.
+        c.observe(1000, 0.1);
+        assert_eq!(c.take(std::iter::repeat(10)), 400);
+        c.observe(4000, 0.1);
+        assert_eq!(c.take(std::iter::repeat(10)), 500, "at most max_instances");
+        // Slow now: 1,000 steps/s, at most a quarter of the last target (16,000).
+        c.observe(1000, 1.0);
+        assert_eq!(c.take(std::iter::repeat(10)), 400);
+    }
+}

@@ -1,7 +1,7 @@
 //! Preparing a run: every check made before anything is written (the points, the memory
 //! estimate, the output directory), and the manifest the run starts from.
 
-use super::budget::{default_batch_size, gib, memory_estimate};
+use super::budget::{batching, gib, memory_estimate, Batching};
 use super::expand::{Plan, PlanCheck};
 use super::record::manifest_for;
 use super::shard::Shard;
@@ -58,8 +58,10 @@ pub struct Prepared {
     pub check: PlanCheck,
     /// The options.
     pub opts: RunOptions,
-    /// Instances per batch.
+    /// Instances per batch: every batch's size, or the most a timed batch may hold.
     pub batch_size: usize,
+    /// How the run cuts its instances into batches.
+    pub batching: Batching,
     /// Estimated peak memory, bytes.
     pub memory_estimate: u64,
     /// The manifest of the run being resumed.
@@ -145,9 +147,8 @@ pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prep
     if opts.batch_size == Some(0) {
         return Err(user("--batch-size", "must be >= 1", 0));
     }
-    let batch_size = opts
-        .batch_size
-        .unwrap_or_else(|| default_batch_size(&plan, &check, engine));
+    let batching = batching(&plan, &check, engine, opts.batch_size);
+    let batch_size = batching.max_instances();
     let memory_estimate = memory_estimate(&plan, batch_size);
     let out = &opts.out;
     let mut previous = None;
@@ -237,6 +238,7 @@ pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prep
         check,
         opts,
         batch_size,
+        batching,
         memory_estimate,
         previous,
         manifest,

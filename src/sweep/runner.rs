@@ -4,11 +4,19 @@
 //! at dt/2 when the step check flags them (docs/model.md §11), and appended to `instances.csv` (and
 //! `probes.csv`), which is flushed and synced after every batch (the header as soon as the file
 //! is created, the probes of a batch before its rows): a run killed at any point loses at most
-//! the batch in flight, and `--resume` continues after the last complete row. The stop
-//! flag (Ctrl-C) is looked at between batches only, so a stopped run always ends on a boundary.
+//! the batch in flight, and `--resume` continues after the last complete row.
+//!
+//! Batches are cut by [`BatchClock`]: a fixed count (the CPU engines, `--batch-size`), or on a
+//! device engine about 1–2 s of work each, from every instance's predicted step count and the
+//! throughput of the batches so far. The stop flag (Ctrl-C, SIGTERM) is looked at between
+//! batches and, by the engine, within one; a batch cut short is dropped whole, so a stopped run
+//! always ends on a boundary with everything finished before it on disk.
 
-use super::batch::run_ids;
+use super::batch::{build, run_built};
+use super::budget::BatchClock;
+use super::expand::Plan;
 use super::prepare::Prepared;
+use super::shard::Shard;
 use crate::batch::Engine;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::{
@@ -18,8 +26,69 @@ use crate::output::csv::{
 use crate::output::manifest::{peak_rss_kib, Manifest};
 use crate::output::tables;
 use crate::progress::ProgressSink;
+use crate::simulate::Instance;
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
+
+/// Most instances built ahead at once for a batch still being sized.
+const BUILD_WINDOW: usize = 1024;
+
+/// An instance built ahead of its batch, with its predicted step count.
+struct Upcoming {
+    id: u64,
+    inst: Instance,
+    steps: u64,
+}
+
+/// The instances of the shard not yet run, built ahead in parallel windows as batches are cut.
+struct Queue<'a> {
+    plan: &'a Plan,
+    shard: Shard,
+    /// Shard position of the next instance to build.
+    next: u64,
+    /// Shard positions end here.
+    end: u64,
+    built: VecDeque<Upcoming>,
+}
+
+impl Queue<'_> {
+    /// The next batch as the clock cuts it: ids and instances, and its predicted instance-steps.
+    fn next_batch(
+        &mut self,
+        clock: &BatchClock,
+        max: usize,
+    ) -> Result<(Vec<u64>, Vec<Instance>, u64)> {
+        loop {
+            let k = clock.take(self.built.iter().map(|u| u.steps));
+            let len = self.built.len();
+            if k < len || len >= max || self.next >= self.end {
+                break;
+            }
+            let n = (max - len).min(BUILD_WINDOW) as u64;
+            let to = (self.next + n).min(self.end);
+            let ids: Vec<u64> = (self.next..to).map(|j| self.shard.id(j)).collect();
+            for (id, inst) in ids.iter().zip(build(self.plan, &ids)?) {
+                // An instance without a grid fails in the engine at once: no work.
+                let steps = inst.grid().map_or(0, |g| g.steps);
+                self.built.push_back(Upcoming {
+                    id: *id,
+                    inst,
+                    steps,
+                });
+            }
+            self.next = to;
+        }
+        let k = clock.take(self.built.iter().map(|u| u.steps));
+        let (mut ids, mut insts, mut steps) = (Vec::with_capacity(k), Vec::with_capacity(k), 0u64);
+        for u in self.built.drain(..k) {
+            ids.push(u.id);
+            insts.push(u.inst);
+            steps += u.steps;
+        }
+        Ok((ids, insts, steps))
+    }
+}
 
 /// How a run ended.
 #[derive(Debug, Clone)]
@@ -52,6 +121,7 @@ pub fn execute(
         check,
         opts,
         batch_size,
+        batching,
         previous,
         mut manifest,
         ..
@@ -117,15 +187,29 @@ pub fn execute(
     let mut steps_run: u64 = 0;
     let mut batches: u64 = 0;
     let mut interrupted = false;
+    let mut clock = BatchClock::new(batching);
+    let mut queue = Queue {
+        plan: &plan,
+        shard,
+        next: done,
+        end: n_shard,
+        built: VecDeque::new(),
+    };
     while done < n_shard {
         if stop.load(Ordering::SeqCst) || opts.max_batches.is_some_and(|m| batches >= m) {
             interrupted = true;
             break;
         }
-        let end = (done + batch_size as u64).min(n_shard);
-        let ids: Vec<u64> = (done..end).map(|j| shard.id(j)).collect();
+        let (ids, insts, predicted) = queue.next_batch(&clock, batch_size)?;
+        let end = done + ids.len() as u64;
         let inc = |n: u64| progress.advance(n);
-        let fin = run_ids(&plan, engine, &ids, &inc)?;
+        let t0 = Instant::now();
+        let Some(fin) = run_built(&plan, engine, &ids, insts, &inc, stop)? else {
+            // Cut short by the stop flag: nothing of it is written.
+            interrupted = true;
+            break;
+        };
+        clock.observe(predicted, t0.elapsed().as_secs_f64());
         // The batch's probes are on disk before any of its rows: a row that survives a kill
         // (the writer may flush part of a batch early) always has all its probe rows.
         if let Some(w) = probes.as_mut() {
