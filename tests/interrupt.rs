@@ -140,7 +140,7 @@ fn a_killed_or_twice_interrupted_run_resumes_to_identical_files() {
     signal(&child, "-INT");
     let t0 = Instant::now();
     let mut err = String::new();
-    while !err.contains("stopping after the batch in flight") {
+    while !err.contains("stopping: keeping the finished batches") {
         let left = PATIENCE.saturating_sub(t0.elapsed());
         err += &rx
             .recv_timeout(left)

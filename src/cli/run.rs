@@ -5,6 +5,7 @@ use super::progress::Bar;
 use super::UsageError;
 use prsm::progress::ProgressSink;
 use prsm::spec::Spec;
+use prsm::sweep::budget::Batching;
 use prsm::sweep::{execute, prepare, Plan, RunOptions, Shard, DEFAULT_TOLERANCE};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -59,6 +60,14 @@ pub struct Args {
     /// Test knob: stop as if interrupted after this many batches.
     #[arg(long, hide = true)]
     max_batches: Option<u64>,
+}
+
+/// The instances a run directory's manifest says are complete, if it has one.
+fn prepared_done(out: &std::path::Path) -> Option<u64> {
+    prsm::output::manifest::Manifest::read(out)
+        .ok()
+        .filter(|m| m.state == "complete")
+        .map(|m| m.completed)
 }
 
 /// Sets the worker thread count, once per process.
@@ -170,8 +179,10 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         let committed = committed.clone();
         let total = prepared.opts.shard.len(prepared.plan.total);
         let (out, cmd) = (out.display().to_string(), resume_cmd.clone());
-        // A second Ctrl-C ends the process at once: the finished batches are on disk already
-        // (flushed and synced), and --resume drops whatever of the batch in flight got written.
+        // The first Ctrl-C (or SIGTERM) sets the stop flag: the engine drops the batch in flight
+        // within about a second, and the run ends on the last finished batch. A second one ends
+        // the process at once: the finished batches are on disk already (flushed and synced),
+        // and --resume drops whatever of the batch in flight got written.
         let _ = ctrlc::set_handler(move || {
             if stop.swap(true, Ordering::SeqCst) {
                 eprintln!(
@@ -180,21 +191,43 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                 );
                 std::process::exit(EXIT_INTERRUPTED);
             }
-            eprintln!("\nstopping after the batch in flight (Ctrl-C again to quit now)…");
+            eprintln!(
+                "\nstopping: keeping the finished batches, dropping the one in flight (Ctrl-C again to quit now)…"
+            );
         });
     }
     let pb = Bar::new(
         a.quiet,
         "{elapsed_precise} [{wide_bar}] {pos}/{len} instances · {msg} · ETA {eta}",
     );
-    if !a.quiet {
+    let total = prepared.opts.shard.len(prepared.plan.total);
+    // A complete run resumed: say so instead of a summary of no work.
+    let already_done = a.resume && total > 0 && prepared_done(&out) == Some(total);
+    if already_done {
+        if !a.quiet {
+            eprintln!(
+                "nothing left to run: all {total} instances are in {}",
+                out.display()
+            );
+        }
+    } else if !a.quiet {
+        let shard = if prepared.opts.shard.count > 1 {
+            format!(" ({total} in shard {})", prepared.opts.shard.label())
+        } else {
+            String::new()
+        };
+        let batches = match prepared.batching {
+            Batching::Fixed(n) => format!("batches of {n}"),
+            Batching::Timed {
+                seconds,
+                max_instances,
+                ..
+            } => format!("batches of about {seconds} s (at most {max_instances} instances)"),
+        };
         eprintln!(
-            "{}: {} instances ({} in shard {}), batches of {}, {} backend: {}",
+            "{}: {} instances{shard}, {batches}, {} backend: {}",
             spec.name,
             prepared.plan.total,
-            prepared.opts.shard.len(prepared.plan.total),
-            prepared.opts.shard.label(),
-            prepared.batch_size,
             engine.name(),
             engine.describe()
         );
@@ -216,7 +249,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         eprintln!("  {resume_cmd}");
         return Ok(EXIT_INTERRUPTED);
     }
-    if !a.quiet {
+    if !a.quiet && !already_done {
         let counts: Vec<String> = m
             .status_counts
             .iter()
