@@ -161,7 +161,7 @@ fn twice_interrupted(d: &Path, out: &str, batch: &str, full: &[(String, Vec<u8>)
     signal(&child, "-INT");
     let t0 = Instant::now();
     let mut err = String::new();
-    while !err.contains("stopping after the batch in flight") {
+    while !err.contains("stopping: keeping the finished batches") {
         let left = PATIENCE.saturating_sub(t0.elapsed());
         err += &rx
             .recv_timeout(left)
