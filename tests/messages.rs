@@ -178,3 +178,22 @@ fn gpu_commands_print_no_window_system_noise() {
         assert!(!err.contains("XDG_RUNTIME_DIR"), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn resume_with_force_says_they_exclude_each_other_and_what_each_does() {
+    let (dir, _) = setup(SPEC);
+    let (code, err) = fails(
+        dir.path(),
+        &["run", "spec.toml", "--out", "o", "--resume", "--force"],
+    );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("--resume and --force") && err.contains("exclude each other"),
+        "{err}"
+    );
+    assert!(
+        err.contains("--resume continues") && err.contains("--force replaces"),
+        "{err}"
+    );
+    assert!(!dir.path().join("o").exists(), "nothing written");
+}

@@ -48,7 +48,7 @@ pub struct Args {
     /// Tolerance of --validate (relative difference).
     #[arg(long, default_value_t = DEFAULT_TOLERANCE)]
     tolerance: f64,
-    /// No progress bar and no closing summary.
+    /// No progress bar and no closing summary (errors and warnings still print).
     #[arg(long)]
     quiet: bool,
     /// Instances per batch (the unit of flushing, resuming and stopping) [default: from the work].
@@ -256,19 +256,27 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             .map(|(k, v)| format!("{k} {v}"))
             .collect();
         eprintln!(
-            "{} instances ({}), {} re-run at dt/2; {:.2} s, {:.3e} instance-steps/s, peak RSS {} MiB",
+            "{} instances ({}), {} re-run at dt/2; {} s, {} instance-steps/s, peak RSS {} MiB",
             m.completed,
             counts.join(", "),
             m.reruns,
-            m.timings.wall_s,
-            m.timings.instance_steps_per_s,
-            m.peak_rss_kib.map_or("?".to_string(), |k| format!("{:.1}", k as f64 / 1024.0))
+            prsm::format::number(m.timings.wall_s),
+            prsm::format::number(m.timings.instance_steps_per_s),
+            m.peak_rss_kib
+                .map_or("?".to_string(), |k| format!("{:.1}", k as f64 / 1024.0))
         );
         eprintln!("wrote {}: {}", out.display(), m.outputs.join(", "));
     }
     if let Some(v) = &report.validation {
         super::stats::print_out(&v.table());
         if !v.pass {
+            eprintln!(
+                "error: {} is outside the tolerance against the reference:",
+                v.backend
+            );
+            for f in v.failures() {
+                eprintln!("  {f}");
+            }
             return Ok(1);
         }
     }

@@ -115,9 +115,9 @@ fn check_writable(dir: &Path) -> Result<()> {
 pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prepared> {
     if opts.resume && opts.force {
         return Err(user(
-            "--resume",
-            "and --force exclude each other",
-            "--resume --force",
+            "--resume and --force",
+            "they exclude each other: --resume continues the run in the directory, --force replaces it; give one",
+            "both given",
         ));
     }
     // The estimate first: a sweep too large must fail before the pass over its points.
