@@ -5,6 +5,7 @@ mod cli;
 use clap::Parser;
 
 fn main() {
+    die_quietly_on_a_closed_pipe();
     quiet_device_select_layer();
     let args = cli::Cli::parse();
     match cli::run(args) {
@@ -17,6 +18,17 @@ fn main() {
             }) || e.downcast_ref::<cli::UsageError>().is_some();
             std::process::exit(if user { 2 } else { 1 });
         }
+    }
+}
+
+/// Restores the default action of SIGPIPE, which Rust's runtime ignores: then `println!` into a
+/// closed pipe (`prsm info --model | head`) panics with "failed printing to stdout". A command-line
+/// tool whose reader went away should end silently, as `cat` does.
+fn die_quietly_on_a_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: called first in main, before any thread exists; SIG_DFL is a valid disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

@@ -197,3 +197,71 @@ fn resume_with_force_says_they_exclude_each_other_and_what_each_does() {
     );
     assert!(!dir.path().join("o").exists(), "nothing written");
 }
+
+/// A plot of a metric against one axis of a two-axis sweep averages the other axis into every
+/// point: `prsm plot` says which axis and which values, and says nothing once it is grouped.
+#[test]
+fn plot_names_an_axis_it_pools() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "a", &[]));
+    let o = prsm(
+        d,
+        &[
+            "plot",
+            "a",
+            "--x",
+            "frequency",
+            "--y",
+            "dyn_stiffness",
+            "--out",
+            "p.svg",
+        ],
+    );
+    ok(&o);
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("note: each point pools error_sd = ") && err.contains("--group error_sd"),
+        "{err}"
+    );
+    assert!(
+        err.contains("µm"),
+        "the pooled values with their unit: {err}"
+    );
+    let o = prsm(
+        d,
+        &[
+            "plot",
+            "a",
+            "--x",
+            "frequency",
+            "--y",
+            "dyn_stiffness",
+            "--group",
+            "error_sd",
+            "--out",
+            "q.svg",
+        ],
+    );
+    ok(&o);
+    assert!(!text(&o.stderr).contains("pools"), "{}", text(&o.stderr));
+}
+
+/// `prsm info --model | head -1`: a reader that goes away must not make prsm panic ("failed
+/// printing to stdout"); it ends quietly, as a command-line tool should.
+#[test]
+fn a_closed_stdout_pipe_ends_prsm_without_a_panic() {
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(common::sweep::BIN)
+        .args(["info", "--model", "--modes"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("prsm starts");
+    // Close the read end before prsm prints (it computes the modes first).
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("prsm ends");
+    let err = text(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!err.contains("Broken pipe"), "{err}");
+}

@@ -175,7 +175,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         return Ok(0);
     }
     println!(
-        "prsm bench: harmonic 200 Hz, 16 kN, default model ({rollers} rollers x {threads} threads), {steps} steps per instance at dt {dt:.4e} s"
+        "prsm bench: harmonic 200 Hz, 16 kN, default model ({rollers} rollers x {threads} threads), {steps} steps per instance at dt {}",
+        prsm::format::quantity("dt", dt)
     );
     println!("nominal {flops} flop per instance-step (every flank engaged)");
     println!(
@@ -184,12 +185,12 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     );
     for r in &rows {
         println!(
-            "{:<10} {:>9} {:>9.3} {:>15.4e} {:>16.4e} {:>9.2} {:>6}  {}",
+            "{:<10} {:>9} {:>9.3} {:>15} {:>16} {:>9.2} {:>6}  {}",
             r.backend,
             r.instances,
             r.wall_s,
-            r.instance_steps_per_s,
-            r.flank_evaluations_per_s,
+            prsm::format::number(r.instance_steps_per_s),
+            prsm::format::number(r.flank_evaluations_per_s),
             r.nominal_gflops,
             r.ok,
             r.hardware

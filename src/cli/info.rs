@@ -1,6 +1,11 @@
 //! `prsm info`: derived quantities and natural modes.
 
+use prsm::format::{number, sig};
 use prsm::model::{Derived, Params, PARAMS};
+
+/// Significant digits of `info`'s values: enough to compare with the reference values of
+/// docs/model.md §2 (given to 5 digits) without reading an exponent of every line.
+const INFO_DIGITS: usize = 6;
 use prsm::spec::Spec;
 use std::path::PathBuf;
 
@@ -34,27 +39,31 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         println!("parameters");
         for p in PARAMS {
             match params.get(p.key) {
-                Some(v) => println!("  {:<24} {:>14.6e} {}", p.key, v, p.unit),
+                Some(v) => println!("  {:<24} {:>14} {}", p.key, sig(v, INFO_DIGITS), p.unit),
                 None => println!("  {:<24} {:>14} {}", p.key, "(derived)", p.unit),
             }
         }
         println!("derived quantities");
         for (name, v, unit) in d.table() {
-            println!("  {name:<30} {v:>14.6e} {unit}");
+            println!("  {name:<30} {:>14} {unit}", sig(v, INFO_DIGITS));
         }
         let load = spec.as_ref().map_or(16000.0, |s| s.scenario().load_scale());
         let auto = prsm::scenario::auto_step(&d, load);
         println!(
-            "  {:<30} {:>14.6e} s (at {load} N)",
-            "automatic step dt", auto.dt
+            "  {:<30} {:>14} s (at {} N)",
+            "automatic step dt",
+            sig(auto.dt, INFO_DIGITS),
+            number(load)
         );
         println!(
-            "  {:<30} {:>14.6e} m",
-            "design deflection delta*_SR", auto.delta_star_sr
+            "  {:<30} {:>14} m",
+            "design deflection delta*_SR",
+            sig(auto.delta_star_sr, INFO_DIGITS)
         );
         println!(
-            "  {:<30} {:>14.6e} m",
-            "design deflection delta*_RN", auto.delta_star_rn
+            "  {:<30} {:>14} m",
+            "design deflection delta*_RN",
+            sig(auto.delta_star_rn, INFO_DIGITS)
         );
     }
     if a.modes {
@@ -65,24 +74,24 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         let (y, modes) = prsm::modes::modes(&plant, load)?;
         let l = plant.layout;
         let x_n = prsm::model::nut_displacement(&plant, &y, 0.0);
-        println!("static equilibrium under {load} N");
-        println!("  {:<24} {:>14.6e} rad", "phi", y[0]);
-        println!("  {:<24} {:>14.6e} m", "x_S", y[2]);
+        println!("static equilibrium under {} N", number(load));
+        println!("  {:<24} {:>14} rad", "phi", sig(y[0], INFO_DIGITS));
+        println!("  {:<24} {:>14} m", "x_S", sig(y[2], INFO_DIGITS));
         for i in 0..l.rollers {
             println!(
-                "  {:<24} {:>14.6e} m   z_RN = {:.6e} m",
+                "  {:<24} {:>14} m   z_RN = {} m",
                 format!("z_SR[{i}]"),
-                y[l.z_sr(i)],
-                y[l.z_rn(i)]
+                sig(y[l.z_sr(i)], INFO_DIGITS),
+                sig(y[l.z_rn(i)], INFO_DIGITS)
             );
         }
-        println!("  {:<24} {:>14.6e} m", "x_N", x_n);
+        println!("  {:<24} {:>14} m", "x_N", sig(x_n, INFO_DIGITS));
         println!("undamped natural modes");
         for (k, m) in modes.iter().enumerate() {
             println!(
-                "  {:>3} {:>14.3} Hz  {:<14} ({:.0} % of kinetic energy)",
+                "  {:>3} {:>14} Hz  {:<14} ({:.0} % of kinetic energy)",
                 k + 1,
-                m.frequency,
+                sig(m.frequency, INFO_DIGITS),
                 m.body.to_string(),
                 100.0 * m.share
             );

@@ -1,7 +1,7 @@
 //! `prsm plot`: SVG plots from a run directory.
 
 use super::UsageError;
-use prsm::plot::{label, series_from_dir, write_svg, Figure, Legend};
+use prsm::plot::{label, pooled_axes, series_from_dir, write_svg, Figure, Legend};
 use prsm::spec::check_plain_name;
 use std::path::PathBuf;
 
@@ -91,6 +91,25 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         a.group.as_deref(),
         band.as_ref().map(|(l, h)| (l.as_str(), h.as_str())),
     )?;
+    // A sweep axis off the plot with several values is averaged into every point: say so.
+    if let Ok(m) = prsm::output::manifest::Manifest::read(&a.dir) {
+        for p in pooled_axes(&a.dir, &m.axis_names(), &a.x, &a.y, a.group.as_deref())? {
+            let values: Vec<String> = p
+                .values
+                .iter()
+                .map(|v| {
+                    v.parse()
+                        .map_or(v.clone(), |x| prsm::format::quantity(&p.axis, x))
+                })
+                .collect();
+            eprintln!(
+                "note: each point pools {} = {} (an axis not on the plot); --group {} draws one curve per value",
+                p.axis,
+                values.join(", "),
+                p.axis
+            );
+        }
+    }
     let mut fig = Figure::new(title, label(&a.x), label(&a.y));
     fig.logx = a.logx;
     fig.x_range = x_range;

@@ -116,13 +116,13 @@ fn run_times(s: &mut String, reports: &[CaseReport]) {
         });
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {:.1} s | {:.1} s | {:.3e} | {} | {} | {} |",
+            "| {} | {} | {} | {:.1} s | {:.1} s | {} | {} | {} | {} |",
             r.case.name(),
             r.instances,
             r.backend,
             r.wall_s,
             r.simulate_s,
-            r.instance_steps as f64 / r.simulate_s.max(1e-9),
+            crate::format::number(r.instance_steps as f64 / r.simulate_s.max(1e-9)),
             r.reruns,
             statuses,
             val
@@ -224,7 +224,8 @@ fn case_section(s: &mut String, r: &CaseReport) {
         for (m, n, d, ok) in &v.metrics {
             let _ = writeln!(
                 s,
-                "| {m} | {n} | {d:.2e} | {} |",
+                "| {m} | {n} | {} | {} |",
+                crate::format::percent(*d),
                 if *ok { "yes" } else { "no" }
             );
         }

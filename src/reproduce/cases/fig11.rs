@@ -2,6 +2,7 @@
 //! (S_d = 0.44 µm, 16 kN), with its turning points.
 
 use crate::error::Result;
+use crate::format::number;
 use crate::plot::{label, series_from_dir, statistics_of, Figure, Legend, Series, Style, Table};
 use crate::reproduce::analysis::{mm, percent_verdict, Analysis, Claim, StatedChange, Statement};
 use crate::reproduce::case::PaperCase;
@@ -180,7 +181,7 @@ fn against_clearance(cs: &[Curve], a: &mut Analysis) -> Vec<f64> {
             "at {f_lo:.0} Hz mean K_d = {} N/m for b = {bs}; ordered so at {ordered} of {nf} \
              frequencies",
             low.iter()
-                .map(|k| format!("{k:.3e}"))
+                .map(|&k| number(k))
                 .collect::<Vec<_>>()
                 .join(" / ")
         ),
@@ -291,16 +292,16 @@ fn shape(cs: &[Curve], low: &[f64], tps: &[TurningPoint], a: &mut Analysis) {
                 |m, p| if p.1 > m.1 { p } else { m },
             );
             format!(
-                "mean K_d for b = {}: {:.3e} N/m at {f_lo:.0} Hz, lowest {:.3e} at {:.0} Hz, \
-                 highest {:.3e} at {:.0} Hz, {:.3e} at {f_hi:.0} Hz; turning point (extremum of \
+                "mean K_d for b = {}: {} N/m at {f_lo:.0} Hz, lowest {} at {:.0} Hz, \
+                 highest {} at {:.0} Hz, {} at {f_hi:.0} Hz; turning point (extremum of \
                  the mean curve): {kinds}",
                 cs.first().map_or("?".into(), |c| mm(c.group)),
-                low.first().copied().unwrap_or(f64::NAN),
-                lo.1,
+                number(low.first().copied().unwrap_or(f64::NAN)),
+                number(lo.1),
                 lo.0,
-                hi.1,
+                number(hi.1),
                 hi.0,
-                high.first().copied().unwrap_or(f64::NAN),
+                number(high.first().copied().unwrap_or(f64::NAN)),
             )
         },
         if tps.is_empty() {
