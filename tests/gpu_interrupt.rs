@@ -8,6 +8,7 @@
 
 mod common;
 
+use common::process::{csv_files, signal, stderr_lines, wait_for_a_row, wait_for_line};
 use common::sweep::{ok, prsm, read, setup, text, BIN};
 use prsm::batch::{BatchRun, Engine};
 use prsm::gpu::{GpuConfig, GpuContext, GpuEngine};
@@ -15,11 +16,10 @@ use prsm::progress::ProgressSink;
 use prsm::spec::Spec;
 use prsm::sweep::batch::build;
 use prsm::sweep::{execute, prepare, Plan, RunOptions};
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{mpsc, Arc, Mutex};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// 384 harmonic instances of 14 cycles over 100–5000 Hz (lengths differ 50-fold): a few
@@ -193,74 +193,6 @@ fn spawn_run(d: &Path, out: &str) -> Child {
         .expect("prsm starts")
 }
 
-/// Polls (bounded by [`PATIENCE`]) until `path` holds a header and at least one data row;
-/// fails if the run ends first.
-fn wait_for_a_row(child: &mut Child, path: &Path) {
-    let t0 = Instant::now();
-    loop {
-        let lines = std::fs::read(path).map_or(0, |b| b.iter().filter(|&&c| c == b'\n').count());
-        if lines >= 2 {
-            return;
-        }
-        if let Some(s) = child.try_wait().unwrap() {
-            panic!("the run ended ({s}) before a row was written");
-        }
-        assert!(t0.elapsed() < PATIENCE, "no row in {}", path.display());
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-fn signal(child: &Child, sig: &str) {
-    let s = Command::new("kill")
-        .args([sig, &child.id().to_string()])
-        .status()
-        .expect("kill runs");
-    assert!(s.success(), "kill {sig} failed");
-}
-
-/// The lines of a child's stderr, read on a thread.
-fn stderr_lines(child: &mut Child) -> (mpsc::Receiver<String>, std::thread::JoinHandle<()>) {
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    let reader = std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines() {
-            if tx.send(line.unwrap()).is_err() {
-                break;
-            }
-        }
-    });
-    (rx, reader)
-}
-
-/// Waits (bounded by `bound`) until a line containing `what` arrives; returns what was read.
-fn wait_for_line(rx: &mpsc::Receiver<String>, what: &str, bound: Duration) -> String {
-    let t0 = Instant::now();
-    let mut err = String::new();
-    while !err.contains(what) {
-        let left = bound.saturating_sub(t0.elapsed());
-        match rx.recv_timeout(left) {
-            Ok(l) => err += &(l + "\n"),
-            Err(e) => panic!("no line with {what:?} ({e}); got: {err}"),
-        }
-    }
-    err
-}
-
-/// Every CSV file of `dir`, by name.
-fn csv_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".csv"))
-        .map(|n| {
-            let b = read(dir.join(&n));
-            (n, b)
-        })
-        .collect();
-    v.sort();
-    v
-}
-
 /// Resumes `out` and checks its CSV files against the uninterrupted run in `full`.
 fn resume_equals(d: &Path, out: &str, full: &[(String, Vec<u8>)]) {
     let o = prsm(
@@ -295,7 +227,7 @@ fn ctrl_c_on_the_gpu_backend_stops_promptly_and_resumes_to_identical_files() {
     let d = dir.path();
     let mut child = spawn_run(d, "big");
     let (rx, reader) = stderr_lines(&mut child);
-    wait_for_a_row(&mut child, &d.join("big/instances.csv"));
+    wait_for_a_row(&mut child, &d.join("big/instances.csv"), PATIENCE);
     signal(&child, "-INT");
     let t0 = Instant::now();
     let status = loop {
@@ -335,20 +267,20 @@ fn ctrl_c_on_the_gpu_backend_stops_promptly_and_resumes_to_identical_files() {
     assert!(full.iter().any(|f| f.0 == "probes.csv"));
 
     let mut child = spawn_run(d, "i");
-    wait_for_a_row(&mut child, &d.join("i/instances.csv"));
+    wait_for_a_row(&mut child, &d.join("i/instances.csv"), PATIENCE);
     signal(&child, "-INT");
     assert_eq!(child.wait().unwrap().code(), Some(130));
     resume_equals(d, "i", &full);
 
     let mut child = spawn_run(d, "k");
-    wait_for_a_row(&mut child, &d.join("k/instances.csv"));
+    wait_for_a_row(&mut child, &d.join("k/instances.csv"), PATIENCE);
     child.kill().unwrap();
     child.wait().unwrap();
     resume_equals(d, "k", &full);
 
     let mut child = spawn_run(d, "ii");
     let (rx, reader) = stderr_lines(&mut child);
-    wait_for_a_row(&mut child, &d.join("ii/instances.csv"));
+    wait_for_a_row(&mut child, &d.join("ii/instances.csv"), PATIENCE);
     signal(&child, "-INT");
     let err = wait_for_line(&rx, "stopping", PATIENCE);
     signal(&child, "-INT");

@@ -3,12 +3,11 @@
 
 mod common;
 
+use common::process::{csv_files, signal, stderr_lines, wait_for_a_row};
 use common::sweep::{ok, read, run_cpu, setup, text, BIN};
 use prsm::output::csv::{instance_header, scan_and_truncate, Appender};
-use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 /// 400 harmonic instances of 120 cycles: about 2 s on one thread, 8 batches of 50, so a batch
@@ -64,46 +63,6 @@ fn spawn_run(d: &Path, out: &str, batch: &str) -> Child {
         .expect("prsm starts")
 }
 
-/// Polls (bounded by [`PATIENCE`]) until `path` holds a header and at least one data row;
-/// fails if the run ends first (the spec would be too small to interrupt).
-fn wait_for_a_row(child: &mut Child, path: &Path) {
-    let t0 = Instant::now();
-    loop {
-        let lines = std::fs::read(path).map_or(0, |b| b.iter().filter(|&&c| c == b'\n').count());
-        if lines >= 2 {
-            return;
-        }
-        if let Some(s) = child.try_wait().unwrap() {
-            panic!("the run ended ({s}) before a row was written");
-        }
-        assert!(t0.elapsed() < PATIENCE, "no row in {}", path.display());
-        std::thread::sleep(Duration::from_millis(2));
-    }
-}
-
-fn signal(child: &Child, sig: &str) {
-    let s = Command::new("kill")
-        .args([sig, &child.id().to_string()])
-        .status()
-        .expect("kill runs");
-    assert!(s.success(), "kill {sig} failed");
-}
-
-/// Every CSV file of `dir`, by name.
-fn csv_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".csv"))
-        .map(|n| {
-            let b = read(dir.join(&n));
-            (n, b)
-        })
-        .collect();
-    v.sort();
-    v
-}
-
 /// Resumes `out` (batches of `batch`) and checks its CSV files against the uninterrupted run in
 /// `full`.
 fn resume_equals(d: &Path, out: &str, batch: &str, full: &[(String, Vec<u8>)]) {
@@ -126,7 +85,7 @@ fn a_killed_or_twice_interrupted_run_resumes_to_identical_files() {
 
     // SIGKILL as soon as a row is on disk.
     let mut child = spawn_run(d, "k", BATCH);
-    wait_for_a_row(&mut child, &d.join("k/instances.csv"));
+    wait_for_a_row(&mut child, &d.join("k/instances.csv"), PATIENCE);
     child.kill().unwrap();
     child.wait().unwrap();
     resume_equals(d, "k", BATCH, &full);
@@ -147,17 +106,9 @@ fn a_killed_or_twice_interrupted_run_resumes_to_identical_files() {
 /// when the batch in flight ended before it arrived and the run stopped after that batch.
 fn twice_interrupted(d: &Path, out: &str, batch: &str, full: &[(String, Vec<u8>)]) -> bool {
     let mut child = spawn_run(d, out, batch);
-    let stderr = child.stderr.take().unwrap();
-    let (tx, rx) = mpsc::channel();
-    let reader = std::thread::spawn(move || {
-        for line in BufReader::new(stderr).lines() {
-            if tx.send(line.unwrap()).is_err() {
-                break;
-            }
-        }
-    });
+    let (rx, reader) = stderr_lines(&mut child);
     let csv = d.join(out).join("instances.csv");
-    wait_for_a_row(&mut child, &csv);
+    wait_for_a_row(&mut child, &csv, PATIENCE);
     signal(&child, "-INT");
     let t0 = Instant::now();
     let mut err = String::new();
