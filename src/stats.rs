@@ -234,11 +234,9 @@ pub fn parabola_vertex(x: [f64; 3], y: [f64; 3]) -> Option<(f64, f64)> {
     Some((xv, c - b * b / (4.0 * a)))
 }
 
-/// Turning point of y(f) (docs/model.md §9): the interior minimum of the curve when it has one (the
-/// resonance dip of the dynamic stiffness), else its interior maximum; refined by the parabola
-/// through the extreme sample and its two neighbours in log f. `None` for a monotonic curve
-/// (the extremum sits at an end) or fewer than 3 finite points. Points need not be sorted.
-pub fn turning_point(frequency: &[f64], y: &[f64]) -> Option<TurningPoint> {
+/// The finite points of y(f) with f > 0, sorted by f: what [`turning_point`] and
+/// [`curve_shape`] look at.
+fn curve_points(frequency: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
     let mut pts: Vec<(f64, f64)> = frequency
         .iter()
         .zip(y)
@@ -246,6 +244,15 @@ pub fn turning_point(frequency: &[f64], y: &[f64]) -> Option<TurningPoint> {
         .map(|(f, v)| (*f, *v))
         .collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    pts
+}
+
+/// Turning point of y(f) (docs/model.md §9): the interior minimum of the curve when it has one (the
+/// resonance dip of the dynamic stiffness), else its interior maximum; refined by the parabola
+/// through the extreme sample and its two neighbours in log f. `None` for a monotonic curve
+/// (the extremum sits at an end) or fewer than 3 finite points. Points need not be sorted.
+pub fn turning_point(frequency: &[f64], y: &[f64]) -> Option<TurningPoint> {
+    let pts = curve_points(frequency, y);
     if pts.len() < 3 {
         return None;
     }
@@ -307,13 +314,7 @@ impl CurveShape {
 
 /// The shape of y(f) over the finite points with f > 0 (the points [`turning_point`] uses).
 pub fn curve_shape(frequency: &[f64], y: &[f64]) -> CurveShape {
-    let mut pts: Vec<(f64, f64)> = frequency
-        .iter()
-        .zip(y)
-        .filter(|(f, v)| f.is_finite() && **f > 0.0 && v.is_finite())
-        .map(|(f, v)| (*f, *v))
-        .collect();
-    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let pts = curve_points(frequency, y);
     if pts.len() < 3 {
         return CurveShape::TooFewPoints;
     }
