@@ -126,23 +126,21 @@ pub trait Engine: Send + Sync {
     fn describe(&self) -> String;
     /// Runs every instance; outcome `i` belongs to `batch[i]`. An instance that fails comes
     /// back with its status (see [`failure`]); an error of the engine itself (the device, a
-    /// file) is returned as the batch's error.
-    fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>>;
+    /// file) is returned as the batch's error. [`Engine::run_batch_until`] with a flag that is
+    /// never set.
+    fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
+        complete(self.run_batch_until(batch, progress, &NEVER))
+    }
     /// [`Engine::run_batch`] that stops early once `cancel` is set (polled between instances
     /// or device submissions, so within about a second) and then returns
     /// [`BatchRun::Interrupted`]. Results of the instances never depend on `cancel` or on which
-    /// other instances share the batch. The default looks at `cancel` before the batch only.
+    /// other instances share the batch.
     fn run_batch_until(
         &self,
         batch: &[Instance],
         progress: Progress<'_>,
         cancel: &AtomicBool,
-    ) -> Result<BatchRun> {
-        if cancel.load(Ordering::SeqCst) {
-            return Ok(BatchRun::Interrupted);
-        }
-        self.run_batch(batch, progress).map(BatchRun::Complete)
-    }
+    ) -> Result<BatchRun>;
     /// True when the engine integrates at the instance's fixed grid step (RK4), so that a
     /// `diverged` status (the energy residual, docs/model.md §7) may be cured by a run at dt/2;
     /// false for an adaptive integrator, whose `diverged` means its own step control gave up.
@@ -176,9 +174,6 @@ impl Engine for CpuEngine {
         };
         format!("CPU RK4 ({p}), {} threads", rayon::current_num_threads())
     }
-    fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
-        complete(self.run_batch_until(batch, progress, &NEVER))
-    }
     fn run_batch_until(
         &self,
         batch: &[Instance],
@@ -211,9 +206,6 @@ impl Engine for ReferenceEngine {
             "CPU RKF45 (f64, adaptive), {} threads",
             rayon::current_num_threads()
         )
-    }
-    fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
-        complete(self.run_batch_until(batch, progress, &NEVER))
     }
     fn run_batch_until(
         &self,
@@ -356,8 +348,17 @@ mod tests {
         fn describe(&self) -> String {
             String::new()
         }
-        fn run_batch(&self, _: &[Instance], _: Progress<'_>) -> Result<Vec<Outcome>> {
-            Ok(vec![])
+        fn run_batch_until(
+            &self,
+            _: &[Instance],
+            _: Progress<'_>,
+            cancel: &AtomicBool,
+        ) -> Result<BatchRun> {
+            Ok(if cancel.load(Ordering::SeqCst) {
+                BatchRun::Interrupted
+            } else {
+                BatchRun::Complete(vec![])
+            })
         }
     }
 

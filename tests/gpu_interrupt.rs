@@ -8,7 +8,9 @@
 
 mod common;
 
-use common::process::{csv_files, signal, stderr_lines, wait_for_a_row, wait_for_line};
+use common::process::{
+    assert_same_csv_files, csv_files, signal, stderr_lines, wait_for_a_row, wait_for_line,
+};
 use common::sweep::{ok, prsm, read, setup, text, BIN};
 use prsm::batch::{BatchRun, Engine};
 use prsm::gpu::{GpuConfig, GpuContext, GpuEngine};
@@ -209,12 +211,7 @@ fn resume_equals(d: &Path, out: &str, full: &[(String, Vec<u8>)]) {
         ],
     );
     ok(&o);
-    let got = csv_files(&d.join(out));
-    let names = |v: &[(String, Vec<u8>)]| v.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&got), names(full), "{out}: the same CSV files");
-    for ((name, a), (_, b)) in got.iter().zip(full) {
-        assert!(a == b, "{out}/{name} differs from the uninterrupted run's");
-    }
+    assert_same_csv_files(&d.join(out), out, full);
 }
 
 #[test]

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::process::{csv_files, signal, stderr_lines, wait_for_a_row};
+use common::process::{assert_same_csv_files, csv_files, signal, stderr_lines, wait_for_a_row};
 use common::sweep::{ok, read, run_cpu, setup, text, BIN};
 use prsm::output::csv::{instance_header, scan_and_truncate, Appender};
 use std::path::Path;
@@ -67,12 +67,7 @@ fn spawn_run(d: &Path, out: &str, batch: &str) -> Child {
 /// `full`.
 fn resume_equals(d: &Path, out: &str, batch: &str, full: &[(String, Vec<u8>)]) {
     ok(&run_cpu(d, out, &["--resume", "--batch-size", batch]));
-    let got = csv_files(&d.join(out));
-    let names = |v: &[(String, Vec<u8>)]| v.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
-    assert_eq!(names(&got), names(full), "{out}: the same CSV files");
-    for ((name, a), (_, b)) in got.iter().zip(full) {
-        assert!(a == b, "{out}/{name} differs from the uninterrupted run's");
-    }
+    assert_same_csv_files(&d.join(out), out, full);
 }
 
 #[test]

@@ -25,11 +25,12 @@ impl prsm::batch::Engine for Scripted {
     fn describe(&self) -> String {
         "test engine".into()
     }
-    fn run_batch(
+    fn run_batch_until(
         &self,
         batch: &[prsm::simulate::Instance],
         _: prsm::batch::Progress<'_>,
-    ) -> prsm::Result<Vec<prsm::simulate::Outcome>> {
+        _: &std::sync::atomic::AtomicBool,
+    ) -> prsm::Result<prsm::batch::BatchRun> {
         let Some(status) = self.status else {
             return Err(prsm::gpu::GpuError::Readback("device lost".into()).into());
         };
@@ -40,10 +41,12 @@ impl prsm::batch::Engine for Scripted {
             },
             _ => prsm::PrsmError::invalid("test", "rejects every instance", 0),
         };
-        Ok(batch
-            .iter()
-            .map(|inst| prsm::batch::failed(inst, &e))
-            .collect())
+        Ok(prsm::batch::BatchRun::Complete(
+            batch
+                .iter()
+                .map(|inst| prsm::batch::failed(inst, &e))
+                .collect(),
+        ))
     }
     fn fixed_step(&self) -> bool {
         self.fixed_step

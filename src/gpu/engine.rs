@@ -11,7 +11,7 @@ use super::context::{Entry, GpuContext, GpuError};
 use super::layout::status;
 use super::pack::{prepare, Prepared};
 use super::readback::outcome;
-use crate::batch::{complete, failure, BatchHint, BatchRun, Engine, Progress, NEVER};
+use crate::batch::{failure, BatchHint, BatchRun, Engine, Progress};
 use crate::error::Result;
 use crate::model::Layout;
 use crate::simulate::{Instance, Outcome};
@@ -128,9 +128,6 @@ impl Engine for GpuEngine {
     /// One device runs the whole batch: large batches keep its lanes busy.
     fn batch_hint(&self) -> BatchHint {
         BatchHint::DEVICE
-    }
-    fn run_batch(&self, batch: &[Instance], progress: Progress<'_>) -> Result<Vec<Outcome>> {
-        complete(self.run_batch_until(batch, progress, &NEVER))
     }
     /// Looks at `cancel` between submissions (each kept under about a quarter of a second);
     /// reports progress as instances finish, not only per sub-batch.

@@ -76,3 +76,14 @@ pub fn csv_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     v.sort();
     v
 }
+
+/// Asserts that `dir` (named `out` in messages) holds exactly the CSV files of `full`, byte for
+/// byte: a resumed run against the uninterrupted one.
+pub fn assert_same_csv_files(dir: &Path, out: &str, full: &[(String, Vec<u8>)]) {
+    let got = csv_files(dir);
+    let names = |v: &[(String, Vec<u8>)]| v.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&got), names(full), "{out}: the same CSV files");
+    for ((name, a), (_, b)) in got.iter().zip(full) {
+        assert!(a == b, "{out}/{name} differs from the uninterrupted run's");
+    }
+}
