@@ -26,7 +26,7 @@ fn workload(n: u64, cycles: u32) -> Vec<Instance> {
                 p.clone(),
                 Clearances::drawn(&p, 1, draw),
                 Scenario::Harmonic(h.clone()),
-                StepChoice::Auto,
+                StepChoice::AUTO,
                 1e-8,
             )
             .unwrap()

@@ -386,7 +386,7 @@ mod tests {
             crate::model::Params::default(),
             crate::model::Clearances::drawn(&crate::model::Params::default(), 1, 0),
             Scenario::Harmonic(Default::default()),
-            crate::scenario::StepChoice::Auto,
+            crate::scenario::StepChoice::AUTO,
             1e-8,
         )
         .unwrap();

@@ -98,7 +98,9 @@ pub fn display_unit(name: &str) -> Option<DisplayUnit> {
         "dt" => du("µs", 1e6),
         "energy_residual" => du("J", 1.0),
         "steps" | "settle_cycles" | "measure_cycles" | "velocity_error" | "friction_overshoot"
-        | "delta_max_ratio" | "slide_roll_ratio" | "instance" | "draw" | "rerun" => du("", 1.0),
+        | "delta_max_ratio" | "slide_roll_ratio" | "instance" | "draw" | "halvings" | "checked" => {
+            du("", 1.0)
+        }
         other => return model_unit(other),
     })
 }

@@ -94,10 +94,42 @@ pub enum Scenario {
 /// How the fixed step is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub enum StepChoice {
-    /// dt = 1/ω_max (docs/model.md §11).
-    Auto,
+    /// dt = c / ω_max with the step factor c (docs/model.md §11), shortened to fit the grid.
+    Auto(f64),
     /// A step in seconds, shortened so the step grid lands on the run's end and window edges.
     Fixed(f64),
+}
+
+/// The default step factor c of dt = c / ω_max, set by the convergence study of
+/// docs/accuracy.md: the largest factor of the study at which every well-conditioned instance
+/// of the shipped cases meets [`crate::accuracy::ACCURACY_TARGET`] on every metric.
+pub const DEFAULT_STEP_FACTOR: f64 = 0.5;
+
+impl StepChoice {
+    /// The automatic step at the default factor.
+    pub const AUTO: StepChoice = StepChoice::Auto(DEFAULT_STEP_FACTOR);
+
+    /// The same choice at half the step (a factor halved, a fixed step halved).
+    pub fn halved(self) -> StepChoice {
+        match self {
+            StepChoice::Auto(c) => StepChoice::Auto(0.5 * c),
+            StepChoice::Fixed(dt) => StepChoice::Fixed(0.5 * dt),
+        }
+    }
+
+    /// `halvings` times [`StepChoice::halved`].
+    pub fn refined(self, halvings: u32) -> StepChoice {
+        (0..halvings).fold(self, |s, _| s.halved())
+    }
+
+    /// As the manifest and messages write it: `auto` (default factor), `auto*c`, or the step.
+    pub fn label(self) -> String {
+        match self {
+            StepChoice::Auto(c) if c == DEFAULT_STEP_FACTOR => "auto".into(),
+            StepChoice::Auto(c) => format!("auto*{c}"),
+            StepChoice::Fixed(dt) => format!("{dt:e}"),
+        }
+    }
 }
 
 /// The automatic step and the flank deflections it was sized for.
@@ -160,6 +192,10 @@ impl Grid {
         (self.window_end - self.window_start) as f64 * self.dt
     }
 }
+
+/// Largest step factor accepted: RK4's stability limit on the imaginary axis is 2√2 ω dt, and
+/// the fastest mode is at ω_max.
+pub const MAX_STEP_FACTOR: f64 = 2.8;
 
 /// Most steps one run may take (the GPU counts steps in u32, and no sane run needs more).
 pub const MAX_STEPS: u64 = 1 << 31;
@@ -228,7 +264,14 @@ impl Scenario {
     pub fn grid(&self, d: &Derived, choice: StepChoice) -> Result<Grid> {
         let auto = auto_step(d, self.load_scale());
         let dt0 = match choice {
-            StepChoice::Auto => auto.dt,
+            StepChoice::Auto(c) if c.is_finite() && c > 0.0 && c <= MAX_STEP_FACTOR => c * auto.dt,
+            StepChoice::Auto(c) => {
+                return Err(PrsmError::invalid(
+                    "solver.step_factor",
+                    format!("must lie in (0, {MAX_STEP_FACTOR}]"),
+                    c,
+                ))
+            }
             StepChoice::Fixed(dt) if dt.is_finite() && dt > 0.0 => dt,
             StepChoice::Fixed(dt) => {
                 return Err(PrsmError::invalid(

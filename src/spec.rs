@@ -3,11 +3,14 @@
 //! Parsing is by hand over a `toml::Table` so every unknown key can be reported with the
 //! nearest valid one, and every wrong type or value names its key.
 
+use crate::accuracy::ErrorCheck;
 use crate::error::{PrsmError, Result};
 use crate::model::params::unknown_key;
 use crate::model::{Clearances, Params, PARAMS};
 use crate::observe::{Channel, ProbeSchedule};
-use crate::scenario::{HarmonicCase, Initial, Profile, Scenario, SpeedCase, StepChoice};
+use crate::scenario::{
+    HarmonicCase, Initial, Profile, Scenario, SpeedCase, StepChoice, DEFAULT_STEP_FACTOR,
+};
 use crate::simulate::{Instance, DEFAULT_PROBE_SAMPLES, DEFAULT_RTOL};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -45,6 +48,8 @@ pub struct Spec {
     pub dt: StepChoice,
     /// Relative tolerance of the reference path.
     pub rtol: f64,
+    /// Which instances a sweep re-runs at half the step to measure its numerical error.
+    pub error_check: ErrorCheck,
     /// Probe channels.
     pub probes: Vec<Channel>,
     /// Probe samples over the run.
@@ -74,7 +79,7 @@ const HARMONIC_KEYS: &[&str] = &[
     "settle_cycles",
     "measure_cycles",
 ];
-const SOLVER_KEYS: &[&str] = &["dt", "rtol"];
+const SOLVER_KEYS: &[&str] = &["dt", "step_factor", "rtol", "error_check"];
 const OUTPUT_KEYS: &[&str] = &["probes", "probe_samples"];
 
 fn number(section: &str, key: &str, v: &Value) -> Result<f64> {
@@ -188,8 +193,9 @@ impl Spec {
             clearances_file: None,
             speed: SpeedCase::default(),
             harmonic: HarmonicCase::default(),
-            dt: StepChoice::Auto,
+            dt: StepChoice::AUTO,
             rtol: DEFAULT_RTOL,
+            error_check: ErrorCheck::Cell,
             probes: vec![],
             probe_samples: DEFAULT_PROBE_SAMPLES,
             sweep: None,
@@ -321,9 +327,14 @@ impl Spec {
         if let Some(v) = root.get("solver") {
             let t = table("solver", v)?;
             check_keys("solver", t, SOLVER_KEYS)?;
+            let factor = match t.get("step_factor") {
+                Some(v) => number("solver", "step_factor", v)?,
+                None => DEFAULT_STEP_FACTOR,
+            };
+            spec.dt = StepChoice::Auto(factor);
             if let Some(v) = t.get("dt") {
                 spec.dt = match v {
-                    Value::String(s) if s == "auto" => StepChoice::Auto,
+                    Value::String(s) if s == "auto" => StepChoice::Auto(factor),
                     Value::String(s) => {
                         return Err(PrsmError::invalid(
                             "solver.dt",
@@ -331,7 +342,26 @@ impl Spec {
                             s,
                         ))
                     }
+                    _ if t.contains_key("step_factor") => {
+                        return Err(PrsmError::invalid(
+                            "solver.step_factor",
+                            "applies to dt = \"auto\" only; give either a step or a factor",
+                            factor,
+                        ))
+                    }
                     v => StepChoice::Fixed(number("solver", "dt", v)?),
+                };
+            }
+            if let Some(v) = t.get("error_check") {
+                spec.error_check = match v.as_str().and_then(ErrorCheck::parse) {
+                    Some(e) => e,
+                    None => {
+                        return Err(PrsmError::invalid(
+                            "solver.error_check",
+                            "must be \"cell\", \"all\" or \"off\"",
+                            v,
+                        ))
+                    }
                 };
             }
             if let Some(v) = t.get("rtol") {

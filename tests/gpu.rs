@@ -66,7 +66,7 @@ fn harmonic(params: Params, cycles: (u32, u32), frequency: f64) -> Instance {
         measure_cycles: cycles.1,
         ..Default::default()
     };
-    Instance::new(params, c, Scenario::Harmonic(h), StepChoice::Auto, 1e-8).expect("valid instance")
+    Instance::new(params, c, Scenario::Harmonic(h), StepChoice::AUTO, 1e-8).expect("valid instance")
 }
 
 fn speed(params: Params, duration: f64) -> Instance {
@@ -77,7 +77,7 @@ fn speed(params: Params, duration: f64) -> Instance {
         profile: Profile::Ramp,
         ..Default::default()
     };
-    let mut i = Instance::new(params, c, Scenario::Speed(s), StepChoice::Auto, 1e-8)
+    let mut i = Instance::new(params, c, Scenario::Speed(s), StepChoice::AUTO, 1e-8)
         .expect("valid instance");
     i.probe_samples = 400;
     i
@@ -207,7 +207,7 @@ fn random_case(rng: &mut ChaCha8Rng, case: u64) -> (Instance, Vec<f64>, Drive<f6
         p.clone(),
         c,
         Scenario::Harmonic(HarmonicCase::default()),
-        StepChoice::Auto,
+        StepChoice::AUTO,
         1e-8,
     )
     .expect("valid random params");

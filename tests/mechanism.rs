@@ -50,7 +50,7 @@ fn lugre_case(omega: f64) -> Instance {
         duration: 0.6,
         ..SpeedCase::default()
     };
-    Instance::new(p, c, Scenario::Speed(s), StepChoice::Auto, 1e-8).unwrap()
+    Instance::new(p, c, Scenario::Speed(s), StepChoice::AUTO, 1e-8).unwrap()
 }
 
 fn with_step(inst: &Instance, dt: f64) -> Instance {
@@ -178,7 +178,7 @@ fn quasi_static_compliance_matches_the_series_springs() {
         settle_cycles: 1,
         measure_cycles: 1,
     };
-    let inst = Instance::new(p, c, Scenario::Harmonic(h), StepChoice::Auto, 1e-8).unwrap();
+    let inst = Instance::new(p, c, Scenario::Harmonic(h), StepChoice::AUTO, 1e-8).unwrap();
     let m = run_rk4::<f64>(&inst).unwrap().metrics;
     print("quasi-static", &m);
     assert_eq!(m.status, Status::Ok);

@@ -330,7 +330,7 @@ fn clearances_csv_shape_mismatch_is_an_error() {
         Params::default(),
         c,
         prsm::scenario::Scenario::Harmonic(Default::default()),
-        prsm::scenario::StepChoice::Auto,
+        prsm::scenario::StepChoice::AUTO,
         1e-8,
     )
     .expect_err("a 2-roller table for a 5-roller model");

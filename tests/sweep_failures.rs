@@ -102,7 +102,12 @@ fn a_rejected_instance_is_failed_and_not_rerun() {
     let fin = run_ids(&plan, &rejecting, &[0, 1], &|_| {}).unwrap();
     for f in &fin {
         assert_eq!(f.outcome.metrics.status.name(), "failed");
-        assert!(!f.rerun, "instance {} must not be re-run at dt/2", f.id);
+        assert_eq!(
+            f.halvings, 0,
+            "instance {} must not be re-run at dt/2",
+            f.id
+        );
+        assert!(f.error.is_none(), "instance {}: nothing to compare", f.id);
     }
 }
 
@@ -119,7 +124,7 @@ fn diverged_instances_are_rerun_on_fixed_step_engines_only() {
         let fin = run_ids(&plan, &e, &[0, 1], &|_| {}).unwrap();
         for f in &fin {
             assert_eq!(f.outcome.metrics.status.name(), "diverged");
-            assert_eq!(f.rerun, fixed_step, "fixed_step = {fixed_step}");
+            assert_eq!(f.halvings > 0, fixed_step, "fixed_step = {fixed_step}");
         }
     }
 }

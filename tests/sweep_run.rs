@@ -117,23 +117,36 @@ fn resume_after_a_stop_equals_an_uninterrupted_run() {
 }
 
 #[test]
-fn step_limited_instances_are_rerun_at_half_dt() {
+fn step_limited_instances_are_refined_until_half_the_step_agrees() {
     let spec = Spec::parse(SPEC, "det", Path::new(".")).unwrap();
     let plan = Plan::new(&spec).unwrap();
     // error_sd = 0, frequency = 2100 Hz (cell 1), draw 0 is instance 3.
     assert_eq!(plan.values(3), vec![0.0, 2100.0]);
     let base = plan.instance(3).unwrap().grid().unwrap().dt;
     let fin = run_ids(&plan, &CpuEngine::default(), &[0, 3], &|_| {}).unwrap();
-    assert!(!fin[0].rerun);
+    for f in &fin {
+        // Both are their cell's check instance: compared with half the step, and reported at
+        // the coarsest step that agreed with the next finer one within the target.
+        let e = f.error.as_ref().expect("a check instance is compared");
+        let grid_dt = plan.instance(f.id).unwrap().grid().unwrap().dt;
+        assert!(f.halvings <= prsm::accuracy::MAX_HALVINGS);
+        assert!(
+            (f.outcome.metrics.dt - grid_dt / f64::from(1u32 << f.halvings)).abs() < 1e-6 * grid_dt,
+            "instance {}: dt {} after {} halvings of {grid_dt}",
+            f.id,
+            f.outcome.metrics.dt,
+            f.halvings
+        );
+        if f.halvings < prsm::accuracy::MAX_HALVINGS {
+            assert!(e.within(prsm::accuracy::ACCURACY_TARGET), "{e:?}");
+        }
+    }
     assert_eq!(
-        fin[0].outcome.metrics.dt,
-        plan.instance(0).unwrap().grid().unwrap().dt
-    );
-    assert!(
-        fin[1].rerun,
+        fin[1].outcome.metrics.status.name(),
+        "step_limited",
         "the 2100 Hz instance must trip the step check"
     );
-    assert_eq!(fin[1].outcome.metrics.dt, base / 2.0);
+    assert!(fin[1].outcome.metrics.dt <= base);
 }
 
 /// A settled speed run has velocity_error and friction_overshoot near 1e-13: validation compares

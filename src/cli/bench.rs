@@ -60,7 +60,7 @@ fn workload(n: usize, steps: u64) -> anyhow::Result<Vec<Instance>> {
         params.clone(),
         Clearances::drawn(&params, 1, 0),
         Scenario::Harmonic(HarmonicCase::default()),
-        StepChoice::Auto,
+        StepChoice::AUTO,
         1e-8,
     )?;
     let m = probe.grid()?.period_steps.max(1);
@@ -76,7 +76,7 @@ fn workload(n: usize, steps: u64) -> anyhow::Result<Vec<Instance>> {
                 params.clone(),
                 Clearances::drawn(&params, 1, draw),
                 Scenario::Harmonic(h.clone()),
-                StepChoice::Auto,
+                StepChoice::AUTO,
                 1e-8,
             )
             .map_err(Into::into)

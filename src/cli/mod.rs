@@ -1,5 +1,6 @@
 //! Subcommands of the `prsm` binary.
 
+mod accuracy;
 mod backend;
 mod bench;
 mod info;
@@ -48,6 +49,8 @@ enum Command {
     Bench(bench::Args),
     /// Run the seed paper's cases and compare: DIR/<case>/ (CSV + SVG) and DIR/README.md.
     Reproduce(reproduce::Args),
+    /// The convergence study behind the default step factor (docs/accuracy.md).
+    Accuracy(accuracy::Args),
     /// Print the bond graph (docs/model.md §12) as Graphviz DOT.
     Bondgraph {
         /// Spec whose model to draw (defaults when omitted).
@@ -78,6 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Bench(a) => bench::run(a),
         Command::Plot(a) => plot::run(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Accuracy(a) => accuracy::run(a),
         Command::Bondgraph { spec } => {
             let params = match spec {
                 Some(p) => prsm::spec::Spec::from_file(&p)?.model,

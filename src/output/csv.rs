@@ -33,7 +33,23 @@ pub const SPEED_METRICS: &[&str] = &[
 /// Columns of `instances.csv` before the axes.
 pub const LEAD_COLUMNS: &[&str] = &["instance", "draw"];
 /// Columns of `instances.csv` between the axes and the metrics.
-pub const STATUS_COLUMNS: &[&str] = &["status", "steps", "energy_residual", "dt", "rerun"];
+pub const STATUS_COLUMNS: &[&str] = &[
+    "status",
+    "steps",
+    "energy_residual",
+    "dt",
+    "halvings",
+    "checked",
+];
+/// Suffix of the per-metric numerical-error columns after the metrics (`x_amp_error`, …): the
+/// relative change of the metric between the reported step and half of it, for the instances
+/// the error check compared (NaN for the others, `inf` where one of the two runs failed).
+pub const ERROR_SUFFIX: &str = "_error";
+
+/// The numerical-error column of `metric`.
+pub fn error_column(metric: &str) -> String {
+    format!("{metric}{ERROR_SUFFIX}")
+}
 
 /// The scenario's metric columns.
 pub fn metric_names(s: ScenarioKind) -> &'static [&'static str] {
@@ -64,6 +80,7 @@ pub fn instance_header(axes: &[&str], metrics: &[&str]) -> Vec<String> {
         .chain(STATUS_COLUMNS)
         .chain(metrics)
         .map(|s| s.to_string())
+        .chain(metrics.iter().map(|m| error_column(m)))
         .collect()
 }
 
@@ -111,13 +128,23 @@ impl Appender {
     }
 }
 
+/// How the step of a reported run came about (the `halvings` and `checked` columns and the
+/// per-metric errors of `instances.csv`).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepRecord<'a> {
+    /// Times the spec's step was halved for this run (cell refinement and the instance's own).
+    pub halvings: u32,
+    /// The error check's differences to the run at half the step, when it compared one.
+    pub error: Option<&'a crate::accuracy::Difference>,
+}
+
 /// The fields of one `instances.csv` row.
 pub fn instance_row(
     id: u64,
     draw: u64,
     axis_values: &[f64],
     out: &Outcome,
-    rerun: bool,
+    step: StepRecord<'_>,
     metrics: &[&str],
 ) -> Vec<String> {
     let m = &out.metrics;
@@ -132,13 +159,32 @@ pub fn instance_row(
     row.push(m.steps.to_string());
     row.push(num(m.energy_residual));
     row.push(num(m.dt));
-    row.push(u8::from(rerun).to_string());
+    row.push(step.halvings.to_string());
+    row.push(u8::from(step.error.is_some()).to_string());
     for name in metrics {
         let v = vals
             .iter()
             .find(|(k, _)| k == name)
             .map_or(f64::NAN, |(_, v)| *v);
         row.push(num(v));
+    }
+    for name in metrics {
+        let e = match step.error {
+            None => f64::NAN,
+            Some(d) => d
+                .metrics
+                .iter()
+                .find(|(k, _)| k == name)
+                // A pair of runs that cannot be compared (one failed) disagrees without bound.
+                .map_or(f64::NAN, |&(_, v)| {
+                    if d.both_valid && !v.is_nan() {
+                        v
+                    } else {
+                        f64::INFINITY
+                    }
+                }),
+        };
+        row.push(num(e));
     }
     row
 }
@@ -172,7 +218,7 @@ pub struct Scan {
     pub last_id: Option<u64>,
     /// Rows per status name.
     pub status_counts: std::collections::BTreeMap<String, u64>,
-    /// Rows that were re-run at dt/2.
+    /// Rows the error check compared with a run at half their step.
     pub reruns: u64,
     /// Σ steps over the rows.
     pub steps: u64,
@@ -216,7 +262,7 @@ fn truncate_after_kept(path: &Path, mut keep: impl FnMut(&str) -> Result<bool>) 
 pub fn scan_and_truncate(path: &Path, header: &[String]) -> Result<Scan> {
     let want = header.join(",");
     let col = |name: &str| header.iter().position(|h| h == name);
-    let (status_col, steps_col, rerun_col) = (col("status"), col("steps"), col("rerun"));
+    let (status_col, steps_col, rerun_col) = (col("status"), col("steps"), col("checked"));
     let mut scan = Scan::default();
     let mut first = true;
     let mut f = truncate_after_kept(path, |text| {

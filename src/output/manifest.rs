@@ -50,6 +50,30 @@ pub struct StepRecord {
     pub max: f64,
 }
 
+/// The error check's verdict of a run (docs/accuracy.md).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct NumericalRecord {
+    /// `[solver] error_check`: `cell`, `all` or `off`.
+    pub error_check: String,
+    /// The accuracy target of the check (relative).
+    pub target: f64,
+    /// Largest numerical error of any cell and metric.
+    pub max_error: f64,
+    /// The (cell, metric) pairs that did not converge within the target.
+    pub sensitive: Vec<SensitiveCell>,
+}
+
+/// A cell and metric the error check could not converge.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SensitiveCell {
+    /// The cell's axis values, `axis=value` joined by `, `.
+    pub cell: String,
+    /// Metric.
+    pub metric: String,
+    /// Its measured spread between the two finest steps.
+    pub numerical_error: f64,
+}
+
 /// The shard a run directory holds: the instances whose id ≡ `index` (mod `count`); the
 /// sweep's `Shard` converts to and from it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -116,8 +140,11 @@ pub struct Manifest {
     pub batch_size: u64,
     /// Worker threads.
     pub threads: u64,
-    /// Instances re-run at dt/2 by the step check (docs/model.md §11).
+    /// Instances the error check or the step check compared with a run at half their step.
     pub reruns: u64,
+    /// The error check's verdict (complete runs).
+    #[serde(default)]
+    pub numerical: Option<NumericalRecord>,
     /// Instances per final status.
     pub status_counts: BTreeMap<String, u64>,
     /// Timings.

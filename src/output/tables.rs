@@ -2,8 +2,10 @@
 //! `turning_points.csv`, `error_ratio.csv`.
 //!
 //! Values enter the statistics when the instance's status is `ok` or `step_limited` (the latter
-//! after its dt/2 re-run: a warning, not a failure) and the value is finite; the others are
-//! counted in `n_excluded`. A cell is a combination of the grouping axes (by default every grid
+//! after its refinement: a warning, not a failure) and the value is finite; the others are
+//! counted in `n_excluded`. Each summary row also carries the cell's numerical error for the
+//! metric (docs/accuracy.md): the largest `<metric>_error` of the cell's instances the error
+//! check compared, and `sensitive` when one of them did not converge within the target. A cell is a combination of the grouping axes (by default every grid
 //! axis, i.e. every axis but the draw for grids; monte-carlo and lhs also pool their random axes).
 //! Memory: 8 bytes per instance per metric, plus one key per cell.
 
@@ -38,6 +40,14 @@ pub struct SummaryRow {
     pub excluded: u64,
     /// The statistics.
     pub summary: Summary,
+    /// The numerical error: the largest relative change of the metric between step and half
+    /// step over the cell's compared instances (NaN when none was compared).
+    pub numerical_error: f64,
+    /// Instances of the cell the error check compared.
+    pub checked: u64,
+    /// Some compared instance of the cell did not converge within
+    /// [`crate::accuracy::ACCURACY_TARGET`] for this metric.
+    pub sensitive: bool,
 }
 
 /// A turning point of one curve.
@@ -76,6 +86,8 @@ struct Group {
     key: Vec<String>,
     values: Vec<Vec<f64>>,
     excluded: Vec<u64>,
+    /// Per metric: the largest numerical error seen, compared instances, any unconverged.
+    errors: Vec<(f64, u64, bool)>,
 }
 
 /// Computes the tables from `instances` grouped by `by` (axis columns), for `metrics`.
@@ -110,6 +122,14 @@ pub fn compute(
     let by_cols = by.iter().map(|b| col(b)).collect::<Result<Vec<_>>>()?;
     let metric_cols = metrics.iter().map(|m| col(m)).collect::<Result<Vec<_>>>()?;
     let status_col = col("status")?;
+    // Older run directories have no error columns: their rows carry no numerical error.
+    let error_cols: Vec<Option<usize>> = metrics
+        .iter()
+        .map(|m| {
+            let name = super::csv::error_column(m);
+            header.iter().position(|h| h == name)
+        })
+        .collect();
     let draw_col = col("draw")?;
     let axis_cols = axes.iter().map(|a| col(a)).collect::<Result<Vec<_>>>()?;
 
@@ -147,6 +167,7 @@ pub fn compute(
                     key: key.clone(),
                     values: vec![Vec::new(); metrics.len()],
                     excluded: vec![0; metrics.len()],
+                    errors: vec![(f64::NAN, 0, false); metrics.len()],
                 });
                 index.insert(key, groups.len() - 1);
                 groups.len() - 1
@@ -154,6 +175,18 @@ pub fn compute(
         };
         let ok = counts_in_statistics(&rec[status_col]);
         let g = &mut groups[gi];
+        for (m, c) in error_cols.iter().enumerate() {
+            let Some(e) = c
+                .and_then(|c| rec[c].parse::<f64>().ok())
+                .filter(|e| !e.is_nan())
+            else {
+                continue;
+            };
+            let slot = &mut g.errors[m];
+            slot.0 = if slot.0.is_nan() { e } else { slot.0.max(e) };
+            slot.1 += 1;
+            slot.2 |= e > crate::accuracy::ACCURACY_TARGET;
+        }
         for (m, &c) in metric_cols.iter().enumerate() {
             let v: f64 = rec[c].parse().unwrap_or(f64::NAN);
             if ok && v.is_finite() {
@@ -178,11 +211,15 @@ pub fn compute(
     };
     for g in &mut groups {
         for (m, name) in metrics.iter().enumerate() {
+            let (numerical_error, checked, sensitive) = g.errors[m];
             tables.summary.push(SummaryRow {
                 key: g.key.clone(),
                 metric: name.clone(),
                 excluded: g.excluded[m],
                 summary: summarize(&mut g.values[m]),
+                numerical_error,
+                checked,
+                sensitive,
             });
         }
     }
@@ -254,6 +291,9 @@ pub fn compute(
                     metric: format!("{RATIO_METRIC}_ratio"),
                     excluded,
                     summary: summarize(&mut v),
+                    numerical_error: f64::NAN,
+                    checked: 0,
+                    sensitive: false,
                 })
                 .collect(),
         );
@@ -294,14 +334,30 @@ fn write_csv(
     })
 }
 
+/// Columns summary.csv adds after the statistics: the error check's verdict per cell.
+pub const ERROR_COLUMNS: [&str; 3] = ["numerical_error", "checked", "sensitive"];
+
 impl Tables {
     /// Writes the summary to `path`.
     pub fn write_summary(&self, path: &Path) -> Result<()> {
+        let mut header = summary_header(&self.by);
+        header.extend(ERROR_COLUMNS.map(String::from));
         write_csv(
             path,
-            summary_header(&self.by),
-            self.summary.iter().map(summary_fields),
+            header,
+            self.summary.iter().map(|r| {
+                let mut f = summary_fields(r);
+                f.push(num(r.numerical_error));
+                f.push(r.checked.to_string());
+                f.push(r.sensitive.to_string());
+                f
+            }),
         )
+    }
+
+    /// The summary rows the error check marked sensitive.
+    pub fn sensitive(&self) -> impl Iterator<Item = &SummaryRow> {
+        self.summary.iter().filter(|r| r.sensitive)
     }
 
     /// Writes the turning points to `path` (when computed); returns whether it wrote.

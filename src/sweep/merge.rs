@@ -529,6 +529,10 @@ fn write_merged(
         &m.metrics,
     )?;
     m.outputs.extend(tables.write_all(out)?);
+    m.numerical = first
+        .numerical
+        .as_ref()
+        .map(|n| super::record::numerical_record(&n.error_check, &tables));
     m.timings.statistics_s = t.elapsed().as_secs_f64();
     m.outputs.sort();
     m.write(out)?;

@@ -35,6 +35,7 @@
 pub mod axes;
 pub mod batch;
 pub mod budget;
+pub mod check;
 pub mod expand;
 pub mod merge;
 pub mod prepare;

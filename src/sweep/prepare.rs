@@ -9,7 +9,6 @@ use crate::batch::{Engine, CPU_MAX_BATCH};
 use crate::error::{PrsmError, Result};
 use crate::output::csv::metric_names;
 use crate::output::manifest::{available_memory, Manifest, StepRecord};
-use crate::scenario::StepChoice;
 use std::path::{Path, PathBuf};
 
 /// How to run.
@@ -223,10 +222,7 @@ pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prep
     manifest.backend = engine.name().to_string();
     manifest.adapter = engine.describe();
     manifest.dt = StepRecord {
-        choice: match plan.base.dt {
-            StepChoice::Auto => "auto".into(),
-            StepChoice::Fixed(dt) => format!("{dt:e}"),
-        },
+        choice: plan.base.dt.label(),
         min: check.dt_min,
         max: check.dt_max,
     };

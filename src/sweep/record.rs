@@ -6,6 +6,8 @@ use super::expand::Plan;
 use super::sampling::fnv1a;
 use crate::error::{PrsmError, Result};
 use crate::output::manifest::{AxisRecord, Manifest};
+use crate::output::manifest::{NumericalRecord, SensitiveCell};
+use crate::output::tables::Tables;
 use crate::spec::ScenarioKind;
 
 fn fnv_hex(s: &str) -> String {
@@ -65,4 +67,32 @@ pub fn manifest_for(plan: &Plan, metrics: &[&str]) -> Result<Manifest> {
         state: "running".into(),
         ..Default::default()
     })
+}
+
+/// The error check's verdict from the summary rows.
+pub fn numerical_record(error_check: &str, tables: &Tables) -> NumericalRecord {
+    NumericalRecord {
+        error_check: error_check.to_string(),
+        target: crate::accuracy::ACCURACY_TARGET,
+        max_error: tables
+            .summary
+            .iter()
+            .map(|r| r.numerical_error)
+            .filter(|e| !e.is_nan())
+            .fold(f64::NAN, f64::max),
+        sensitive: tables
+            .sensitive()
+            .map(|r| SensitiveCell {
+                cell: tables
+                    .by
+                    .iter()
+                    .zip(&r.key)
+                    .map(|(a, v)| format!("{a}={v}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                metric: r.metric.clone(),
+                numerical_error: r.numerical_error,
+            })
+            .collect(),
+    }
 }

@@ -12,8 +12,9 @@
 //! batches and, by the engine, within one; a batch cut short is dropped whole, so a stopped run
 //! always ends on a boundary with everything finished before it on disk.
 
-use super::batch::{build, run_built};
+use super::batch::{run_built, Finished, Work};
 use super::budget::BatchClock;
+use super::check::CellSteps;
 use super::expand::Plan;
 use super::prepare::Prepared;
 use super::shard::Shard;
@@ -21,12 +22,11 @@ use crate::batch::Engine;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::{
     instance_header, instance_row, metric_names, probe_header, scan_and_truncate, truncate_probes,
-    write_probes, Appender,
+    write_probes, Appender, StepRecord,
 };
 use crate::output::manifest::{peak_rss_kib, Manifest};
 use crate::output::tables;
 use crate::progress::ProgressSink;
-use crate::simulate::Instance;
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -36,8 +36,7 @@ const BUILD_WINDOW: usize = 1024;
 
 /// An instance built ahead of its batch, with its predicted step count.
 struct Upcoming {
-    id: u64,
-    inst: Instance,
+    work: Work,
     steps: u64,
 }
 
@@ -50,15 +49,19 @@ struct Queue<'a> {
     /// Shard positions end here.
     end: u64,
     built: VecDeque<Upcoming>,
+    /// The error check's step per cell.
+    steps: CellSteps<'a>,
 }
 
 impl Queue<'_> {
-    /// The next batch as the clock cuts it: ids and instances, and its predicted instance-steps.
+    /// The next batch as the clock cuts it, and its predicted instance-steps; `None` when the
+    /// stop flag cut a cell's error check short.
     fn next_batch(
         &mut self,
         clock: &BatchClock,
         max: usize,
-    ) -> Result<(Vec<u64>, Vec<Instance>, u64)> {
+        stop: &AtomicBool,
+    ) -> Result<Option<(Vec<Work>, u64)>> {
         loop {
             let k = clock.take(self.built.iter().map(|u| u.steps));
             let len = self.built.len();
@@ -68,25 +71,26 @@ impl Queue<'_> {
             let n = (max - len).min(BUILD_WINDOW) as u64;
             let to = (self.next + n).min(self.end);
             let ids: Vec<u64> = (self.next..to).map(|j| self.shard.id(j)).collect();
-            for (id, inst) in ids.iter().zip(build(self.plan, &ids)?) {
+            if let Some(&first) = ids.first() {
+                self.steps.forget_before(self.plan.locate(first).cell);
+            }
+            if self.steps.prepare(&ids, stop)?.is_none() {
+                return Ok(None);
+            }
+            for work in self.steps.work(&ids)? {
                 // An instance without a grid fails in the engine at once: no work.
-                let steps = inst.grid().map_or(0, |g| g.steps);
-                self.built.push_back(Upcoming {
-                    id: *id,
-                    inst,
-                    steps,
-                });
+                let steps = work.steps();
+                self.built.push_back(Upcoming { work, steps });
             }
             self.next = to;
         }
         let k = clock.take(self.built.iter().map(|u| u.steps));
-        let (mut ids, mut insts, mut steps) = (Vec::with_capacity(k), Vec::with_capacity(k), 0u64);
+        let (mut work, mut steps) = (Vec::with_capacity(k), 0u64);
         for u in self.built.drain(..k) {
-            ids.push(u.id);
-            insts.push(u.inst);
+            work.push(u.work);
             steps += u.steps;
         }
-        Ok((ids, insts, steps))
+        Ok(Some((work, steps)))
     }
 }
 
@@ -99,6 +103,14 @@ pub struct RunReport {
     pub interrupted: bool,
     /// The validation, when asked for.
     pub validation: Option<super::validate::ValidationReport>,
+}
+
+/// The `halvings`, `checked` and error columns of a finished instance.
+fn step_record(f: &Finished) -> StepRecord<'_> {
+    StepRecord {
+        halvings: f.halvings,
+        error: f.error.as_ref(),
+    }
 }
 
 fn now_unix() -> f64 {
@@ -194,17 +206,21 @@ pub fn execute(
         next: done,
         end: n_shard,
         built: VecDeque::new(),
+        steps: CellSteps::new(&plan, engine),
     };
     while done < n_shard {
         if stop.load(Ordering::SeqCst) || opts.max_batches.is_some_and(|m| batches >= m) {
             interrupted = true;
             break;
         }
-        let (ids, insts, predicted) = queue.next_batch(&clock, batch_size)?;
-        let end = done + ids.len() as u64;
-        let inc = |n: u64| progress.advance(n);
         let t0 = Instant::now();
-        let Some(fin) = run_built(&plan, engine, &ids, insts, &inc, stop)? else {
+        let Some((work, predicted)) = queue.next_batch(&clock, batch_size, stop)? else {
+            interrupted = true;
+            break;
+        };
+        let end = done + work.len() as u64;
+        let inc = |n: u64| progress.advance(n);
+        let Some(fin) = run_built(&plan, engine, work, &inc, stop)? else {
             // Cut short by the stop flag: nothing of it is written.
             interrupted = true;
             break;
@@ -225,7 +241,7 @@ pub fn execute(
                 loc.draw,
                 &plan.values(f.id),
                 &f.outcome,
-                f.rerun,
+                step_record(f),
                 metrics,
             ))?;
             steps_run += f.outcome.metrics.steps;
@@ -233,7 +249,7 @@ pub fn execute(
                 .status_counts
                 .entry(f.outcome.metrics.status.name().to_string())
                 .or_default() += 1;
-            manifest.reruns += u64::from(f.rerun);
+            manifest.reruns += u64::from(f.error.is_some());
         }
         rows.commit()?;
         done = end;
@@ -264,6 +280,10 @@ pub fn execute(
             &metrics.iter().map(|s| s.to_string()).collect::<Vec<_>>(),
         )?;
         manifest.outputs.extend(tables.write_all(out)?);
+        manifest.numerical = Some(super::record::numerical_record(
+            plan.base.error_check.name(),
+            &tables,
+        ));
         drop(tables);
         manifest.timings.statistics_s = t0.elapsed().as_secs_f64();
         if let Some(n) = opts.validate {

@@ -1,26 +1,47 @@
-//! Validation of a backend against the adaptive RKF45 reference on a sample of a sweep.
+//! Validation of a backend against the adaptive RKF45 reference on a sample of a sweep
+//! (docs/accuracy.md).
 //!
 //! The sample is spread evenly over the sweep's ids (first and last included). Both paths run the
-//! same instances (with the backend's dt/2 re-run applied, the reference integrating that same
-//! instance to its own tolerance); per metric the relative difference |a − r| / |r| is taken
-//! (the absolute difference where r = 0). Metrics that are themselves relative deviations
-//! (`velocity_error` = v_ss/v_kin − 1, `friction_overshoot` = max F_L/F_ss − 1) are compared as
-//! the ratios they come from, |a − r| / |1 + r|: a settled run has them near 1e-13, where a
-//! relative difference of the deviations would measure rounding noise. A status that fails on one path only (diverged or
-//! nonfinite against ok or step_limited) is a failure too.
+//! same instances (the backend as a sweep runs them: at its cell's step, refined where flagged;
+//! the reference integrating that same instance to its own tolerance, and again to a tenth and a
+//! hundredth of it). Per metric the relative difference of [`crate::accuracy::relative_difference`] is
+//! taken.
+//!
+//! - **Per instance** where the quantity is well-conditioned: the three references agree within
+//!   [`ACCURACY_TARGET`] and the backend's error check did not mark it sensitive. The difference
+//!   must be within the tolerance.
+//! - **Per cell, statistically** where it is not (impacts near a resonance make the value of one
+//!   instance ill-conditioned, while the cell's distribution over the machining-error draws is
+//!   not): up to [`STATISTICAL_SAMPLE`] draws of the cell run on both paths, and the cell means
+//!   must agree within the tolerance or within their combined 95 % confidence interval
+//!   (√(h_a² + h_r²), h = t₀.₉₇₅ s/√n). A cell whose draws are all the same instance (S_d = 0)
+//!   has no spread to test against: there the difference must lie within the tolerance plus the
+//!   measured uncertainties (the references' spread and the backend's numerical error).
+//!
+//! A status that fails on one path only (diverged or nonfinite against ok or step_limited) is a
+//! failure too.
 
-use super::batch::run_ids;
+use super::batch::{run_ids, Finished};
+use super::check::check_id;
 use super::expand::Plan;
 use super::shard::Shard;
+use crate::accuracy::study::{reference_spread, REFERENCE_TIGHTENING};
+use crate::accuracy::{relative_difference, ACCURACY_TARGET};
 use crate::batch::{Engine, ReferenceEngine};
 use crate::error::Result;
 use crate::output::csv::metric_names;
 use crate::output::tables::counts_in_statistics;
+use crate::simulate::Outcome;
+use crate::stats::summarize;
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::time::Instant;
 
-/// Metrics of the form ratio − 1, compared through the ratio (see the module docs).
-pub const DEVIATION_METRICS: &[&str] = &["velocity_error", "friction_overshoot"];
+pub use crate::accuracy::compare::DEVIATION_METRICS;
+
+/// Draws of a cell the statistical comparison runs on each path: enough for a t-interval of
+/// the mean to be meaningful (t₀.₉₇₅ = 2.36 at 8), few enough that the reference stays cheap.
+pub const STATISTICAL_SAMPLE: u64 = 8;
 
 /// Default tolerance on the relative difference (1 %).
 pub const DEFAULT_TOLERANCE: f64 = 0.01;
@@ -53,6 +74,30 @@ pub struct StatusMismatch {
     pub reference: String,
 }
 
+/// A cell compared through its mean over draws (see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CellComparison {
+    /// The cell's first instance (its id names the cell).
+    pub cell_instance: u64,
+    /// The cell's axis values, as `axis=value` pairs.
+    pub cell: String,
+    /// Metric.
+    pub metric: String,
+    /// Draws compared on each path.
+    pub n: u64,
+    /// Mean on the backend.
+    pub mean_backend: f64,
+    /// Mean on the reference.
+    pub mean_reference: f64,
+    /// Relative difference of the means.
+    pub rel_diff: f64,
+    /// What the difference is allowed to be: the combined 95 % half-width (relative), or for a
+    /// draw-free cell the measured uncertainties.
+    pub allowed: f64,
+    /// rel_diff ≤ max(tolerance, allowed).
+    pub pass: bool,
+}
+
 /// The result of a validation.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ValidationReport {
@@ -62,8 +107,10 @@ pub struct ValidationReport {
     pub instances: Vec<u64>,
     /// Tolerance on the relative difference.
     pub tolerance: f64,
-    /// Per metric.
+    /// Per metric, over the well-conditioned instances.
     pub metrics: Vec<MetricDiff>,
+    /// The ill-conditioned (instance, metric) pairs, compared per cell instead.
+    pub cells: Vec<CellComparison>,
     /// Status mismatches.
     pub status_mismatches: Vec<StatusMismatch>,
     /// Every metric within tolerance and no status mismatch.
@@ -91,7 +138,29 @@ pub fn spread_ids(shard: Shard, total: u64, n: u64) -> Vec<u64> {
         .collect()
 }
 
-/// Runs `ids` on `engine` and on the reference and compares the metrics.
+/// The metric `name` of an outcome (NaN when absent).
+fn metric(o: &Outcome, name: &str) -> f64 {
+    o.metrics
+        .values()
+        .into_iter()
+        .find(|(n, _)| *n == name)
+        .map_or(f64::NAN, |p| p.1)
+}
+
+/// Runs `fin`'s instances on the reference at `rtol_divisor`-tightened tolerance.
+fn reference(plan: &Plan, fin: &[Finished], rtol_divisor: f64) -> Result<Vec<Outcome>> {
+    let insts = fin
+        .iter()
+        .map(|f| {
+            let mut i = plan.instance_with_step(f.id, f.step)?;
+            i.rtol /= rtol_divisor;
+            Ok(i)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    ReferenceEngine.run_batch(&insts, &|_| {})
+}
+
+/// Runs `ids` on `engine` and on the reference and compares the metrics (module docs).
 pub fn validate(
     plan: &Plan,
     engine: &dyn Engine,
@@ -100,18 +169,18 @@ pub fn validate(
 ) -> Result<ValidationReport> {
     let t0 = Instant::now();
     let fin = run_ids(plan, engine, ids, &|_| {})?;
-    let backend_s = t0.elapsed().as_secs_f64();
+    let mut backend_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let insts = fin
-        .iter()
-        .map(|f| plan.instance_with_step(f.id, f.step))
-        .collect::<Result<Vec<_>>>()?;
-    let reference = ReferenceEngine.run_batch(&insts, &|_| {})?;
-    let reference_s = t1.elapsed().as_secs_f64();
+    let reference = self::reference(plan, &fin, 1.0)?;
+    let mid = self::reference(plan, &fin, 10.0)?;
+    let tight = self::reference(plan, &fin, REFERENCE_TIGHTENING)?;
+    let mut reference_s = t1.elapsed().as_secs_f64();
     let names = metric_names(plan.base.scenario);
     let mut diffs: Vec<(u64, f64, f64, Option<u64>)> = vec![(0, 0.0, 0.0, None); names.len()];
     let mut mismatches = Vec::new();
-    for (f, r) in fin.iter().zip(&reference) {
+    // (cell, metric index) → the uncertainty measured on the sampled instance.
+    let mut ill: BTreeMap<(u64, usize), f64> = BTreeMap::new();
+    for (((f, r), rm), rt) in fin.iter().zip(&reference).zip(&mid).zip(&tight) {
         let (sa, sr) = (f.outcome.metrics.status.name(), r.metrics.status.name());
         if counts_in_statistics(sa) != counts_in_statistics(sr) {
             mismatches.push(StatusMismatch {
@@ -121,24 +190,27 @@ pub fn validate(
             });
             continue;
         }
-        let (va, vr) = (f.outcome.metrics.values(), r.metrics.values());
         for (k, name) in names.iter().enumerate() {
-            let get =
-                |v: &[(&str, f64)]| v.iter().find(|(n, _)| n == name).map_or(f64::NAN, |p| p.1);
-            let (a, b) = (get(&va), get(&vr));
+            let (a, b) = (metric(&f.outcome, name), metric(r, name));
             if !(a.is_finite() && b.is_finite()) {
                 continue;
             }
-            let denom = if DEVIATION_METRICS.contains(name) {
-                1.0 + b
-            } else {
-                b
-            };
-            let rel = if denom == 0.0 {
-                (a - b).abs()
-            } else {
-                ((a - b) / denom).abs()
-            };
+            let spread = reference_spread(name, [r, rm, rt]);
+            let own = f
+                .error
+                .as_ref()
+                .and_then(|e| e.metrics.get(k))
+                .map_or(0.0, |m| if m.1.is_nan() { f64::INFINITY } else { m.1 });
+            if !(spread <= ACCURACY_TARGET) || own > ACCURACY_TARGET {
+                let u = if spread.is_nan() {
+                    f64::INFINITY
+                } else {
+                    spread
+                } + own;
+                ill.insert((plan.locate(f.id).cell, k), u);
+                continue;
+            }
+            let rel = relative_difference(name, a, b);
             let d = &mut diffs[k];
             d.0 += 1;
             d.2 += rel;
@@ -160,12 +232,81 @@ pub fn validate(
             pass: n == 0 || max <= tolerance,
         })
         .collect();
-    let pass = mismatches.is_empty() && metrics.iter().all(|m| m.pass);
+
+    // The ill-conditioned pairs, per cell over its draws.
+    let mut cells = Vec::new();
+    let mut by_cell: BTreeMap<u64, Vec<(usize, f64)>> = BTreeMap::new();
+    for (&(cell, k), &u) in &ill {
+        by_cell.entry(cell).or_default().push((k, u));
+    }
+    for (cell, flagged) in by_cell {
+        let first = check_id(plan, cell);
+        let size = plan.samples * plan.draws;
+        let n = size.min(STATISTICAL_SAMPLE);
+        let draw_ids: Vec<u64> = (0..n).map(|j| first + j * size / n).collect();
+        let t = Instant::now();
+        let fa = run_ids(plan, engine, &draw_ids, &|_| {})?;
+        backend_s += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let fr = self::reference(plan, &fa, 1.0)?;
+        reference_s += t.elapsed().as_secs_f64();
+        let draw_free =
+            plan.instance(first)?.params.error_sd == 0.0 || plan.base.clearances_file.is_some();
+        let label = plan
+            .axis_names()
+            .iter()
+            .zip(plan.values(first))
+            .filter(|(a, _)| plan.axes.iter().any(|x| x.key.name == **a && x.is_grid()))
+            .map(|(a, v)| format!("{a}={}", crate::format::number(v)))
+            .collect::<Vec<_>>()
+            .join(", ");
+        for (k, uncertainty) in flagged {
+            let name = names[k];
+            let valid = |o: &Outcome| counts_in_statistics(o.metrics.status.name());
+            let mut va: Vec<f64> = fa
+                .iter()
+                .map(|f| &f.outcome)
+                .filter(|o| valid(o))
+                .map(|o| metric(o, name))
+                .collect();
+            let mut vr: Vec<f64> = fr
+                .iter()
+                .filter(|o| valid(o))
+                .map(|o| metric(o, name))
+                .collect();
+            let (sa, sr) = (summarize(&mut va), summarize(&mut vr));
+            let rel_diff = relative_difference(name, sa.mean, sr.mean);
+            let scale = relative_difference(name, sr.mean + 1.0, sr.mean);
+            let allowed = if draw_free || sa.n < 2 || sr.n < 2 {
+                uncertainty
+            } else {
+                let h = |s: &crate::stats::Summary| 0.5 * (s.ci95_hi - s.ci95_lo);
+                // The half-widths in the metric's own relative measure.
+                (h(&sa).powi(2) + h(&sr).powi(2)).sqrt() * scale
+            };
+            let pass =
+                rel_diff <= tolerance.max(allowed) || (rel_diff.is_nan() && sa.n == 0 && sr.n == 0);
+            cells.push(CellComparison {
+                cell_instance: first,
+                cell: label.clone(),
+                metric: name.to_string(),
+                n: sa.n.min(sr.n),
+                mean_backend: sa.mean,
+                mean_reference: sr.mean,
+                rel_diff,
+                allowed,
+                pass,
+            });
+        }
+    }
+    let pass =
+        mismatches.is_empty() && metrics.iter().all(|m| m.pass) && cells.iter().all(|c| c.pass);
     Ok(ValidationReport {
         backend: engine.name().to_string(),
         instances: ids.to_vec(),
         tolerance,
         metrics,
+        cells,
         status_mismatches: mismatches,
         pass,
         backend_s,
@@ -193,6 +334,18 @@ impl ValidationReport {
                 )
             })
             .collect();
+        out.extend(self.cells.iter().filter(|c| !c.pass).map(|c| {
+            format!(
+                "{} (cell of instance {}: {}): cell means differ by {} over {} draws > tolerance {} and the 95 % interval {}",
+                c.metric,
+                c.cell_instance,
+                c.cell,
+                crate::format::percent(c.rel_diff),
+                c.n,
+                crate::format::percent(self.tolerance),
+                crate::format::percent(c.allowed)
+            )
+        }));
         out.extend(self.status_mismatches.iter().map(|x| {
             format!(
                 "instance {}: {} on {}, {} on the reference",
@@ -226,6 +379,25 @@ impl ValidationReport {
                 m.worst_instance.map_or("-".to_string(), |i| i.to_string()),
                 if m.pass { "pass" } else { "FAIL" }
             ));
+        }
+        if !self.cells.is_empty() {
+            s.push_str(&format!(
+                "ill-conditioned per instance, compared per cell over its draws:\n{:<20} {:>10} {:>3} {:>12} {:>12} {:>10} {:>10}  {}\n",
+                "metric", "cell_of", "n", "mean", "mean_ref", "rel_diff", "allowed", "result"
+            ));
+            for c in &self.cells {
+                s.push_str(&format!(
+                    "{:<20} {:>10} {:>3} {:>12} {:>12} {:>10} {:>10}  {}\n",
+                    c.metric,
+                    c.cell_instance,
+                    c.n,
+                    crate::format::number(c.mean_backend),
+                    crate::format::number(c.mean_reference),
+                    crate::format::number(c.rel_diff),
+                    crate::format::number(c.allowed),
+                    if c.pass { "pass" } else { "FAIL" }
+                ));
+            }
         }
         for x in &self.status_mismatches {
             s.push_str(&format!(

@@ -1,0 +1,88 @@
+//! The relative difference of one metric between two runs, the one measure of the error check,
+//! the convergence study and the validation.
+//!
+//! |a − b| / |b| against the value b taken as the better one (the finer step, the reference);
+//! the absolute difference where b = 0. Metrics that are themselves relative deviations
+//! (`velocity_error` = v_ss/v_kin − 1, `friction_overshoot` = max F_L/F_ss − 1) are compared as
+//! the ratios they come from, |a − b| / |1 + b|: a settled run has them near 1e-13, where a
+//! relative difference of the deviations would measure rounding noise. `phase_h1` (degrees) is
+//! compared as an angle against a full turn's scale, |a − b| / 180°, so a phase near zero is not
+//! held to a relative accuracy it cannot have.
+
+use crate::observe::Metrics;
+use crate::output::csv::metric_names;
+use crate::output::tables::counts_in_statistics;
+use crate::spec::ScenarioKind;
+use serde::Serialize;
+
+/// Metrics of the form ratio − 1, compared through the ratio (see the module docs).
+pub const DEVIATION_METRICS: &[&str] = &["velocity_error", "friction_overshoot"];
+/// Metrics that are angles in degrees, compared against 180° (see the module docs).
+pub const ANGLE_METRICS: &[&str] = &["phase_h1"];
+
+/// Relative difference of metric `name` between `a` and the better value `b` (module docs);
+/// NaN when either is not finite.
+pub fn relative_difference(name: &str, a: f64, b: f64) -> f64 {
+    if !(a.is_finite() && b.is_finite()) {
+        return f64::NAN;
+    }
+    let denom = if DEVIATION_METRICS.contains(&name) {
+        1.0 + b
+    } else if ANGLE_METRICS.contains(&name) {
+        180.0
+    } else {
+        b
+    };
+    if denom == 0.0 {
+        (a - b).abs()
+    } else {
+        ((a - b) / denom).abs()
+    }
+}
+
+/// The per-metric differences of two runs of one instance.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Difference {
+    /// (metric, relative difference), in the scenario's CSV order; NaN where a value is missing.
+    pub metrics: Vec<(&'static str, f64)>,
+    /// Both runs' statuses count in the statistics (ok or step_limited).
+    pub both_valid: bool,
+}
+
+impl Difference {
+    /// The differences of every metric of `scenario` between `a` and the better run `b`.
+    pub fn between(scenario: ScenarioKind, a: &Metrics, b: &Metrics) -> Difference {
+        let (va, vb) = (a.values(), b.values());
+        let get = |v: &[(&str, f64)], name: &str| {
+            v.iter().find(|(n, _)| *n == name).map_or(f64::NAN, |p| p.1)
+        };
+        Difference {
+            metrics: metric_names(scenario)
+                .iter()
+                .map(|&n| (n, relative_difference(n, get(&va, n), get(&vb, n))))
+                .collect(),
+            both_valid: counts_in_statistics(a.status.name())
+                && counts_in_statistics(b.status.name()),
+        }
+    }
+
+    /// The largest difference over the metrics (NaN when any is NaN or a run is not valid).
+    pub fn max(&self) -> f64 {
+        if !self.both_valid {
+            return f64::NAN;
+        }
+        self.metrics.iter().map(|m| m.1).fold(0.0, |acc: f64, d| {
+            if d.is_nan() || acc.is_nan() {
+                f64::NAN
+            } else {
+                acc.max(d)
+            }
+        })
+    }
+
+    /// Both runs valid and every metric within `tolerance`.
+    pub fn within(&self, tolerance: f64) -> bool {
+        let m = self.max();
+        m.is_finite() && m <= tolerance
+    }
+}

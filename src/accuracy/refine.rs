@@ -1,0 +1,166 @@
+//! The error check (docs/accuracy.md): a run compared with the same instance at half the step,
+//! the step halved again while a metric still moves by more than [`ACCURACY_TARGET`], at most
+//! [`MAX_HALVINGS`] times.
+//!
+//! Per metric, the run at step s has converged when it agrees with the run at s/2. The reported
+//! step is the coarsest at which every metric that converges at all has converged; its error
+//! estimate per metric is the difference to the run at half that step. A metric that never
+//! agrees between successive steps up to dt/2^MAX_HALVINGS is `sensitive`: it is reported at
+//! the finest step tried, with the spread measured there.
+
+use super::compare::Difference;
+use super::{ACCURACY_TARGET, MAX_HALVINGS};
+use crate::batch::{BatchRun, Engine};
+use crate::error::Result;
+use crate::observe::Status;
+use crate::scenario::StepChoice;
+use crate::simulate::{Instance, Outcome};
+use crate::spec::ScenarioKind;
+use rayon::prelude::*;
+use std::sync::atomic::AtomicBool;
+
+/// One run of one instance at one step.
+#[derive(Debug, Clone)]
+pub struct Trial {
+    /// Instance id.
+    pub id: u64,
+    /// Step choice of the run.
+    pub step: StepChoice,
+    /// Its outcome.
+    pub outcome: Outcome,
+}
+
+/// An instance after the error check.
+#[derive(Debug, Clone)]
+pub struct Refined {
+    /// The run reported: the coarsest converged step (see the module docs).
+    pub trial: Trial,
+    /// Halvings from the starting step to the reported one.
+    pub halvings: u32,
+    /// Per metric: the difference between the reported run and the run at half its step (or,
+    /// when nothing converged, between the two finest runs); `None` when it ran only once (a
+    /// `failed` run, or no halving left).
+    pub error: Option<Difference>,
+    /// Per metric (same order): whether it converged within [`MAX_HALVINGS`].
+    pub converged: Vec<bool>,
+}
+
+impl Refined {
+    /// Every metric converged.
+    pub fn all_converged(&self) -> bool {
+        self.converged.iter().all(|&c| c)
+    }
+}
+
+/// Builds instance `id` at a step choice (a sweep's `Plan::instance_with_step`).
+pub type Builder<'a> = &'a (dyn Fn(u64, StepChoice) -> Result<Instance> + Sync);
+
+/// The runs of one instance so far, coarsest first.
+struct Ladder {
+    runs: Vec<Trial>,
+    /// Most halvings this instance may take.
+    limit: u32,
+    /// Per metric: the index of the first run that agreed with the next finer one.
+    converged_at: Vec<Option<usize>>,
+}
+
+/// Refines every trial (see the module docs), each by at most its number of halvings (at most
+/// [`MAX_HALVINGS`]; an instance whose cell was already refined has fewer left, so no run ever
+/// goes below dt/2^MAX_HALVINGS of the spec's step); `None` when `cancel` stopped it.
+pub fn refine(
+    scenario: ScenarioKind,
+    engine: &dyn Engine,
+    build: Builder<'_>,
+    start: Vec<(Trial, u32)>,
+    cancel: &AtomicBool,
+) -> Result<Option<Vec<Refined>>> {
+    let n_metrics = crate::output::csv::metric_names(scenario).len();
+    let mut ladders: Vec<Ladder> = start
+        .into_iter()
+        .map(|(t, limit)| Ladder {
+            runs: vec![t],
+            limit: limit.min(MAX_HALVINGS),
+            converged_at: vec![None; n_metrics],
+        })
+        .collect();
+    for _ in 0..MAX_HALVINGS {
+        // A failed run (rejected before its first step) is not cured by a smaller step.
+        let pending: Vec<usize> = (0..ladders.len())
+            .filter(|&i| {
+                let l = &ladders[i];
+                l.converged_at.iter().any(Option::is_none)
+                    && l.runs.len() <= l.limit as usize
+                    && l.runs
+                        .last()
+                        .is_some_and(|r| r.outcome.metrics.status != Status::Failed)
+            })
+            .collect();
+        if pending.is_empty() {
+            break;
+        }
+        let next: Vec<(u64, StepChoice)> = pending
+            .iter()
+            .map(|&i| {
+                let last = ladders[i].runs.last().expect("a ladder has its first run");
+                (last.id, last.step.halved())
+            })
+            .collect();
+        let insts = next
+            .par_iter()
+            .map(|&(id, step)| build(id, step))
+            .collect::<Result<Vec<_>>>()?;
+        let outs = match engine.run_batch_until(&insts, &|_| {}, cancel)? {
+            BatchRun::Complete(v) => v,
+            BatchRun::Interrupted => return Ok(None),
+        };
+        for ((&i, (id, step)), outcome) in pending.iter().zip(next).zip(outs) {
+            let l = &mut ladders[i];
+            let k = l.runs.len() - 1;
+            let d = Difference::between(scenario, &l.runs[k].outcome.metrics, &outcome.metrics);
+            for (m, at) in l.converged_at.iter_mut().enumerate() {
+                let agrees = d.both_valid && d.metrics[m].1 <= ACCURACY_TARGET;
+                if at.is_none() && agrees {
+                    *at = Some(k);
+                }
+            }
+            l.runs.push(Trial { id, step, outcome });
+        }
+    }
+    Ok(Some(
+        ladders.into_iter().map(|l| report(scenario, l)).collect(),
+    ))
+}
+
+/// The reported run of a ladder and its error estimate.
+fn report(scenario: ScenarioKind, mut l: Ladder) -> Refined {
+    let finest = l.runs.len() - 1;
+    let any_converged = l.converged_at.iter().any(Option::is_some);
+    let at = if any_converged {
+        l.converged_at.iter().flatten().copied().max().unwrap_or(0)
+    } else {
+        finest
+    };
+    let between = |a: usize, b: usize| {
+        Difference::between(
+            scenario,
+            &l.runs[a].outcome.metrics,
+            &l.runs[b].outcome.metrics,
+        )
+    };
+    let error = if at < finest {
+        Some(between(at, at + 1))
+    } else if finest > 0 {
+        // Nothing converged: the spread between the two finest runs.
+        Some(between(finest, finest - 1))
+    } else {
+        None
+    };
+    let converged = l.converged_at.iter().map(Option::is_some).collect();
+    let trial = l.runs.swap_remove(at);
+    Refined {
+        trial,
+        halvings: at as u32,
+        error,
+        converged,
+    }
+}

@@ -1,0 +1,60 @@
+//! `prsm accuracy`: the convergence study behind the default step factor (docs/accuracy.md).
+
+use super::progress::Bar;
+use super::run::set_threads;
+use anyhow::Context;
+use prsm::accuracy::study::{run_study, study_cases};
+use std::path::PathBuf;
+
+/// Marks the start of the generated part of the accuracy document.
+pub const DOC_BEGIN: &str = "<!-- prsm accuracy: begin -->";
+/// Marks its end.
+pub const DOC_END: &str = "<!-- prsm accuracy: end -->";
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Two instances per case instead of the full sample (a smoke run).
+    #[arg(long)]
+    quick: bool,
+    /// Replace the generated tables of this markdown file (between its marker comments).
+    #[arg(long, value_name = "FILE")]
+    doc: Option<PathBuf>,
+    /// Also write every row as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    json: Option<PathBuf>,
+    /// Worker threads [default: every core].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<i32> {
+    set_threads(a.threads)?;
+    let cases = study_cases(a.quick)?;
+    let bar = Bar::new(a.quiet, "{elapsed_precise} [{wide_bar}] {pos}/{len} runs");
+    let study = run_study(&cases, &bar)?;
+    let md = study.markdown();
+    print!("{md}");
+    if let Some(p) = &a.json {
+        std::fs::write(p, serde_json::to_string_pretty(&study)? + "\n")
+            .with_context(|| format!("writing {}", p.display()))?;
+    }
+    if let Some(p) = &a.doc {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        let (Some(b), Some(e)) = (text.find(DOC_BEGIN), text.find(DOC_END)) else {
+            return Err(super::UsageError(format!(
+                "--doc {}: has no {DOC_BEGIN} … {DOC_END} markers to put the tables between",
+                p.display()
+            ))
+            .into());
+        };
+        let out = format!("{}{DOC_BEGIN}\n{md}\n{}", &text[..b], &text[e..]);
+        let tmp = p.with_extension("md.partial");
+        std::fs::write(&tmp, out).with_context(|| format!("writing {}", tmp.display()))?;
+        std::fs::rename(&tmp, p).with_context(|| format!("writing {}", p.display()))?;
+    }
+    Ok(0)
+}
