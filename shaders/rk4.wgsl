@@ -37,6 +37,14 @@ fn write_probe(p: Instance, s: u32, x_n: f32, aux: Aux, inst: u32) {
     }
 }
 
+// Kahan (compensated) summation: (sum, compensation) after adding v; the true sum is
+// sum − compensation. A window of ~10^5 steps would otherwise lose f32 digits to rounding.
+fn kahan_add(acc: vec2<f32>, v: f32) -> vec2<f32> {
+    let d = v - acc.y;
+    let s = acc.x + d;
+    return vec2<f32>(s, (s - acc.x) - d);
+}
+
 // Observer::observe at step point k (state in ys, its stage-1 aux in `aux`).
 fn observe_point(p: Instance, k: u32, aux: Aux, inst: u32) {
     tr.pen_sr_all = max(tr.pen_sr_all, aux.penetration_sr);
@@ -48,6 +56,20 @@ fn observe_point(p: Instance, k: u32, aux: Aux, inst: u32) {
         tr.x_max = max(tr.x_max, x_n);
         tr.pen_sr_window = max(tr.pen_sr_window, aux.penetration_sr);
         tr.pen_rn_window = max(tr.pen_rn_window, aux.penetration_rn);
+        if p.scenario == SCENARIO_HARMONIC {
+            // First harmonic (observe::FirstHarmonic): the trapezoid rule over the uniform step
+            // points, the phase from the integer step as drive_at's.
+            let m = p.period_steps;
+            let theta = 6.2831855 * f32(k % m) / f32(m);
+            let edge = k == p.window_start || k == p.window_end;
+            let wx = select(p.dt, 0.5 * p.dt, edge) * x_n;
+            let c = kahan_add(vec2<f32>(tr.h1_cos, tr.h1_cos_err), wx * cos(theta));
+            let s = kahan_add(vec2<f32>(tr.h1_sin, tr.h1_sin_err), wx * sin(theta));
+            tr.h1_cos = c.x;
+            tr.h1_cos_err = c.y;
+            tr.h1_sin = s.x;
+            tr.h1_sin_err = s.y;
+        }
     }
     loop {
         if tr.next_probe_step != k {

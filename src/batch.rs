@@ -278,6 +278,9 @@ fn failed_with(inst: &Instance, status: Status) -> Outcome {
             delta_max_sr: f64::NAN,
             delta_max_rn: f64::NAN,
             delta_max: f64::NAN,
+            x_amp_h1: f64::NAN,
+            dyn_stiffness_h1: f64::NAN,
+            phase_h1: f64::NAN,
         }),
         speed: matches!(inst.scenario, Scenario::Speed(_)).then_some(SpeedMetrics {
             nut_velocity_ss: f64::NAN,

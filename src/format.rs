@@ -84,7 +84,7 @@ pub fn display_unit(name: &str) -> Option<DisplayUnit> {
     Some(match name {
         // Small lengths: clearance and its spread in mm and µm, deformations in µm.
         "clearance" => du("mm", 1e3),
-        "error_sd" | "x_amp" | "delta_max" | "delta_max_sr" | "delta_max_rn"
+        "error_sd" | "x_amp" | "x_amp_h1" | "delta_max" | "delta_max_sr" | "delta_max_rn"
         | "nut_displacement" => du("µm", 1e6),
         "frequency" => du("Hz", 1.0),
         "omega" | "screw_speed" => du("rad/s", 1.0),
@@ -93,7 +93,8 @@ pub fn display_unit(name: &str) -> Option<DisplayUnit> {
         "friction_force" | "friction_ss" | "contact_force_sr" | "contact_force_rn" => du("N", 1.0),
         "input_torque" | "torque_ss" => du("N·m", 1.0),
         "nut_velocity" | "nut_velocity_ss" => du("mm/s", 1e3),
-        "dyn_stiffness" => du("N/µm", 1e-6),
+        "dyn_stiffness" | "dyn_stiffness_h1" => du("N/µm", 1e-6),
+        "phase_h1" => du("°", 1.0),
         "t" | "response_time" | "ramp_time" | "duration" => du("s", 1.0),
         "dt" => du("µs", 1e6),
         "energy_residual" => du("J", 1.0),

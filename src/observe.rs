@@ -206,6 +206,58 @@ pub struct HarmonicMetrics {
     pub delta_max_rn: f64,
     /// The larger of the two, m.
     pub delta_max: f64,
+    /// First-harmonic amplitude |X1| of x_N over the window ([`FirstHarmonic`]), m.
+    pub x_amp_h1: f64,
+    /// First-harmonic dynamic stiffness |F_0| / |X1|, N/m.
+    pub dyn_stiffness_h1: f64,
+    /// Lag of the displacement behind the load, arg K of the complex dynamic stiffness, in
+    /// (−180, 180], degrees.
+    pub phase_h1: f64,
+}
+
+/// The first harmonic of x_N over the measuring window (docs/model.md §9), from the two
+/// integrals every path accumulates: X1 = (2/T_w) ∫ x_N e^{−iωt} dt = (2/T_w)(C − iS).
+///
+/// The load F_a = F_0 sin ωt pushes the nut towards −x (§8), so the displacement in the load's
+/// direction is u = −x_N. With F1 = −i F_0 and U1 = −X1 the first harmonics of load and
+/// displacement, the complex dynamic stiffness is K = F1/U1 = i F_0 / X1 ∝ F_0 (−S + iC), whose
+/// argument is the displacement's lag behind the load (0 for a quasi-static spring, 90° at a
+/// damped resonance): for m ü + c u̇ + k u = F_a, K = k − mω² + icω.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FirstHarmonic {
+    /// C = ∫ x_N cos(ωt) dt over the window, m·s.
+    pub cos_integral: f64,
+    /// S = ∫ x_N sin(ωt) dt over the window, m·s.
+    pub sin_integral: f64,
+    /// Window duration T_w (whole periods), s.
+    pub window: f64,
+    /// Load amplitude F_0 (signed), N.
+    pub load_amplitude: f64,
+}
+
+impl FirstHarmonic {
+    /// |X1| = (2/T_w) √(C² + S²), m.
+    pub fn amplitude(&self) -> f64 {
+        2.0 / self.window * self.cos_integral.hypot(self.sin_integral)
+    }
+
+    /// |K| = |F_0| / |X1|, N/m.
+    pub fn stiffness(&self) -> f64 {
+        self.load_amplitude.abs() / self.amplitude()
+    }
+
+    /// arg K = atan2(F_0 C, −F_0 S), degrees in (−180, 180].
+    pub fn phase_degrees(&self) -> f64 {
+        let f = self.load_amplitude;
+        let deg = (f * self.cos_integral)
+            .atan2(-f * self.sin_integral)
+            .to_degrees();
+        if deg <= -180.0 {
+            deg + 360.0
+        } else {
+            deg
+        }
+    }
 }
 
 /// Speed metrics.
@@ -265,6 +317,9 @@ impl Metrics {
                 ("delta_max_sr", h.delta_max_sr),
                 ("delta_max_rn", h.delta_max_rn),
                 ("delta_max", h.delta_max),
+                ("x_amp_h1", h.x_amp_h1),
+                ("dyn_stiffness_h1", h.dyn_stiffness_h1),
+                ("phase_h1", h.phase_h1),
             ]);
         }
         if let Some(s) = &self.speed {
@@ -305,10 +360,11 @@ impl RunEnd {
 /// Declares [`Trackers`] from one list of fields with their starting values, plus the
 /// (name, byte offset) table the GPU side flattens into the WGSL `Tracker` (src/gpu/layout.rs).
 macro_rules! trackers {
-    ($( $(#[doc = $d:literal])* $f:ident = $start:ident ),* $(,)?) => {
-        /// The running extrema of one run (docs/model.md §9), in the precision of the path that
-        /// tracks them: f64 in [`Observer`], f32 in the GPU kernel's `Tracker`. `#[repr(C)]`
-        /// with every member a `T`, so the f32 one embeds in `GpuTracker` as the WGSL sees it.
+    ($( $(#[doc = $d:literal])* $f:ident = $start:expr ),* $(,)?) => {
+        /// The running extrema and window sums of one run (docs/model.md §9), in the precision
+        /// of the path that tracks them: f64 in [`Observer`], f32 in the GPU kernel's `Tracker`.
+        /// `#[repr(C)]` with every member a `T`, so the f32 one embeds in `GpuTracker` as the
+        /// WGSL sees it.
         #[repr(C)]
         #[derive(Debug, Clone, Copy, Default, PartialEq)]
         pub struct Trackers<T> {
@@ -323,8 +379,8 @@ macro_rules! trackers {
         }
 
         impl Trackers<f64> {
-            /// Before the first point: minima at +inf, maxima at −inf.
-            pub const START: Trackers<f64> = Trackers { $( $f: f64::$start, )* };
+            /// Before the first point: minima at +inf, maxima at −inf, sums at 0.
+            pub const START: Trackers<f64> = Trackers { $( $f: $start, )* };
         }
 
         impl Trackers<f32> {
@@ -337,25 +393,76 @@ macro_rules! trackers {
 
 trackers! {
     /// Window minimum of x_N, m (+inf when no point was observed in the window).
-    x_min = INFINITY,
+    x_min = f64::INFINITY,
     /// Window maximum of x_N, m.
-    x_max = NEG_INFINITY,
+    x_max = f64::NEG_INFINITY,
     /// Largest SR penetration in the window, m.
-    pen_sr_window = NEG_INFINITY,
+    pen_sr_window = f64::NEG_INFINITY,
     /// Largest RN penetration in the window, m.
-    pen_rn_window = NEG_INFINITY,
+    pen_rn_window = f64::NEG_INFINITY,
     /// Largest SR penetration over the run, m.
-    pen_sr_all = NEG_INFINITY,
+    pen_sr_all = f64::NEG_INFINITY,
     /// Largest RN penetration over the run, m.
-    pen_rn_all = NEG_INFINITY,
+    pen_rn_all = f64::NEG_INFINITY,
     /// Largest Σ F_L over the run, N.
-    friction_max = NEG_INFINITY,
+    friction_max = f64::NEG_INFINITY,
+    /// Harmonic runs: trapezoid sum of x_N cos(ωt) over the window, C of [`FirstHarmonic`], m·s.
+    h1_cos = 0.0,
+    /// The compensation of the GPU's f32 Kahan sum of `h1_cos` (the sum is h1_cos − h1_cos_err);
+    /// 0 on the CPU, whose f64 sum needs none, m·s.
+    h1_cos_err = 0.0,
+    /// Harmonic runs: trapezoid sum of x_N sin(ωt) over the window, S of [`FirstHarmonic`], m·s.
+    h1_sin = 0.0,
+    /// The compensation of the GPU's Kahan sum of `h1_sin`, m·s.
+    h1_sin_err = 0.0,
+}
+
+/// The CPU's first-harmonic integrand at the previous in-window point, for the panel-by-panel
+/// trapezoid rule: it works alike on the uniform RK4 points and the reference's non-uniform
+/// ones (a point observed twice at the same t adds a panel of zero width).
+#[derive(Debug, Clone, Copy)]
+struct HarmonicPoint {
+    /// t, s.
+    t: f64,
+    /// x_N cos(ωt), m.
+    cos: f64,
+    /// x_N sin(ωt), m.
+    sin: f64,
+}
+
+/// The CPU paths' accumulation of C and S ([`FirstHarmonic`]) into [`Trackers`].
+#[derive(Debug, Clone, Copy)]
+struct HarmonicIntegral {
+    /// ω = 2π f, rad/s.
+    omega: f64,
+    /// The last in-window point, if any.
+    prev: Option<HarmonicPoint>,
+}
+
+impl HarmonicIntegral {
+    /// Adds the panel from the previous in-window point to the point (t, x_N).
+    fn add(&mut self, tr: &mut Trackers<f64>, t: f64, x_n: f64) {
+        // The phase from t in f64: no reduction needed at the runs' ~10^3 periods.
+        let (sin, cos) = (self.omega * t).sin_cos();
+        let p = HarmonicPoint {
+            t,
+            cos: x_n * cos,
+            sin: x_n * sin,
+        };
+        if let Some(q) = self.prev {
+            let w = 0.5 * (p.t - q.t);
+            tr.h1_cos += w * (q.cos + p.cos);
+            tr.h1_sin += w * (q.sin + p.sin);
+        }
+        self.prev = Some(p);
+    }
 }
 
 /// Tracks the metrics of one run at its step points.
 #[derive(Debug, Clone)]
 pub struct Observer {
     trackers: Trackers<f64>,
+    harmonic: Option<HarmonicIntegral>,
     friction_series: Vec<(f64, f64)>,
     keep_friction: bool,
     /// Probe series being recorded.
@@ -367,6 +474,7 @@ impl Observer {
     pub fn new(scenario: &Scenario, channels: &[Channel]) -> Self {
         Observer {
             trackers: Trackers::START,
+            harmonic: harmonic_integral(scenario),
             friction_series: Vec::new(),
             keep_friction: matches!(scenario, Scenario::Speed(_)),
             probes: ProbeSeries {
@@ -393,6 +501,9 @@ impl Observer {
             tr.x_max = tr.x_max.max(s.x_n);
             tr.pen_sr_window = tr.pen_sr_window.max(s.pen_sr);
             tr.pen_rn_window = tr.pen_rn_window.max(s.pen_rn);
+            if let Some(h) = &mut self.harmonic {
+                h.add(tr, t, s.x_n);
+            }
         }
         if probe {
             // Without channels the times would be dead weight in every outcome of a sweep.
@@ -430,6 +541,12 @@ impl Observer {
             Scenario::Harmonic(h) => {
                 let x_amp = 0.5 * (tr.x_max - tr.x_min);
                 let dmax = tr.pen_sr_window.max(tr.pen_rn_window);
+                let h1 = FirstHarmonic {
+                    cos_integral: tr.h1_cos - tr.h1_cos_err,
+                    sin_integral: tr.h1_sin - tr.h1_sin_err,
+                    window: grid.window_duration(),
+                    load_amplitude: h.load_amplitude,
+                };
                 (
                     Some(HarmonicMetrics {
                         x_amp,
@@ -437,6 +554,9 @@ impl Observer {
                         delta_max_sr: tr.pen_sr_window,
                         delta_max_rn: tr.pen_rn_window,
                         delta_max: dmax,
+                        x_amp_h1: h1.amplitude(),
+                        dyn_stiffness_h1: h1.stiffness(),
+                        phase_h1: h1.phase_degrees(),
                     }),
                     None,
                 )
@@ -479,6 +599,17 @@ impl Observer {
     }
 }
 
+/// The first-harmonic accumulator of a harmonic run (none for speed runs).
+fn harmonic_integral(scenario: &Scenario) -> Option<HarmonicIntegral> {
+    match scenario {
+        Scenario::Harmonic(h) => Some(HarmonicIntegral {
+            omega: 2.0 * std::f64::consts::PI * h.frequency,
+            prev: None,
+        }),
+        Scenario::Speed(_) => None,
+    }
+}
+
 /// Earliest time after which `series` stays within ±[`RESPONSE_BAND`] of `f_ss`, with the
 /// crossing interpolated linearly between the last sample outside the band and the next one.
 pub fn response_time(series: &[(f64, f64)], f_ss: f64) -> f64 {
@@ -508,6 +639,8 @@ impl Observer {
     ) -> Self {
         Observer {
             trackers,
+            // The kernel's trackers hold the finished sums.
+            harmonic: None,
             friction_series,
             keep_friction: matches!(scenario, Scenario::Speed(_)),
             probes,

@@ -19,6 +19,9 @@ pub const HARMONIC_METRICS: &[&str] = &[
     "delta_max_sr",
     "delta_max_rn",
     "delta_max",
+    "x_amp_h1",
+    "dyn_stiffness_h1",
+    "phase_h1",
 ];
 /// Metric columns of speed runs, in CSV order.
 pub const SPEED_METRICS: &[&str] = &[
