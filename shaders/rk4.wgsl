@@ -39,14 +39,19 @@ fn write_probe(p: Instance, s: u32, x_n: f32, aux: Aux, inst: u32) {
 
 // Kahan (compensated) summation: (sum, compensation) after adding v; the true sum is
 // sum − compensation. A window of ~10^5 steps would otherwise lose f32 digits to rounding.
-fn kahan_add(acc: vec2<f32>, v: f32) -> vec2<f32> {
+// (s − acc.x) − d is zero in exact arithmetic, and drivers simplify float expressions that are
+// not marked exact (WGSL has no `precise`; Mesa folds this one to 0): `one`, a 1.0 read from the
+// tracker buffer, hides the identity without changing a bit (s · 1 is exact).
+fn kahan_add(acc: vec2<f32>, v: f32, one: f32) -> vec2<f32> {
     let d = v - acc.y;
     let s = acc.x + d;
-    return vec2<f32>(s, (s - acc.x) - d);
+    return vec2<f32>(s, (s * one - acc.x) - d);
 }
 
-// Observer::observe at step point k (state in ys, its stage-1 aux in `aux`).
-fn observe_point(p: Instance, k: u32, aux: Aux, inst: u32) {
+// Observer::observe at step point k (state in ys, its stage-1 aux in `aux`). `once` is false on
+// the extra pass that ends a chunk short of the run's end: the next dispatch observes the same
+// point again, which the extrema and the probe schedule absorb but a sum would count twice.
+fn observe_point(p: Instance, k: u32, aux: Aux, inst: u32, once: bool) {
     tr.pen_sr_all = max(tr.pen_sr_all, aux.penetration_sr);
     tr.pen_rn_all = max(tr.pen_rn_all, aux.penetration_rn);
     tr.friction_max = max(tr.friction_max, aux.friction);
@@ -56,15 +61,15 @@ fn observe_point(p: Instance, k: u32, aux: Aux, inst: u32) {
         tr.x_max = max(tr.x_max, x_n);
         tr.pen_sr_window = max(tr.pen_sr_window, aux.penetration_sr);
         tr.pen_rn_window = max(tr.pen_rn_window, aux.penetration_rn);
-        if p.scenario == SCENARIO_HARMONIC {
+        if p.scenario == SCENARIO_HARMONIC && once {
             // First harmonic (observe::FirstHarmonic): the trapezoid rule over the uniform step
             // points, the phase from the integer step as drive_at's.
             let m = p.period_steps;
             let theta = 6.2831855 * f32(k % m) / f32(m);
             let edge = k == p.window_start || k == p.window_end;
             let wx = select(p.dt, 0.5 * p.dt, edge) * x_n;
-            let c = kahan_add(vec2<f32>(tr.h1_cos, tr.h1_cos_err), wx * cos(theta));
-            let s = kahan_add(vec2<f32>(tr.h1_sin, tr.h1_sin_err), wx * sin(theta));
+            let c = kahan_add(vec2<f32>(tr.h1_cos, tr.h1_cos_err), wx * cos(theta), tr.one);
+            let s = kahan_add(vec2<f32>(tr.h1_sin, tr.h1_sin_err), wx * sin(theta), tr.one);
             tr.h1_cos = c.x;
             tr.h1_cos_err = c.y;
             tr.h1_sin = s.x;
@@ -127,7 +132,7 @@ fn step_chunk(@builtin(global_invocation_id) gid: vec3<u32>) {
             let aux = rhs(p, drive_at(p, kd, c));
             if stage == 0u {
                 // Stage 1 at the step point, which it also reports.
-                observe_point(p, k, aux, inst);
+                observe_point(p, k, aux, inst, last || n < dispatch.chunk);
                 if last {
                     break;
                 }

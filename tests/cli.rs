@@ -162,6 +162,9 @@ const HARMONIC_KEYS: &[&str] = &[
     "delta_max_sr",
     "delta_max_rn",
     "delta_max",
+    "x_amp_h1",
+    "dyn_stiffness_h1",
+    "phase_h1",
 ];
 
 fn simulate_json(spec: &Path, extra: &[&str]) -> serde_json::Map<String, serde_json::Value> {

@@ -165,6 +165,60 @@ fn trajectory_parity_harmonic_and_speed() {
     }
 }
 
+/// First-harmonic magnitudes, GPU (f32 Kahan sums of f32 points) against cpu-f32 and cpu (f64
+/// trapezoid sums): what is left is the trajectories' f32 rounding (2e-7 measured on lavapipe),
+/// not the sum's, which Kahan keeps near one f32 ulp even over the ~10^5 points of the long
+/// window below. Tight on purpose: a plain f32 sum there (a driver folding Kahan's compensation
+/// away, as Mesa did before `kahan_add` hid it) is 1.4e-5 off.
+const H1_TOL: f64 = 2e-6;
+/// phase_h1 differences, degrees (the lag is a few degrees here; measured below 2e-5 degrees).
+const H1_PHASE_TOL_DEG: f64 = 1e-4;
+
+#[test]
+fn first_harmonic_parity() {
+    let Some(gpu) = engine(GpuConfig::default()) else {
+        return;
+    };
+    // Quasi-static (100 Hz) and 200 Hz, short; and 30 measured periods at 100 Hz, ~10^5
+    // window points, where a plain f32 sum would drift.
+    let batch = vec![
+        harmonic(imperfect(), (2, 2), 100.0),
+        harmonic(imperfect(), (3, 2), 200.0),
+        harmonic(imperfect(), (1, 30), 100.0),
+    ];
+    let g = run(&gpu, &batch);
+    for (cpu, precision) in [("cpu-f32", Precision::F32), ("cpu", Precision::F64)] {
+        let c = run(&CpuEngine { precision }, &batch);
+        for (n, inst) in batch.iter().enumerate() {
+            let (gh, ch) = (g[n].metrics.harmonic.unwrap(), c[n].metrics.harmonic.unwrap());
+            let Scenario::Harmonic(h) = &inst.scenario else {
+                unreachable!()
+            };
+            let what = format!("{} Hz x{} gpu vs {cpu}", h.frequency, h.measure_cycles);
+            for (k, a, b) in [
+                ("x_amp_h1", gh.x_amp_h1, ch.x_amp_h1),
+                ("dyn_stiffness_h1", gh.dyn_stiffness_h1, ch.dyn_stiffness_h1),
+            ] {
+                let r = rel(a, b, 1e-30);
+                eprintln!("{what:<28} {k:<17} gpu {a:>14.7e} {cpu} {b:>14.7e} rel {r:.2e}");
+                assert!(r <= H1_TOL, "{what}: {k} {a:e} vs {b:e}: {r:e} > {H1_TOL:e}");
+            }
+            let d = (gh.phase_h1 - ch.phase_h1).abs();
+            eprintln!(
+                "{what:<28} phase_h1          gpu {:.6} {cpu} {:.6} deg",
+                gh.phase_h1, ch.phase_h1
+            );
+            assert!(
+                d <= H1_PHASE_TOL_DEG,
+                "{what}: phase_h1 {} vs {} deg",
+                gh.phase_h1,
+                ch.phase_h1
+            );
+            assert!(gh.phase_h1 > 0.0, "{what}: the displacement lags the load");
+        }
+    }
+}
+
 /// Kind of state entry k (for per-kind magnitude scales).
 fn kind(l: Layout, k: usize) -> usize {
     l.slot(k).expect("inside the state").kind()

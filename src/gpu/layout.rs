@@ -188,8 +188,9 @@ gpu_struct! {
         extrema: Trackers<f32>,
         /// E(0), J (set by the CPU; the energy-residual probe channel uses it).
         e0: f32,
-        /// Padding.
-        _pad6: f32,
+        /// 1.0, set by the CPU: the kernel's Kahan sums multiply by it so that the driver cannot
+        /// fold their compensation to zero (shaders/rk4.wgsl `kahan_add`).
+        one: f32,
         /// Padding.
         _pad3: f32,
         /// Padding.
@@ -200,11 +201,12 @@ gpu_struct! {
 }
 
 impl GpuTracker {
-    /// A tracker at step 0 with the Observer's initial values (±inf) and E(0) = `e0`.
+    /// A tracker at step 0 with the Observer's initial values (±inf, sums at 0) and E(0) = `e0`.
     pub fn start(next_probe_step: u32, e0: f32) -> Self {
         GpuTracker {
             next_probe_step,
             e0,
+            one: 1.0,
             extrema: Trackers::START.map(|v| v as f32),
             ..Default::default()
         }
