@@ -190,7 +190,10 @@ fn first_harmonic_parity() {
     for (cpu, precision) in [("cpu-f32", Precision::F32), ("cpu", Precision::F64)] {
         let c = run(&CpuEngine { precision }, &batch);
         for (n, inst) in batch.iter().enumerate() {
-            let (gh, ch) = (g[n].metrics.harmonic.unwrap(), c[n].metrics.harmonic.unwrap());
+            let (gh, ch) = (
+                g[n].metrics.harmonic.unwrap(),
+                c[n].metrics.harmonic.unwrap(),
+            );
             let Scenario::Harmonic(h) = &inst.scenario else {
                 unreachable!()
             };
@@ -201,7 +204,10 @@ fn first_harmonic_parity() {
             ] {
                 let r = rel(a, b, 1e-30);
                 eprintln!("{what:<28} {k:<17} gpu {a:>14.7e} {cpu} {b:>14.7e} rel {r:.2e}");
-                assert!(r <= H1_TOL, "{what}: {k} {a:e} vs {b:e}: {r:e} > {H1_TOL:e}");
+                assert!(
+                    r <= H1_TOL,
+                    "{what}: {k} {a:e} vs {b:e}: {r:e} > {H1_TOL:e}"
+                );
             }
             let d = (gh.phase_h1 - ch.phase_h1).abs();
             eprintln!(

@@ -280,7 +280,11 @@ fn h1(o: &Outcome) -> HarmonicMetrics {
 fn agree(what: &str, got: &HarmonicMetrics, want: &HarmonicMetrics, tol: f64) {
     for (name, g, w) in [
         ("x_amp_h1", got.x_amp_h1, want.x_amp_h1),
-        ("dyn_stiffness_h1", got.dyn_stiffness_h1, want.dyn_stiffness_h1),
+        (
+            "dyn_stiffness_h1",
+            got.dyn_stiffness_h1,
+            want.dyn_stiffness_h1,
+        ),
     ] {
         let r = (g - w).abs() / w.abs();
         eprintln!("{what:<22} {name:<17} {g:.7e} vs {w:.7e} (rel {r:.1e})");
