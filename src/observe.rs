@@ -5,6 +5,10 @@ use crate::error::{PrsmError, Result};
 use crate::scenario::{Grid, Scenario};
 use serde::Serialize;
 
+mod harmonic;
+pub use harmonic::FirstHarmonic;
+use harmonic::HarmonicIntegral;
+
 /// A probe channel (a time series written at exact step indices).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -215,51 +219,6 @@ pub struct HarmonicMetrics {
     pub phase_h1: f64,
 }
 
-/// The first harmonic of x_N over the measuring window (docs/model.md §9), from the two
-/// integrals every path accumulates: X1 = (2/T_w) ∫ x_N e^{−iωt} dt = (2/T_w)(C − iS).
-///
-/// The load F_a = F_0 sin ωt pushes the nut towards −x (§8), so the displacement in the load's
-/// direction is u = −x_N. With F1 = −i F_0 and U1 = −X1 the first harmonics of load and
-/// displacement, the complex dynamic stiffness is K = F1/U1 = i F_0 / X1 ∝ F_0 (−S + iC), whose
-/// argument is the displacement's lag behind the load (0 for a quasi-static spring, 90° at a
-/// damped resonance): for m ü + c u̇ + k u = F_a, K = k − mω² + icω.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FirstHarmonic {
-    /// C = ∫ x_N cos(ωt) dt over the window, m·s.
-    pub cos_integral: f64,
-    /// S = ∫ x_N sin(ωt) dt over the window, m·s.
-    pub sin_integral: f64,
-    /// Window duration T_w (whole periods), s.
-    pub window: f64,
-    /// Load amplitude F_0 (signed), N.
-    pub load_amplitude: f64,
-}
-
-impl FirstHarmonic {
-    /// |X1| = (2/T_w) √(C² + S²), m.
-    pub fn amplitude(&self) -> f64 {
-        2.0 / self.window * self.cos_integral.hypot(self.sin_integral)
-    }
-
-    /// |K| = |F_0| / |X1|, N/m.
-    pub fn stiffness(&self) -> f64 {
-        self.load_amplitude.abs() / self.amplitude()
-    }
-
-    /// arg K = atan2(F_0 C, −F_0 S), degrees in (−180, 180].
-    pub fn phase_degrees(&self) -> f64 {
-        let f = self.load_amplitude;
-        let deg = (f * self.cos_integral)
-            .atan2(-f * self.sin_integral)
-            .to_degrees();
-        if deg <= -180.0 {
-            deg + 360.0
-        } else {
-            deg
-        }
-    }
-}
-
 /// Speed metrics.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SpeedMetrics {
@@ -417,47 +376,6 @@ trackers! {
     h1_sin_err = 0.0,
 }
 
-/// The CPU's first-harmonic integrand at the previous in-window point, for the panel-by-panel
-/// trapezoid rule: it works alike on the uniform RK4 points and the reference's non-uniform
-/// ones (a point observed twice at the same t adds a panel of zero width).
-#[derive(Debug, Clone, Copy)]
-struct HarmonicPoint {
-    /// t, s.
-    t: f64,
-    /// x_N cos(ωt), m.
-    cos: f64,
-    /// x_N sin(ωt), m.
-    sin: f64,
-}
-
-/// The CPU paths' accumulation of C and S ([`FirstHarmonic`]) into [`Trackers`].
-#[derive(Debug, Clone, Copy)]
-struct HarmonicIntegral {
-    /// ω = 2π f, rad/s.
-    omega: f64,
-    /// The last in-window point, if any.
-    prev: Option<HarmonicPoint>,
-}
-
-impl HarmonicIntegral {
-    /// Adds the panel from the previous in-window point to the point (t, x_N).
-    fn add(&mut self, tr: &mut Trackers<f64>, t: f64, x_n: f64) {
-        // The phase from t in f64: no reduction needed at the runs' ~10^3 periods.
-        let (sin, cos) = (self.omega * t).sin_cos();
-        let p = HarmonicPoint {
-            t,
-            cos: x_n * cos,
-            sin: x_n * sin,
-        };
-        if let Some(q) = self.prev {
-            let w = 0.5 * (p.t - q.t);
-            tr.h1_cos += w * (q.cos + p.cos);
-            tr.h1_sin += w * (q.sin + p.sin);
-        }
-        self.prev = Some(p);
-    }
-}
-
 /// Tracks the metrics of one run at its step points.
 #[derive(Debug, Clone)]
 pub struct Observer {
@@ -474,7 +392,7 @@ impl Observer {
     pub fn new(scenario: &Scenario, channels: &[Channel]) -> Self {
         Observer {
             trackers: Trackers::START,
-            harmonic: harmonic_integral(scenario),
+            harmonic: HarmonicIntegral::of(scenario),
             friction_series: Vec::new(),
             keep_friction: matches!(scenario, Scenario::Speed(_)),
             probes: ProbeSeries {
@@ -596,17 +514,6 @@ impl Observer {
     pub fn step_limited(&self, grid: &Grid) -> bool {
         self.trackers.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr
             || self.trackers.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
-    }
-}
-
-/// The first-harmonic accumulator of a harmonic run (none for speed runs).
-fn harmonic_integral(scenario: &Scenario) -> Option<HarmonicIntegral> {
-    match scenario {
-        Scenario::Harmonic(h) => Some(HarmonicIntegral {
-            omega: 2.0 * std::f64::consts::PI * h.frequency,
-            prev: None,
-        }),
-        Scenario::Speed(_) => None,
     }
 }
 

@@ -1,0 +1,103 @@
+//! The first harmonic of x_N over the measuring window (docs/model.md §9): its arithmetic, shared
+//! by every path, and the CPU paths' trapezoid sums of C and S (the GPU's are in
+//! shaders/rk4.wgsl `observe_point`).
+
+use super::Trackers;
+use crate::scenario::Scenario;
+
+/// The first harmonic of x_N over the measuring window (docs/model.md §9), from the two
+/// integrals every path accumulates: X1 = (2/T_w) ∫ x_N e^{−iωt} dt = (2/T_w)(C − iS).
+///
+/// The load F_a = F_0 sin ωt pushes the nut towards −x (§8), so the displacement in the load's
+/// direction is u = −x_N. With F1 = −i F_0 and U1 = −X1 the first harmonics of load and
+/// displacement, the complex dynamic stiffness is K = F1/U1 = i F_0 / X1 ∝ F_0 (−S + iC), whose
+/// argument is the displacement's lag behind the load (0 for a quasi-static spring, 90° at a
+/// damped resonance): for m ü + c u̇ + k u = F_a, K = k − mω² + icω.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FirstHarmonic {
+    /// C = ∫ x_N cos(ωt) dt over the window, m·s.
+    pub cos_integral: f64,
+    /// S = ∫ x_N sin(ωt) dt over the window, m·s.
+    pub sin_integral: f64,
+    /// Window duration T_w (whole periods), s.
+    pub window: f64,
+    /// Load amplitude F_0 (signed), N.
+    pub load_amplitude: f64,
+}
+
+impl FirstHarmonic {
+    /// |X1| = (2/T_w) √(C² + S²), m.
+    pub fn amplitude(&self) -> f64 {
+        2.0 / self.window * self.cos_integral.hypot(self.sin_integral)
+    }
+
+    /// |K| = |F_0| / |X1|, N/m.
+    pub fn stiffness(&self) -> f64 {
+        self.load_amplitude.abs() / self.amplitude()
+    }
+
+    /// arg K = atan2(F_0 C, −F_0 S), degrees in (−180, 180].
+    pub fn phase_degrees(&self) -> f64 {
+        let f = self.load_amplitude;
+        let deg = (f * self.cos_integral)
+            .atan2(-f * self.sin_integral)
+            .to_degrees();
+        if deg <= -180.0 {
+            deg + 360.0
+        } else {
+            deg
+        }
+    }
+}
+
+/// The CPU's first-harmonic integrand at the previous in-window point, for the panel-by-panel
+/// trapezoid rule: it works alike on the uniform RK4 points and the reference's non-uniform
+/// ones (a point observed twice at the same t adds a panel of zero width).
+#[derive(Debug, Clone, Copy)]
+struct HarmonicPoint {
+    /// t, s.
+    t: f64,
+    /// x_N cos(ωt), m.
+    cos: f64,
+    /// x_N sin(ωt), m.
+    sin: f64,
+}
+
+/// The CPU paths' accumulation of C and S ([`FirstHarmonic`]) into [`Trackers`].
+#[derive(Debug, Clone, Copy)]
+pub(super) struct HarmonicIntegral {
+    /// ω = 2π f, rad/s.
+    omega: f64,
+    /// The last in-window point, if any.
+    prev: Option<HarmonicPoint>,
+}
+
+impl HarmonicIntegral {
+    /// Adds the panel from the previous in-window point to the point (t, x_N).
+    pub(super) fn add(&mut self, tr: &mut Trackers<f64>, t: f64, x_n: f64) {
+        // The phase from t in f64: within ~1e-9 rad even 10^6 periods into a run.
+        let (sin, cos) = (self.omega * t).sin_cos();
+        let p = HarmonicPoint {
+            t,
+            cos: x_n * cos,
+            sin: x_n * sin,
+        };
+        if let Some(q) = self.prev {
+            let w = 0.5 * (p.t - q.t);
+            tr.h1_cos += w * (q.cos + p.cos);
+            tr.h1_sin += w * (q.sin + p.sin);
+        }
+        self.prev = Some(p);
+    }
+
+    /// The accumulator of a harmonic run (none for speed runs).
+    pub(super) fn of(scenario: &Scenario) -> Option<Self> {
+        match scenario {
+            Scenario::Harmonic(h) => Some(HarmonicIntegral {
+                omega: 2.0 * std::f64::consts::PI * h.frequency,
+                prev: None,
+            }),
+            Scenario::Speed(_) => None,
+        }
+    }
+}
