@@ -5,6 +5,10 @@ use crate::error::{PrsmError, Result};
 use crate::scenario::{Grid, Scenario};
 use serde::Serialize;
 
+mod harmonic;
+pub use harmonic::FirstHarmonic;
+use harmonic::HarmonicIntegral;
+
 /// A probe channel (a time series written at exact step indices).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -206,6 +210,13 @@ pub struct HarmonicMetrics {
     pub delta_max_rn: f64,
     /// The larger of the two, m.
     pub delta_max: f64,
+    /// First-harmonic amplitude |X1| of x_N over the window ([`FirstHarmonic`]), m.
+    pub x_amp_h1: f64,
+    /// First-harmonic dynamic stiffness |F_0| / |X1|, N/m.
+    pub dyn_stiffness_h1: f64,
+    /// Lag of the displacement behind the load, arg K of the complex dynamic stiffness, in
+    /// (−180, 180], degrees.
+    pub phase_h1: f64,
 }
 
 /// Speed metrics.
@@ -265,6 +276,9 @@ impl Metrics {
                 ("delta_max_sr", h.delta_max_sr),
                 ("delta_max_rn", h.delta_max_rn),
                 ("delta_max", h.delta_max),
+                ("x_amp_h1", h.x_amp_h1),
+                ("dyn_stiffness_h1", h.dyn_stiffness_h1),
+                ("phase_h1", h.phase_h1),
             ]);
         }
         if let Some(s) = &self.speed {
@@ -305,10 +319,11 @@ impl RunEnd {
 /// Declares [`Trackers`] from one list of fields with their starting values, plus the
 /// (name, byte offset) table the GPU side flattens into the WGSL `Tracker` (src/gpu/layout.rs).
 macro_rules! trackers {
-    ($( $(#[doc = $d:literal])* $f:ident = $start:ident ),* $(,)?) => {
-        /// The running extrema of one run (docs/model.md §9), in the precision of the path that
-        /// tracks them: f64 in [`Observer`], f32 in the GPU kernel's `Tracker`. `#[repr(C)]`
-        /// with every member a `T`, so the f32 one embeds in `GpuTracker` as the WGSL sees it.
+    ($( $(#[doc = $d:literal])* $f:ident = $start:expr ),* $(,)?) => {
+        /// The running extrema and window sums of one run (docs/model.md §9), in the precision
+        /// of the path that tracks them: f64 in [`Observer`], f32 in the GPU kernel's `Tracker`.
+        /// `#[repr(C)]` with every member a `T`, so the f32 one embeds in `GpuTracker` as the
+        /// WGSL sees it.
         #[repr(C)]
         #[derive(Debug, Clone, Copy, Default, PartialEq)]
         pub struct Trackers<T> {
@@ -323,8 +338,8 @@ macro_rules! trackers {
         }
 
         impl Trackers<f64> {
-            /// Before the first point: minima at +inf, maxima at −inf.
-            pub const START: Trackers<f64> = Trackers { $( $f: f64::$start, )* };
+            /// Before the first point: minima at +inf, maxima at −inf, sums at 0.
+            pub const START: Trackers<f64> = Trackers { $( $f: $start, )* };
         }
 
         impl Trackers<f32> {
@@ -337,25 +352,35 @@ macro_rules! trackers {
 
 trackers! {
     /// Window minimum of x_N, m (+inf when no point was observed in the window).
-    x_min = INFINITY,
+    x_min = f64::INFINITY,
     /// Window maximum of x_N, m.
-    x_max = NEG_INFINITY,
+    x_max = f64::NEG_INFINITY,
     /// Largest SR penetration in the window, m.
-    pen_sr_window = NEG_INFINITY,
+    pen_sr_window = f64::NEG_INFINITY,
     /// Largest RN penetration in the window, m.
-    pen_rn_window = NEG_INFINITY,
+    pen_rn_window = f64::NEG_INFINITY,
     /// Largest SR penetration over the run, m.
-    pen_sr_all = NEG_INFINITY,
+    pen_sr_all = f64::NEG_INFINITY,
     /// Largest RN penetration over the run, m.
-    pen_rn_all = NEG_INFINITY,
+    pen_rn_all = f64::NEG_INFINITY,
     /// Largest Σ F_L over the run, N.
-    friction_max = NEG_INFINITY,
+    friction_max = f64::NEG_INFINITY,
+    /// Harmonic runs: trapezoid sum of x_N cos(ωt) over the window, C of [`FirstHarmonic`], m·s.
+    h1_cos = 0.0,
+    /// The compensation of the GPU's f32 Kahan sum of `h1_cos` (the sum is h1_cos − h1_cos_err);
+    /// 0 on the CPU, whose f64 sum needs none, m·s.
+    h1_cos_err = 0.0,
+    /// Harmonic runs: trapezoid sum of x_N sin(ωt) over the window, S of [`FirstHarmonic`], m·s.
+    h1_sin = 0.0,
+    /// The compensation of the GPU's Kahan sum of `h1_sin`, m·s.
+    h1_sin_err = 0.0,
 }
 
 /// Tracks the metrics of one run at its step points.
 #[derive(Debug, Clone)]
 pub struct Observer {
     trackers: Trackers<f64>,
+    harmonic: Option<HarmonicIntegral>,
     friction_series: Vec<(f64, f64)>,
     keep_friction: bool,
     /// Probe series being recorded.
@@ -367,6 +392,7 @@ impl Observer {
     pub fn new(scenario: &Scenario, channels: &[Channel]) -> Self {
         Observer {
             trackers: Trackers::START,
+            harmonic: HarmonicIntegral::of(scenario),
             friction_series: Vec::new(),
             keep_friction: matches!(scenario, Scenario::Speed(_)),
             probes: ProbeSeries {
@@ -393,6 +419,9 @@ impl Observer {
             tr.x_max = tr.x_max.max(s.x_n);
             tr.pen_sr_window = tr.pen_sr_window.max(s.pen_sr);
             tr.pen_rn_window = tr.pen_rn_window.max(s.pen_rn);
+            if let Some(h) = &mut self.harmonic {
+                h.add(tr, t, s.x_n);
+            }
         }
         if probe {
             // Without channels the times would be dead weight in every outcome of a sweep.
@@ -430,6 +459,12 @@ impl Observer {
             Scenario::Harmonic(h) => {
                 let x_amp = 0.5 * (tr.x_max - tr.x_min);
                 let dmax = tr.pen_sr_window.max(tr.pen_rn_window);
+                let h1 = FirstHarmonic {
+                    cos_integral: tr.h1_cos - tr.h1_cos_err,
+                    sin_integral: tr.h1_sin - tr.h1_sin_err,
+                    window: grid.window_duration(),
+                    load_amplitude: h.load_amplitude,
+                };
                 (
                     Some(HarmonicMetrics {
                         x_amp,
@@ -437,6 +472,9 @@ impl Observer {
                         delta_max_sr: tr.pen_sr_window,
                         delta_max_rn: tr.pen_rn_window,
                         delta_max: dmax,
+                        x_amp_h1: h1.amplitude(),
+                        dyn_stiffness_h1: h1.stiffness(),
+                        phase_h1: h1.phase_degrees(),
                     }),
                     None,
                 )
@@ -508,6 +546,8 @@ impl Observer {
     ) -> Self {
         Observer {
             trackers,
+            // The kernel's trackers hold the finished sums.
+            harmonic: None,
             friction_series,
             keep_friction: matches!(scenario, Scenario::Speed(_)),
             probes,
