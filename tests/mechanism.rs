@@ -93,8 +93,13 @@ fn print(label: &str, m: &Metrics) {
 const REFERENCE_RESIDUAL: f64 = 1e-6;
 /// The bound on the CPU RK4 at the automatic step.
 const RK4_RESIDUAL: f64 = 1e-3;
-/// Halving dt must shrink the RK4 residual at least this much (fourth order gives 16).
+/// Halving dt must shrink the RK4 residual at least this much (fourth order gives 16), from the
+/// step factor c = 1, where the smooth part of the error dominates.
 const RESIDUAL_HALVING: f64 = 16.0;
+/// From the default factor c = 0.5 the residual is so small that the flank contact onsets (the
+/// δ^{3/2} law has a discontinuous second derivative at δ = 0) set it: RK4 keeps at least second
+/// order there (measured: 8.8).
+const RESIDUAL_HALVING_AT_DEFAULT: f64 = 4.0;
 
 #[test]
 fn reference_energy_residual_below_1e_6() {
@@ -114,7 +119,7 @@ fn reference_energy_residual_below_1e_6() {
     }
 }
 
-fn rk4_residual_convergence(label: &str, inst: &Instance, auto: &Outcome) {
+fn rk4_residual_convergence(label: &str, inst: &Instance, auto: &Outcome, halving: f64) {
     let m = &auto.metrics;
     assert_eq!(m.status, Status::Ok, "{label}: {m:?}");
     assert!(
@@ -136,8 +141,8 @@ fn rk4_residual_convergence(label: &str, inst: &Instance, auto: &Outcome) {
         m.energy_residual, m.dt, half.energy_residual
     );
     assert!(
-        ratio >= RESIDUAL_HALVING,
-        "{label}: residual ratio {ratio} < {RESIDUAL_HALVING} ({:e} -> {:e})",
+        ratio >= halving,
+        "{label}: residual ratio {ratio} < {halving} ({:e} -> {:e})",
         m.energy_residual,
         half.energy_residual
     );
@@ -145,14 +150,23 @@ fn rk4_residual_convergence(label: &str, inst: &Instance, auto: &Outcome) {
 
 #[test]
 fn rk4_energy_residual_converges_on_the_rigid_check() {
-    rk4_residual_convergence("rigid", &rigid(), rigid_rk4());
+    rk4_residual_convergence("rigid", &rigid(), rigid_rk4(), RESIDUAL_HALVING);
 }
 
 #[test]
 fn rk4_energy_residual_converges_on_a_harmonic_case_with_clearance_and_errors() {
     let inst = harmonic();
     assert!(inst.params.clearance > 0.0 && inst.params.error_sd > 0.0);
-    rk4_residual_convergence("harmonic", &inst, harmonic_rk4());
+    rk4_residual_convergence(
+        "harmonic",
+        &inst,
+        harmonic_rk4(),
+        RESIDUAL_HALVING_AT_DEFAULT,
+    );
+    let mut coarse = inst.clone();
+    coarse.step = StepChoice::Auto(1.0);
+    let at_one = run_rk4::<f64>(&coarse).unwrap();
+    rk4_residual_convergence("harmonic, c = 1", &coarse, &at_one, RESIDUAL_HALVING);
 }
 
 // ---------------------------------------------------------------------------------------------

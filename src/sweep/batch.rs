@@ -60,12 +60,9 @@ pub fn run_ids(
     Ok(fin.expect("a run under a never-set flag completes"))
 }
 
-/// The instances `ids` of `plan` at the step choices `steps`, built in parallel.
-pub fn build(plan: &Plan, ids: &[u64], steps: &[StepChoice]) -> Result<Vec<Instance>> {
-    ids.par_iter()
-        .zip(steps)
-        .map(|(&id, &s)| plan.instance_with_step(id, s))
-        .collect()
+/// The instances `ids` of `plan` at the spec's step, built in parallel.
+pub fn build(plan: &Plan, ids: &[u64]) -> Result<Vec<Instance>> {
+    ids.par_iter().map(|&id| plan.instance(id)).collect()
 }
 
 /// An instance of a batch: either still to run (built, at its cell's step) or already
