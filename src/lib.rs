@@ -17,6 +17,7 @@ pub mod plot;
 pub mod progress;
 pub mod reproduce;
 pub mod scenario;
+pub mod sensitivity;
 pub mod simulate;
 pub mod solver;
 pub mod spec;

@@ -8,6 +8,7 @@ mod plot;
 mod progress;
 mod reproduce;
 mod run;
+mod sensitivity;
 mod simulate;
 mod stats;
 mod validate;
@@ -38,6 +39,8 @@ enum Command {
     Run(run::Args),
     /// Print and write the statistics of a finished run directory.
     Stats(stats::Args),
+    /// Sobol' indices or Morris screening of a sobol or morris run: DIR/sensitivity.csv and SVG.
+    Sensitivity(sensitivity::Args),
     /// Compare a backend against the reference on a sample of a sweep.
     Validate(validate::Args),
     /// Join shard outputs and recompute the statistics.
@@ -73,6 +76,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Info(a) => info::run(a),
         Command::Run(a) => run::run(a),
         Command::Stats(a) => stats::run(a),
+        Command::Sensitivity(a) => sensitivity::run(a),
         Command::Validate(a) => validate::run(a),
         Command::Merge(a) => merge::run(a),
         Command::Bench(a) => bench::run(a),

@@ -2,7 +2,7 @@
 //!
 //! An axis may name any numeric key of `[model]`, or of the scenario's own section (`[speed]` or
 //! `[harmonic]`), bare (`frequency`) or qualified (`harmonic.frequency`). Its values are a list,
-//! a log- or linear-spaced range (grids), or a distribution (monte-carlo and lhs).
+//! a log- or linear-spaced range (grids), or a distribution (monte-carlo, lhs, sobol, morris).
 
 use super::sampling::normal_quantile;
 use crate::error::{PrsmError, Result};
@@ -201,6 +201,9 @@ pub enum Distribution {
     Normal(f64, f64),
     /// `{ lognormal = [median, sigma] }`: exp of a normal with mean ln(median) and sd sigma.
     Lognormal(f64, f64),
+    /// `{ loguniform = [lo, hi] }`: ln x uniform on [ln lo, ln hi] (0 < lo < hi), for a range
+    /// that spans decades.
+    Loguniform(f64, f64),
 }
 
 impl Distribution {
@@ -210,7 +213,14 @@ impl Distribution {
             Distribution::Uniform(lo, hi) => lo + u * (hi - lo),
             Distribution::Normal(mean, sd) => mean + sd * normal_quantile(u),
             Distribution::Lognormal(median, sigma) => median * (sigma * normal_quantile(u)).exp(),
+            Distribution::Loguniform(lo, hi) => lo * (hi / lo).powf(u),
         }
+    }
+
+    /// True when the support is a finite interval (the quantiles at 0 and 1 are finite), which
+    /// the Morris levels need at their ends.
+    pub fn is_bounded(&self) -> bool {
+        matches!(self, Distribution::Uniform(..) | Distribution::Loguniform(..))
     }
 }
 
@@ -251,7 +261,15 @@ impl Axis {
     }
 }
 
-const RANGE_KEYS: &[&str] = &["log", "linear", "n", "uniform", "normal", "lognormal"];
+const RANGE_KEYS: &[&str] = &[
+    "log",
+    "linear",
+    "n",
+    "uniform",
+    "normal",
+    "lognormal",
+    "loguniform",
+];
 
 fn num(key: &str, v: &Value) -> Result<f64> {
     let x = match v {
@@ -312,7 +330,7 @@ pub fn parse_axis(
                     return Err(unknown_key(&at, k, RANGE_KEYS.iter().copied()));
                 }
             }
-            let forms: Vec<&str> = ["log", "linear", "uniform", "normal", "lognormal"]
+            let forms: Vec<&str> = ["log", "linear", "uniform", "normal", "lognormal", "loguniform"]
                 .into_iter()
                 .filter(|k| t.contains_key(*k))
                 .collect();
@@ -321,7 +339,7 @@ pub fn parse_axis(
                 [] => {
                     return Err(PrsmError::invalid(
                         at,
-                        "needs one of log, linear (with n), uniform, normal, lognormal",
+                        "needs one of log, linear (with n), uniform, normal, lognormal, loguniform",
                         v,
                     ))
                 }
@@ -406,7 +424,7 @@ pub fn parse_axis(
                     if !random_allowed {
                         return Err(PrsmError::invalid(
                             at,
-                            format!("a {dist} distribution needs sweep.mode = \"monte-carlo\" or \"lhs\""),
+                            format!("a {dist} distribution needs sweep.mode = \"monte-carlo\", \"lhs\", \"sobol\" or \"morris\""),
                             dist,
                         ));
                     }
@@ -425,6 +443,14 @@ pub fn parse_axis(
                                 fk,
                                 "needs a standard deviation > 0: [mean, sd]",
                                 b,
+                            ))
+                        }
+                        "loguniform" if a > 0.0 && b > a => Distribution::Loguniform(a, b),
+                        "loguniform" => {
+                            return Err(PrsmError::invalid(
+                                fk,
+                                "needs [lo, hi] with 0 < lo < hi",
+                                format!("[{a:e}, {b:e}]"),
                             ))
                         }
                         _ if a > 0.0 && b > 0.0 => Distribution::Lognormal(a, b),

@@ -4,8 +4,10 @@
 //!
 //! Axes are ordered by `sweep.order` when given, else alphabetically by key (TOML tables are
 //! unordered, so the file's order carries no meaning). Grid axes span the cells, the last grid
-//! axis varying fastest; monte-carlo and lhs add `samples` points per cell; each point is run for
-//! `draws` machining-error draws:
+//! axis varying fastest; monte-carlo and lhs add `samples` points per cell (sobol and morris the
+//! rows of their design, [`crate::sensitivity::design`]); each point is run for `draws`
+//! machining-error draws (always 1 in sobol and morris, whose draw is the design's
+//! `error_pattern` factor when it has one, else 0):
 //!
 //! ```text
 //! id   = (cell · samples + sample) · draws + draw
@@ -19,6 +21,7 @@
 
 use super::axes::{parse_axis, resolve_key, Axis, AxisValues, Settings};
 use super::sampling::{axis_key, uniform, Permutation};
+use crate::sensitivity::design::{self, Design, ERROR_PATTERN};
 use crate::error::{PrsmError, Result};
 use crate::model::params::unknown_key;
 use crate::model::{Clearances, Derived};
@@ -39,6 +42,11 @@ pub enum Mode {
     /// `samples` Latin-hypercube points: each axis's range split in `samples` equal-probability
     /// strata, each stratum hit exactly once.
     Lhs,
+    /// Saltelli's design for Sobol' indices: `samples` base points, `k + 2` rows each
+    /// ([`crate::sensitivity::design`]).
+    Sobol,
+    /// Morris screening: `trajectories` trajectories of `k + 1` rows each.
+    Morris,
 }
 
 impl Mode {
@@ -48,11 +56,26 @@ impl Mode {
             Mode::Grid => "grid",
             Mode::MonteCarlo => "monte-carlo",
             Mode::Lhs => "lhs",
+            Mode::Sobol => "sobol",
+            Mode::Morris => "morris",
         }
     }
 }
 
-const SWEEP_KEYS: &[&str] = &["mode", "draws", "samples", "axes", "order"];
+const SWEEP_KEYS: &[&str] = &[
+    "mode",
+    "draws",
+    "samples",
+    "axes",
+    "order",
+    "second_order",
+    "trajectories",
+    "levels",
+    "error_pattern",
+    "dummy",
+];
+/// Mode names, as in the spec.
+const MODES: &[&str] = &["grid", "monte-carlo", "lhs", "sobol", "morris"];
 
 /// Where an instance sits in the sweep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -87,8 +110,11 @@ pub struct Plan {
     pub mode: Mode,
     /// Machining-error draws per point.
     pub draws: u64,
-    /// Points per cell: `samples` for monte-carlo and lhs, 1 for grids.
+    /// Points per cell: `samples` for monte-carlo and lhs, 1 for grids, the design's rows for
+    /// sobol and morris.
     pub samples: u64,
+    /// The sensitivity design (sobol and morris).
+    pub design: Option<Design>,
     /// Axes in expansion order.
     pub axes: Vec<Axis>,
     /// Number of grid cells.
@@ -101,6 +127,10 @@ pub struct Plan {
     keys: Vec<u64>,
     /// Stratum permutations of the random axes (lhs).
     perms: Vec<Option<Permutation>>,
+    /// Design column of each axis (random axes of sobol and morris).
+    columns: Vec<Option<usize>>,
+    /// Design column of the `error_pattern` factor.
+    pattern: Option<usize>,
     /// The measured clearances, read once, when the spec gives `clearances_file`.
     measured: Option<Clearances>,
 }
@@ -134,13 +164,14 @@ impl Plan {
                 "grid" => Mode::Grid,
                 "monte-carlo" => Mode::MonteCarlo,
                 "lhs" => Mode::Lhs,
+                "sobol" => Mode::Sobol,
+                "morris" => Mode::Morris,
                 other => {
-                    return Err(unknown_key(
-                        "sweep.mode",
-                        other,
-                        ["grid", "monte-carlo", "lhs"].into_iter(),
-                    )
-                    .with_rule("must be \"grid\", \"monte-carlo\" or \"lhs\"", other))
+                    return Err(unknown_key("sweep.mode", other, MODES.iter().copied())
+                        .with_rule(
+                            "must be \"grid\", \"monte-carlo\", \"lhs\", \"sobol\" or \"morris\"",
+                            other,
+                        ))
                 }
             },
             Some(other) => {
@@ -156,8 +187,21 @@ impl Plan {
             .map(|v| positive_integer("sweep.draws", v))
             .transpose()?
             .unwrap_or(1);
+        let sensitivity = matches!(mode, Mode::Sobol | Mode::Morris);
+        if sensitivity && draws > 1 {
+            return Err(PrsmError::invalid(
+                "sweep.draws",
+                format!(
+                    "must be 1 with mode = \"{}\": the machining-error pattern is a factor of the design (error_pattern = true)",
+                    mode.name()
+                ),
+                draws,
+            ));
+        }
         let samples = match (mode, table.get("samples")) {
             (Mode::Grid, _) => 1,
+            // The design's rows, known once the axes are.
+            (Mode::Sobol | Mode::Morris, _) => 1,
             (_, Some(v)) => positive_integer("sweep.samples", v)?,
             (_, None) => {
                 return Err(PrsmError::invalid(
@@ -227,7 +271,41 @@ impl Plan {
             }
             axes = ordered;
         }
-        if random_allowed && samples > 1 && !axes.iter().any(|a| !a.is_grid()) {
+        let random_names: Vec<&str> = axes
+            .iter()
+            .filter(|a| !a.is_grid())
+            .map(|a| a.key.name)
+            .collect();
+        let design = design::from_sweep(&table, mode.name(), &random_names, base.seed)?;
+        let samples = design.as_ref().map_or(samples, Design::rows);
+        let mut columns = vec![None; axes.len()];
+        let mut pattern = None;
+        if let Some(d) = &design {
+            for (c, name) in d.factors.iter().enumerate() {
+                match axes.iter().position(|a| a.key.name == name) {
+                    Some(k) => columns[k] = Some(c),
+                    None if name == ERROR_PATTERN => pattern = Some(c),
+                    None => {}
+                }
+            }
+            if pattern.is_some() {
+                if base.clearances_file.is_some() {
+                    return Err(PrsmError::invalid(
+                        "sweep.error_pattern",
+                        "has no effect with model.clearances_file (the measured clearances replace the drawn ones)",
+                        true,
+                    ));
+                }
+                if base.model.error_sd == 0.0 && !axes.iter().any(|a| a.key.name == "error_sd") {
+                    return Err(PrsmError::invalid(
+                        "sweep.error_pattern",
+                        "has no effect with model.error_sd = 0 (every pattern is the nominal clearance); set error_sd or give it an axis",
+                        true,
+                    ));
+                }
+            }
+        }
+        if random_allowed && !sensitivity && samples > 1 && !axes.iter().any(|a| !a.is_grid()) {
             return Err(PrsmError::invalid(
                 "sweep.axes",
                 format!(
@@ -300,17 +378,24 @@ impl Plan {
             original_sweep,
             keys,
             perms,
+            columns,
+            pattern,
+            design,
             measured,
         })
     }
 
     /// Where instance `id` sits.
     pub fn locate(&self, id: u64) -> Location {
-        let draw = id % self.draws;
         let point = id / self.draws;
+        let sample = point % self.samples;
+        let draw = match (&self.design, self.pattern) {
+            (Some(d), Some(c)) => Design::pattern_draw(d.unit(sample)[c]),
+            _ => id % self.draws,
+        };
         Location {
             cell: point / self.samples,
-            sample: point % self.samples,
+            sample,
             draw,
         }
     }
@@ -335,12 +420,21 @@ impl Plan {
                 rest /= a.len();
             }
         }
+        let row = self.design.as_ref().map(|d| (d, d.unit(sample)));
         self.axes
             .iter()
             .enumerate()
-            .map(|(k, a)| match &a.values {
-                AxisValues::Grid(v) => v[idx[k] as usize],
-                AxisValues::Random(d) => d.quantile(self.unit(k, sample)),
+            .map(|(k, a)| match (&a.values, &row) {
+                (AxisValues::Grid(v), _) => v[idx[k] as usize],
+                (AxisValues::Random(dist), Some((d, u))) => {
+                    let u = u[self.columns[k].expect("a random axis is a design factor")];
+                    dist.quantile(if dist.is_bounded() {
+                        u
+                    } else {
+                        d.open_probability(u)
+                    })
+                }
+                (AxisValues::Random(d), None) => d.quantile(self.unit(k, sample)),
             })
             .collect()
     }
@@ -405,6 +499,14 @@ impl Plan {
                 let values = self.point_values(cell, sample);
                 let grid = self.settings(&values).and_then(|s| {
                     s.model.validate()?;
+                    if self.pattern.is_some() && s.model.error_sd == 0.0 {
+                        // Every pattern would be the same instance: the factor could not act.
+                        return Err(PrsmError::invalid(
+                            "model.error_sd",
+                            "must be > 0 at every point of a design with error_pattern = true",
+                            0.0,
+                        ));
+                    }
                     let sc = self.scenario(&s);
                     sc.validate()?;
                     sc.grid(&Derived::new(&s.model)?, self.base.dt)

@@ -1,0 +1,57 @@
+//! `prsm sensitivity`: Sobol' indices or Morris statistics of a sobol or morris run directory.
+
+use prsm::sensitivity::{analysis, chart, table, Options};
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Run directory of a `mode = "sobol"` or `"morris"` sweep (written by `prsm run` or `prsm merge`).
+    dir: PathBuf,
+    /// Metrics to analyse, comma-separated or repeated [default: every metric of the run].
+    #[arg(long, value_delimiter = ',')]
+    metric: Vec<String>,
+    /// Also compute the second-order indices S2 (needs `second_order = true` in [sweep]).
+    #[arg(long)]
+    second_order: bool,
+    /// Bootstrap resamples per 95 % interval (0: no intervals).
+    #[arg(long, default_value_t = prsm::sensitivity::bootstrap::DEFAULT_RESAMPLES)]
+    resamples: usize,
+    /// Skip the SVG bar charts.
+    #[arg(long)]
+    no_chart: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<i32> {
+    let opts = Options {
+        metrics: a.metric,
+        second_order: a.second_order,
+        resamples: a.resamples,
+    };
+    let r = analysis::analyze_run(&a.dir, &opts)?;
+    if r.state != "complete" {
+        println!(
+            "note: {} is {}: the missing rows drop their base points or trajectories",
+            a.dir.display(),
+            r.state
+        );
+    }
+    let bad: Vec<String> = r
+        .status_counts
+        .iter()
+        .filter(|(s, _)| !prsm::output::tables::counts_in_statistics(s))
+        .map(|(s, n)| format!("{n} {s}"))
+        .collect();
+    if !bad.is_empty() {
+        println!(
+            "instances not used: {} (each drops its whole base point or trajectory)",
+            bad.join(", ")
+        );
+    }
+    print!("{}", table::render(&r));
+    let mut written = table::write_all(&r, &a.dir)?;
+    if !a.no_chart {
+        written.extend(chart::write_all(&r, &a.dir)?);
+    }
+    println!("wrote {} in {}", written.join(", "), a.dir.display());
+    Ok(0)
+}
