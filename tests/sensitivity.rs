@@ -59,8 +59,16 @@ fn ishigami_indices_are_recovered() {
     let st = [0.558, 0.442, 0.244];
     for (i, f) in r.factors.iter().enumerate() {
         let (g1, gt) = s1_st(f);
-        assert!((g1 - s1[i]).abs() < SHARE_TOL, "S1[{i}] = {g1}, want {}", s1[i]);
-        assert!((gt - st[i]).abs() < SHARE_TOL, "ST[{i}] = {gt}, want {}", st[i]);
+        assert!(
+            (g1 - s1[i]).abs() < SHARE_TOL,
+            "S1[{i}] = {g1}, want {}",
+            s1[i]
+        );
+        assert!(
+            (gt - st[i]).abs() < SHARE_TOL,
+            "ST[{i}] = {gt}, want {}",
+            st[i]
+        );
         let FactorResult::Sobol { st_ci, .. } = f else {
             unreachable!()
         };
@@ -121,7 +129,10 @@ fn morris_recovers_linear_slopes() {
         let FactorResult::Morris { mu_star, sigma, .. } = r.factors[i] else {
             panic!("not Morris")
         };
-        assert!((mu_star - want).abs() < EXACT && sigma < EXACT, "{i}: {mu_star} {sigma}");
+        assert!(
+            (mu_star - want).abs() < EXACT && sigma < EXACT,
+            "{i}: {mu_star} {sigma}"
+        );
     }
 }
 
@@ -197,7 +208,10 @@ fn read_rows(path: &Path) -> Vec<HashMap<String, String>> {
     r.records()
         .map(|rec| {
             let rec = rec.unwrap();
-            h.iter().map(String::from).zip(rec.iter().map(String::from)).collect()
+            h.iter()
+                .map(String::from)
+                .zip(rec.iter().map(String::from))
+                .collect()
         })
         .collect()
 }
@@ -207,7 +221,15 @@ fn sobol_runs_shard_merge_and_analyse() {
     let (dir, _) = setup(SOBOL_SPEC);
     let d = dir.path();
     let run = |out: &str, extra: &[&str]| {
-        let mut a = vec!["run", "spec.toml", "--backend", "cpu", "--quiet", "--out", out];
+        let mut a = vec![
+            "run",
+            "spec.toml",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            out,
+        ];
         a.extend_from_slice(extra);
         ok(&prsm(d, &a));
     };
@@ -223,21 +245,41 @@ fn sobol_runs_shard_merge_and_analyse() {
     // A shard alone is refused: its base points are incomplete.
     let o = prsm(d, &["sensitivity", "s0"]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
-    let o = prsm(d, &["sensitivity", "m", "--metric", "dyn_stiffness", "--resamples", "50"]);
+    let o = prsm(
+        d,
+        &[
+            "sensitivity",
+            "m",
+            "--metric",
+            "dyn_stiffness",
+            "--resamples",
+            "50",
+        ],
+    );
     ok(&o);
     assert!(text(&o.stdout).contains("error_pattern"));
     let rows = read_rows(&d.join("m/sensitivity.csv"));
     // 2 cells × 1 metric × 2 factors.
     assert_eq!(rows.len(), 4);
-    assert!(rows.iter().all(|r| r["ST"].parse::<f64>().unwrap().is_finite()));
+    assert!(rows
+        .iter()
+        .all(|r| r["ST"].parse::<f64>().unwrap().is_finite()));
     assert!(d.join("m/sensitivity_dyn_stiffness_cell0.svg").exists());
     // Bad input: an unknown metric names the valid ones; a grid run is not a design.
     let o = prsm(d, &["sensitivity", "m", "--metric", "stiffness"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o.stderr).contains("dyn_stiffness"), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("dyn_stiffness"),
+        "{}",
+        text(&o.stderr)
+    );
     let o = prsm(d, &["sensitivity", "m", "--second-order"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(text(&o.stderr).contains("second_order"), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("second_order"),
+        "{}",
+        text(&o.stderr)
+    );
 }
 
 #[test]
@@ -250,9 +292,20 @@ fn morris_runs_through_prsm() {
     let d = dir.path();
     ok(&prsm(
         d,
-        &["run", "spec.toml", "--backend", "cpu", "--quiet", "--out", "r"],
+        &[
+            "run",
+            "spec.toml",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            "r",
+        ],
     ));
-    ok(&prsm(d, &["sensitivity", "r", "--metric", "x_amp", "--no-chart"]));
+    ok(&prsm(
+        d,
+        &["sensitivity", "r", "--metric", "x_amp", "--no-chart"],
+    ));
     let rows = read_rows(&d.join("r/sensitivity.csv"));
     assert_eq!(rows.len(), 2);
     assert!(rows.iter().all(|r| r["n_used"] == "3"));
@@ -263,7 +316,15 @@ fn morris_runs_through_prsm() {
     std::fs::write(d.join("grid.toml"), grid).unwrap();
     ok(&prsm(
         d,
-        &["run", "grid.toml", "--backend", "cpu", "--quiet", "--out", "g"],
+        &[
+            "run",
+            "grid.toml",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            "g",
+        ],
     ));
     let o = prsm(d, &["sensitivity", "g"]);
     assert_eq!(o.status.code(), Some(2));
@@ -296,11 +357,27 @@ fn physics_clearance_dominates_and_a_negligible_factor_is_negligible() {
     let d = dir.path();
     ok(&prsm(
         d,
-        &["run", "spec.toml", "--backend", "cpu", "--quiet", "--out", "r"],
+        &[
+            "run",
+            "spec.toml",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            "r",
+        ],
     ));
     ok(&prsm(
         d,
-        &["sensitivity", "r", "--metric", "dyn_stiffness", "--resamples", "50", "--no-chart"],
+        &[
+            "sensitivity",
+            "r",
+            "--metric",
+            "dyn_stiffness",
+            "--resamples",
+            "50",
+            "--no-chart",
+        ],
     ));
     let st: HashMap<String, f64> = read_rows(&d.join("r/sensitivity.csv"))
         .into_iter()

@@ -17,8 +17,8 @@ use super::design::{self, Design, Method};
 use super::estimators::SobolOutputs;
 use super::morris::Effects;
 use crate::error::{PrsmError, Result};
-use crate::output::tables::counts_in_statistics;
 use crate::output::manifest::Manifest;
+use crate::output::tables::counts_in_statistics;
 use crate::suggest::unknown_name;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -270,12 +270,11 @@ pub fn design_of(dir: &Path, m: &Manifest) -> Result<Design> {
             &m.mode,
         ));
     }
-    let table: toml::Table = serde_json::from_value(m.sweep.clone()).map_err(|e| {
-        PrsmError::DataFile {
+    let table: toml::Table =
+        serde_json::from_value(m.sweep.clone()).map_err(|e| PrsmError::DataFile {
             path: dir.join("manifest.json").display().to_string(),
             message: format!("its sweep table does not read back: {e}"),
-        }
-    })?;
+        })?;
     let random: Vec<&str> = m
         .axes
         .iter()
@@ -358,10 +357,7 @@ pub fn analyze_run(dir: &Path, opts: &Options) -> Result<RunAnalysis> {
     };
     let id_col = col("instance")?;
     let status_col = col("status")?;
-    let metric_cols = metrics
-        .iter()
-        .map(|x| col(x))
-        .collect::<Result<Vec<_>>>()?;
+    let metric_cols = metrics.iter().map(|x| col(x)).collect::<Result<Vec<_>>>()?;
     let grid_cols = grid_axes
         .iter()
         .map(|x| col(x))

@@ -66,13 +66,7 @@ pub fn file_name(metric: &str, cell: u64, cells: usize) -> String {
     }
 }
 
-fn draw(
-    path: &Path,
-    title: &str,
-    names: &[String],
-    m: &MetricResult,
-    sobol: bool,
-) -> Result<()> {
+fn draw(path: &Path, title: &str, names: &[String], m: &MetricResult, sobol: bool) -> Result<()> {
     let err = |e: Box<dyn std::error::Error + Send + Sync>| PrsmError::Plot {
         path: path.display().to_string(),
         source: e,
@@ -120,23 +114,38 @@ fn draw(
         .disable_x_mesh()
         .x_labels(n.max(1))
         .x_label_formatter(&label)
-        .x_label_style(("sans-serif", 13).into_font().transform(FontTransform::Rotate90))
-        .y_desc(if sobol { "index" } else { "per unit probability" })
+        .x_label_style(
+            ("sans-serif", 13)
+                .into_font()
+                .transform(FontTransform::Rotate90),
+        )
+        .y_desc(if sobol {
+            "index"
+        } else {
+            "per unit probability"
+        })
         .label_style(("sans-serif", 13))
         .draw()
         .map_err(|e| err(Box::new(e)))?;
-    let legend = if sobol { ["S1", "ST"] } else { ["mu*", "sigma"] };
+    let legend = if sobol {
+        ["S1", "ST"]
+    } else {
+        ["mu*", "sigma"]
+    };
     for (s, color) in [FIRST, SECOND].into_iter().enumerate() {
         let x0 = |i: usize| i as f64 - 0.38 + 0.38 * s as f64;
         chart
-            .draw_series(all.iter().enumerate().filter(|(_, b)| b[s].value.is_finite()).map(
-                |(i, b)| {
-                    Rectangle::new(
-                        [(x0(i), 0.0), (x0(i) + 0.36, b[s].value)],
-                        color.mix(0.8).filled(),
-                    )
-                },
-            ))
+            .draw_series(
+                all.iter()
+                    .enumerate()
+                    .filter(|(_, b)| b[s].value.is_finite())
+                    .map(|(i, b)| {
+                        Rectangle::new(
+                            [(x0(i), 0.0), (x0(i) + 0.36, b[s].value)],
+                            color.mix(0.8).filled(),
+                        )
+                    }),
+            )
             .map_err(|e| err(Box::new(e)))?
             .label(legend[s])
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
@@ -176,7 +185,11 @@ pub fn write_all(a: &RunAnalysis, dir: &Path) -> Result<Vec<String>> {
                 .zip(&c.key)
                 .map(|(k, v)| format!("{k} = {v}"))
                 .collect();
-            let what = if sobol { "Sobol' indices" } else { "Morris μ*, σ" };
+            let what = if sobol {
+                "Sobol' indices"
+            } else {
+                "Morris μ*, σ"
+            };
             let title = if at.is_empty() {
                 format!("{what} of {}", m.metric)
             } else {

@@ -342,7 +342,10 @@ pub fn from_sweep(
 ) -> Result<Option<Design>> {
     let method = match mode {
         "sobol" => {
-            if let Some(k) = ["trajectories", "levels"].iter().find(|k| table.contains_key(**k)) {
+            if let Some(k) = ["trajectories", "levels"]
+                .iter()
+                .find(|k| table.contains_key(**k))
+            {
                 return Err(PrsmError::invalid(
                     format!("sweep.{k}"),
                     "applies to mode = \"morris\"; mode = \"sobol\" takes samples",
@@ -362,7 +365,10 @@ pub fn from_sweep(
             }
         }
         "morris" => {
-            if let Some(k) = ["samples", "second_order"].iter().find(|k| table.contains_key(**k)) {
+            if let Some(k) = ["samples", "second_order"]
+                .iter()
+                .find(|k| table.contains_key(**k))
+            {
                 return Err(PrsmError::invalid(
                     format!("sweep.{k}"),
                     "applies to mode = \"sobol\"; mode = \"morris\" takes trajectories and levels",
@@ -392,7 +398,10 @@ pub fn from_sweep(
             return Ok(None);
         }
     };
-    if random_axes.iter().any(|a| *a == ERROR_PATTERN || *a == DUMMY) {
+    if random_axes
+        .iter()
+        .any(|a| *a == ERROR_PATTERN || *a == DUMMY)
+    {
         unreachable!("axes are model or scenario keys");
     }
     let mut factors: Vec<String> = random_axes.iter().map(|s| s.to_string()).collect();
@@ -476,14 +485,15 @@ mod tests {
         for t in 0..5 {
             let rows: Vec<Vec<f64>> = (0..5).map(|s| d.unit(t * 5 + s)).collect();
             for s in 1..5 {
-                let moved: Vec<usize> = (0..4)
-                    .filter(|&i| rows[s][i] != rows[s - 1][i])
-                    .collect();
+                let moved: Vec<usize> = (0..4).filter(|&i| rows[s][i] != rows[s - 1][i]).collect();
                 assert_eq!(moved.len(), 1);
                 let dx = rows[s][moved[0]] - rows[s - 1][moved[0]];
                 assert!((dx.abs() - DELTA).abs() < 1e-12);
             }
-            assert!(rows.iter().flatten().all(|u| (-1e-12..=1.0 + 1e-12).contains(u)));
+            assert!(rows
+                .iter()
+                .flatten()
+                .all(|u| (-1e-12..=1.0 + 1e-12).contains(u)));
         }
     }
 

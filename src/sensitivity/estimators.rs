@@ -173,7 +173,11 @@ mod tests {
         assert!((s.s1[0] - 1.0 / 48.0 / v).abs() < SHARE_TOL);
         assert!((s.s1[2] - 1.0 / 12.0 / v).abs() < SHARE_TOL);
         let s2 = s.s2.unwrap();
-        assert!((s2[0][1] - 1.0 / 144.0 / v).abs() < SHARE_TOL, "{}", s2[0][1]);
+        assert!(
+            (s2[0][1] - 1.0 / 144.0 / v).abs() < SHARE_TOL,
+            "{}",
+            s2[0][1]
+        );
         assert!(s2[0][2].abs() < SHARE_TOL);
     }
 

@@ -83,10 +83,13 @@ fn counts(m: &MetricResult) -> [String; 3] {
 
 /// Writes `rows` to `path` through a temporary file in the same directory and a rename.
 fn write_csv(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result<()> {
-    let name = path.file_name().map_or_else(Default::default, |n| n.to_string_lossy().into_owned());
+    let name = path
+        .file_name()
+        .map_or_else(Default::default, |n| n.to_string_lossy().into_owned());
     let tmp = path.with_file_name(format!(".{name}.tmp"));
     let mut w = csv::Writer::from_path(&tmp).map_err(|e| PrsmError::csv(&tmp, e))?;
-    w.write_record(header).map_err(|e| PrsmError::csv(&tmp, e))?;
+    w.write_record(header)
+        .map_err(|e| PrsmError::csv(&tmp, e))?;
     for r in rows {
         w.write_record(r).map_err(|e| PrsmError::csv(&tmp, e))?;
     }
@@ -181,10 +184,7 @@ pub fn render(a: &RunAnalysis) -> String {
             ["S1 [95 % interval]", "ST [95 % interval]", ""],
         )
     } else {
-        (
-            "trajectories",
-            ["mu* [95 % interval]", "mu", "sigma"],
-        )
+        ("trajectories", ["mu* [95 % interval]", "mu", "sigma"])
     };
     let width = a
         .design
@@ -251,10 +251,7 @@ pub fn render(a: &RunAnalysis) -> String {
                         cell(*sigma, false),
                     ),
                 };
-                o += &format!(
-                    "  {:<width$}  {x:<26}  {y:<26}  {z}\n",
-                    a.design.factors[i]
-                );
+                o += &format!("  {:<width$}  {x:<26}  {y:<26}  {z}\n", a.design.factors[i]);
             }
             for p in &m.pairs {
                 o += &format!(

@@ -220,7 +220,10 @@ impl Distribution {
     /// True when the support is a finite interval (the quantiles at 0 and 1 are finite), which
     /// the Morris levels need at their ends.
     pub fn is_bounded(&self) -> bool {
-        matches!(self, Distribution::Uniform(..) | Distribution::Loguniform(..))
+        matches!(
+            self,
+            Distribution::Uniform(..) | Distribution::Loguniform(..)
+        )
     }
 }
 
@@ -330,27 +333,33 @@ pub fn parse_axis(
                     return Err(unknown_key(&at, k, RANGE_KEYS.iter().copied()));
                 }
             }
-            let forms: Vec<&str> = ["log", "linear", "uniform", "normal", "lognormal", "loguniform"]
-                .into_iter()
-                .filter(|k| t.contains_key(*k))
-                .collect();
-            let form = match forms.as_slice() {
-                [one] => *one,
-                [] => {
-                    return Err(PrsmError::invalid(
+            let forms: Vec<&str> = [
+                "log",
+                "linear",
+                "uniform",
+                "normal",
+                "lognormal",
+                "loguniform",
+            ]
+            .into_iter()
+            .filter(|k| t.contains_key(*k))
+            .collect();
+            let form =
+                match forms.as_slice() {
+                    [one] => *one,
+                    [] => return Err(PrsmError::invalid(
                         at,
                         "needs one of log, linear (with n), uniform, normal, lognormal, loguniform",
                         v,
-                    ))
-                }
-                _ => {
-                    return Err(PrsmError::invalid(
-                        at,
-                        format!("gives {} forms; give exactly one", forms.join(" and ")),
-                        v,
-                    ))
-                }
-            };
+                    )),
+                    _ => {
+                        return Err(PrsmError::invalid(
+                            at,
+                            format!("gives {} forms; give exactly one", forms.join(" and ")),
+                            v,
+                        ))
+                    }
+                };
             let fk = format!("{at}.{form}");
             let (a, b) = pair(&fk, &t[form])?;
             match form {

@@ -21,11 +21,11 @@
 
 use super::axes::{parse_axis, resolve_key, Axis, AxisValues, Settings};
 use super::sampling::{axis_key, uniform, Permutation};
-use crate::sensitivity::design::{self, Design, ERROR_PATTERN};
 use crate::error::{PrsmError, Result};
 use crate::model::params::unknown_key;
 use crate::model::{Clearances, Derived};
 use crate::scenario::{Scenario, StepChoice};
+use crate::sensitivity::design::{self, Design, ERROR_PATTERN};
 use crate::simulate::Instance;
 use crate::spec::{ScenarioKind, Spec};
 use serde::Serialize;
@@ -167,11 +167,12 @@ impl Plan {
                 "sobol" => Mode::Sobol,
                 "morris" => Mode::Morris,
                 other => {
-                    return Err(unknown_key("sweep.mode", other, MODES.iter().copied())
-                        .with_rule(
+                    return Err(
+                        unknown_key("sweep.mode", other, MODES.iter().copied()).with_rule(
                             "must be \"grid\", \"monte-carlo\", \"lhs\", \"sobol\" or \"morris\"",
                             other,
-                        ))
+                        ),
+                    )
                 }
             },
             Some(other) => {
