@@ -97,7 +97,7 @@ fn draw(path: &Path, title: &str, names: &[String], m: &MetricResult, sobol: boo
     let mut chart = ChartBuilder::on(&root)
         .caption(title, ("sans-serif", 20))
         .margin(12)
-        .x_label_area_size(90)
+        .x_label_area_size(40)
         .y_label_area_size(80)
         .build_cartesian_2d(-0.5f64..n as f64 - 0.5, bottom * 1.05..top * 1.05)
         .map_err(|e| err(Box::new(e)))?;
@@ -114,11 +114,6 @@ fn draw(path: &Path, title: &str, names: &[String], m: &MetricResult, sobol: boo
         .disable_x_mesh()
         .x_labels(n.max(1))
         .x_label_formatter(&label)
-        .x_label_style(
-            ("sans-serif", 13)
-                .into_font()
-                .transform(FontTransform::Rotate90),
-        )
         .y_desc(if sobol {
             "index"
         } else {
