@@ -398,12 +398,6 @@ pub fn from_sweep(
             return Ok(None);
         }
     };
-    if random_axes
-        .iter()
-        .any(|a| *a == ERROR_PATTERN || *a == DUMMY)
-    {
-        unreachable!("axes are model or scenario keys");
-    }
     let mut factors: Vec<String> = random_axes.iter().map(|s| s.to_string()).collect();
     if flag(table, "error_pattern")? {
         factors.push(ERROR_PATTERN.into());
