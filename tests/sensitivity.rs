@@ -86,9 +86,9 @@ fn linear_additive_shares_and_the_dummy() {
     let d = sobol(4, 1 << 11, &["a", "b", "c", DUMMY]);
     let y = evaluate(&d, |u| u.iter().zip(&c).map(|(u, c)| u * c).sum());
     let r = analyze_outputs(&d, "y", &y, false, RESAMPLES, 2);
-    for i in 0..3 {
-        let share = c[i] * c[i] / 14.0;
-        let (s1, st) = s1_st(&r.factors[i]);
+    for (ci, f) in c.iter().zip(&r.factors) {
+        let share = ci * ci / 14.0;
+        let (s1, st) = s1_st(f);
         assert!((s1 - share).abs() < SHARE_TOL && (st - share).abs() < SHARE_TOL);
     }
     // The dummy's floor: an inert factor's indices are zero to rounding.

@@ -153,8 +153,8 @@ mod tests {
         let o = outputs(&d, |u| u.iter().zip(&c).map(|(x, c)| c * x).sum(), false);
         let s = o.indices(None);
         let total: f64 = c.iter().map(|c| c * c).sum();
-        for i in 0..4 {
-            let share = c[i] * c[i] / total;
+        for (i, ci) in c.iter().enumerate() {
+            let share = ci * ci / total;
             assert!((s.s1[i] - share).abs() < SHARE_TOL, "S1[{i}] = {}", s.s1[i]);
             assert!((s.st[i] - share).abs() < SHARE_TOL, "ST[{i}] = {}", s.st[i]);
         }
