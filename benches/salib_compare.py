@@ -5,7 +5,8 @@ Reads a run directory of a `mode = "sobol"` sweep after `prsm sensitivity DIR`: 
 instances.csv (ordered by instance id, which is the design row order SALib's saltelli sampler
 uses: A, A_B^(1..k), [B_A^(1..k)], B per base point), the factor names from sensitivity.csv, and
 prsm's indices from sensitivity.csv. Runs SALib's `sobol.analyze` on each cell's outputs per
-metric and prints both, with the largest difference; exits 1 when any point estimate differs
+metric and prints both (S2 too when the run has second_order and sensitivity_s2.csv), with the
+largest difference; exits 1 when any point estimate differs
 by more than 1e-6. (The bootstrap intervals are not compared: the two draw different resamples.)
 
     python3 -m venv venv && venv/bin/pip install SALib
@@ -43,6 +44,15 @@ def main(run_dir):
             if r["factor"] not in factors:
                 factors.append(r["factor"])
     metrics = sorted({m for _, m in prsm})
+    pairs = {}  # (cell key, metric, factor_i, factor_j) -> S2
+    if second_order:
+        try:
+            with open(f"{run_dir}/sensitivity_s2.csv") as f:
+                for r in csv.DictReader(f):
+                    key = tuple(r[a] for a in grid_axes)
+                    pairs[(key, r["metric"], r["factor_i"], r["factor_j"])] = float(r["S2"])
+        except FileNotFoundError:
+            pass  # `prsm sensitivity` ran without --second-order: S1 and ST only
 
     outputs = defaultdict(lambda: defaultdict(dict))  # metric -> cell -> row -> y
     keys = {}
@@ -82,6 +92,13 @@ def main(run_dir):
                     f"| {label} | {m} | {name} | {p1:.9f} | {s['S1'][i]:.9f} | "
                     f"{pt:.9f} | {s['ST'][i]:.9f} | {d:.1e} |"
                 )
+            for (key, metric, fi, fj), p2 in pairs.items():
+                if key != keys[cell] or metric != m:
+                    continue
+                i, j = factors.index(fi), factors.index(fj)
+                d = abs(p2 - s["S2"][i][j])
+                worst = max(worst, d)
+                print(f"| S2 | {m} | {fi} x {fj} | {p2:.9f} | {s['S2'][i][j]:.9f} | | | {d:.1e} |")
     print(f"\nlargest difference: {worst:.2e} (tolerance {TOLERANCE:.0e})")
     return 0 if worst <= TOLERANCE else 1
 
