@@ -389,3 +389,46 @@ fn physics_clearance_dominates_and_a_negligible_factor_is_negligible() {
     assert!(st["clearance"] > 10.0 * st["error_sd"], "{st:?}");
     assert!(st["clearance"] > 0.5, "{st:?}");
 }
+
+#[test]
+fn second_order_indices_through_prsm() {
+    let spec = SOBOL_SPEC
+        .replace("error_pattern = true", "second_order = true")
+        .replace(
+            "load_amplitude = [8000.0, 16000.0]",
+            "load_amplitude = { uniform = [8000.0, 16000.0] }",
+        );
+    let (dir, _) = setup(&spec);
+    let d = dir.path();
+    ok(&prsm(
+        d,
+        &[
+            "run",
+            "spec.toml",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            "r",
+        ],
+    ));
+    ok(&prsm(
+        d,
+        &[
+            "sensitivity",
+            "r",
+            "--metric",
+            "x_amp",
+            "--second-order",
+            "--no-chart",
+        ],
+    ));
+    // k = 2 factors: one pair.
+    let pairs = read_rows(&d.join("r/sensitivity_s2.csv"));
+    assert_eq!(pairs.len(), 1);
+    assert_eq!(
+        (pairs[0]["factor_i"].as_str(), pairs[0]["factor_j"].as_str()),
+        ("clearance", "load_amplitude")
+    );
+    assert!(pairs[0]["S2"].parse::<f64>().unwrap().is_finite());
+}
