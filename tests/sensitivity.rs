@@ -172,6 +172,8 @@ fn sobol_plan_rows_are_the_saltelli_blocks() {
         assert_eq!(p.locate(ab0).draw, p.locate(a).draw);
         assert_eq!(clearance(ab1), clearance(a));
         assert_eq!(p.locate(ab1).draw, p.locate(b).draw);
+        // Every row is its own point: no draw-free copy may stand in for another row.
+        assert_eq!(p.point_key(ab1), ab1);
         // The second cell repeats the design (common random numbers across grid cells).
         assert_eq!(p.values(16 + a)[0], clearance(a));
         assert_eq!(p.locate(16 + b).draw, p.locate(b).draw);

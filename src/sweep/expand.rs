@@ -401,6 +401,14 @@ impl Plan {
         }
     }
 
+    /// The id of draw 0 of instance `id`'s point: two ids with the same key differ in their
+    /// draw only. It is `id − draw` for grid, monte-carlo and lhs, and `id` itself for sobol and
+    /// morris, whose draw is a design factor rather than the id's last digit (so keying the
+    /// draw-free copies of [`super::batch`] on it stays right in every mode).
+    pub fn point_key(&self, id: u64) -> u64 {
+        id - id % self.draws
+    }
+
     /// The probability in (0, 1) that random axis `axis` maps to its value at `sample`:
     /// a plain uniform for monte-carlo; `(stratum + uniform) / samples` for lhs.
     pub fn unit(&self, axis: usize, sample: u64) -> f64 {
