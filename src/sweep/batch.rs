@@ -145,7 +145,7 @@ pub fn run_built(
     }
     // Where the clearances do not depend on the draw (S_d = 0, or a measured clearances file),
     // every draw of a point is the same instance: run the first one met, copy its outcome.
-    let point = |id: u64| id - plan.locate(id).draw;
+    let point = |id: u64| plan.point_key(id);
     let mut first_of: std::collections::HashMap<(u64, u32), usize> = Default::default();
     let mut source: Vec<usize> = Vec::with_capacity(to_run.len());
     let mut unique: Vec<usize> = Vec::new();

@@ -125,7 +125,7 @@ impl<'a> CellSteps<'a> {
                         cell_halvings: 0,
                     });
                 };
-                let same_point = id - loc.draw == cs.check.id;
+                let same_point = plan.point_key(id) == cs.check.id;
                 if id == cs.check.id || (same_point && cs.draw_free) {
                     let mut f = cs.check.clone();
                     f.id = id;
