@@ -1,11 +1,74 @@
-//! Backend selection: `auto`, `gpu`, `cpu` or `reference`.
+//! Backend selection: `auto`, `gpu`, `cpu` or `reference`, and which GPU adapter(s).
 //!
 //! The library reports and never prints: [`open`] returns the engine with the reason `auto`
 //! fell back to the CPU, and the binary prints it.
 
 use crate::batch::{CpuEngine, Engine, Precision, ReferenceEngine};
 use crate::error::{PrsmError, Result};
-use crate::gpu::{GpuEngine, GpuError};
+use crate::gpu::{GpuConfig, GpuContext, GpuEngine, GpuError, MultiGpuEngine};
+use std::sync::Arc;
+
+/// What `--adapter` names.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AdapterChoice {
+    /// Not given: `WGPU_ADAPTER_NAME`, else wgpu's default choice.
+    Default,
+    /// `all`: every adapter `prsm info --adapters` lists, one run spread over them.
+    All,
+    /// Digits: the adapter of that index in `prsm info --adapters`.
+    Index(usize),
+    /// Anything else: the first adapter whose name contains it (case-insensitive).
+    Name(String),
+}
+
+impl AdapterChoice {
+    /// Reads `--adapter`'s value (`None`: not given).
+    pub fn parse(arg: Option<&str>) -> Self {
+        match arg.map(str::trim) {
+            None | Some("") => AdapterChoice::Default,
+            Some(s) if s.eq_ignore_ascii_case("all") => AdapterChoice::All,
+            Some(s) => match s.parse::<usize>() {
+                Ok(k) => AdapterChoice::Index(k),
+                Err(_) => AdapterChoice::Name(s.to_string()),
+            },
+        }
+    }
+}
+
+/// The GPU engine for `choice`. An index beyond the adapters found is a user error naming the
+/// range; with no adapter at all it is the GPU error `auto` falls back on.
+fn gpu(choice: &AdapterChoice) -> Result<std::result::Result<Box<dyn Engine>, GpuError>> {
+    Ok(match choice {
+        AdapterChoice::Default => GpuEngine::new(None).map(|g| Box::new(g) as Box<dyn Engine>),
+        AdapterChoice::Name(n) => GpuEngine::new(Some(n)).map(|g| Box::new(g) as Box<dyn Engine>),
+        AdapterChoice::Index(k) => {
+            let count = crate::gpu::ordered_adapters().len();
+            if count > 0 && *k >= count {
+                return Err(PrsmError::invalid(
+                    "--adapter",
+                    format!(
+                        "must be an index 0..={} of `prsm info --adapters`, `all`, or part of an adapter's name",
+                        count - 1
+                    ),
+                    k,
+                ));
+            }
+            GpuEngine::new(Some(&k.to_string())).map(|g| Box::new(g) as Box<dyn Engine>)
+        }
+        AdapterChoice::All => GpuContext::all().map(|mut all| {
+            if all.len() == 1 {
+                let one = all.pop().expect("one context");
+                Box::new(GpuEngine::with_context(Arc::new(one), GpuConfig::default()))
+                    as Box<dyn Engine>
+            } else {
+                Box::new(MultiGpuEngine::new(
+                    all.into_iter().map(Arc::new).collect(),
+                    GpuConfig::default(),
+                )) as Box<dyn Engine>
+            }
+        }),
+    })
+}
 
 /// A backend as named on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -99,15 +162,17 @@ fn cpu() -> Box<dyn Engine> {
     })
 }
 
-/// Builds the engine for `kind`. `adapter` picks a GPU adapter by name (case-insensitive
-/// substring; `WGPU_ADAPTER_NAME` when `None`).
+/// Builds the engine for `kind`. `adapter` is `--adapter` (see [`AdapterChoice`]): an index
+/// of `prsm info --adapters`, `all`, or part of a name (case-insensitive); `WGPU_ADAPTER_NAME`
+/// when `None`. The cpu and reference backends ignore it.
 pub fn open(kind: BackendKind, adapter: Option<&str>) -> Result<Selection> {
+    let choice = AdapterChoice::parse(adapter);
     let engine: Box<dyn Engine> = match kind {
         BackendKind::Cpu => cpu(),
         BackendKind::Reference => Box::new(ReferenceEngine),
-        BackendKind::Gpu => Box::new(GpuEngine::new(adapter)?),
-        BackendKind::Auto => match GpuEngine::new(adapter) {
-            Ok(g) => Box::new(g),
+        BackendKind::Gpu => gpu(&choice)??,
+        BackendKind::Auto => match gpu(&choice)? {
+            Ok(g) => g,
             Err(reason) => {
                 return Ok(Selection {
                     engine: cpu(),
@@ -135,6 +200,21 @@ mod tests {
         assert!(
             e.is_user_error() && e.to_string().contains("--backend"),
             "{e}"
+        );
+    }
+
+    #[test]
+    fn adapter_values_are_an_index_all_or_a_name() {
+        assert_eq!(AdapterChoice::parse(None), AdapterChoice::Default);
+        assert_eq!(AdapterChoice::parse(Some("ALL")), AdapterChoice::All);
+        assert_eq!(AdapterChoice::parse(Some(" 1 ")), AdapterChoice::Index(1));
+        assert_eq!(
+            AdapterChoice::parse(Some("llvmpipe")),
+            AdapterChoice::Name("llvmpipe".into())
+        );
+        assert_eq!(
+            AdapterChoice::parse(Some("-1")),
+            AdapterChoice::Name("-1".into())
         );
     }
 

@@ -19,8 +19,8 @@ pub struct Args {
     /// Solve the static equilibrium under the spec's load and print the natural frequencies.
     #[arg(long)]
     modes: bool,
-    /// List the GPU adapters wgpu finds (also printed by a plain `prsm info`) and which one
-    /// `--backend auto` would take.
+    /// List the GPU adapters wgpu finds (also printed by a plain `prsm info`), numbered as
+    /// `--adapter N` takes them, and which one `--backend auto` would take.
     #[arg(long)]
     adapters: bool,
 }
@@ -103,7 +103,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     Ok(0)
 }
 
-/// The adapters wgpu finds (honouring WGPU_BACKEND), their limits, and auto's choice.
+/// The adapters wgpu finds (honouring WGPU_BACKEND) with their `--adapter` index (by backend,
+/// then PCI bus id: see `prsm::gpu::ordered_adapters`), their limits, and auto's choice.
 fn print_adapters() {
     let list = prsm::gpu::list_adapters();
     println!(
@@ -114,9 +115,14 @@ fn print_adapters() {
         println!("  none found");
     }
     for ad in &list {
+        let bus = if ad.pci_bus_id.is_empty() {
+            String::new()
+        } else {
+            format!(", pci {}", ad.pci_bus_id)
+        };
         println!(
-            "  {} [{}, {}] {}",
-            ad.name, ad.backend, ad.device_type, ad.driver
+            "  [{}] {} [{}, {}{bus}] {}",
+            ad.index, ad.name, ad.backend, ad.device_type, ad.driver
         );
         println!(
             "    max_storage_buffer_binding_size {} B, max_buffer_size {} B, workgroups/dim {}, invocations/workgroup {}, storage buffers/stage {}",
@@ -126,6 +132,9 @@ fn print_adapters() {
             ad.max_invocations_per_workgroup,
             ad.max_storage_buffers_per_stage
         );
+    }
+    if list.len() > 1 {
+        println!("  --adapter N takes adapter [N]; --adapter all spreads a run over all of them");
     }
     match prsm::gpu::GpuContext::new(None) {
         Ok(c) => println!("  --backend auto takes: gpu on {}", c.describe()),

@@ -1,6 +1,10 @@
 //! The GPU context, created once: adapter choice (`WGPU_BACKEND`, `WGPU_ADAPTER_NAME`, or an
-//! explicit name), a device with the adapter's own limits, the bind group layout, and compiled
-//! pipelines cached per batch shape.
+//! explicit index or name), a device with the adapter's own limits, the bind group layout, and
+//! compiled pipelines cached per batch shape.
+//!
+//! Adapters are numbered in one stable order (see [`ordered_adapters`]), the order
+//! `prsm info --adapters` prints: identical cards have identical names, so only the index tells
+//! them apart.
 
 use super::layout::BINDINGS;
 use super::shader::shader_source;
@@ -60,6 +64,10 @@ pub enum GpuError {
 /// What `prsm info` prints about one adapter.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct AdapterSummary {
+    /// Position in [`ordered_adapters`]: what `--adapter N` takes.
+    pub index: usize,
+    /// PCI bus id as the driver reports it (empty for software adapters and most GL drivers).
+    pub pci_bus_id: String,
     /// Adapter name.
     pub name: String,
     /// Backend (vulkan, gl, …).
@@ -81,10 +89,12 @@ pub struct AdapterSummary {
 }
 
 impl AdapterSummary {
-    fn of(a: &wgpu::Adapter) -> Self {
+    fn of(index: usize, a: &wgpu::Adapter) -> Self {
         let info = a.get_info();
         let l = a.limits();
         AdapterSummary {
+            index,
+            pci_bus_id: info.device_pci_bus_id.clone(),
             name: info.name.clone(),
             backend: format!("{:?}", info.backend).to_lowercase(),
             device_type: format!("{:?}", info.device_type),
@@ -112,14 +122,54 @@ fn new_instance() -> wgpu::Instance {
     wgpu::Instance::new(desc)
 }
 
-/// Every adapter wgpu finds on the backends `WGPU_BACKEND` allows.
-pub fn list_adapters() -> Vec<AdapterSummary> {
+/// Rank of a backend in the adapter order: the native APIs first, GL last.
+fn backend_rank(b: wgpu::Backend) -> u8 {
+    match b {
+        wgpu::Backend::Vulkan => 0,
+        wgpu::Backend::Metal => 1,
+        wgpu::Backend::Dx12 => 2,
+        wgpu::Backend::Gl => 3,
+        _ => 4,
+    }
+}
+
+/// The usable adapters on the backends `WGPU_BACKEND` allows, in the order that numbers them:
+/// by backend (Vulkan, Metal, DX12, GL), then by PCI bus id (the order of `nvidia-smi` and of
+/// `CUDA_DEVICE_ORDER=PCI_BUS_ID`), ties in the driver's enumeration order. The driver's own
+/// order is not used alone because it may change between boots; the bus id does not.
+pub fn ordered_adapters() -> Vec<wgpu::Adapter> {
     let inst = new_instance();
-    pollster::block_on(inst.enumerate_adapters(backends()))
+    let mut all: Vec<wgpu::Adapter> = pollster::block_on(inst.enumerate_adapters(backends()))
+        .into_iter()
+        .filter(usable)
+        .collect();
+    all.sort_by_cached_key(|a| {
+        let i = a.get_info();
+        (backend_rank(i.backend), i.device_pci_bus_id)
+    });
+    all
+}
+
+/// Every usable adapter wgpu finds on the backends `WGPU_BACKEND` allows, indexed as
+/// [`ordered_adapters`].
+pub fn list_adapters() -> Vec<AdapterSummary> {
+    ordered_adapters()
         .iter()
-        .filter(|a| usable(a))
-        .map(AdapterSummary::of)
+        .enumerate()
+        .map(|(i, a)| AdapterSummary::of(i, a))
         .collect()
+}
+
+/// One line per adapter, `[index] name (backend)`: what an error lists as available.
+fn available(all: &[wgpu::Adapter]) -> String {
+    if all.is_empty() {
+        return "none".into();
+    }
+    all.iter()
+        .enumerate()
+        .map(|(k, a)| format!("[{k}] {} ({:?})", a.get_info().name, a.get_info().backend))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Compute needs a few storage buffers per stage; GL ES adapters without them are useless here.
@@ -128,6 +178,38 @@ fn usable(a: &wgpu::Adapter) -> bool {
         && a.get_downlevel_capabilities()
             .flags
             .contains(wgpu::DownlevelFlags::COMPUTE_SHADERS)
+}
+
+/// wgpu's own choice on the allowed backends (`WGPU_POWER_PREF`, default high performance),
+/// or the first usable adapter when that one lacks compute.
+fn default_adapter() -> Result<wgpu::Adapter, GpuError> {
+    let instance = new_instance();
+    let opts = wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::from_env()
+            .unwrap_or(wgpu::PowerPreference::HighPerformance),
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        apply_limit_buckets: false,
+    };
+    match pollster::block_on(instance.request_adapter(&opts)) {
+        Ok(a) if usable(&a) => Ok(a),
+        other => {
+            // request_adapter may hand out an adapter without compute; take any usable one.
+            let all = pollster::block_on(instance.enumerate_adapters(backends()));
+            all.into_iter()
+                .find(usable)
+                .ok_or_else(|| GpuError::NoAdapter {
+                    backends: format!("{:?}", backends()),
+                    reason: match other {
+                        Ok(a) => format!(
+                            "`{}` has no compute shaders / storage buffers",
+                            a.get_info().name
+                        ),
+                        Err(e) => e.to_string(),
+                    },
+                })
+        }
+    }
 }
 
 /// Compiled pipelines by (R, T, workgroup size, entry point).
@@ -171,62 +253,51 @@ pub struct GpuContext {
 }
 
 impl GpuContext {
-    /// Picks an adapter and creates the device. `name` (case-insensitive substring) overrides
-    /// `WGPU_ADAPTER_NAME`; without either, wgpu's default choice on the allowed backends.
+    /// Picks an adapter and creates the device. `name` overrides `WGPU_ADAPTER_NAME`: an index
+    /// of [`ordered_adapters`] (digits only), else a case-insensitive part of the name (the
+    /// lowest index that matches); without either, wgpu's default choice on the allowed
+    /// backends.
     pub fn new(name: Option<&str>) -> Result<Self, GpuError> {
-        let instance = new_instance();
         let env_name = std::env::var("WGPU_ADAPTER_NAME")
             .ok()
             .filter(|s| !s.is_empty());
         let wanted = name.map(str::to_string).or(env_name);
         let adapter = match wanted {
             Some(w) => {
-                let all = pollster::block_on(instance.enumerate_adapters(backends()));
-                let lw = w.to_lowercase();
-                let names: Vec<String> = all
-                    .iter()
-                    .map(|a| format!("{} ({:?})", a.get_info().name, a.get_info().backend))
-                    .collect();
-                all.into_iter()
-                    .find(|a| usable(a) && a.get_info().name.to_lowercase().contains(&lw))
-                    .ok_or_else(|| GpuError::AdapterNotFound {
-                        name: w.clone(),
-                        available: if names.is_empty() {
-                            "none".into()
-                        } else {
-                            names.join(", ")
-                        },
-                    })?
-            }
-            None => {
-                let opts = wgpu::RequestAdapterOptions {
-                    power_preference: wgpu::PowerPreference::from_env()
-                        .unwrap_or(wgpu::PowerPreference::HighPerformance),
-                    force_fallback_adapter: false,
-                    compatible_surface: None,
-                    apply_limit_buckets: false,
-                };
-                match pollster::block_on(instance.request_adapter(&opts)) {
-                    Ok(a) if usable(&a) => a,
-                    other => {
-                        // request_adapter may hand out an adapter without compute; take any usable one.
-                        let all = pollster::block_on(instance.enumerate_adapters(backends()));
+                let all = ordered_adapters();
+                let names = available(&all);
+                let found = match w.trim().parse::<usize>() {
+                    Ok(k) => all.into_iter().nth(k),
+                    Err(_) => {
+                        let lw = w.to_lowercase();
                         all.into_iter()
-                            .find(usable)
-                            .ok_or_else(|| GpuError::NoAdapter {
-                                backends: format!("{:?}", backends()),
-                                reason: match other {
-                                    Ok(a) => format!(
-                                        "`{}` has no compute shaders / storage buffers",
-                                        a.get_info().name
-                                    ),
-                                    Err(e) => e.to_string(),
-                                },
-                            })?
+                            .find(|a| a.get_info().name.to_lowercase().contains(&lw))
                     }
-                }
+                };
+                found.ok_or_else(|| GpuError::AdapterNotFound {
+                    name: w.clone(),
+                    available: names,
+                })?
             }
+            None => default_adapter()?,
         };
+        Self::on(adapter)
+    }
+
+    /// A context on every adapter of [`ordered_adapters`], in that order (`--adapter all`).
+    pub fn all() -> Result<Vec<Self>, GpuError> {
+        let all = ordered_adapters();
+        if all.is_empty() {
+            return Err(GpuError::NoAdapter {
+                backends: format!("{:?}", backends()),
+                reason: "no adapter with compute shaders and storage buffers".into(),
+            });
+        }
+        all.into_iter().map(Self::on).collect()
+    }
+
+    /// Creates the device, layouts and pipeline cache on `adapter`.
+    pub fn on(adapter: wgpu::Adapter) -> Result<Self, GpuError> {
         let info = adapter.get_info();
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {

@@ -5,8 +5,8 @@
 //! between dispatches. One job per file: the shared structs, codes and bindings (`layout`), the
 //! generated WGSL header (`shader`), adapter and pipelines (`context`), packing (`pack`), the
 //! buffer pool (`buffers`), the llvmpipe loop budget (`budget`), sub-batches and dispatches
-//! (`dispatch`), results to outcomes (`readback`), the debug entry point (`eval`) and the
-//! [`crate::batch::Engine`] itself (`engine`).
+//! (`dispatch`), results to outcomes (`readback`), the debug entry point (`eval`), the
+//! [`crate::batch::Engine`] itself (`engine`) and its spread over several adapters (`multi`).
 
 mod budget;
 mod buffers;
@@ -15,12 +15,14 @@ mod dispatch;
 mod engine;
 mod eval;
 pub mod layout;
+mod multi;
 mod pack;
 mod readback;
 pub mod shader;
 
-pub use context::{list_adapters, AdapterSummary, GpuContext, GpuError};
+pub use context::{list_adapters, ordered_adapters, AdapterSummary, GpuContext, GpuError};
 pub use engine::{GpuConfig, GpuEngine};
 pub use eval::RhsEval;
 pub use layout::{GpuDispatch, GpuInstance, GpuTracker, BINDINGS};
+pub use multi::{adapter_of, MultiGpuEngine};
 pub use shader::{shader_source, SHADER_FILES};
