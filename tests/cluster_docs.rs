@@ -25,7 +25,10 @@ fn block(doc: &str, name: &str) -> String {
         .iter()
         .position(|l| *l == close)
         .unwrap_or_else(|| panic!("no `{close}` after `{open}`"));
-    assert!(lines[0].starts_with("```"), "`{open}` is not followed by a fence");
+    assert!(
+        lines[0].starts_with("```"),
+        "`{open}` is not followed by a fence"
+    );
     assert_eq!(lines[end - 1], "```", "`{close}` does not follow a fence");
     lines[1..end - 1].join("\n") + "\n"
 }
@@ -121,7 +124,11 @@ fn command_line(job: &Value) -> String {
     let words = |k: &str| -> Vec<String> {
         c.get(k)
             .and_then(Value::as_sequence)
-            .map(|s| s.iter().filter_map(|w| w.as_str().map(String::from)).collect())
+            .map(|s| {
+                s.iter()
+                    .filter_map(|w| w.as_str().map(String::from))
+                    .collect()
+            })
             .unwrap_or_default()
     };
     [words("command"), words("args")].concat().join(" ")
@@ -153,7 +160,10 @@ fn the_kubernetes_manifest_is_an_indexed_job_and_its_merge() {
         Some("Never")
     );
     let cmd = command_line(job);
-    assert!(cmd.starts_with("/bin/sh -c "), "the variable needs a shell: {cmd}");
+    assert!(
+        cmd.starts_with("/bin/sh -c "),
+        "the variable needs a shell: {cmd}"
+    );
     for want in [
         "prsm run".to_string(),
         "--shard auto".to_string(),
@@ -162,7 +172,10 @@ fn the_kubernetes_manifest_is_an_indexed_job_and_its_merge() {
         "${JOB_COMPLETION_INDEX}".to_string(),
         "--resume".to_string(),
     ] {
-        assert!(cmd.contains(&want), "the shard command lacks `{want}`: {cmd}");
+        assert!(
+            cmd.contains(&want),
+            "the shard command lacks `{want}`: {cmd}"
+        );
     }
     let merge = command_line(&docs[1]);
     assert!(merge.contains("prsm merge /data/kd-map/shard-*"), "{merge}");

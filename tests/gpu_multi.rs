@@ -146,7 +146,15 @@ fn run_with_adapter_all_matches_each_index_when_the_kinds_agree() {
         let o = prsm(
             dir.path(),
             &[
-                "run", "spec.toml", "--backend", "gpu", "--adapter", a, "--quiet", "--out", &out,
+                "run",
+                "spec.toml",
+                "--backend",
+                "gpu",
+                "--adapter",
+                a,
+                "--quiet",
+                "--out",
+                &out,
             ],
         );
         ok(&o);
@@ -170,7 +178,15 @@ fn adapter_index_out_of_range_names_the_range() {
     let o = prsm(
         dir.path(),
         &[
-            "run", "spec.toml", "--backend", "gpu", "--adapter", "99", "--quiet", "--out", "x",
+            "run",
+            "spec.toml",
+            "--backend",
+            "gpu",
+            "--adapter",
+            "99",
+            "--quiet",
+            "--out",
+            "x",
         ],
     );
     let err = text(&o.stderr);

@@ -49,7 +49,10 @@ impl MultiGpuEngine {
     /// One engine per context, in the given order (the index [`adapter_of`] returns).
     /// `contexts` must not be empty.
     pub fn new(contexts: Vec<Arc<GpuContext>>, config: GpuConfig) -> Self {
-        assert!(!contexts.is_empty(), "a multi-adapter engine needs an adapter");
+        assert!(
+            !contexts.is_empty(),
+            "a multi-adapter engine needs an adapter"
+        );
         MultiGpuEngine {
             engines: contexts
                 .into_iter()
