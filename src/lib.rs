@@ -4,6 +4,7 @@
 //! a WGSL fixed-step RK4 on the GPU, the same RK4 on the CPU (generic over f32/f64), and an
 //! adaptive f64 RKF45 reference that validates both.
 
+pub mod analysis;
 pub mod backend;
 pub mod batch;
 pub mod error;
@@ -15,6 +16,7 @@ pub mod observe;
 pub mod output;
 pub mod plot;
 pub mod progress;
+pub mod report;
 pub mod reproduce;
 pub mod scenario;
 pub mod simulate;

@@ -5,7 +5,10 @@ use crate::error::{PrsmError, Result};
 use plotters::prelude::*;
 use std::path::Path;
 
+pub mod bode;
 mod data;
+pub mod hist;
+pub mod map;
 
 pub use data::{
     group_by_axis, pooled_axes, series_from_dir, series_from_probes, series_from_table,
@@ -117,10 +120,11 @@ pub fn unit(name: &str) -> &'static str {
     match name {
         "t" | "response_time" | "duration" | "ramp_time" | "dt" => "s",
         "frequency" => "Hz",
-        "dyn_stiffness" => "N/m",
+        "dyn_stiffness" | "dyn_stiffness_h1" => "N/m",
+        "phase_h1" => "deg",
         "delta_max_ratio" | "velocity_error" | "friction_overshoot" | "slide_roll_ratio" => "-",
-        "x_amp" | "delta_max" | "delta_max_sr" | "delta_max_rn" | "clearance" | "error_sd"
-        | "nut_displacement" => "m",
+        "x_amp" | "x_amp_h1" | "delta_max" | "delta_max_sr" | "delta_max_rn" | "clearance"
+        | "error_sd" | "nut_displacement" => "m",
         "nut_velocity" | "nut_velocity_ss" => "m/s",
         "friction_force" | "friction_ss" | "load" | "load_amplitude" | "contact_force_sr"
         | "contact_force_rn" => "N",
@@ -135,7 +139,7 @@ pub fn label(name: &str) -> String {
     format!("{name} [{}]", unit(name))
 }
 
-const COLORS: [RGBColor; 8] = [
+pub(crate) const COLORS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
     RGBColor(255, 127, 14),
     RGBColor(44, 160, 44),
@@ -174,10 +178,31 @@ pub fn tick(v: f64) -> String {
 
 /// Writes `fig` as SVG to `path`.
 pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
-    let err = |e: Box<dyn std::error::Error + Send + Sync>| PrsmError::Plot {
+    let svg = render_svg(fig, &path.display().to_string())?;
+    write_text(path, &svg)
+}
+
+/// Writes an SVG document to `path`; a failure is a [`PrsmError::Plot`] on that file.
+pub fn write_text(path: &Path, svg: &str) -> Result<()> {
+    std::fs::write(path, svg).map_err(|e| PrsmError::Plot {
         path: path.display().to_string(),
+        source: Box::new(e),
+    })
+}
+
+/// The error of drawing into the plot named `what`.
+pub(crate) fn plot_err(
+    what: &str,
+) -> impl Fn(Box<dyn std::error::Error + Send + Sync>) -> PrsmError + '_ {
+    move |e| PrsmError::Plot {
+        path: what.to_string(),
         source: e,
-    };
+    }
+}
+
+/// `fig` as an SVG document (`what` names it in errors: the file it goes to, or the page).
+pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
+    let err = plot_err(what);
     let series: Vec<Series> = fig
         .series
         .iter()
@@ -215,120 +240,125 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
         })
         .collect();
     let legend = free_corner(fig.legend, &all, (x0, x1), (y0, y1), fig.logx);
-    let root = SVGBackend::new(path, (900, 600)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(Box::new(e)))?;
-    let mut builder = ChartBuilder::on(&root);
-    builder
-        .caption(&fig.title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(48)
-        .y_label_area_size(96);
-    macro_rules! draw {
-        ($chart:expr) => {{
-            let mut chart = $chart;
-            chart
-                .configure_mesh()
-                .x_desc(fig.x_label.as_str())
-                .y_desc(fig.y_label.as_str())
-                .x_labels(8)
-                .label_style(("sans-serif", 14))
-                .axis_desc_style(("sans-serif", 16))
-                .x_label_formatter(&|v| tick(*v))
-                .y_label_formatter(&|v| tick(*v))
-                .draw()
-                .map_err(|e| err(Box::new(e)))?;
-            for (i, s) in series.iter().enumerate() {
-                let color = COLORS[i % COLORS.len()];
-                if !s.band.is_empty() {
-                    let poly: Vec<(f64, f64)> = s
-                        .band
-                        .iter()
-                        .map(|b| (b.0, b.2))
-                        .chain(s.band.iter().rev().map(|b| (b.0, b.1)))
-                        .collect();
-                    // A light fill, so overlapping bands stay visible, and an outline at lo and
-                    // hi in the series' colour, so each band reads on its own.
-                    chart
-                        .draw_series(std::iter::once(Polygon::new(
-                            poly,
-                            color.mix(0.12).filled(),
-                        )))
-                        .map_err(|e| err(Box::new(e)))?;
-                    for edge in [1, 2] {
-                        let line = s
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(Box::new(e)))?;
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .caption(&fig.title, ("sans-serif", 22))
+            .margin(12)
+            .x_label_area_size(48)
+            .y_label_area_size(96);
+        macro_rules! draw {
+            ($chart:expr) => {{
+                let mut chart = $chart;
+                chart
+                    .configure_mesh()
+                    .x_desc(fig.x_label.as_str())
+                    .y_desc(fig.y_label.as_str())
+                    .x_labels(8)
+                    .label_style(("sans-serif", 14))
+                    .axis_desc_style(("sans-serif", 16))
+                    .x_label_formatter(&|v| tick(*v))
+                    .y_label_formatter(&|v| tick(*v))
+                    .draw()
+                    .map_err(|e| err(Box::new(e)))?;
+                for (i, s) in series.iter().enumerate() {
+                    let color = COLORS[i % COLORS.len()];
+                    if !s.band.is_empty() {
+                        let poly: Vec<(f64, f64)> = s
                             .band
                             .iter()
-                            .map(|b| (b.0, if edge == 1 { b.1 } else { b.2 }));
+                            .map(|b| (b.0, b.2))
+                            .chain(s.band.iter().rev().map(|b| (b.0, b.1)))
+                            .collect();
+                        // A light fill, so overlapping bands stay visible, and an outline at lo and
+                        // hi in the series' colour, so each band reads on its own.
                         chart
-                            .draw_series(DashedLineSeries::new(
-                                line,
-                                4,
-                                3,
-                                color.mix(0.7).stroke_width(1),
-                            ))
+                            .draw_series(std::iter::once(Polygon::new(
+                                poly,
+                                color.mix(0.12).filled(),
+                            )))
                             .map_err(|e| err(Box::new(e)))?;
-                    }
-                }
-                let pts = s.points.iter().copied();
-                let anno = match s.style {
-                    Style::Line => chart
-                        .draw_series(LineSeries::new(pts, color.stroke_width(2)))
-                        .map_err(|e| err(Box::new(e)))?,
-                    Style::Dashed => chart
-                        .draw_series(DashedLineSeries::new(pts, 8, 6, BLACK.stroke_width(2)))
-                        .map_err(|e| err(Box::new(e)))?,
-                    Style::Markers => chart
-                        .draw_series(pts.map(|p| Circle::new(p, 5, BLACK.stroke_width(2))))
-                        .map_err(|e| err(Box::new(e)))?,
-                };
-                let style = s.style;
-                anno.label(s.label.clone()).legend(
-                    move |(x, y)| -> DynElement<'static, SVGBackend, (i32, i32)> {
-                        match style {
-                            Style::Line => {
-                                PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                                    .into_dyn()
-                            }
-                            Style::Dashed => {
-                                PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2))
-                                    .into_dyn()
-                            }
-                            Style::Markers => {
-                                Circle::new((x + 10, y), 5, BLACK.stroke_width(2)).into_dyn()
-                            }
+                        for edge in [1, 2] {
+                            let line = s
+                                .band
+                                .iter()
+                                .map(|b| (b.0, if edge == 1 { b.1 } else { b.2 }));
+                            chart
+                                .draw_series(DashedLineSeries::new(
+                                    line,
+                                    4,
+                                    3,
+                                    color.mix(0.7).stroke_width(1),
+                                ))
+                                .map_err(|e| err(Box::new(e)))?;
                         }
-                    },
-                );
-            }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .position(match legend {
-                    Legend::UpperRight => SeriesLabelPosition::UpperRight,
-                    Legend::LowerRight => SeriesLabelPosition::LowerRight,
-                    Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
-                    Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
-                })
-                .draw()
-                .map_err(|e| err(Box::new(e)))?;
-        }};
+                    }
+                    let pts = s.points.iter().copied();
+                    let anno = match s.style {
+                        Style::Line => chart
+                            .draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                            .map_err(|e| err(Box::new(e)))?,
+                        Style::Dashed => chart
+                            .draw_series(DashedLineSeries::new(pts, 8, 6, BLACK.stroke_width(2)))
+                            .map_err(|e| err(Box::new(e)))?,
+                        Style::Markers => chart
+                            .draw_series(pts.map(|p| Circle::new(p, 5, BLACK.stroke_width(2))))
+                            .map_err(|e| err(Box::new(e)))?,
+                    };
+                    let style = s.style;
+                    anno.label(s.label.clone()).legend(
+                        move |(x, y)| -> DynElement<'static, SVGBackend, (i32, i32)> {
+                            match style {
+                                Style::Line => PathElement::new(
+                                    vec![(x, y), (x + 20, y)],
+                                    color.stroke_width(2),
+                                )
+                                .into_dyn(),
+                                Style::Dashed => PathElement::new(
+                                    vec![(x, y), (x + 20, y)],
+                                    BLACK.stroke_width(2),
+                                )
+                                .into_dyn(),
+                                Style::Markers => {
+                                    Circle::new((x + 10, y), 5, BLACK.stroke_width(2)).into_dyn()
+                                }
+                            }
+                        },
+                    );
+                }
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK)
+                    .label_font(("sans-serif", 14))
+                    .position(match legend {
+                        Legend::UpperRight => SeriesLabelPosition::UpperRight,
+                        Legend::LowerRight => SeriesLabelPosition::LowerRight,
+                        Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+                        Legend::LowerLeft => SeriesLabelPosition::LowerLeft,
+                    })
+                    .draw()
+                    .map_err(|e| err(Box::new(e)))?;
+            }};
+        }
+        if fig.logx {
+            draw!(builder
+                .build_cartesian_2d(
+                    (x0..x1).log_scale().with_key_points(log_ticks(x0, x1)),
+                    y0..y1
+                )
+                .map_err(|e| err(Box::new(e)))?);
+        } else {
+            draw!(builder
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(|e| err(Box::new(e)))?);
+        }
+        root.present().map_err(|e| err(Box::new(e)))?;
     }
-    if fig.logx {
-        draw!(builder
-            .build_cartesian_2d(
-                (x0..x1).log_scale().with_key_points(log_ticks(x0, x1)),
-                y0..y1
-            )
-            .map_err(|e| err(Box::new(e)))?);
-    } else {
-        draw!(builder
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(|e| err(Box::new(e)))?);
-    }
-    root.present().map_err(|e| err(Box::new(e)))?;
-    Ok(())
+    Ok(buf)
 }
 
 /// A number from a CSV cell in a short form for legends (`1.25e1` → `12.5`, `2e-5` → `20e-6`).

@@ -49,6 +49,11 @@ pub struct Spec {
     pub probes: Vec<Channel>,
     /// Probe samples over the run.
     pub probe_samples: u32,
+    /// Requirements on metrics (`[requirements]`: `dyn_stiffness = ">= 1.2e8"`), judged by the
+    /// yield (docs/analysis.md). Left out of the manifest when empty, so a spec without them
+    /// keeps its fingerprint.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub requirements: Vec<crate::analysis::Requirement>,
     /// The raw `[sweep]` table, interpreted by the sweep module.
     #[serde(skip)]
     pub sweep: Option<Table>,
@@ -58,7 +63,16 @@ pub struct Spec {
 }
 
 const TOP_KEYS: &[&str] = &[
-    "name", "scenario", "seed", "model", "speed", "harmonic", "solver", "output", "sweep",
+    "name",
+    "scenario",
+    "seed",
+    "model",
+    "speed",
+    "harmonic",
+    "solver",
+    "output",
+    "sweep",
+    "requirements",
 ];
 const SPEED_KEYS: &[&str] = &[
     "omega",
@@ -192,6 +206,7 @@ impl Spec {
             rtol: DEFAULT_RTOL,
             probes: vec![],
             probe_samples: DEFAULT_PROBE_SAMPLES,
+            requirements: vec![],
             sweep: None,
             base_dir: PathBuf::new(),
         }
@@ -353,6 +368,19 @@ impl Spec {
             if let Some(v) = t.get("probe_samples") {
                 spec.probe_samples = integer("output", "probe_samples", v, u32::MAX as u64)? as u32;
             }
+        }
+        if let Some(v) = root.get("requirements") {
+            spec.requirements =
+                crate::analysis::requirement::from_table(table("requirements", v)?)?;
+            let metrics: Vec<String> = crate::output::csv::metric_names(kind)
+                .iter()
+                .map(|m| m.to_string())
+                .collect();
+            crate::analysis::requirement::check_metrics(
+                &spec.requirements,
+                "requirements",
+                &metrics,
+            )?;
         }
         spec.sweep = match root.get("sweep") {
             Some(v) => Some(table("sweep", v)?.clone()),

@@ -1,0 +1,205 @@
+//! Tolerance allocation: for every combination of the other axes, the largest value of a
+//! tolerance axis (error_sd, clearance, …) whose yield's Wilson lower bound still meets a
+//! target, interpolated linearly between grid values; `tolerance.csv`.
+//!
+//! The answer is the first crossing: walking the tolerance grid upward from its smallest value,
+//! the last value that meets the target and the first that does not bracket it, and the lower
+//! bound is interpolated linearly between them. So every grid value below the answer meets the
+//! target (a yield that recovers at a larger tolerance, through noise, does not extend it).
+
+use super::yield_table::{Interval, YieldRow};
+use crate::error::Result;
+use crate::output::csv::num;
+use std::path::Path;
+
+/// ISO 286 grades as the seed uses them: the machining-error standard deviation S_d, m.
+pub const ISO286_GRADES: [(&str, f64); 3] = [("IT5", 0.44e-6), ("IT6", 0.73e-6), ("IT7", 1.1e-6)];
+
+/// Relative slack when comparing an allowed value with a grade, so an answer that lands on a
+/// grid value equal to a grade (0.73e-6 interpolated as 0.7299999…e-6) still names it.
+const GRADE_SLACK: f64 = 1e-9;
+
+/// The coarsest ISO 286 grade whose S_d is at most `allowed` (m); `None` below IT5.
+pub fn iso286_grade(allowed: f64) -> Option<&'static str> {
+    ISO286_GRADES
+        .iter()
+        .rev()
+        .find(|(_, s)| *s <= allowed * (1.0 + GRADE_SLACK))
+        .map(|(g, _)| *g)
+}
+
+/// What the tolerance grid says about one combination of the other axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Allowance {
+    /// The target is crossed between `below` (meets) and `above` (does not); `value` is the
+    /// interpolated largest tolerance.
+    Interpolated {
+        /// Largest allowed tolerance, interpolated.
+        value: f64,
+        /// The largest grid value that meets the target.
+        below: f64,
+        /// The next grid value, which does not.
+        above: f64,
+    },
+    /// Every grid value meets the target: the allowed tolerance is at least `largest`.
+    AllMeet {
+        /// Largest grid value.
+        largest: f64,
+    },
+    /// Not even the smallest grid value meets the target.
+    NoneMeets {
+        /// Smallest grid value.
+        smallest: f64,
+    },
+}
+
+impl Allowance {
+    /// The allowed value the answer gives (the largest grid value for [`Allowance::AllMeet`],
+    /// a lower bound), NaN when none meets.
+    pub fn value(&self) -> f64 {
+        match *self {
+            Allowance::Interpolated { value, .. } => value,
+            Allowance::AllMeet { largest } => largest,
+            Allowance::NoneMeets { .. } => f64::NAN,
+        }
+    }
+
+    /// Name as in tolerance.csv.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Allowance::Interpolated { .. } => "interpolated",
+            Allowance::AllMeet { .. } => "all_meet",
+            Allowance::NoneMeets { .. } => "none_meets",
+        }
+    }
+}
+
+/// The allowance from points (tolerance, Wilson lower bound) of one curve (any order; NaN
+/// bounds do not meet); `None` without points.
+pub fn allowance(points: &[(f64, f64)], target: f64) -> Option<Allowance> {
+    let mut p: Vec<(f64, f64)> = points.iter().copied().filter(|q| q.0.is_finite()).collect();
+    p.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let meets = |lo: f64| lo >= target;
+    let first = *p.first()?;
+    if !meets(first.1) {
+        return Some(Allowance::NoneMeets { smallest: first.0 });
+    }
+    match p.iter().position(|q| !meets(q.1)) {
+        None => Some(Allowance::AllMeet {
+            largest: p[p.len() - 1].0,
+        }),
+        Some(j) => {
+            let (a, b) = (p[j - 1], p[j]);
+            // A NaN bound above (an empty cell) gives no slope: stop at the last good value.
+            let frac = if b.1.is_finite() && a.1 > b.1 {
+                ((a.1 - target) / (a.1 - b.1)).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            Some(Allowance::Interpolated {
+                value: a.0 + frac * (b.0 - a.0),
+                below: a.0,
+                above: b.0,
+            })
+        }
+    }
+}
+
+/// One row of tolerance.csv.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ToleranceRow {
+    /// Values of the other axes, as written in instances.csv.
+    pub key: Vec<String>,
+    /// The requirement the yield is of (`all` for every requirement together).
+    pub requirement: String,
+    /// The answer.
+    pub allowance: Allowance,
+    /// ISO 286 grade that fits, when the tolerance axis is error_sd and one does.
+    pub grade: Option<&'static str>,
+}
+
+/// The tolerance answers from `rows` (yield rows grouped by `by`, the answering rows of
+/// [`super::yield_table::combined`]) for tolerance axis `axis` (one of `by`).
+pub fn allocate(by: &[String], rows: &[&YieldRow], axis: &str, target: f64) -> Vec<ToleranceRow> {
+    let Some(ti) = by.iter().position(|b| b == axis) else {
+        return vec![];
+    };
+    let mut groups: Vec<(Vec<String>, String, Vec<(f64, f64)>)> = Vec::new();
+    for r in rows {
+        let mut key = r.key.clone();
+        let t: f64 = key.remove(ti).parse().unwrap_or(f64::NAN);
+        let lo = lower(&r.interval);
+        match groups
+            .iter_mut()
+            .find(|g| g.0 == key && g.1 == r.requirement)
+        {
+            Some(g) => g.2.push((t, lo)),
+            None => groups.push((key, r.requirement.clone(), vec![(t, lo)])),
+        }
+    }
+    groups
+        .into_iter()
+        .filter_map(|(key, requirement, pts)| {
+            let allowance = allowance(&pts, target)?;
+            let grade = if axis == "error_sd" {
+                iso286_grade(allowance.value())
+            } else {
+                None
+            };
+            Some(ToleranceRow {
+                key,
+                requirement,
+                allowance,
+                grade,
+            })
+        })
+        .collect()
+}
+
+fn lower(i: &Interval) -> f64 {
+    i.lo
+}
+
+/// Writes tolerance.csv: the other axes, then `tolerance_axis`, `requirement`, `target`,
+/// `answer`, `allowed`, `between_lo`, `between_hi`, `iso286` (through a temporary file).
+pub fn write(
+    path: &Path,
+    other_axes: &[String],
+    axis: &str,
+    target: f64,
+    rows: &[ToleranceRow],
+) -> Result<()> {
+    let mut header: Vec<String> = other_axes.to_vec();
+    header.extend(
+        [
+            "tolerance_axis",
+            "requirement",
+            "target",
+            "answer",
+            "allowed",
+            "between_lo",
+            "between_hi",
+            "iso286",
+        ]
+        .map(String::from),
+    );
+    let body = rows.iter().map(|r| {
+        let (lo, hi) = match r.allowance {
+            Allowance::Interpolated { below, above, .. } => (num(below), num(above)),
+            _ => (String::new(), String::new()),
+        };
+        let mut f = r.key.clone();
+        f.extend([
+            axis.to_string(),
+            r.requirement.clone(),
+            num(target),
+            r.allowance.name().to_string(),
+            num(r.allowance.value()),
+            lo,
+            hi,
+            r.grade.unwrap_or("").to_string(),
+        ]);
+        f
+    });
+    super::write_csv_atomic(path, header, body)
+}
