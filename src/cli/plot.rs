@@ -1,20 +1,34 @@
 //! `prsm plot`: SVG plots from a run directory.
 
 use super::UsageError;
-use prsm::plot::{label, pooled_axes, series_from_dir, write_svg, Figure, Legend};
+use prsm::plot::bode::{bode_from_dir, render_bode};
+use prsm::plot::map::{map_from_dir, render_map};
+use prsm::plot::{label, pooled_axes, series_from_dir, write_svg, write_text, Figure, Legend};
 use prsm::spec::check_plain_name;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Run directory (as written by `prsm run`).
     dir: PathBuf,
-    /// X column (`t` plots probe time series from probes.csv).
+    /// X column (`t` plots probe time series from probes.csv; with --map, the map's x axis).
+    #[arg(long, required_unless_present = "bode")]
+    x: Option<String>,
+    /// Y metric (summary.csv, error_ratio.csv or instances.csv) or probe channel (with --x t);
+    /// with --map, the map's y axis.
+    #[arg(long, required_unless_present = "bode")]
+    y: Option<String>,
+    /// Heatmap of the metric --z over the axes --x and --y (DIR/Z_map.svg): colour bar, the
+    /// turning-point ridge per row, sensitive or failed cells hatched.
+    #[arg(long, requires = "z", conflicts_with_all = ["bode", "band"])]
+    map: bool,
+    /// Metric coloured by --map.
     #[arg(long)]
-    x: String,
-    /// Y metric (summary.csv, error_ratio.csv or instances.csv) or probe channel (with --x t).
-    #[arg(long)]
-    y: String,
+    z: Option<String>,
+    /// Bode plot of the first-harmonic dynamic stiffness (dyn_stiffness_h1, phase_h1) over
+    /// frequency, one curve per --group value (DIR/bode.svg).
+    #[arg(long, conflicts_with_all = ["band", "x", "y"])]
+    bode: bool,
     /// Column whose values split the data into series (an axis; with --x t, an axis of
     /// instances.csv that labels each instance's time series).
     #[arg(long)]
@@ -43,20 +57,36 @@ fn pair(flag: &str, s: &str, what: &str) -> anyhow::Result<(String, String)> {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
+    if a.map || a.bode {
+        return run_special(
+            &a.dir,
+            a.map,
+            a.x.as_deref(),
+            a.y.as_deref(),
+            a.z.as_deref(),
+            a.group.as_deref(),
+            a.title.as_deref(),
+            a.out.as_deref(),
+        );
+    }
+    if a.z.is_some() {
+        return Err(UsageError("--z applies with --map".into()).into());
+    }
+    let (x, y) = (a.x.clone().unwrap_or_default(), a.y.clone().unwrap_or_default());
     let out = match &a.out {
         Some(o) => o.clone(),
         None => {
             // The default file is named after the columns: they must not lead out of DIR.
             let hint = " (it names the default file DIR/Y_vs_X.svg; give --out to name another)";
-            check_plain_name("--x", &a.x, hint)?;
-            check_plain_name("--y", &a.y, hint)?;
-            a.dir.join(format!("{}_vs_{}.svg", a.y, a.x))
+            check_plain_name("--x", &x, hint)?;
+            check_plain_name("--y", &y, hint)?;
+            a.dir.join(format!("{}_vs_{}.svg", y, x))
         }
     };
     let title = a
         .title
         .clone()
-        .unwrap_or_else(|| format!("{} against {}", a.y, a.x));
+        .unwrap_or_else(|| format!("{} against {}", y, x));
     let band = a
         .band
         .as_deref()
@@ -77,7 +107,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         }
         None => None,
     };
-    if a.x != "t" && !a.dir.join("summary.csv").exists() && !a.dir.join("instances.csv").exists() {
+    if x != "t" && !a.dir.join("summary.csv").exists() && !a.dir.join("instances.csv").exists() {
         return Err(UsageError(format!(
             "{}: no summary.csv or instances.csv: not a run directory",
             a.dir.display()
@@ -86,14 +116,14 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     }
     let series = series_from_dir(
         &a.dir,
-        &a.x,
-        &a.y,
+        &x,
+        &y,
         a.group.as_deref(),
         band.as_ref().map(|(l, h)| (l.as_str(), h.as_str())),
     )?;
     // A sweep axis off the plot with several values is averaged into every point: say so.
     if let Ok(m) = prsm::output::manifest::Manifest::read(&a.dir) {
-        for p in pooled_axes(&a.dir, &m.axis_names(), &a.x, &a.y, a.group.as_deref())? {
+        for p in pooled_axes(&a.dir, &m.axis_names(), &x, &y, a.group.as_deref())? {
             let values: Vec<String> = p
                 .values
                 .iter()
@@ -110,10 +140,10 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             );
         }
     }
-    let mut fig = Figure::new(title, label(&a.x), label(&a.y));
+    let mut fig = Figure::new(title, label(&x), label(&y));
     fig.logx = a.logx;
     fig.x_range = x_range;
-    fig.legend = if a.x == "t" {
+    fig.legend = if x == "t" {
         Legend::LowerRight
     } else {
         Legend::UpperRight
@@ -121,5 +151,69 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     fig.series = series;
     write_svg(&fig, &out)?;
     println!("wrote {} ({} series)", out.display(), fig.series.len());
+    Ok(0)
+}
+
+/// `--map` and `--bode`: the two plots that are not curves of one column against another.
+#[allow(clippy::too_many_arguments)]
+fn run_special(
+    dir: &Path,
+    map: bool,
+    x: Option<&str>,
+    y: Option<&str>,
+    z: Option<&str>,
+    group: Option<&str>,
+    title: Option<&str>,
+    out: Option<&Path>,
+) -> anyhow::Result<i32> {
+    let m = prsm::output::manifest::Manifest::read(dir)?;
+    let axes = m.axis_names();
+    if map {
+        let (Some(x), Some(y), Some(z)) = (x, y, z) else {
+            return Err(UsageError("--map needs --x AXIS --y AXIS --z METRIC".into()).into());
+        };
+        if group.is_some() {
+            return Err(UsageError("--group does not apply with --map (the map's rows are --y)".into()).into());
+        }
+        let data = map_from_dir(dir, &axes, &m.metrics, x, y, z)?;
+        for p in pooled_axes(dir, &axes, x, z, Some(y))? {
+            eprintln!(
+                "note: each cell pools {} ({} values, an axis not on the map)",
+                p.axis,
+                p.values.len()
+            );
+        }
+        let out = match out {
+            Some(o) => o.to_path_buf(),
+            None => {
+                check_plain_name("--z", z, " (it names the default file DIR/Z_map.svg; give --out to name another)")?;
+                dir.join(format!("{z}_map.svg"))
+            }
+        };
+        let title = title.map_or_else(|| format!("{z} over {x} and {y}"), str::to_string);
+        let svg = render_map(&data, &title, &out.display().to_string())?;
+        write_text(&out, &svg)?;
+        let ridge = data.ridge();
+        println!(
+            "wrote {} ({} × {} cells, ridge through {} of {} rows)",
+            out.display(),
+            data.xs.len(),
+            data.ys.len(),
+            ridge.len(),
+            data.ys.len()
+        );
+    } else {
+        if let Some(g) = group {
+            if !axes.iter().any(|a| a == g) {
+                return Err(prsm::suggest::unknown_name("--group", "axis", g, axes.iter().map(String::as_str)).into());
+            }
+        }
+        let b = bode_from_dir(dir, &m.metrics, group)?;
+        let out = out.map_or_else(|| dir.join("bode.svg"), Path::to_path_buf);
+        let title = title.map_or_else(|| "complex dynamic stiffness (first harmonic)".to_string(), str::to_string);
+        let svg = render_bode(&b, &title, &out.display().to_string())?;
+        write_text(&out, &svg)?;
+        println!("wrote {} ({} curves)", out.display(), b.magnitude.len());
+    }
     Ok(0)
 }

@@ -1,6 +1,8 @@
 //! `prsm stats`: prints the statistics of a run directory again and writes them as CSV.
 
-use prsm::format::{axis_label, display_unit, number, DisplayUnit};
+use super::UsageError;
+use prsm::analysis::{self, tolerance, yield_table, Allowance, Requirement, ToleranceRow, YieldRow};
+use prsm::format::{axis_label, display_unit, number, percent, quantity, DisplayUnit};
 use prsm::output::{tables, Manifest};
 use prsm::suggest::unknown_name;
 use std::path::PathBuf;
@@ -21,6 +23,16 @@ pub struct Args {
     /// CSV to write [default: DIR/summary.csv, or DIR/summary_by_<axes>.csv with --by or --metric].
     #[arg(long)]
     out: Option<PathBuf>,
+    /// A requirement on a metric, e.g. `dyn_stiffness>=1.2e8` (also >, <=, <; repeatable;
+    /// replaces the spec's [requirements]): writes DIR/yield.csv.
+    #[arg(long, value_name = "METRIC OP VALUE")]
+    require: Vec<String>,
+    /// Yield target of the tolerance allocation, e.g. 0.95: writes DIR/tolerance.csv.
+    #[arg(long)]
+    target: Option<f64>,
+    /// Axis the tolerance is allocated on [default: error_sd, else clearance].
+    #[arg(long, value_name = "NAME")]
+    tolerance_axis: Option<String>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
@@ -47,6 +59,27 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             return Err(unknown_name("--by", "axis", b, axes.iter().map(String::as_str)).into());
         }
     }
+    let given = a
+        .require
+        .iter()
+        .map(|r| Requirement::parse_expr(r))
+        .collect::<prsm::Result<Vec<_>>>()?;
+    let reqs = analysis::requirements_of(&m, &given)?;
+    if let Some(t) = a.target {
+        analysis::check_target(t)?;
+        if reqs.is_empty() {
+            return Err(UsageError(
+                "--target needs requirements: --require METRIC>=VALUE or a [requirements] table in the spec".into(),
+            )
+            .into());
+        }
+    } else if a.tolerance_axis.is_some() {
+        return Err(UsageError("--tolerance-axis applies with --target".into()).into());
+    }
+    let tol_axis = match a.target {
+        Some(_) => Some(analysis::tolerance_axis(&m, &by, a.tolerance_axis.as_deref())?),
+        None => None,
+    };
     let metrics = if a.metric.is_empty() {
         m.metrics.clone()
     } else {
@@ -165,6 +198,22 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             .map(|f| a.dir.join(f).display().to_string())
             .collect()
     };
+    let mut written = written;
+    if !reqs.is_empty() {
+        let rows = yield_table::compute(&a.dir.join("instances.csv"), &by, &reqs)?;
+        print_yield(&mut o, &by, &rows);
+        let path = a.dir.join(analysis::YIELD_FILE);
+        yield_table::write(&path, &by, &rows)?;
+        written.push(path.display().to_string());
+        if let (Some(target), Some(axis)) = (a.target, &tol_axis) {
+            let answers = tolerance::allocate(&by, &yield_table::combined(&rows), axis, target);
+            let others: Vec<String> = by.iter().filter(|b| *b != axis).cloned().collect();
+            print_tolerance(&mut o, &others, axis, target, &answers);
+            let path = a.dir.join(analysis::TOLERANCE_FILE);
+            tolerance::write(&path, &others, axis, target, &answers)?;
+            written.push(path.display().to_string());
+        }
+    }
     o += &format!("\nwrote {}\n", written.join(", "));
     print_out(&o);
     Ok(0)
@@ -180,6 +229,66 @@ fn key_cells(axes: &[String], key: &[String]) -> Vec<String> {
             Err(_) => k.clone(),
         })
         .collect()
+}
+
+/// The yield table for the eye: one row per cell and requirement.
+fn print_yield(o: &mut String, by: &[String], rows: &[YieldRow]) {
+    *o += "\nyield (pass = status ok or step_limited and the value meets the requirement; not ok counts as a failure):\n";
+    let mut h: Vec<String> = by.iter().map(|b| axis_label(b)).collect();
+    h.extend(
+        ["requirement", "n", "pass", "not ok", "yield", "95 % interval", "worst instance"].map(String::from),
+    );
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let mut f = key_cells(by, &r.key);
+            f.extend([
+                r.requirement.clone(),
+                r.n.to_string(),
+                r.n_pass.to_string(),
+                r.n_not_ok.to_string(),
+                percent(r.yield_),
+                format!("{} – {}", percent(r.interval.lo), percent(r.interval.hi)),
+                r.worst.as_ref().map_or("-".into(), |w| w.instance.clone()),
+            ]);
+            f
+        })
+        .collect();
+    print_table(o, &h, &body);
+}
+
+/// The tolerance answers for the eye.
+fn print_tolerance(o: &mut String, others: &[String], axis: &str, target: f64, rows: &[ToleranceRow]) {
+    *o += &format!(
+        "\nlargest {axis} whose yield's 95 % lower bound meets {}:\n",
+        percent(target)
+    );
+    let mut h: Vec<String> = others.iter().map(|b| axis_label(b)).collect();
+    h.extend(["requirement".to_string(), format!("allowed {axis}")]);
+    let body: Vec<Vec<String>> = rows
+        .iter()
+        .map(|r| {
+            let mut f = key_cells(others, &r.key);
+            f.push(r.requirement.clone());
+            f.push(tolerance_text(axis, r));
+            f
+        })
+        .collect();
+    print_table(o, &h, &body);
+}
+
+/// An answer in words: `≤ 0.62 µm (IT6)`, `≥ 1.1 µm (every grid value meets)`, `none (even 0.44 µm fails)`.
+pub fn tolerance_text(axis: &str, r: &ToleranceRow) -> String {
+    let grade = r.grade.map_or(String::new(), |g| format!(" ({g})"));
+    match r.allowance {
+        Allowance::Interpolated { value, .. } => format!("≤ {}{grade}", quantity(axis, value)),
+        Allowance::AllMeet { largest } => {
+            format!("≥ {}{grade} (every grid value meets)", quantity(axis, largest))
+        }
+        Allowance::NoneMeets { smallest } => {
+            format!("none (even {} fails)", quantity(axis, smallest))
+        }
+    }
 }
 
 fn print_table(o: &mut String, header: &[String], rows: &[Vec<String>]) {
