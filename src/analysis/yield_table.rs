@@ -240,37 +240,46 @@ pub const COLUMNS: [&str; 10] = [
     "worst_margin",
 ];
 
+/// yield.csv as header and rows of text.
+pub fn to_text(by: &[String], rows: &[YieldRow]) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut header: Vec<String> = by.to_vec();
+    header.extend(COLUMNS.map(String::from));
+    let body = rows
+        .iter()
+        .map(|r| {
+            let mut f = r.key.clone();
+            f.extend([
+                r.requirement.clone(),
+                r.n.to_string(),
+                r.n_pass.to_string(),
+                r.n_not_ok.to_string(),
+                num(r.yield_),
+                num(r.interval.lo),
+                num(r.interval.hi),
+            ]);
+            match &r.worst {
+                Some(w) => f.extend([
+                    w.instance.clone(),
+                    if w.value.is_nan() {
+                        String::new()
+                    } else {
+                        num(w.value)
+                    },
+                    num(w.margin),
+                ]),
+                None => f.extend([String::new(), String::new(), String::new()]),
+            }
+            f
+        })
+        .collect();
+    (header, body)
+}
+
 /// Writes `rows` to `path` (through a temporary file in the same directory and a rename, so a
 /// reader never sees half a file).
 pub fn write(path: &Path, by: &[String], rows: &[YieldRow]) -> Result<()> {
-    let mut header: Vec<String> = by.to_vec();
-    header.extend(COLUMNS.map(String::from));
-    let body = rows.iter().map(|r| {
-        let mut f = r.key.clone();
-        f.extend([
-            r.requirement.clone(),
-            r.n.to_string(),
-            r.n_pass.to_string(),
-            r.n_not_ok.to_string(),
-            num(r.yield_),
-            num(r.interval.lo),
-            num(r.interval.hi),
-        ]);
-        match &r.worst {
-            Some(w) => f.extend([
-                w.instance.clone(),
-                if w.value.is_nan() {
-                    String::new()
-                } else {
-                    num(w.value)
-                },
-                num(w.margin),
-            ]),
-            None => f.extend([String::new(), String::new(), String::new()]),
-        }
-        f
-    });
-    super::write_csv_atomic(path, header, body)
+    let (header, body) = to_text(by, rows);
+    super::write_csv_atomic(path, header, body.into_iter())
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@ mod info;
 mod merge;
 mod plot;
 mod progress;
+mod report;
 mod reproduce;
 mod run;
 mod simulate;
@@ -48,6 +49,9 @@ enum Command {
     Bench(bench::Args),
     /// Run the seed paper's cases and compare: DIR/<case>/ (CSV + SVG) and DIR/README.md.
     Reproduce(reproduce::Args),
+    /// One self-contained HTML page of a run directory (DIR/report.html): spec, statuses,
+    /// statistics, yield, plots.
+    Report(report::Args),
     /// Print the bond graph (docs/model.md §12) as Graphviz DOT.
     Bondgraph {
         /// Spec whose model to draw (defaults when omitted).
@@ -78,6 +82,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Bench(a) => bench::run(a),
         Command::Plot(a) => plot::run(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Report(a) => report::run(a),
         Command::Bondgraph { spec } => {
             let params = match spec {
                 Some(p) => prsm::spec::Spec::from_file(&p)?.model,

@@ -72,7 +72,10 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     if a.z.is_some() {
         return Err(UsageError("--z applies with --map".into()).into());
     }
-    let (x, y) = (a.x.clone().unwrap_or_default(), a.y.clone().unwrap_or_default());
+    let (x, y) = (
+        a.x.clone().unwrap_or_default(),
+        a.y.clone().unwrap_or_default(),
+    );
     let out = match &a.out {
         Some(o) => o.clone(),
         None => {
@@ -173,7 +176,10 @@ fn run_special(
             return Err(UsageError("--map needs --x AXIS --y AXIS --z METRIC".into()).into());
         };
         if group.is_some() {
-            return Err(UsageError("--group does not apply with --map (the map's rows are --y)".into()).into());
+            return Err(UsageError(
+                "--group does not apply with --map (the map's rows are --y)".into(),
+            )
+            .into());
         }
         let data = map_from_dir(dir, &axes, &m.metrics, x, y, z)?;
         for p in pooled_axes(dir, &axes, x, z, Some(y))? {
@@ -186,7 +192,11 @@ fn run_special(
         let out = match out {
             Some(o) => o.to_path_buf(),
             None => {
-                check_plain_name("--z", z, " (it names the default file DIR/Z_map.svg; give --out to name another)")?;
+                check_plain_name(
+                    "--z",
+                    z,
+                    " (it names the default file DIR/Z_map.svg; give --out to name another)",
+                )?;
                 dir.join(format!("{z}_map.svg"))
             }
         };
@@ -205,12 +215,21 @@ fn run_special(
     } else {
         if let Some(g) = group {
             if !axes.iter().any(|a| a == g) {
-                return Err(prsm::suggest::unknown_name("--group", "axis", g, axes.iter().map(String::as_str)).into());
+                return Err(prsm::suggest::unknown_name(
+                    "--group",
+                    "axis",
+                    g,
+                    axes.iter().map(String::as_str),
+                )
+                .into());
             }
         }
         let b = bode_from_dir(dir, &m.metrics, group)?;
         let out = out.map_or_else(|| dir.join("bode.svg"), Path::to_path_buf);
-        let title = title.map_or_else(|| "complex dynamic stiffness (first harmonic)".to_string(), str::to_string);
+        let title = title.map_or_else(
+            || "complex dynamic stiffness (first harmonic)".to_string(),
+            str::to_string,
+        );
         let svg = render_bode(&b, &title, &out.display().to_string())?;
         write_text(&out, &svg)?;
         println!("wrote {} ({} curves)", out.display(), b.magnitude.len());

@@ -1,7 +1,9 @@
 //! `prsm stats`: prints the statistics of a run directory again and writes them as CSV.
 
 use super::UsageError;
-use prsm::analysis::{self, tolerance, yield_table, Allowance, Requirement, ToleranceRow, YieldRow};
+use prsm::analysis::{
+    self, tolerance, yield_table, Allowance, Requirement, ToleranceRow, YieldRow,
+};
 use prsm::format::{axis_label, display_unit, number, percent, quantity, DisplayUnit};
 use prsm::output::{tables, Manifest};
 use prsm::suggest::unknown_name;
@@ -77,7 +79,11 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         return Err(UsageError("--tolerance-axis applies with --target".into()).into());
     }
     let tol_axis = match a.target {
-        Some(_) => Some(analysis::tolerance_axis(&m, &by, a.tolerance_axis.as_deref())?),
+        Some(_) => Some(analysis::tolerance_axis(
+            &m,
+            &by,
+            a.tolerance_axis.as_deref(),
+        )?),
         None => None,
     };
     let metrics = if a.metric.is_empty() {
@@ -236,7 +242,16 @@ fn print_yield(o: &mut String, by: &[String], rows: &[YieldRow]) {
     *o += "\nyield (pass = status ok or step_limited and the value meets the requirement; not ok counts as a failure):\n";
     let mut h: Vec<String> = by.iter().map(|b| axis_label(b)).collect();
     h.extend(
-        ["requirement", "n", "pass", "not ok", "yield", "95 % interval", "worst instance"].map(String::from),
+        [
+            "requirement",
+            "n",
+            "pass",
+            "not ok",
+            "yield",
+            "95 % interval",
+            "worst instance",
+        ]
+        .map(String::from),
     );
     let body: Vec<Vec<String>> = rows
         .iter()
@@ -258,7 +273,13 @@ fn print_yield(o: &mut String, by: &[String], rows: &[YieldRow]) {
 }
 
 /// The tolerance answers for the eye.
-fn print_tolerance(o: &mut String, others: &[String], axis: &str, target: f64, rows: &[ToleranceRow]) {
+fn print_tolerance(
+    o: &mut String,
+    others: &[String],
+    axis: &str,
+    target: f64,
+    rows: &[ToleranceRow],
+) {
     *o += &format!(
         "\nlargest {axis} whose yield's 95 % lower bound meets {}:\n",
         percent(target)
@@ -283,7 +304,10 @@ pub fn tolerance_text(axis: &str, r: &ToleranceRow) -> String {
     match r.allowance {
         Allowance::Interpolated { value, .. } => format!("≤ {}{grade}", quantity(axis, value)),
         Allowance::AllMeet { largest } => {
-            format!("≥ {}{grade} (every grid value meets)", quantity(axis, largest))
+            format!(
+                "≥ {}{grade} (every grid value meets)",
+                quantity(axis, largest)
+            )
         }
         Allowance::NoneMeets { smallest } => {
             format!("none (even {} fails)", quantity(axis, smallest))

@@ -1,0 +1,15 @@
+//! `prsm report`: the run directory as one HTML page (DIR/report.html).
+
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Run directory (written by `prsm run` or `prsm merge`).
+    dir: PathBuf,
+}
+
+pub fn run(a: Args) -> anyhow::Result<i32> {
+    let path = prsm::report::write(&a.dir)?;
+    println!("wrote {}", path.display());
+    Ok(0)
+}
