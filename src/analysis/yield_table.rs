@@ -51,9 +51,19 @@ pub fn wilson(passes: u64, n: u64, z: f64) -> Interval {
     let centre = p + z2 / (2.0 * n);
     let half = z * (p * (1.0 - p) / n + z2 / (4.0 * n * n)).sqrt();
     let d = 1.0 + z2 / n;
+    // At p̂ = 0 (or 1) the lower (upper) end is 0 (1) exactly; rounding would leave 1e-18.
+    let passes_all = p == 1.0;
     Interval {
-        lo: ((centre - half) / d).clamp(0.0, 1.0),
-        hi: ((centre + half) / d).clamp(0.0, 1.0),
+        lo: if passes == 0 {
+            0.0
+        } else {
+            ((centre - half) / d).clamp(0.0, 1.0)
+        },
+        hi: if passes_all {
+            1.0
+        } else {
+            ((centre + half) / d).clamp(0.0, 1.0)
+        },
     }
 }
 

@@ -57,6 +57,9 @@ pub struct Args {
     /// Worker threads of the CPU backends [default: every core; RAYON_NUM_THREADS also works].
     #[arg(long)]
     threads: Option<usize>,
+    /// Write DIR/report.html at the end (as `prsm report DIR`).
+    #[arg(long)]
+    report: bool,
     /// Test knob: stop as if interrupted after this many batches.
     #[arg(long, hide = true)]
     max_batches: Option<u64>,
@@ -266,6 +269,18 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                 .map_or("?".to_string(), |k| format!("{:.1}", k as f64 / 1024.0))
         );
         eprintln!("wrote {}: {}", out.display(), m.outputs.join(", "));
+    }
+    // The spec's [requirements] answered, and the page, from the files just written.
+    if let Some(p) = prsm::analysis::write_yield_for_run(&out)? {
+        if !a.quiet {
+            eprintln!("wrote {}", p.display());
+        }
+    }
+    if a.report {
+        let p = prsm::report::write(&out)?;
+        if !a.quiet {
+            eprintln!("wrote {}", p.display());
+        }
     }
     if let Some(v) = &report.validation {
         super::stats::print_out(&v.table());
