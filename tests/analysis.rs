@@ -70,7 +70,10 @@ fn yield_of_a_known_sample() {
     assert_eq!(s.worst.as_ref().unwrap().instance, "1");
     assert!((s.yield_ - 0.6).abs() < 1e-15);
     let d = find("1e3", "delta_max<=2e-5");
-    assert_eq!((d.n_pass, d.worst.as_ref().unwrap().instance.as_str()), (3, "2"));
+    assert_eq!(
+        (d.n_pass, d.worst.as_ref().unwrap().instance.as_str()),
+        (3, "2")
+    );
     // All: 0 and 4 pass both; 2 fails delta_max, 1 fails stiffness.
     let all = find("1e3", "all");
     assert_eq!((all.n, all.n_pass, all.n_not_ok), (5, 2, 1));
@@ -82,14 +85,16 @@ fn yield_of_a_known_sample() {
 
 #[test]
 fn unknown_metric_is_a_user_error_naming_the_valid_ones() {
-    let (dir, spec) = setup(
-        "scenario = \"harmonic\"\n[requirements]\nstiffness = \">= 1e8\"\n",
-    );
+    let (dir, spec) = setup("scenario = \"harmonic\"\n[requirements]\nstiffness = \">= 1e8\"\n");
     let o = prsm(dir.path(), &["run", spec.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
     let e = text(&o.stderr);
-    assert!(e.contains("stiffness") && e.contains("dyn_stiffness"), "{e}");
-    let (dir, spec) = setup("scenario = \"harmonic\"\n[requirements]\ndyn_stiffness = \"about 1e8\"\n");
+    assert!(
+        e.contains("stiffness") && e.contains("dyn_stiffness"),
+        "{e}"
+    );
+    let (dir, spec) =
+        setup("scenario = \"harmonic\"\n[requirements]\ndyn_stiffness = \"about 1e8\"\n");
     let o = prsm(dir.path(), &["run", spec.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
     assert!(text(&o.stderr).contains(">="), "{}", text(&o.stderr));
@@ -113,11 +118,16 @@ fn tolerance_interpolates_a_monotone_yield_curve() {
             above,
         } => {
             assert!((value - 0.5).abs() < INTERPOLATION_TOL, "{value}");
-            assert!((below - 0.4).abs() < INTERPOLATION_TOL && (above - 0.6).abs() < INTERPOLATION_TOL);
+            assert!(
+                (below - 0.4).abs() < INTERPOLATION_TOL && (above - 0.6).abs() < INTERPOLATION_TOL
+            );
         }
         other => panic!("{other:?}"),
     }
-    assert!(matches!(allowance(&pts, 0.999), Some(Allowance::NoneMeets { .. })));
+    assert!(matches!(
+        allowance(&pts, 0.999),
+        Some(Allowance::NoneMeets { .. })
+    ));
     assert!(matches!(allowance(&pts, 0.5), Some(Allowance::AllMeet { largest }) if largest == 1.0));
     // ISO 286 as the seed uses it: the coarsest grade within the allowance.
     assert_eq!(iso286_grade(0.8e-6), Some("IT6"));
@@ -132,7 +142,9 @@ const RIDGE_TOL: f64 = 1e-9;
 #[test]
 fn map_ridge_follows_the_minimum_of_a_constructed_surface() {
     // z(f, y) = (ln f − ln f0(y))² + y with f0 = 1000 · (1 + y) Hz on a log grid 100…10000 Hz.
-    let fs: Vec<f64> = (0..25).map(|k| 100.0 * 10f64.powf(k as f64 / 12.0)).collect();
+    let fs: Vec<f64> = (0..25)
+        .map(|k| 100.0 * 10f64.powf(k as f64 / 12.0))
+        .collect();
     let mut cells = vec![];
     for y in [0.0f64, 0.5, 1.0, 2.0] {
         for f in &fs {
@@ -172,7 +184,18 @@ error_sd = { uniform = [0.0, 1.1e-6] }
     );
     let out = dir.path().join("run");
     let out_s = out.to_str().unwrap();
-    ok(&prsm(dir.path(), &["run", spec.to_str().unwrap(), "--backend", "cpu", "--out", out_s, "--quiet"]));
+    ok(&prsm(
+        dir.path(),
+        &[
+            "run",
+            spec.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out_s,
+            "--quiet",
+        ],
+    ));
     // The median of the 40 draws splits them in halves: the requirement below it fails 20.
     let t = prsm::plot::Table::read(&out.join("instances.csv")).unwrap();
     let c = t.column("delta_max").unwrap();

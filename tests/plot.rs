@@ -264,3 +264,144 @@ fn cli_plot_bad_input_exits_2() {
         );
     }
 }
+
+/// A run directory written by hand: frequency × clearance, K(f) with a dip at 1 kHz · (1 + 10⁵ b),
+/// and, with `harmonic`, the first-harmonic magnitude and phase; instance 0 diverged.
+fn synthetic_run(harmonic: bool) -> tempfile::TempDir {
+    use prsm::output::manifest::{AxisRecord, Manifest};
+    let dir = tempfile::tempdir().unwrap();
+    let fs: Vec<f64> = (0..12)
+        .map(|k| 100.0 * 10f64.powf(k as f64 / 5.5))
+        .collect();
+    let bs = [1e-5, 2e-5, 3e-5];
+    let mut metrics = vec!["dyn_stiffness".to_string()];
+    if harmonic {
+        metrics.extend(["dyn_stiffness_h1".to_string(), "phase_h1".to_string()]);
+    }
+    let m = Manifest {
+        name: "synthetic".into(),
+        axes: vec![
+            AxisRecord {
+                key: "clearance".into(),
+                section: "model".into(),
+                kind: "grid".into(),
+                values: serde_json::json!(bs),
+            },
+            AxisRecord {
+                key: "frequency".into(),
+                section: "harmonic".into(),
+                kind: "grid".into(),
+                values: serde_json::json!(fs),
+            },
+        ],
+        metrics: metrics.clone(),
+        state: "complete".into(),
+        ..Default::default()
+    };
+    m.write(dir.path()).unwrap();
+    let mut csv = format!(
+        "instance,draw,clearance,frequency,status,{}\n",
+        metrics.join(",")
+    );
+    let mut id = 0;
+    for b in bs {
+        for f in &fs {
+            let f0: f64 = 1000.0 * (1.0 + 1e5 * b);
+            let k = 1e8 * (1.0 + (f.ln() - f0.ln()).powi(2));
+            let status = if id == 0 { "diverged" } else { "ok" };
+            csv += &format!("{id},0,{b:e},{f:e},{status},{k:e}");
+            if harmonic {
+                csv += &format!(",{k:e},{:e}", -90.0 * f / (f + f0));
+            }
+            csv += "\n";
+            id += 1;
+        }
+    }
+    std::fs::write(dir.path().join("instances.csv"), csv).unwrap();
+    dir
+}
+
+#[test]
+fn map_from_the_command_line_has_a_colour_bar_a_ridge_and_hatching() {
+    let d = synthetic_run(false);
+    let dir = d.path().to_str().unwrap();
+    let o = Command::new(BIN)
+        .args([
+            "plot",
+            dir,
+            "--map",
+            "--x",
+            "frequency",
+            "--y",
+            "clearance",
+            "--z",
+            "dyn_stiffness",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let svg = valid_svg(&d.path().join("dyn_stiffness_map.svg"));
+    assert!(
+        svg.contains("dyn_stiffness (N/µm)"),
+        "colour bar in the display unit"
+    );
+    assert!(svg.contains("turning point of dyn_stiffness per row"));
+    // The diverged instance's cell is hatched: 6 white diagonals on black ones.
+    assert_eq!(
+        svg.matches("stroke=\"#FFFFFF\" stroke-width=\"1\"").count(),
+        6
+    );
+    assert!(svg.contains("hatched: sensitive, or failed instances"));
+    // An unknown metric names the valid ones (user error).
+    let o = Command::new(BIN)
+        .args([
+            "plot",
+            dir,
+            "--map",
+            "--x",
+            "frequency",
+            "--y",
+            "clearance",
+            "--z",
+            "stiffness",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("dyn_stiffness"));
+}
+
+#[test]
+fn bode_needs_phase_data_and_draws_one_curve_per_group() {
+    let d = synthetic_run(false);
+    let o = Command::new(BIN)
+        .args([
+            "plot",
+            d.path().to_str().unwrap(),
+            "--bode",
+            "--group",
+            "clearance",
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("lacks phase data"));
+    let d = synthetic_run(true);
+    let o = Command::new(BIN)
+        .args([
+            "plot",
+            d.path().to_str().unwrap(),
+            "--bode",
+            "--group",
+            "clearance",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let svg = valid_svg(&d.path().join("bode.svg"));
+    // Three clearances: three magnitude and three phase curves, three legend entries.
+    assert_eq!(curves(&svg), 6);
+    for b in ["0.01 mm", "0.02 mm", "0.03 mm"] {
+        assert!(svg.contains(&format!("clearance = {b}")), "{b}");
+    }
+}

@@ -26,7 +26,16 @@ fn report_dir() -> (tempfile::TempDir, PathBuf) {
     let out = dir.path().join("run");
     ok(&prsm(
         dir.path(),
-        &["run", path.to_str().unwrap(), "--backend", "cpu", "--out", out.to_str().unwrap(), "--quiet", "--report"],
+        &[
+            "run",
+            path.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--report",
+        ],
     ));
     (dir, out)
 }
@@ -54,7 +63,11 @@ fn balanced(html: &str) -> Vec<String> {
             continue;
         }
         if tag.starts_with('/') {
-            assert_eq!(stack.pop().as_deref(), Some(name.as_str()), "unbalanced </{name}>");
+            assert_eq!(
+                stack.pop().as_deref(),
+                Some(name.as_str()),
+                "unbalanced </{name}>"
+            );
         } else {
             seen.push(name.clone());
             stack.push(name);
@@ -74,11 +87,29 @@ fn report_is_one_self_contained_html_page() {
         assert!(tags.iter().any(|x| x == t), "no <{t}>");
     }
     // Nothing fetched: no script, no stylesheet link, no external source or URL.
-    for bad in ["<script", "<link", "src=\"http", "href=\"http", "url(", "@import"] {
+    for bad in [
+        "<script",
+        "<link",
+        "src=\"http",
+        "href=\"http",
+        "url(",
+        "@import",
+    ] {
         assert!(!html.contains(bad), "{bad}");
     }
-    for id in ["run", "status", "numerical", "yield", "statistics", "plots", "spec"] {
-        assert!(html.contains(&format!("<section id=\"{id}\">")), "section {id}");
+    for id in [
+        "run",
+        "status",
+        "numerical",
+        "yield",
+        "statistics",
+        "plots",
+        "spec",
+    ] {
+        assert!(
+            html.contains(&format!("<section id=\"{id}\">")),
+            "section {id}"
+        );
     }
     assert!(html.contains("not measured"), "numerical-error verdict");
     // Two grid axes: a map and a curve plot per metric.
@@ -153,7 +184,10 @@ fn report_renders_in_headless_chromium() {
         let required = ["PRSM_REQUIRE_BROWSER", "PRSM_REQUIRE_GPU"]
             .iter()
             .any(|v| std::env::var(v).is_ok_and(|s| s == "1"));
-        assert!(!required, "chromium is missing (apt-get install chromium) and a browser is required");
+        assert!(
+            !required,
+            "chromium is missing (apt-get install chromium) and a browser is required"
+        );
         eprintln!("skipped: no chromium (set PRSM_REQUIRE_BROWSER=1 to fail instead)");
         return;
     };
@@ -168,16 +202,31 @@ fn report_renders_in_headless_chromium() {
         .collect();
     assert!(errors.is_empty(), "console: {errors:?}");
     let html = std::fs::read_to_string(&page).unwrap();
-    assert_eq!(dom.matches("<svg").count(), html.matches("<svg").count(), "every SVG in the DOM");
+    assert_eq!(
+        dom.matches("<svg").count(),
+        html.matches("<svg").count(),
+        "every SVG in the DOM"
+    );
     // Not blank.
     let shot = d.path().join("shot.png");
-    headless(&browser, &profile, &[&format!("--screenshot={}", shot.display()), &url]);
+    headless(
+        &browser,
+        &profile,
+        &[&format!("--screenshot={}", shot.display()), &url],
+    );
     let bytes = std::fs::metadata(&shot).unwrap().len();
     assert!(bytes > MIN_SCREENSHOT_BYTES, "screenshot of {bytes} bytes");
     // Readable at a laptop's width: a copy of the page measures itself (the page has no script).
     let probe = d.path().join("probe.html");
     let measure = "<script>document.body.insertAdjacentHTML('beforeend','<p id=\"w\">'+(document.documentElement.scrollWidth<=window.innerWidth)+'</p>')</script></body>";
     std::fs::write(&probe, html.replace("</body>", measure)).unwrap();
-    let (dom, _) = headless(&browser, &profile, &["--dump-dom", &format!("file://{}", probe.display())]);
-    assert!(dom.contains("<p id=\"w\">true</p>"), "page wider than {LAPTOP_WIDTH} px");
+    let (dom, _) = headless(
+        &browser,
+        &profile,
+        &["--dump-dom", &format!("file://{}", probe.display())],
+    );
+    assert!(
+        dom.contains("<p id=\"w\">true</p>"),
+        "page wider than {LAPTOP_WIDTH} px"
+    );
 }

@@ -2,7 +2,7 @@
 //! first-harmonic stiffness `dyn_stiffness_h1` (log axis) and its phase `phase_h1` over log
 //! frequency, one curve per value of a group axis.
 
-use super::{log_ticks, plot_err, series_from_dir, tick, Series, COLORS};
+use super::{legend_entry, log_ticks, plot_err, series_from_dir, tick, Series, COLORS};
 use crate::error::{PrsmError, Result};
 use plotters::prelude::*;
 use std::path::Path;
@@ -39,9 +39,23 @@ pub fn bode_from_dir(dir: &Path, metrics: &[String], group: Option<&str>) -> Res
             dir.display(),
         ));
     }
+    // Curves from instances.csv carry the raw cell (`clearance = 1e-5`): label them as the
+    // statistics' curves are (`clearance = 0.01 mm`).
+    let relabel = |mut v: Vec<Series>| {
+        if let Some(g) = group {
+            for s in &mut v {
+                if let Some(raw) = s.label.strip_prefix(&format!("{g} = ")) {
+                    if raw.parse::<f64>().is_ok() {
+                        s.label = legend_entry(g, raw);
+                    }
+                }
+            }
+        }
+        v
+    };
     Ok(Bode {
-        magnitude: series_from_dir(dir, "frequency", MAGNITUDE, group, None)?,
-        phase: series_from_dir(dir, "frequency", PHASE, group, None)?,
+        magnitude: relabel(series_from_dir(dir, "frequency", MAGNITUDE, group, None)?),
+        phase: relabel(series_from_dir(dir, "frequency", PHASE, group, None)?),
     })
 }
 

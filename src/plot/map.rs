@@ -308,40 +308,65 @@ pub fn render_map(m: &MapData, title: &str, what: &str) -> Result<String> {
                             )))
                             .map_err(|e| err(Box::new(e)))?;
                         if m.hatched[i][j] || !v.is_finite() {
-                            let lines = (0..3).map(|k| {
-                                let t = (k as f64 + 0.5) / 3.0;
-                                PathElement::new(
-                                    vec![(lerp_x(xa, xb, t), ya), (xb, ya + (1.0 - t) * (yb - ya))],
-                                    BLACK.stroke_width(1),
-                                )
-                            });
-                            chart.draw_series(lines).map_err(|e| err(Box::new(e)))?;
-                            let lines = (0..3).map(|k| {
-                                let t = (k as f64 + 0.5) / 3.0;
-                                PathElement::new(
-                                    vec![(xa, ya + t * (yb - ya)), (lerp_x(xa, xb, 1.0 - t), yb)],
-                                    BLACK.stroke_width(1),
-                                )
-                            });
-                            chart.draw_series(lines).map_err(|e| err(Box::new(e)))?;
+                            // Diagonals in the cell; white on a black edge reads on any colour.
+                            let diagonals: Vec<Vec<(f64, f64)>> = (0..3)
+                                .flat_map(|k| {
+                                    let t = (k as f64 + 0.5) / 3.0;
+                                    [
+                                        vec![
+                                            (lerp_x(xa, xb, t), ya),
+                                            (xb, ya + (1.0 - t) * (yb - ya)),
+                                        ],
+                                        vec![
+                                            (xa, ya + t * (yb - ya)),
+                                            (lerp_x(xa, xb, 1.0 - t), yb),
+                                        ],
+                                    ]
+                                })
+                                .collect();
+                            for (colour, width) in [(BLACK, 3), (WHITE, 1)] {
+                                chart
+                                    .draw_series(diagonals.iter().map(|d| {
+                                        PathElement::new(d.clone(), colour.stroke_width(width))
+                                    }))
+                                    .map_err(|e| err(Box::new(e)))?;
+                            }
                         }
                     }
                 }
-                if !ridge.is_empty() {
-                    let pts: Vec<(f64, f64)> = ridge.iter().map(|p| (p.x, p.y)).collect();
+                let any_hatched =
+                    m.z.iter()
+                        .zip(&m.hatched)
+                        .any(|(r, h)| r.iter().zip(h).any(|(v, h)| *h || !v.is_finite()));
+                if any_hatched {
                     chart
-                        .draw_series(LineSeries::new(pts.clone(), WHITE.stroke_width(3)))
+                        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
                         .map_err(|e| err(Box::new(e)))?
-                        .label(format!("turning point of {} per row", m.z_name))
+                        .label("hatched: sensitive, or failed instances")
                         .legend(|(x, y)| {
-                            PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(3))
+                            PathElement::new(
+                                vec![(x, y + 6), (x + 20, y - 6)],
+                                BLACK.stroke_width(2),
+                            )
                         });
-                    chart
-                        .draw_series(LineSeries::new(pts.clone(), RED.stroke_width(2)))
-                        .map_err(|e| err(Box::new(e)))?;
-                    chart
-                        .draw_series(pts.iter().map(|p| Circle::new(*p, 4, RED.filled())))
-                        .map_err(|e| err(Box::new(e)))?;
+                }
+                if !ridge.is_empty() || any_hatched {
+                    let pts: Vec<(f64, f64)> = ridge.iter().map(|p| (p.x, p.y)).collect();
+                    if !pts.is_empty() {
+                        chart
+                            .draw_series(LineSeries::new(pts.clone(), WHITE.stroke_width(3)))
+                            .map_err(|e| err(Box::new(e)))?
+                            .label(format!("turning point of {} per row", m.z_name))
+                            .legend(|(x, y)| {
+                                PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(3))
+                            });
+                        chart
+                            .draw_series(LineSeries::new(pts.clone(), RED.stroke_width(2)))
+                            .map_err(|e| err(Box::new(e)))?;
+                        chart
+                            .draw_series(pts.iter().map(|p| Circle::new(*p, 4, RED.filled())))
+                            .map_err(|e| err(Box::new(e)))?;
+                    }
                     chart
                         .configure_series_labels()
                         .background_style(WHITE.mix(0.85))
