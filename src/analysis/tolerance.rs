@@ -124,36 +124,48 @@ pub fn allocate(by: &[String], rows: &[&YieldRow], axis: &str, target: f64) -> V
     let Some(ti) = by.iter().position(|b| b == axis) else {
         return vec![];
     };
-    let mut groups: Vec<(Vec<String>, String, Vec<(f64, f64)>)> = Vec::new();
+    let mut groups: Vec<Curve> = Vec::new();
     for r in rows {
         let mut key = r.key.clone();
         let t: f64 = key.remove(ti).parse().unwrap_or(f64::NAN);
         let lo = lower(&r.interval);
         match groups
             .iter_mut()
-            .find(|g| g.0 == key && g.1 == r.requirement)
+            .find(|g| g.key == key && g.requirement == r.requirement)
         {
-            Some(g) => g.2.push((t, lo)),
-            None => groups.push((key, r.requirement.clone(), vec![(t, lo)])),
+            Some(g) => g.points.push((t, lo)),
+            None => groups.push(Curve {
+                key,
+                requirement: r.requirement.clone(),
+                points: vec![(t, lo)],
+            }),
         }
     }
     groups
         .into_iter()
-        .filter_map(|(key, requirement, pts)| {
-            let allowance = allowance(&pts, target)?;
+        .filter_map(|c| {
+            let allowance = allowance(&c.points, target)?;
             let grade = if axis == "error_sd" {
                 iso286_grade(allowance.value())
             } else {
                 None
             };
             Some(ToleranceRow {
-                key,
-                requirement,
+                key: c.key,
+                requirement: c.requirement,
                 allowance,
                 grade,
             })
         })
         .collect()
+}
+
+/// The yield's lower bound along the tolerance axis at one combination of the other axes.
+struct Curve {
+    key: Vec<String>,
+    requirement: String,
+    /// (tolerance, Wilson lower bound).
+    points: Vec<(f64, f64)>,
 }
 
 fn lower(i: &Interval) -> f64 {

@@ -210,11 +210,8 @@ pub fn colour(u: f64) -> RGBColor {
 /// Cell edges around sorted centres: midpoints (geometric ones on a log axis), the ends
 /// mirrored.
 fn edges(c: &[f64], log: bool) -> Vec<f64> {
-    let (f, g): (fn(f64) -> f64, fn(f64) -> f64) = if log {
-        (f64::ln, f64::exp)
-    } else {
-        (|v| v, |v| v)
-    };
+    let f = |v: f64| if log { v.ln() } else { v };
+    let g = |v: f64| if log { v.exp() } else { v };
     let t: Vec<f64> = c.iter().map(|v| f(*v)).collect();
     if t.len() == 1 {
         let h = if log {

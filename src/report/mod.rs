@@ -128,7 +128,7 @@ fn numerical_section(dir: &Path) -> Result<String> {
                 let v: f64 = r[c].parse().unwrap_or(f64::NAN);
                 match worst.iter_mut().find(|w| w.0 == name) {
                     Some(w) => {
-                        if v.is_finite() && !(w.1 >= v) {
+                        if v.is_finite() && (w.1.is_nan() || v > w.1) {
                             w.1 = v;
                         }
                     }
@@ -250,7 +250,7 @@ fn statistics_section(dir: &Path, m: &Manifest) -> Result<String> {
         .filter_map(|a| t.column(&a).map(|i| (i, a)))
         .collect();
     let mut metrics: Vec<String> = vec![];
-    let mut cells: Vec<(Vec<String>, Vec<(String, String)>)> = vec![];
+    let mut cells: Vec<CellText> = vec![];
     for r in &t.rows {
         let key: Vec<String> = axes.iter().map(|(i, _)| r[*i].clone()).collect();
         let name = r[mi].clone();
@@ -267,9 +267,12 @@ fn statistics_section(dir: &Path, m: &Manifest) -> Result<String> {
         } else {
             format!("{} (n {})", number(mv * f), r[n])
         };
-        match cells.iter_mut().find(|c| c.0 == key) {
-            Some(c) => c.1.push((name, text)),
-            None => cells.push((key, vec![(name, text)])),
+        match cells.iter_mut().find(|c| c.key == key) {
+            Some(c) => c.values.push((name, text)),
+            None => cells.push(CellText {
+                key,
+                values: vec![(name, text)],
+            }),
         }
     }
     let mut header: Vec<String> = axes.iter().map(|(_, a)| axis_label(a)).collect();
@@ -277,7 +280,8 @@ fn statistics_section(dir: &Path, m: &Manifest) -> Result<String> {
     let rows: Vec<Vec<String>> = cells
         .iter()
         .take(MAX_CELL_ROWS)
-        .map(|(key, vals)| {
+        .map(|c| {
+            let (key, vals) = (&c.key, &c.values);
             let mut f: Vec<String> = key
                 .iter()
                 .zip(&axes)
@@ -307,6 +311,12 @@ fn statistics_section(dir: &Path, m: &Manifest) -> Result<String> {
     }
     o += "</section>\n";
     Ok(o)
+}
+
+/// A cell's statistics as text: its axis values and (metric, "mean ± std (n)") pairs.
+struct CellText {
+    key: Vec<String>,
+    values: Vec<(String, String)>,
 }
 
 fn spec_section(dir: &Path, m: &Manifest) -> String {
