@@ -18,11 +18,16 @@ pub fn escape(s: &str) -> String {
 
 /// A table inside a scrolling box (wide tables scroll instead of widening the page).
 pub fn table_html(header: &[&str], rows: &[Vec<String>]) -> String {
-    let mut o = String::from("<div class=\"scroll\"><table>\n<thead><tr>");
-    for h in header {
-        o += &format!("<th>{}</th>", escape(h));
+    let mut o = String::from("<div class=\"scroll\"><table>\n");
+    // A table of name–value pairs has no header row.
+    if header.iter().any(|h| !h.is_empty()) {
+        o += "<thead><tr>";
+        for h in header {
+            o += &format!("<th>{}</th>", escape(h));
+        }
+        o += "</tr></thead>\n";
     }
-    o += "</tr></thead>\n<tbody>\n";
+    o += "<tbody>\n";
     for r in rows {
         o += "<tr>";
         for f in r {
