@@ -5,6 +5,7 @@
 //! adaptive f64 RKF45 reference that validates both.
 
 pub mod accuracy;
+pub mod analysis;
 pub mod backend;
 pub mod batch;
 pub mod error;
@@ -16,6 +17,7 @@ pub mod observe;
 pub mod output;
 pub mod plot;
 pub mod progress;
+pub mod report;
 pub mod reproduce;
 pub mod scenario;
 pub mod sensitivity;

@@ -7,6 +7,7 @@ mod info;
 mod merge;
 mod plot;
 mod progress;
+mod report;
 mod reproduce;
 mod run;
 mod sensitivity;
@@ -54,6 +55,9 @@ enum Command {
     Reproduce(reproduce::Args),
     /// The convergence study behind the default step factor (docs/accuracy.md).
     Accuracy(accuracy::Args),
+    /// One self-contained HTML page of a run directory (DIR/report.html): spec, statuses,
+    /// statistics, yield, plots.
+    Report(report::Args),
     /// Print the bond graph (docs/model.md §12) as Graphviz DOT.
     Bondgraph {
         /// Spec whose model to draw (defaults when omitted).
@@ -86,6 +90,7 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
         Command::Plot(a) => plot::run(a),
         Command::Reproduce(a) => reproduce::run(a),
         Command::Accuracy(a) => accuracy::run(a),
+        Command::Report(a) => report::run(a),
         Command::Bondgraph { spec } => {
             let params = match spec {
                 Some(p) => prsm::spec::Spec::from_file(&p)?.model,
