@@ -5,8 +5,9 @@
 //! Per metric, the run at step s has converged when it agrees with the run at s/2. The reported
 //! step is the coarsest at which every metric that converges at all has converged; its error
 //! estimate per metric is the difference to the run at half that step. A metric that never
-//! agrees between successive steps up to dt/2^MAX_HALVINGS is `sensitive`: it is reported at
-//! the finest step tried, with the spread measured there.
+//! agrees between successive steps, up to dt/2^MAX_HALVINGS or until its difference stops
+//! shrinking ([`STALL_RATIO`]), is `sensitive`: its estimate is the spread measured at the
+//! reported step (or between the two finest runs when no metric converged).
 
 use super::compare::Difference;
 use super::{ACCURACY_TARGET, MAX_HALVINGS};
@@ -55,6 +56,12 @@ impl Refined {
 /// Builds instance `id` at a step choice (a sweep's `Plan::instance_with_step`).
 pub type Builder<'a> = &'a (dyn Fn(u64, StepChoice) -> Result<Instance> + Sync);
 
+/// A metric whose difference between successive halvings does not shrink below this fraction
+/// of the previous one is not converging (a first-order method halves it; RK4 on a smooth
+/// trajectory divides it by 16): when no unconverged metric of an instance converges, its
+/// refinement stops early, and what is left is reported sensitive.
+pub const STALL_RATIO: f64 = 0.5;
+
 /// The runs of one instance so far, coarsest first.
 struct Ladder {
     runs: Vec<Trial>,
@@ -62,6 +69,10 @@ struct Ladder {
     limit: u32,
     /// Per metric: the index of the first run that agreed with the next finer one.
     converged_at: Vec<Option<usize>>,
+    /// Per metric: the difference of the last pair of runs (NaN before the first pair).
+    last_diff: Vec<f64>,
+    /// No unconverged metric is converging: halving further would not help.
+    stalled: bool,
 }
 
 /// Refines every trial (see the module docs), each by at most its number of halvings (at most
@@ -81,6 +92,8 @@ pub fn refine(
             runs: vec![t],
             limit: limit.min(MAX_HALVINGS),
             converged_at: vec![None; n_metrics],
+            last_diff: vec![f64::NAN; n_metrics],
+            stalled: false,
         })
         .collect();
     for _ in 0..MAX_HALVINGS {
@@ -89,6 +102,7 @@ pub fn refine(
             .filter(|&i| {
                 let l = &ladders[i];
                 l.converged_at.iter().any(Option::is_none)
+                    && !l.stalled
                     && l.runs.len() <= l.limit as usize
                     && l.runs
                         .last()
@@ -117,12 +131,21 @@ pub fn refine(
             let l = &mut ladders[i];
             let k = l.runs.len() - 1;
             let d = Difference::between(scenario, &l.runs[k].outcome.metrics, &outcome.metrics);
+            let mut converging = false;
             for (m, at) in l.converged_at.iter_mut().enumerate() {
-                let agrees = d.both_valid && d.metrics[m].1 <= ACCURACY_TARGET;
-                if at.is_none() && agrees {
+                let e = if d.both_valid { d.metrics[m].1 } else { f64::NAN };
+                if at.is_none() && e <= ACCURACY_TARGET {
                     *at = Some(k);
                 }
+                // Still converging: a first pair, or a difference that at least halves (first
+                // order or better). Rounding noise (f32) and impacts do neither.
+                let prev = l.last_diff[m];
+                if at.is_none() && (prev.is_nan() || !(e > STALL_RATIO * prev)) {
+                    converging = true;
+                }
+                l.last_diff[m] = e;
             }
+            l.stalled = !converging;
             l.runs.push(Trial { id, step, outcome });
         }
     }

@@ -5,8 +5,10 @@
 //! (f64 and f32, the GPU's precision) at each factor of [`STUDY_FACTORS`]. Per instance and
 //! metric the quantity is *well-conditioned* when the three references agree within
 //! [`ACCURACY_TARGET`] (two tolerances alone can agree by chance on a trajectory that impacts
-//! make chaotic); only then is the RK4's error against the tightest reference meaningful, and
-//! only those errors enter the table. The cost is the mean number of instance-steps per simulated second.
+//! make chaotic) and the f64 RK4 at [`FINE_FACTOR`] agrees with them too (near a resonance the
+//! impacts can make the trajectory so sensitive that no practical fixed step follows the
+//! reference's, while three tight references still agree). Only then is the RK4's error at a
+//! factor meaningful, and only those errors enter the table; the others are listed. The cost is the mean number of instance-steps per simulated second.
 
 use super::compare::relative_difference;
 use super::{refine, Trial, ACCURACY_TARGET};
@@ -25,6 +27,10 @@ use std::path::Path;
 
 /// Step factors c of dt = c / ω_max the study compares.
 pub const STUDY_FACTORS: [f64; 5] = [1.0, 0.7, 0.5, 0.35, 0.25];
+/// The fine fixed step that must agree with the references for an instance to count as
+/// well-conditioned: the study's finest factor halved [`super::MAX_HALVINGS`] times, the
+/// finest step the error check would reach from it.
+pub const FINE_FACTOR: f64 = 0.25 / 8.0;
 /// Instances sampled per case (spread evenly over the sweep, first and last included); Figure 11
 /// spans 100 Hz to 5 kHz and three clearances, so it gets more.
 const SAMPLE_PER_CASE: u64 = 8;
@@ -139,7 +145,7 @@ pub struct Study {
 
 /// Runs the study. `progress` counts instance runs.
 pub fn run_study(cases: &[StudyCase], progress: &dyn ProgressSink) -> Result<Study> {
-    let runs_per_instance = 3 + 2 * STUDY_FACTORS.len() as u64;
+    let runs_per_instance = 4 + 2 * STUDY_FACTORS.len() as u64;
     progress.start(
         cases.iter().map(|c| c.ids.len() as u64).sum::<u64>() * runs_per_instance,
         0,
@@ -166,11 +172,17 @@ pub fn run_study(cases: &[StudyCase], progress: &dyn ProgressSink) -> Result<Stu
         let r10 = ReferenceEngine.run_batch(&build(grid, rtol / 10.0)?, &inc)?;
         let r2 = ReferenceEngine.run_batch(&build(grid, rtol / REFERENCE_TIGHTENING)?, &inc)?;
         let names = metric_names(case.plan.base.scenario);
-        // conditioned[i][m]: the references of instance i agree on metric m.
+        let fine = CpuEngine {
+            precision: Precision::F64,
+        }
+        .run_batch(&build(StepChoice::Auto(FINE_FACTOR), rtol)?, &inc)?;
+        // conditioned[i][m]: the references and the fine RK4 of instance i agree on metric m.
         let mut conditioned = vec![vec![false; names.len()]; case.ids.len()];
         for (i, ((a, mid), b)) in r1.iter().zip(&r10).zip(&r2).enumerate() {
             for (m, name) in names.iter().enumerate() {
-                let spread = reference_spread(name, [a, mid, b]);
+                let spread = reference_spread(name, [a, mid, b]).max(metric_difference(
+                    name, &fine[i], b,
+                ));
                 if spread <= ACCURACY_TARGET {
                     conditioned[i][m] = true;
                 } else {
@@ -408,12 +420,13 @@ impl Study {
         }
         s.push_str(&format!(
             "\n**Ill-conditioned** (the references at rtol, rtol/10 and rtol/{REFERENCE_TIGHTENING} \
-             differ by more than {}): {} of the sampled (instance, metric) pairs\n\n",
+             and the f64 RK4 at c = {FINE_FACTOR} differ by more than {}): {} of the sampled \
+             (instance, metric) pairs\n\n",
             percent(ACCURACY_TARGET),
             self.ill_conditioned.len()
         ));
         if !self.ill_conditioned.is_empty() {
-            s.push_str("| case | instance | metric | reference spread |\n|---|---|---|---|\n");
+            s.push_str("| case | instance | metric | spread |\n|---|---|---|---|\n");
             for x in &self.ill_conditioned {
                 s.push_str(&format!(
                     "| {} | {} | `{}` | {} |\n",

@@ -71,12 +71,12 @@ pub fn numerical_verdict(n: &prsm::output::manifest::NumericalRecord) -> String 
     if n.error_check == "off" {
         return "numerical error: not checked (error_check = \"off\")".into();
     }
-    if n.max_error.is_nan() {
+    let Some(max) = n.max_error else {
         return "numerical error: no instance compared".into();
-    }
+    };
     let mut s = format!(
         "numerical error: largest {} per cell (target {})",
-        percent(n.max_error.min(f64::MAX)),
+        percent(max),
         percent(n.target)
     );
     if n.sensitive.is_empty() {
@@ -91,7 +91,8 @@ pub fn numerical_verdict(n: &prsm::output::manifest::NumericalRecord) -> String 
                 "\n  {} at {}: spread {}",
                 c.metric,
                 c.cell,
-                percent(c.numerical_error)
+                c.numerical_error
+                    .map_or("unbounded (a run failed)".to_string(), percent)
             ));
         }
         if n.sensitive.len() > 5 {

@@ -57,8 +57,9 @@ pub struct NumericalRecord {
     pub error_check: String,
     /// The accuracy target of the check (relative).
     pub target: f64,
-    /// Largest numerical error of any cell and metric.
-    pub max_error: f64,
+    /// Largest numerical error of any cell and metric (`None`: no instance compared; JSON has no
+    /// NaN).
+    pub max_error: Option<f64>,
     /// The (cell, metric) pairs that did not converge within the target.
     pub sensitive: Vec<SensitiveCell>,
 }
@@ -70,8 +71,8 @@ pub struct SensitiveCell {
     pub cell: String,
     /// Metric.
     pub metric: String,
-    /// Its measured spread between the two finest steps.
-    pub numerical_error: f64,
+    /// Its measured spread (`None` where the runs could not be compared, one having failed).
+    pub numerical_error: Option<f64>,
 }
 
 /// The shard a run directory holds: the instances whose id ≡ `index` (mod `count`); the

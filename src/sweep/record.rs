@@ -78,8 +78,8 @@ pub fn numerical_record(error_check: &str, tables: &Tables) -> NumericalRecord {
             .summary
             .iter()
             .map(|r| r.numerical_error)
-            .filter(|e| !e.is_nan())
-            .fold(f64::NAN, f64::max),
+            .filter(|e| e.is_finite())
+            .reduce(f64::max),
         sensitive: tables
             .sensitive()
             .map(|r| SensitiveCell {
@@ -91,7 +91,7 @@ pub fn numerical_record(error_check: &str, tables: &Tables) -> NumericalRecord {
                     .collect::<Vec<_>>()
                     .join(", "),
                 metric: r.metric.clone(),
-                numerical_error: r.numerical_error,
+                numerical_error: Some(r.numerical_error).filter(|e| e.is_finite()),
             })
             .collect(),
     }

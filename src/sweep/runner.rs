@@ -208,6 +208,12 @@ pub fn execute(
         built: VecDeque::new(),
         steps: CellSteps::new(&plan, engine),
     };
+    // The instances --validate compares, kept as they are written.
+    let sample: Vec<u64> = opts.validate.map_or(vec![], |n| {
+        super::validate::spread_ids(shard, plan.total, n)
+    });
+    let mut sampled: Vec<Finished> = Vec::new();
+    let mut sampled_s = 0.0;
     while done < n_shard {
         if stop.load(Ordering::SeqCst) || opts.max_batches.is_some_and(|m| batches >= m) {
             interrupted = true;
@@ -234,7 +240,12 @@ pub fn execute(
             }
             w.commit()?;
         }
+        let batch_s = t0.elapsed().as_secs_f64();
         for f in &fin {
+            if sample.binary_search(&f.id).is_ok() {
+                sampled.push(f.clone());
+                sampled_s += batch_s / fin.len() as f64;
+            }
             let loc = plan.locate(f.id);
             rows.row(instance_row(
                 f.id,
@@ -286,9 +297,15 @@ pub fn execute(
         ));
         drop(tables);
         manifest.timings.statistics_s = t0.elapsed().as_secs_f64();
-        if let Some(n) = opts.validate {
-            let ids = super::validate::spread_ids(shard, plan.total, n);
-            let v = super::validate::validate(&plan, engine, &ids, opts.tolerance)?;
+        if opts.validate.is_some() {
+            // A resumed run wrote some sampled rows in an earlier process: run those again.
+            let have: Vec<u64> = sampled.iter().map(|f| f.id).collect();
+            let missing: Vec<u64> = sample.iter().copied().filter(|i| !have.contains(i)).collect();
+            let t = Instant::now();
+            sampled.extend(super::batch::run_ids(&plan, engine, &missing, &|_| {})?);
+            sampled.sort_by_key(|f| f.id);
+            sampled_s += t.elapsed().as_secs_f64();
+            let v = super::validate::compare(&plan, engine, sampled, opts.tolerance, sampled_s)?;
             manifest.validation = Some(serde_json::to_value(&v).map_err(|e| PrsmError::Json {
                 path: out.join("manifest.json").display().to_string(),
                 source: e,

@@ -169,7 +169,20 @@ pub fn validate(
 ) -> Result<ValidationReport> {
     let t0 = Instant::now();
     let fin = run_ids(plan, engine, ids, &|_| {})?;
-    let mut backend_s = t0.elapsed().as_secs_f64();
+    compare(plan, engine, fin, tolerance, t0.elapsed().as_secs_f64())
+}
+
+/// [`validate`] of instances the backend has already run as the sweep runs them (a run's own
+/// sampled rows, so `--validate` does not run them twice); `backend_s` is what they cost.
+pub fn compare(
+    plan: &Plan,
+    engine: &dyn Engine,
+    fin: Vec<Finished>,
+    tolerance: f64,
+    backend_s: f64,
+) -> Result<ValidationReport> {
+    let ids: Vec<u64> = fin.iter().map(|f| f.id).collect();
+    let mut backend_s = backend_s;
     let t1 = Instant::now();
     let reference = self::reference(plan, &fin, 1.0)?;
     let mid = self::reference(plan, &fin, 10.0)?;
@@ -244,9 +257,17 @@ pub fn validate(
         let size = plan.samples * plan.draws;
         let n = size.min(STATISTICAL_SAMPLE);
         let draw_ids: Vec<u64> = (0..n).map(|j| first + j * size / n).collect();
+        // The sampled instances already run are not run again.
+        let missing: Vec<u64> = draw_ids
+            .iter()
+            .copied()
+            .filter(|id| !fin.iter().any(|f| f.id == *id))
+            .collect();
         let t = Instant::now();
-        let fa = run_ids(plan, engine, &draw_ids, &|_| {})?;
+        let mut fa = run_ids(plan, engine, &missing, &|_| {})?;
         backend_s += t.elapsed().as_secs_f64();
+        fa.extend(fin.iter().filter(|f| draw_ids.contains(&f.id)).cloned());
+        fa.sort_by_key(|f| f.id);
         let t = Instant::now();
         let fr = self::reference(plan, &fa, 1.0)?;
         reference_s += t.elapsed().as_secs_f64();
@@ -303,7 +324,7 @@ pub fn validate(
         mismatches.is_empty() && metrics.iter().all(|m| m.pass) && cells.iter().all(|c| c.pass);
     Ok(ValidationReport {
         backend: engine.name().to_string(),
-        instances: ids.to_vec(),
+        instances: ids,
         tolerance,
         metrics,
         cells,
