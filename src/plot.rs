@@ -25,6 +25,9 @@ pub enum Style {
     Dashed,
     /// Markers only (e.g. turning points).
     Markers,
+    /// Only the band, filled grey, no line: a region of the x axis (e.g. where the error check
+    /// found a cell sensitive).
+    Shade,
 }
 
 /// One curve.
@@ -266,6 +269,26 @@ pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
                     .map_err(|e| err(Box::new(e)))?;
                 for (i, s) in series.iter().enumerate() {
                     let color = COLORS[i % COLORS.len()];
+                    if s.style == Style::Shade {
+                        let poly: Vec<(f64, f64)> = s
+                            .band
+                            .iter()
+                            .map(|b| (b.0, b.2))
+                            .chain(s.band.iter().rev().map(|b| (b.0, b.1)))
+                            .collect();
+                        let shade = chart
+                            .draw_series(std::iter::once(Polygon::new(
+                                poly,
+                                BLACK.mix(0.10).filled(),
+                            )))
+                            .map_err(|e| err(Box::new(e)))?;
+                        if !s.label.is_empty() {
+                            shade.label(s.label.clone()).legend(|(x, y)| {
+                                Rectangle::new([(x, y - 5), (x + 20, y + 5)], BLACK.mix(0.10).filled())
+                            });
+                        }
+                        continue;
+                    }
                     if !s.band.is_empty() {
                         let poly: Vec<(f64, f64)> = s
                             .band
@@ -298,7 +321,7 @@ pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
                     }
                     let pts = s.points.iter().copied();
                     let anno = match s.style {
-                        Style::Line => chart
+                        Style::Line | Style::Shade => chart
                             .draw_series(LineSeries::new(pts, color.stroke_width(2)))
                             .map_err(|e| err(Box::new(e)))?,
                         Style::Dashed => chart
@@ -312,7 +335,7 @@ pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
                     anno.label(s.label.clone()).legend(
                         move |(x, y)| -> DynElement<'static, SVGBackend, (i32, i32)> {
                             match style {
-                                Style::Line => PathElement::new(
+                                Style::Line | Style::Shade => PathElement::new(
                                     vec![(x, y), (x + 20, y)],
                                     color.stroke_width(2),
                                 )

@@ -19,7 +19,8 @@ pub struct Args {
     /// Backends to measure, in order (repeatable). Default: gpu (when an adapter exists) and cpu.
     #[arg(long = "backend", value_enum)]
     backends: Vec<BackendArg>,
-    /// GPU adapter name (case-insensitive substring; default `WGPU_ADAPTER_NAME`, else wgpu's choice).
+    /// GPU adapter: its number in `prsm info --adapters` or part of its name (default
+    /// `WGPU_ADAPTER_NAME`, else wgpu's choice).
     #[arg(long)]
     adapter: Option<String>,
     /// Most instances the (slow) reference backend runs.

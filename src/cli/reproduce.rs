@@ -37,7 +37,8 @@ pub struct Args {
     /// Backend (auto: the GPU when an adapter exists, else the CPU RK4).
     #[arg(long, value_enum, default_value = "auto")]
     backend: BackendArg,
-    /// GPU adapter to use (part of its name).
+    /// GPU adapter: its number in `prsm info --adapters`, part of its name, or `all` (spread the
+    /// run over every adapter).
     #[arg(long)]
     adapter: Option<String>,
     /// Instances per case compared against the RKF45 reference [default: per case; 0: none].

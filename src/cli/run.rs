@@ -21,7 +21,8 @@ pub struct Args {
     /// Backend: gpu when an adapter exists (auto), the CPU RK4, or the RKF45 reference.
     #[arg(long, value_enum, default_value = "auto")]
     backend: BackendArg,
-    /// GPU adapter to use (part of its name).
+    /// GPU adapter: its number in `prsm info --adapters`, part of its name, or `all` (spread the
+    /// run over every adapter).
     #[arg(long)]
     adapter: Option<String>,
     /// Output directory [default: runs/<name>, or runs/<name>-shard-K-of-N for a shard].

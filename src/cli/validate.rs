@@ -20,7 +20,8 @@ pub struct Args {
     /// Backend to validate.
     #[arg(long, value_enum, default_value = "auto")]
     backend: BackendArg,
-    /// GPU adapter to use (part of its name).
+    /// GPU adapter: its number in `prsm info --adapters`, part of its name, or `all` (spread the
+    /// run over every adapter).
     #[arg(long)]
     adapter: Option<String>,
     /// Worker threads [default: every core].

@@ -103,6 +103,11 @@ pub fn run_case(
             .map(|d| (d.metric.clone(), d.compared, d.max_rel_diff, d.pass))
             .collect(),
         worst_instances: v.metrics.iter().map(|d| d.worst_instance).collect(),
+        cells: v
+            .cells
+            .iter()
+            .map(|c| (c.metric.clone(), c.cell_instance, c.rel_diff, c.allowed, c.pass))
+            .collect(),
         status_mismatches: v.status_mismatches.len(),
         pass: v.pass,
         backend_s: v.backend_s,
@@ -122,6 +127,7 @@ pub fn run_case(
         simulate_s: m.timings.simulate_s,
         wall_s: t0.elapsed().as_secs_f64(),
         validation,
+        numerical_errors: numerical_errors(&dir)?,
         findings: analysis.findings,
         numbers: analysis.numbers,
         plots: analysis.plots,
@@ -129,6 +135,37 @@ pub fn run_case(
     };
     report.write(&dir)?;
     Ok(report)
+}
+
+/// The error check's bars of a run directory, per metric, from its summary.csv: the largest
+/// numerical error of any cell, and how many of the cells are sensitive.
+fn numerical_errors(dir: &Path) -> Result<Vec<(String, f64, u64, u64)>> {
+    let t = crate::plot::Table::read(&dir.join("summary.csv"))?;
+    let (Some(mc), Some(ec), Some(sc)) = (
+        t.column("metric"),
+        t.column("numerical_error"),
+        t.column("sensitive"),
+    ) else {
+        return Ok(vec![]);
+    };
+    let mut out: Vec<(String, f64, u64, u64)> = Vec::new();
+    for r in &t.rows {
+        let i = match out.iter().position(|o| o.0 == r[mc]) {
+            Some(i) => i,
+            None => {
+                out.push((r[mc].clone(), f64::NAN, 0, 0));
+                out.len() - 1
+            }
+        };
+        let e: f64 = r[ec].parse().unwrap_or(f64::NAN);
+        let o = &mut out[i];
+        if e.is_finite() {
+            o.1 = if o.1.is_nan() { e } else { o.1.max(e) };
+        }
+        o.2 += u64::from(r[sc].trim() == "true");
+        o.3 += 1;
+    }
+    Ok(out)
 }
 
 /// Analyses the run directory `dir` of `case` (run from `spec`) and writes its plots there.

@@ -96,7 +96,7 @@ fn run_times(s: &mut String, reports: &[CaseReport]) {
     let _ = writeln!(s, "\n## Run times\n");
     let _ = writeln!(
         s,
-        "| case | instances | backend | wall time | simulation | instance-steps/s | re-run at dt/2 | statuses | validation |"
+        "| case | instances | backend | wall time | simulation | instance-steps/s | compared at half the step | statuses | validation |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for r in reports {
@@ -195,6 +195,26 @@ fn case_section(s: &mut String, r: &CaseReport) {
     for n in &r.notes {
         let _ = writeln!(s, "\n{n}");
     }
+    if !r.numerical_errors.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nNumerical error bars (the error check, docs/accuracy.md: each cell's first \
+             instance against half its step, refined until they agree within 0.5 %):\n"
+        );
+        let _ = writeln!(s, "| metric | largest numerical error of a cell | sensitive cells |");
+        let _ = writeln!(s, "|---|---|---|");
+        for (m, e, sens, n) in &r.numerical_errors {
+            let _ = writeln!(
+                s,
+                "| {m} | {} | {sens} of {n} |",
+                if e.is_nan() {
+                    "—".to_string()
+                } else {
+                    crate::format::percent(*e)
+                }
+            );
+        }
+    }
     if let Some(v) = &r.validation {
         let _ = writeln!(
             s,
@@ -228,6 +248,29 @@ fn case_section(s: &mut String, r: &CaseReport) {
                 crate::format::percent(*d),
                 if *ok { "yes" } else { "no" }
             );
+        }
+        if !v.cells.is_empty() {
+            let _ = writeln!(
+                s,
+                "\nIll-conditioned per instance (the references at rtol, rtol/10 and rtol/100 \
+                 disagree, or the error check marked the cell sensitive), so compared per cell \
+                 over its draws: the means must agree within the tolerance or their combined \
+                 95 % interval.\n"
+            );
+            let _ = writeln!(
+                s,
+                "| metric | cell of instance | means differ by | allowed | within |"
+            );
+            let _ = writeln!(s, "|---|---|---|---|---|");
+            for (m, c, d, a, ok) in &v.cells {
+                let _ = writeln!(
+                    s,
+                    "| {m} | {c} | {} | {} | {} |",
+                    crate::format::percent(*d),
+                    crate::format::percent(*a),
+                    if *ok { "yes" } else { "no" }
+                );
+            }
         }
         if !v.pass {
             let _ = writeln!(

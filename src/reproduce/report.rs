@@ -72,6 +72,11 @@ pub struct ValidationBrief {
     /// Instance of the largest difference, per metric (in `metrics` order).
     #[serde(default)]
     pub worst_instances: Vec<Option<u64>>,
+    /// The cells compared through their means over draws, where a metric is ill-conditioned
+    /// per instance: (metric, the cell's first instance, relative difference of the means,
+    /// what it may be, within).
+    #[serde(default, deserialize_with = "nan::cells")]
+    pub cells: Vec<(String, u64, f64, f64, bool)>,
     /// Instances whose status failed on one path only.
     pub status_mismatches: usize,
     /// Everything within tolerance.
@@ -106,6 +111,16 @@ impl ValidationBrief {
                 )
             })
             .collect();
+        for (metric, cell, d, allowed, ok) in &self.cells {
+            if !ok {
+                out.push(format!(
+                    "{metric} (cell of instance {cell}): cell means differ by {} > the tolerance {} and the 95 % interval {}",
+                    crate::format::percent(*d),
+                    crate::format::percent(self.tolerance),
+                    crate::format::percent(*allowed)
+                ));
+            }
+        }
         if self.status_mismatches > 0 {
             out.push(format!(
                 "{} instance(s) failed on one path only (status mismatch)",
@@ -145,6 +160,10 @@ pub struct CaseReport {
     pub wall_s: f64,
     /// Validation against the reference.
     pub validation: Option<ValidationBrief>,
+    /// The error check's bars per metric: (metric, largest numerical error of any cell, cells
+    /// marked sensitive, cells).
+    #[serde(default, deserialize_with = "nan::errors")]
+    pub numerical_errors: Vec<(String, f64, u64, u64)>,
     /// The seed's statements against ours.
     pub findings: Vec<Finding>,
     /// Our key numbers by name (for tests and scripts).
@@ -196,6 +215,24 @@ mod nan {
         let v = Vec::<(String, u64, Option<f64>, bool)>::deserialize(d)?;
         Ok(v.into_iter()
             .map(|(m, n, x, ok)| (m, n, x.unwrap_or(f64::NAN), ok))
+            .collect())
+    }
+
+    pub type Cell = (String, u64, f64, f64, bool);
+
+    pub fn cells<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Cell>, D::Error> {
+        let v = Vec::<(String, u64, Option<f64>, Option<f64>, bool)>::deserialize(d)?;
+        Ok(v.into_iter()
+            .map(|(m, c, x, a, ok)| (m, c, x.unwrap_or(f64::NAN), a.unwrap_or(f64::NAN), ok))
+            .collect())
+    }
+
+    pub type Errors = (String, f64, u64, u64);
+
+    pub fn errors<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<Errors>, D::Error> {
+        let v = Vec::<(String, Option<f64>, u64, u64)>::deserialize(d)?;
+        Ok(v.into_iter()
+            .map(|(m, x, s, n)| (m, x.unwrap_or(f64::NAN), s, n))
             .collect())
     }
 }

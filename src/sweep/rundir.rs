@@ -4,9 +4,10 @@
 //! would be read as the new run's), and must not touch a file of the user's. So it removes the
 //! files `prsm run` and `prsm merge` write ([`OUTPUT_FILES`]) and those `prsm stats` and
 //! `prsm plot` write there under their default names, recognised by their whole name:
-//! `summary_by_<axes>.csv` (axes joined by `+`, or `all`) and `<y>_vs_<x>.svg`, where every
-//! part is a column name prsm writes (an axis key, a metric, a probe channel, `t`, …). Any
-//! other file stays.
+//! `summary_by_<axes>.csv` (axes joined by `+`, or `all`), `<y>_vs_<x>.svg`, `<metric>_map.svg`
+//! and `sensitivity_<metric>[_cell<N>].svg`, where every part is a column name prsm writes (an
+//! axis key, a metric, a probe channel, `t`, …); and the fixed names `prsm stats`, `report` and
+//! `sensitivity` write ([`OUTPUT_FILES`]). Any other file stays.
 
 use super::axes::sweepable_keys;
 use crate::error::{PrsmError, Result};
@@ -23,6 +24,12 @@ pub const OUTPUT_FILES: &[&str] = &[
     "error_ratio.csv",
     "probes.csv",
     "manifest.json",
+    "yield.csv",
+    "tolerance.csv",
+    "report.html",
+    "bode.svg",
+    "sensitivity.csv",
+    "sensitivity_s2.csv",
 ];
 
 /// Temporary files and directories prsm leaves only when it is killed: the manifest's
@@ -62,6 +69,21 @@ pub fn is_run_file(name: &str) -> bool {
         return by == "all" || by.split('+').all(is_column);
     }
     if let Some(stem) = name.strip_suffix(".svg") {
+        // `prsm plot --map` writes `<metric>_map.svg`, `prsm sensitivity` writes
+        // `sensitivity_<metric>.svg` (or `…_cell<N>.svg`).
+        if stem.strip_suffix("_map").is_some_and(is_column) {
+            return true;
+        }
+        if let Some(rest) = stem.strip_prefix("sensitivity_") {
+            let metric = rest.rsplit_once("_cell").map_or(rest, |(m, n)| {
+                if n.chars().all(|c| c.is_ascii_digit()) && !n.is_empty() {
+                    m
+                } else {
+                    rest
+                }
+            });
+            return is_column(metric);
+        }
         // Column names hold `_`, so try every `_vs_` as the separator.
         return stem
             .match_indices("_vs_")
