@@ -284,7 +284,10 @@ pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
                             .map_err(|e| err(Box::new(e)))?;
                         if !s.label.is_empty() {
                             shade.label(s.label.clone()).legend(|(x, y)| {
-                                Rectangle::new([(x, y - 5), (x + 20, y + 5)], BLACK.mix(0.10).filled())
+                                Rectangle::new(
+                                    [(x, y - 5), (x + 20, y + 5)],
+                                    BLACK.mix(0.10).filled(),
+                                )
                             });
                         }
                         continue;

@@ -51,7 +51,7 @@ fn batch(n: u64) -> Vec<Instance> {
                 params.clone(),
                 c,
                 Scenario::Harmonic(h),
-                StepChoice::Auto,
+                StepChoice::AUTO,
                 1e-8,
             )
             .expect("valid instance")

@@ -269,7 +269,7 @@ fn harmonic_instance(frequency: f64) -> Instance {
         measure_cycles: 2,
         ..Default::default()
     };
-    Instance::new(params, c, Scenario::Harmonic(h), StepChoice::Auto, 1e-8).expect("valid")
+    Instance::new(params, c, Scenario::Harmonic(h), StepChoice::AUTO, 1e-8).expect("valid")
 }
 
 fn h1(o: &Outcome) -> HarmonicMetrics {

@@ -133,14 +133,19 @@ pub fn refine(
             let d = Difference::between(scenario, &l.runs[k].outcome.metrics, &outcome.metrics);
             let mut converging = false;
             for (m, at) in l.converged_at.iter_mut().enumerate() {
-                let e = if d.both_valid { d.metrics[m].1 } else { f64::NAN };
+                let e = if d.both_valid {
+                    d.metrics[m].1
+                } else {
+                    f64::NAN
+                };
                 if at.is_none() && e <= ACCURACY_TARGET {
                     *at = Some(k);
                 }
                 // Still converging: a first pair, or a difference that at least halves (first
                 // order or better). Rounding noise (f32) and impacts do neither.
                 let prev = l.last_diff[m];
-                if at.is_none() && (prev.is_nan() || !(e > STALL_RATIO * prev)) {
+                let shrinking = prev.is_nan() || e.is_nan() || e <= STALL_RATIO * prev;
+                if at.is_none() && shrinking {
                     converging = true;
                 }
                 l.last_diff[m] = e;

@@ -180,9 +180,8 @@ pub fn run_study(cases: &[StudyCase], progress: &dyn ProgressSink) -> Result<Stu
         let mut conditioned = vec![vec![false; names.len()]; case.ids.len()];
         for (i, ((a, mid), b)) in r1.iter().zip(&r10).zip(&r2).enumerate() {
             for (m, name) in names.iter().enumerate() {
-                let spread = reference_spread(name, [a, mid, b]).max(metric_difference(
-                    name, &fine[i], b,
-                ));
+                let spread =
+                    reference_spread(name, [a, mid, b]).max(metric_difference(name, &fine[i], b));
                 if spread <= ACCURACY_TARGET {
                     conditioned[i][m] = true;
                 } else {

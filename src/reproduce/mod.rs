@@ -106,7 +106,15 @@ pub fn run_case(
         cells: v
             .cells
             .iter()
-            .map(|c| (c.metric.clone(), c.cell_instance, c.rel_diff, c.allowed, c.pass))
+            .map(|c| {
+                (
+                    c.metric.clone(),
+                    c.cell_instance,
+                    c.rel_diff,
+                    c.allowed,
+                    c.pass,
+                )
+            })
             .collect(),
         status_mismatches: v.status_mismatches.len(),
         pass: v.pass,

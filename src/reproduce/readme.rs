@@ -201,7 +201,10 @@ fn case_section(s: &mut String, r: &CaseReport) {
             "\nNumerical error bars (the error check, docs/accuracy.md: each cell's first \
              instance against half its step, refined until they agree within 0.5 %):\n"
         );
-        let _ = writeln!(s, "| metric | largest numerical error of a cell | sensitive cells |");
+        let _ = writeln!(
+            s,
+            "| metric | largest numerical error of a cell | sensitive cells |"
+        );
         let _ = writeln!(s, "|---|---|---|");
         for (m, e, sens, n) in &r.numerical_errors {
             let _ = writeln!(

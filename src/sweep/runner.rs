@@ -300,7 +300,11 @@ pub fn execute(
         if opts.validate.is_some() {
             // A resumed run wrote some sampled rows in an earlier process: run those again.
             let have: Vec<u64> = sampled.iter().map(|f| f.id).collect();
-            let missing: Vec<u64> = sample.iter().copied().filter(|i| !have.contains(i)).collect();
+            let missing: Vec<u64> = sample
+                .iter()
+                .copied()
+                .filter(|i| !have.contains(i))
+                .collect();
             let t = Instant::now();
             sampled.extend(super::batch::run_ids(&plan, engine, &missing, &|_| {})?);
             sampled.sort_by_key(|f| f.id);

@@ -214,7 +214,8 @@ pub fn compare(
                 .as_ref()
                 .and_then(|e| e.metrics.get(k))
                 .map_or(0.0, |m| if m.1.is_nan() { f64::INFINITY } else { m.1 });
-            if !(spread <= ACCURACY_TARGET) || own > ACCURACY_TARGET {
+            let settled = spread.is_finite() && spread <= ACCURACY_TARGET;
+            if !settled || own > ACCURACY_TARGET {
                 let u = if spread.is_nan() {
                     f64::INFINITY
                 } else {

@@ -135,15 +135,12 @@ impl PaperCase for Fig11 {
             let nf = c1.first().map_or(0, |c| c.points.len());
             let (lo, hi) = (at(&c1, 0), at(&c1, nf.saturating_sub(1)));
             for (c, k) in c1.iter().zip(&lo) {
-                a.numbers
-                    .insert(format!("dyn_stiffness_h1_lowest_f@clearance={}", c.group), *k);
+                a.numbers.insert(
+                    format!("dyn_stiffness_h1_lowest_f@clearance={}", c.group),
+                    *k,
+                );
             }
-            let list = |v: &[f64]| {
-                v.iter()
-                    .map(|&k| number(k))
-                    .collect::<Vec<_>>()
-                    .join(" / ")
-            };
+            let list = |v: &[f64]| v.iter().map(|&k| number(k)).collect::<Vec<_>>().join(" / ");
             a.notes.push(format!(
                 "First-harmonic K_d = F₀/|X₁| (docs/model.md §9), which converges where the \
                  peak-to-peak one does not: mean {} N/m at {:.0} Hz and {} N/m at {:.0} Hz for \
@@ -152,7 +149,10 @@ impl PaperCase for Fig11 {
                 lowest_f(&c1),
                 list(&hi),
                 highest_f(&c1),
-                c1.iter().map(|c| mm(c.group)).collect::<Vec<_>>().join(" / "),
+                c1.iter()
+                    .map(|c| mm(c.group))
+                    .collect::<Vec<_>>()
+                    .join(" / "),
                 list(&at(&cs, 0)),
                 list(&at(&cs, nf.saturating_sub(1)))
             ));
@@ -400,7 +400,11 @@ fn shifts(tps: &[TurningPoint], a: &mut Analysis) {
 /// shaded.
 fn plot(dir: &Path, cs: &[Curve], tps: &[TurningPoint], a: &mut Analysis) -> Result<()> {
     for (metric, file, what) in [
-        ("dyn_stiffness", "dyn_stiffness.svg", "peak-based K_d = F₀/x_amp"),
+        (
+            "dyn_stiffness",
+            "dyn_stiffness.svg",
+            "peak-based K_d = F₀/x_amp",
+        ),
         (
             "dyn_stiffness_h1",
             "dyn_stiffness_h1.svg",
@@ -411,7 +415,7 @@ fn plot(dir: &Path, cs: &[Curve], tps: &[TurningPoint], a: &mut Analysis) -> Res
             continue;
         };
         let mut fig = Figure::new(
-            &format!("Dynamic stiffness ({what}), S_d = 0.44 µm, 16 kN (mean, band p05–p95)"),
+            format!("Dynamic stiffness ({what}), S_d = 0.44 µm, 16 kN (mean, band p05–p95)"),
             label("frequency"),
             label(metric),
         );
@@ -516,7 +520,11 @@ fn sensitive_spans(t: &Table) -> Result<Vec<(f64, f64)>> {
         })
         .collect();
     let widen = |i: usize, dir: f64| {
-        let j = if dir < 0.0 { i.checked_sub(1) } else { Some(i + 1) };
+        let j = if dir < 0.0 {
+            i.checked_sub(1)
+        } else {
+            Some(i + 1)
+        };
         match j.and_then(|j| freqs.get(j)) {
             Some(&g) => (freqs[i].ln() + 0.25 * (g.ln() - freqs[i].ln())).exp(),
             None => freqs[i],
