@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::sweep::{ok, prsm, setup, text};
+use common::sweep::{ok, prsm, run_cpu, setup, text};
 use prsm::accuracy::{refine, Trial, ACCURACY_TARGET, MAX_HALVINGS};
 use prsm::batch::{BatchRun, Engine, Progress};
 use prsm::observe::{HarmonicMetrics, Metrics, ProbeSeries, Status};
@@ -210,18 +210,7 @@ fn the_error_check_writes_its_estimate_per_instance_and_per_cell() {
     let dt = times_auto(3.0);
     let (dir, _) = setup(&with_solver(&format!("dt = {dt:e}")));
     let d = dir.path();
-    ok(&prsm(
-        d,
-        &[
-            "run",
-            "spec.toml",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            "on",
-        ],
-    ));
+    ok(&run_cpu(d, "on", &[]));
     let inst = d.join("on/instances.csv");
     let halvings: u32 = column(&inst, "halvings")[0].parse().unwrap();
     assert!(halvings >= 1, "a step 3x too coarse is refined");
@@ -245,18 +234,7 @@ fn the_error_check_writes_its_estimate_per_instance_and_per_cell() {
     // Off: nothing compared, so no estimate anywhere.
     let (dir, _) = setup(&with_solver("error_check = \"off\""));
     let d = dir.path();
-    ok(&prsm(
-        d,
-        &[
-            "run",
-            "spec.toml",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            "off",
-        ],
-    ));
+    ok(&run_cpu(d, "off", &[]));
     let inst = d.join("off/instances.csv");
     assert_eq!(column(&inst, "halvings"), ["0"]);
     assert_eq!(column(&inst, "checked"), ["0"]);
@@ -278,18 +256,7 @@ fn bad_solver_keys_name_the_value_and_the_allowed_range() {
         ("dt = 1e-6\nstep_factor = 0.5", "either a step or a factor"),
     ] {
         let (dir, _) = setup(&with_solver(lines));
-        let o = prsm(
-            dir.path(),
-            &[
-                "run",
-                "spec.toml",
-                "--backend",
-                "cpu",
-                "--quiet",
-                "--out",
-                "x",
-            ],
-        );
+        let o = run_cpu(dir.path(), "x", &[]);
         assert_eq!(o.status.code(), Some(2), "{lines}: {}", text(&o.stderr));
         assert!(
             text(&o.stderr).contains(needle),

@@ -111,7 +111,11 @@ fn report_is_one_self_contained_html_page() {
             "section {id}"
         );
     }
-    assert!(html.contains("not measured"), "numerical-error verdict");
+    // The run's error check measured every cell (docs/accuracy.md): the page gives the verdict.
+    assert!(
+        html.contains("measured: the largest numerical_error") && !html.contains("not measured"),
+        "numerical-error verdict"
+    );
     // Two grid axes: a map and a curve plot per metric.
     let svgs = html.matches("<svg").count();
     assert!(svgs >= 10, "{svgs} plots");
