@@ -269,3 +269,20 @@ fn bad_solver_keys_name_the_value_and_the_allowed_range() {
         );
     }
 }
+
+#[test]
+fn error_check_all_compares_every_instance_and_cell_only_the_first_of_each_cell() {
+    // Two draws per point with machining errors: "cell" checks one instance per cell, "all"
+    // every instance.
+    let spec = LIGHT.replace("error_sd = 0.0", "error_sd = 0.44e-6")
+        + "[sweep]\nmode = \"grid\"\ndraws = 2\n[sweep.axes]\nload_amplitude = [2000.0, 4000.0]\n";
+    for (mode, want) in [
+        ("cell", ["1", "0", "1", "0"]),
+        ("all", ["1", "1", "1", "1"]),
+    ] {
+        let (dir, _) = setup(&format!("{spec}[solver]\nerror_check = \"{mode}\"\n"));
+        ok(&run_cpu(dir.path(), "r", &[]));
+        let checked = column(&dir.path().join("r/instances.csv"), "checked");
+        assert_eq!(checked, want, "error_check = {mode}");
+    }
+}
