@@ -95,7 +95,7 @@ fn status_section(m: &Manifest) -> String {
         })
         .collect();
     format!(
-        "<section id=\"status\"><h2>Status counts</h2>\n<p>{} instances re-run at dt/2 by the step check.</p>\n{}</section>\n",
+        "<section id=\"status\"><h2>Status counts</h2>\n<p>{} instances compared with a run at half their step (the error check and the step check, docs/accuracy.md).</p>\n{}</section>\n",
         m.reruns,
         table_html(&["status", "instances", "share"], &rows)
     )
@@ -138,7 +138,14 @@ fn numerical_section(dir: &Path) -> Result<String> {
             o += "<p class=\"verdict\">measured: the largest numerical_error of any cell, per metric (summary.csv).</p>\n";
             let rows: Vec<Vec<String>> = worst
                 .iter()
-                .map(|(k, v)| vec![k.clone(), number(*v)])
+                .map(|(k, v)| {
+                    let e = if v.is_finite() {
+                        crate::format::percent(*v)
+                    } else {
+                        "–".to_string()
+                    };
+                    vec![k.clone(), e]
+                })
                 .collect();
             o += &table_html(&["metric", "largest numerical_error"], &rows);
         }

@@ -150,7 +150,7 @@ pub struct CaseReport {
     pub instances: u64,
     /// Instances per status.
     pub status_counts: BTreeMap<String, u64>,
-    /// Instances re-run at dt/2 by the step check.
+    /// Instances compared with a run at half their step (error check and step check).
     pub reruns: u64,
     /// Instance-steps integrated (re-runs included).
     pub instance_steps: u64,
