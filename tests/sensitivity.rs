@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::sweep::{ok, prsm, setup, text};
+use common::sweep::{ok, prsm, run_cpu, setup, text};
 use prsm::sensitivity::design::{self, Design, Method, DUMMY};
 use prsm::sensitivity::{analyze_outputs, FactorResult};
 use prsm::spec::Spec;
@@ -292,18 +292,7 @@ fn morris_runs_through_prsm() {
         .replace("load_amplitude = [8000.0, 16000.0]", "");
     let (dir, _) = setup(&spec);
     let d = dir.path();
-    ok(&prsm(
-        d,
-        &[
-            "run",
-            "spec.toml",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            "r",
-        ],
-    ));
+    ok(&run_cpu(d, "r", &[]));
     ok(&prsm(
         d,
         &["sensitivity", "r", "--metric", "x_amp", "--no-chart"],
@@ -357,18 +346,7 @@ rolling_sign_eps = { uniform = [0.5, 2.0] }
 fn physics_clearance_dominates_and_a_negligible_factor_is_negligible() {
     let (dir, _) = setup(PHYSICS_SPEC);
     let d = dir.path();
-    ok(&prsm(
-        d,
-        &[
-            "run",
-            "spec.toml",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            "r",
-        ],
-    ));
+    ok(&run_cpu(d, "r", &[]));
     ok(&prsm(
         d,
         &[
@@ -402,18 +380,7 @@ fn second_order_indices_through_prsm() {
         );
     let (dir, _) = setup(&spec);
     let d = dir.path();
-    ok(&prsm(
-        d,
-        &[
-            "run",
-            "spec.toml",
-            "--backend",
-            "cpu",
-            "--quiet",
-            "--out",
-            "r",
-        ],
-    ));
+    ok(&run_cpu(d, "r", &[]));
     ok(&prsm(
         d,
         &[
