@@ -262,6 +262,14 @@ pub struct Metrics {
 }
 
 impl Metrics {
+    /// The scalar metric `name` ([`Metrics::values`]), NaN when the scenario has no such one.
+    pub fn value(&self, name: &str) -> f64 {
+        self.values()
+            .into_iter()
+            .find(|(n, _)| *n == name)
+            .map_or(f64::NAN, |p| p.1)
+    }
+
     /// (name, value) of every scalar metric, with the names of the spec (for tables, CSV, JSON).
     pub fn values(&self) -> Vec<(&'static str, f64)> {
         let mut v = vec![

@@ -52,17 +52,22 @@ pub struct Difference {
 impl Difference {
     /// The differences of every metric of `scenario` between `a` and the better run `b`.
     pub fn between(scenario: ScenarioKind, a: &Metrics, b: &Metrics) -> Difference {
-        let (va, vb) = (a.values(), b.values());
-        let get = |v: &[(&str, f64)], name: &str| {
-            v.iter().find(|(n, _)| *n == name).map_or(f64::NAN, |p| p.1)
-        };
         Difference {
             metrics: metric_names(scenario)
                 .iter()
-                .map(|&n| (n, relative_difference(n, get(&va, n), get(&vb, n))))
+                .map(|&n| (n, relative_difference(n, a.value(n), b.value(n))))
                 .collect(),
             both_valid: counts_in_statistics(a.status.name())
                 && counts_in_statistics(b.status.name()),
+        }
+    }
+
+    /// The error estimate of metric `name`: its relative difference, or +inf where the two runs
+    /// could not be compared (one failed, or a value is missing): they disagree without bound.
+    pub fn estimate(&self, name: &str) -> f64 {
+        match self.metrics.iter().find(|(n, _)| *n == name) {
+            Some(&(_, v)) if self.both_valid && !v.is_nan() => v,
+            _ => f64::INFINITY,
         }
     }
 

@@ -304,14 +304,7 @@ pub fn metric_difference(name: &str, a: &Outcome, b: &Outcome) -> f64 {
     if !(valid(a) && valid(b)) {
         return f64::NAN;
     }
-    let get = |o: &Outcome| {
-        o.metrics
-            .values()
-            .into_iter()
-            .find(|(n, _)| *n == name)
-            .map_or(f64::NAN, |p| p.1)
-    };
-    relative_difference(name, get(a), get(b))
+    relative_difference(name, a.metrics.value(name), b.metrics.value(name))
 }
 
 impl Study {

@@ -151,7 +151,6 @@ pub fn instance_row(
     metrics: &[&str],
 ) -> Vec<String> {
     let m = &out.metrics;
-    let vals = m.values();
     let mut row = Vec::with_capacity(
         LEAD_COLUMNS.len() + axis_values.len() + STATUS_COLUMNS.len() + metrics.len(),
     );
@@ -165,29 +164,10 @@ pub fn instance_row(
     row.push(step.halvings.to_string());
     row.push(u8::from(step.error.is_some()).to_string());
     for name in metrics {
-        let v = vals
-            .iter()
-            .find(|(k, _)| k == name)
-            .map_or(f64::NAN, |(_, v)| *v);
-        row.push(num(v));
+        row.push(num(m.value(name)));
     }
     for name in metrics {
-        let e = match step.error {
-            None => f64::NAN,
-            Some(d) => d
-                .metrics
-                .iter()
-                .find(|(k, _)| k == name)
-                // A pair of runs that cannot be compared (one failed) disagrees without bound.
-                .map_or(f64::NAN, |&(_, v)| {
-                    if d.both_valid && !v.is_nan() {
-                        v
-                    } else {
-                        f64::INFINITY
-                    }
-                }),
-        };
-        row.push(num(e));
+        row.push(num(step.error.map_or(f64::NAN, |d| d.estimate(name))));
     }
     row
 }

@@ -140,11 +140,7 @@ pub fn spread_ids(shard: Shard, total: u64, n: u64) -> Vec<u64> {
 
 /// The metric `name` of an outcome (NaN when absent).
 fn metric(o: &Outcome, name: &str) -> f64 {
-    o.metrics
-        .values()
-        .into_iter()
-        .find(|(n, _)| *n == name)
-        .map_or(f64::NAN, |p| p.1)
+    o.metrics.value(name)
 }
 
 /// Runs `fin`'s instances on the reference at `rtol_divisor`-tightened tolerance.
@@ -209,11 +205,7 @@ pub fn compare(
                 continue;
             }
             let spread = reference_spread(name, [r, rm, rt]);
-            let own = f
-                .error
-                .as_ref()
-                .and_then(|e| e.metrics.get(k))
-                .map_or(0.0, |m| if m.1.is_nan() { f64::INFINITY } else { m.1 });
+            let own = f.error.as_ref().map_or(0.0, |e| e.estimate(name));
             let settled = spread.is_finite() && spread <= ACCURACY_TARGET;
             if !settled || own > ACCURACY_TARGET {
                 let u = if spread.is_nan() {
