@@ -87,9 +87,12 @@ pub fn instance_header(axes: &[&str], metrics: &[&str]) -> Vec<String> {
         .collect()
 }
 
-/// Appends rows to a CSV file, flushing and syncing on request.
+/// Appends rows to a CSV file. Rows are held in memory until [`Appender::commit`] writes them
+/// in one piece and syncs the file, so a row on disk always belongs to a committed batch (a
+/// process killed during the write leaves at most a torn last batch, which `--resume` drops).
 pub struct Appender {
-    w: csv::Writer<File>,
+    w: csv::Writer<Vec<u8>>,
+    file: File,
     path: std::path::PathBuf,
 }
 
@@ -97,15 +100,15 @@ impl Appender {
     /// Opens `path` for appending; writes `header` when the file is new or empty, and commits
     /// it at once, so the file on disk is never left empty by a kill before the first rows.
     pub fn open(path: &Path, header: &[String]) -> Result<Self> {
-        let f = OpenOptions::new()
+        let file = OpenOptions::new()
             .create(true)
             .append(true)
             .open(path)
             .map_err(io_err(path))?;
-        let empty = f.metadata().map_err(io_err(path))?.len() == 0;
-        let w = csv::WriterBuilder::new().has_headers(false).from_writer(f);
+        let empty = file.metadata().map_err(io_err(path))?.len() == 0;
         let mut a = Appender {
-            w,
+            w: Self::buffer(),
+            file,
             path: path.to_path_buf(),
         };
         if empty {
@@ -115,7 +118,14 @@ impl Appender {
         Ok(a)
     }
 
-    /// Writes one row.
+    /// An empty in-memory batch.
+    fn buffer() -> csv::Writer<Vec<u8>> {
+        csv::WriterBuilder::new()
+            .has_headers(false)
+            .from_writer(Vec::new())
+    }
+
+    /// Writes one row (in memory until the next commit).
     pub fn row<I, S>(&mut self, fields: I) -> Result<()>
     where
         I: IntoIterator<Item = S>,
@@ -124,10 +134,14 @@ impl Appender {
         self.w.write_record(fields).map_err(csv_err(&self.path))
     }
 
-    /// Hands every row written so far to the operating system and to the disk.
+    /// Writes every row since the last commit to the file and syncs it to the disk.
     pub fn commit(&mut self) -> Result<()> {
-        self.w.flush().map_err(io_err(&self.path))?;
-        self.w.get_ref().sync_data().map_err(io_err(&self.path))
+        use std::io::Write;
+        let batch = std::mem::replace(&mut self.w, Self::buffer())
+            .into_inner()
+            .map_err(|e| PrsmError::io(&self.path, e.into_error()))?;
+        self.file.write_all(&batch).map_err(io_err(&self.path))?;
+        self.file.sync_data().map_err(io_err(&self.path))
     }
 }
 

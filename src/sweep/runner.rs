@@ -233,7 +233,7 @@ pub fn execute(
         };
         clock.observe(predicted, t0.elapsed().as_secs_f64());
         // The batch's probes are on disk before any of its rows: a row that survives a kill
-        // (the writer may flush part of a batch early) always has all its probe rows.
+        // always has all its probe rows.
         if let Some(w) = probes.as_mut() {
             for f in &fin {
                 write_probes(w, f.id, &f.outcome.probes)?;
