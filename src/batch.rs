@@ -37,6 +37,8 @@ const DEVICE_FIRST_BATCH_STEPS: u64 = 1 << 21;
 /// Wall time one batch of a device engine aims at, s: short enough that the progress moves and
 /// Ctrl-C lands on a batch boundary within a few seconds, long enough to keep the lanes busy.
 pub const DEVICE_BATCH_SECONDS: f64 = 1.5;
+/// Fewest instances of a device batch when the device does not say: one 64-lane workgroup.
+const DEVICE_MIN_BATCH: usize = 64;
 
 /// The batch size an engine works best with, from which a sweep picks its own (within its
 /// memory budget): about `instance_steps` of work, at most `max_instances`; with `seconds`, the
@@ -50,16 +52,26 @@ pub struct BatchHint {
     pub max_instances: usize,
     /// Wall time a batch aims at, s; `None` sizes every batch by `instance_steps`.
     pub seconds: Option<f64>,
+    /// Fewest instances that keep the engine's lanes busy: a timed batch holds at least this
+    /// many (unless fewer are left), whatever its time target says. Below it the throughput
+    /// that sizes the next batch falls, and with it the next batch (a spiral to one workgroup).
+    pub min_instances: usize,
 }
 
 impl BatchHint {
     /// An engine that runs a whole batch at once on a device: large batches hide the cost of
     /// each dispatch and readback.
-    pub const DEVICE: BatchHint = BatchHint {
-        instance_steps: DEVICE_FIRST_BATCH_STEPS,
-        max_instances: DEVICE_MAX_BATCH,
-        seconds: Some(DEVICE_BATCH_SECONDS),
-    };
+    pub const DEVICE: BatchHint = BatchHint::device(DEVICE_MIN_BATCH);
+
+    /// [`BatchHint::DEVICE`] on a device that needs `min_instances` instances to fill its lanes.
+    pub const fn device(min_instances: usize) -> BatchHint {
+        BatchHint {
+            instance_steps: DEVICE_FIRST_BATCH_STEPS,
+            max_instances: DEVICE_MAX_BATCH,
+            seconds: Some(DEVICE_BATCH_SECONDS),
+            min_instances,
+        }
+    }
 
     /// An engine that shares a batch among the rayon worker threads: about a second of work per
     /// thread, so a batch (the unit of flushing and of stopping) stays short.
@@ -68,6 +80,7 @@ impl BatchHint {
             instance_steps: CPU_STEPS_PER_THREAD * rayon::current_num_threads().max(1) as u64,
             max_instances: CPU_MAX_BATCH,
             seconds: None,
+            min_instances: 1,
         }
     }
 }

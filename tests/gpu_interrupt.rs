@@ -141,7 +141,15 @@ fn progress_moves_within_one_gpu_batch() {
         advances.len() >= 3,
         "several advances within the batch: {advances:?}"
     );
-    assert_eq!(advances.iter().sum::<u64>(), n, "each instance once");
+    // The batch commits the instances that complete the prefix; its other first runs (those
+    // after an instance still being refined, or waiting on a cell's check) are reported as they
+    // finish too. So every committed instance was reported, and nothing beyond the batch.
+    let reported: u64 = advances.iter().sum();
+    assert!(
+        reported >= n,
+        "each committed instance reported: {reported} < {n}"
+    );
+    assert!(reported <= 384, "no instance beyond the run: {reported}");
     assert!(n < 384, "the batch is a part of the run, not all of it");
 }
 

@@ -140,10 +140,13 @@ fn twice_interrupted(d: &Path, out: &str, batch: &str, full: &[(String, Vec<u8>)
         .unwrap()
         .parse()
         .unwrap();
-    let batch_n: u64 = batch.parse().unwrap();
+    // A batch of `batch` runs commits the instances that complete the prefix: fewer rows than
+    // runs when some of its runs were a cell's error check or a refinement, never more than
+    // the batches run so far hold. The test waited for a row, so at least one was kept, and
+    // every kept row is on disk.
     let rows = text(&read(&csv)).lines().count() as u64 - 1;
     assert!(
-        kept >= batch_n && rows >= kept,
+        kept >= 1 && rows >= kept,
         "kept {kept}, {rows} rows on disk"
     );
     resume_equals(d, out, batch, full);

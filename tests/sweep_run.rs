@@ -65,13 +65,16 @@ fn resume_after_a_stop_equals_an_uninterrupted_run() {
     ok(&run_cpu(d, "full", &["--batch-size", "4"]));
     let o = run_cpu(d, "part", &["--batch-size", "4", "--max-batches", "2"]);
     assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+    // Two batches of 4 runs: the cells' checks and the first runs they allow; the rows kept
+    // are the instances that completed the prefix (fewer than the runs), all of them on disk.
     let err = text(&o.stderr);
+    let part = text(&read(d.join("part/instances.csv")));
+    let kept = part.lines().count() - 1;
+    assert!(kept > 0 && kept < 18, "{kept} rows kept");
     assert!(
-        err.contains("--resume") && err.contains("after 8 of 18"),
+        err.contains("--resume") && err.contains(&format!("after {kept} of 18")),
         "{err}"
     );
-    let part = text(&read(d.join("part/instances.csv")));
-    assert_eq!(part.lines().count(), 1 + 8);
     let m: serde_json::Value = serde_json::from_slice(&read(d.join("part/manifest.json"))).unwrap();
     assert_eq!(m["state"], "interrupted");
     // A row cut short by a kill mid-write is dropped and run again.

@@ -12,7 +12,7 @@ pub mod refine;
 pub mod study;
 
 pub use compare::{relative_difference, Difference};
-pub use refine::{refine, Refined, Trial};
+pub use refine::{refine, Ladder, Refined, Trial};
 
 use serde::Serialize;
 

@@ -62,8 +62,13 @@ pub type Builder<'a> = &'a (dyn Fn(u64, StepChoice) -> Result<Instance> + Sync);
 /// refinement stops early, and what is left is reported sensitive.
 pub const STALL_RATIO: f64 = 0.5;
 
-/// The runs of one instance so far, coarsest first.
-struct Ladder {
+/// The runs of one instance so far, coarsest first: the error check of one instance as a state
+/// machine. [`Ladder::next`] names the run it needs, [`Ladder::push`] adds it, and
+/// [`Ladder::finish`] reports. [`refine`] drives ladders batch by batch; the sweep scheduler
+/// (src/sweep/schedule.rs) drives them inside its stream of batches. Either way a ladder sees
+/// the same runs in the same order, so its report does not depend on who drove it.
+#[derive(Debug, Clone)]
+pub struct Ladder {
     runs: Vec<Trial>,
     /// Most halvings this instance may take.
     limit: u32,
@@ -73,6 +78,71 @@ struct Ladder {
     last_diff: Vec<f64>,
     /// No unconverged metric is converging: halving further would not help.
     stalled: bool,
+    scenario: ScenarioKind,
+}
+
+impl Ladder {
+    /// The ladder of a first run, which may be halved at most `limit` times (at most
+    /// [`MAX_HALVINGS`]).
+    pub fn new(scenario: ScenarioKind, first: Trial, limit: u32) -> Self {
+        let n_metrics = crate::output::csv::metric_names(scenario).len();
+        Ladder {
+            runs: vec![first],
+            limit: limit.min(MAX_HALVINGS),
+            converged_at: vec![None; n_metrics],
+            last_diff: vec![f64::NAN; n_metrics],
+            stalled: false,
+            scenario,
+        }
+    }
+
+    /// The run the ladder needs next, as (instance id, step), or `None` when it is done: every
+    /// metric converged, the refinement stalled, no halving is left, or the last run failed (a
+    /// run rejected before its first step is not cured by a smaller step).
+    pub fn next(&self) -> Option<(u64, StepChoice)> {
+        let last = self.runs.last().expect("a ladder has its first run");
+        let open = self.converged_at.iter().any(Option::is_none)
+            && !self.stalled
+            && self.runs.len() <= self.limit as usize
+            && last.outcome.metrics.status != Status::Failed;
+        open.then(|| (last.id, last.step.halved()))
+    }
+
+    /// Adds the run [`Ladder::next`] asked for.
+    pub fn push(&mut self, trial: Trial) {
+        let k = self.runs.len() - 1;
+        let d = Difference::between(
+            self.scenario,
+            &self.runs[k].outcome.metrics,
+            &trial.outcome.metrics,
+        );
+        let mut converging = false;
+        for (m, at) in self.converged_at.iter_mut().enumerate() {
+            let e = if d.both_valid {
+                d.metrics[m].1
+            } else {
+                f64::NAN
+            };
+            if at.is_none() && e <= ACCURACY_TARGET {
+                *at = Some(k);
+            }
+            // Still converging: a first pair, or a difference that at least halves (first
+            // order or better). Rounding noise (f32) and impacts do neither.
+            let prev = self.last_diff[m];
+            let shrinking = prev.is_nan() || e.is_nan() || e <= STALL_RATIO * prev;
+            if at.is_none() && shrinking {
+                converging = true;
+            }
+            self.last_diff[m] = e;
+        }
+        self.stalled = !converging;
+        self.runs.push(trial);
+    }
+
+    /// The reported run and its error estimate (see the module docs).
+    pub fn finish(self) -> Refined {
+        report(self.scenario, self)
+    }
 }
 
 /// Refines every trial (see the module docs), each by at most its number of halvings (at most
@@ -85,78 +155,32 @@ pub fn refine(
     start: Vec<(Trial, u32)>,
     cancel: &AtomicBool,
 ) -> Result<Option<Vec<Refined>>> {
-    let n_metrics = crate::output::csv::metric_names(scenario).len();
     let mut ladders: Vec<Ladder> = start
         .into_iter()
-        .map(|(t, limit)| Ladder {
-            runs: vec![t],
-            limit: limit.min(MAX_HALVINGS),
-            converged_at: vec![None; n_metrics],
-            last_diff: vec![f64::NAN; n_metrics],
-            stalled: false,
-        })
+        .map(|(t, limit)| Ladder::new(scenario, t, limit))
         .collect();
-    for _ in 0..MAX_HALVINGS {
-        // A failed run (rejected before its first step) is not cured by a smaller step.
-        let pending: Vec<usize> = (0..ladders.len())
-            .filter(|&i| {
-                let l = &ladders[i];
-                l.converged_at.iter().any(Option::is_none)
-                    && !l.stalled
-                    && l.runs.len() <= l.limit as usize
-                    && l.runs
-                        .last()
-                        .is_some_and(|r| r.outcome.metrics.status != Status::Failed)
-            })
+    loop {
+        let next: Vec<(usize, (u64, StepChoice))> = ladders
+            .iter()
+            .enumerate()
+            .filter_map(|(i, l)| l.next().map(|n| (i, n)))
             .collect();
-        if pending.is_empty() {
+        if next.is_empty() {
             break;
         }
-        let next: Vec<(u64, StepChoice)> = pending
-            .iter()
-            .map(|&i| {
-                let last = ladders[i].runs.last().expect("a ladder has its first run");
-                (last.id, last.step.halved())
-            })
-            .collect();
         let insts = next
             .par_iter()
-            .map(|&(id, step)| build(id, step))
+            .map(|&(_, (id, step))| build(id, step))
             .collect::<Result<Vec<_>>>()?;
         let outs = match engine.run_batch_until(&insts, &|_| {}, cancel)? {
             BatchRun::Complete(v) => v,
             BatchRun::Interrupted => return Ok(None),
         };
-        for ((&i, (id, step)), outcome) in pending.iter().zip(next).zip(outs) {
-            let l = &mut ladders[i];
-            let k = l.runs.len() - 1;
-            let d = Difference::between(scenario, &l.runs[k].outcome.metrics, &outcome.metrics);
-            let mut converging = false;
-            for (m, at) in l.converged_at.iter_mut().enumerate() {
-                let e = if d.both_valid {
-                    d.metrics[m].1
-                } else {
-                    f64::NAN
-                };
-                if at.is_none() && e <= ACCURACY_TARGET {
-                    *at = Some(k);
-                }
-                // Still converging: a first pair, or a difference that at least halves (first
-                // order or better). Rounding noise (f32) and impacts do neither.
-                let prev = l.last_diff[m];
-                let shrinking = prev.is_nan() || e.is_nan() || e <= STALL_RATIO * prev;
-                if at.is_none() && shrinking {
-                    converging = true;
-                }
-                l.last_diff[m] = e;
-            }
-            l.stalled = !converging;
-            l.runs.push(Trial { id, step, outcome });
+        for ((i, (id, step)), outcome) in next.into_iter().zip(outs) {
+            ladders[i].push(Trial { id, step, outcome });
         }
     }
-    Ok(Some(
-        ladders.into_iter().map(|l| report(scenario, l)).collect(),
-    ))
+    Ok(Some(ladders.into_iter().map(Ladder::finish).collect()))
 }
 
 /// The reported run of a ladder and its error estimate.

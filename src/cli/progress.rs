@@ -129,6 +129,16 @@ impl ProgressSink for Bar {
             p.tick();
         }
     }
+    /// A batch's runs were reported as they finished, in any order, speculative ones included:
+    /// the committed count is the floor the bar never shows less than.
+    fn committed(&self, done: u64) {
+        if self.bar.position() < done {
+            self.bar.set_position(done);
+        }
+        if let Some(p) = &self.plain {
+            p.pos.fetch_max(done, Ordering::Relaxed);
+        }
+    }
     fn message(&self, text: &str) {
         self.bar.set_message(text.to_string());
         if let Some(p) = &self.plain {

@@ -52,7 +52,8 @@ pub struct Args {
     /// No progress bar and no closing summary (errors and warnings still print).
     #[arg(long)]
     quiet: bool,
-    /// Instances per batch (the unit of flushing, resuming and stopping) [default: from the work].
+    /// Runs per batch (the unit of flushing, resuming and stopping; a batch's error-check and
+    /// refinement runs count, so it may commit fewer rows) [default: from the work].
     #[arg(long)]
     batch_size: Option<usize>,
     /// Worker threads of the CPU backends [default: every core; RAYON_NUM_THREADS also works].

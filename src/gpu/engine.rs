@@ -20,6 +20,14 @@ use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
+/// Workgroups per thread of a software rasteriser that a batch should hold at least (see
+/// [`GpuEngine::lanes_to_fill`]).
+const WORKGROUPS_PER_THREAD: usize = 4;
+/// Instances a hardware GPU batch should hold at least: about the invocations a large GPU
+/// keeps resident (132 SMs × 2048 on an H100 is 270k; a quarter of that already hides the
+/// latency of this compute-bound kernel), before the time target grows batches further.
+const HARDWARE_LANES: usize = 1 << 16;
+
 /// Tuning of the GPU engine. Every field has a working default.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GpuConfig {
@@ -106,6 +114,22 @@ impl GpuEngine {
         &self.ctx
     }
 
+    /// Fewest instances of a batch that keep the device busy to its last dispatches. A software
+    /// rasteriser (lavapipe) runs whole workgroups on each of its threads, one per core: with
+    /// fewer than [`WORKGROUPS_PER_THREAD`] per thread, a batch sorted longest first ends on a
+    /// few long workgroups while the other threads idle (measured on 2 cores: batches of 64–100
+    /// instances ran at 1.0e6 instance-steps/s, batches of 1000 at 2.2e6). A hardware GPU holds
+    /// tens of thousands of invocations in flight.
+    pub fn lanes_to_fill(&self) -> usize {
+        let wg = self.config.workgroup.max(1) as usize;
+        if self.ctx.info.device_type == wgpu::DeviceType::Cpu {
+            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+            threads * WORKGROUPS_PER_THREAD * wg
+        } else {
+            HARDWARE_LANES
+        }
+    }
+
     /// The loop-iteration budget per invocation and dispatch (see [`GpuConfig::loop_budget`]).
     pub fn loop_budget(&self) -> Option<u64> {
         self.config
@@ -125,9 +149,10 @@ impl Engine for GpuEngine {
     fn fixed_step(&self) -> bool {
         true
     }
-    /// One device runs the whole batch: large batches keep its lanes busy.
+    /// One device runs the whole batch: large batches keep its lanes busy, at least
+    /// [`GpuEngine::lanes_to_fill`] instances each.
     fn batch_hint(&self) -> BatchHint {
-        BatchHint::DEVICE
+        BatchHint::device(self.lanes_to_fill())
     }
     /// Looks at `cancel` between submissions (each kept under about a quarter of a second);
     /// reports progress as instances finish, not only per sub-batch.

@@ -90,10 +90,12 @@ impl Engine for MultiGpuEngine {
     /// One device's batch per adapter, so that each part is as large as a lone adapter's.
     fn batch_hint(&self) -> BatchHint {
         let n = self.engines.len();
+        let fill: usize = self.engines.iter().map(|e| e.lanes_to_fill()).sum();
         BatchHint {
             instance_steps: BatchHint::DEVICE.instance_steps.saturating_mul(n as u64),
             max_instances: BatchHint::DEVICE.max_instances.saturating_mul(n),
             seconds: BatchHint::DEVICE.seconds,
+            min_instances: fill,
         }
     }
     /// Interrupted when any part was; the first error (in adapter order) when any failed.

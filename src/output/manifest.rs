@@ -37,6 +37,22 @@ pub struct Timings {
     pub instance_steps_per_s: f64,
     /// Wall time of earlier invocations of a resumed run, s.
     pub earlier_wall_s: f64,
+    /// Instance-steps of every run the engine made: the reported ones, the error checks', the
+    /// refinements' and the speculative runs made again at a cell's refined step.
+    #[serde(default)]
+    pub engine_steps: u64,
+    /// engine_steps / simulate_s: the engine's throughput.
+    #[serde(default)]
+    pub engine_steps_per_s: f64,
+    /// Batches (engine calls) of this invocation.
+    #[serde(default)]
+    pub batches: u64,
+    /// Runs in those batches.
+    #[serde(default)]
+    pub runs: u64,
+    /// Speculative first runs made again because their cell's check refined the step.
+    #[serde(default)]
+    pub speculative_reruns: u64,
 }
 
 /// Step sizes of the sweep's points, s.

@@ -83,8 +83,6 @@ pub fn default_batch_size(plan: &Plan, check: &PlanCheck, engine: &dyn Engine) -
     by_work.min(by_memory) as usize
 }
 
-/// Fewest instances in a timed batch (one workgroup of the GPU kernel), unless fewer are left.
-const MIN_TIMED_BATCH: usize = 64;
 /// Most a timed batch's work may grow or shrink from one batch to the next: a batch slowed by
 /// a one-off cost (the first one compiles the kernel) or sped up by luck does not swing the
 /// next one far.
@@ -104,6 +102,9 @@ pub enum Batching {
         first_steps: u64,
         /// Most instances per batch (the engine's limit and the memory budget).
         max_instances: usize,
+        /// Fewest instances per batch, unless fewer are left: what fills the engine's lanes
+        /// ([`crate::batch::BatchHint::min_instances`]).
+        min_instances: usize,
     },
 }
 
@@ -137,6 +138,7 @@ pub fn batching(
             first_steps: hint.instance_steps,
             max_instances: (BATCH_MEMORY / instance_bytes(plan))
                 .clamp(1, hint.max_instances.max(1) as u64) as usize,
+            min_instances: hint.min_instances.max(1),
         },
     }
 }
@@ -165,18 +167,47 @@ impl BatchClock {
     /// How many of the upcoming instances, whose predicted step counts `steps` yields in
     /// order, the next batch takes (at least one when any is left).
     pub fn take(&self, steps: impl IntoIterator<Item = u64>) -> usize {
+        let (mut n, mut work) = (0usize, 0u64);
+        for s in steps {
+            if self.full(n, work) {
+                break;
+            }
+            n += 1;
+            work = work.saturating_add(s.max(1));
+        }
+        n
+    }
+
+    /// How far ahead of the first instance not yet run a round looks for cells to check: one
+    /// batch's most instances.
+    pub fn window(&self) -> usize {
+        self.batching.max_instances().max(1)
+    }
+
+    /// Instances that fill the engine's lanes (timed batches; 0 for fixed ones, whose size is
+    /// the user's or the CPU engine's and holds no speculative runs).
+    pub fn lanes_to_fill(&self) -> usize {
         match self.batching {
-            Batching::Fixed(n) => steps.into_iter().take(n.max(1)).count(),
-            Batching::Timed { max_instances, .. } => {
-                let (mut n, mut work) = (0usize, 0u64);
-                for s in steps.into_iter().take(max_instances.max(1)) {
-                    if n >= MIN_TIMED_BATCH && work >= self.target_steps {
-                        break;
-                    }
-                    n += 1;
-                    work = work.saturating_add(s.max(1));
-                }
-                n
+            Batching::Fixed(_) => 0,
+            Batching::Timed {
+                min_instances,
+                max_instances,
+                ..
+            } => min_instances.min(max_instances),
+        }
+    }
+
+    /// Whether a batch of `n` instances of `work` predicted instance-steps is full.
+    pub fn full(&self, n: usize, work: u64) -> bool {
+        match self.batching {
+            Batching::Fixed(k) => n >= k.max(1),
+            Batching::Timed {
+                max_instances,
+                min_instances,
+                ..
+            } => {
+                let max = max_instances.max(1);
+                n >= max || (n >= min_instances.min(max) && work >= self.target_steps)
             }
         }
     }
@@ -197,10 +228,13 @@ impl BatchClock {
 mod tests {
     use super::*;
 
+    /// One 64-lane workgroup at least.
+    const MIN: usize = 64;
     const TIMED: Batching = Batching::Timed {
         seconds: 1.0,
         first_steps: 1000,
         max_instances: 500,
+        min_instances: MIN,
     };
 
     #[test]
@@ -214,8 +248,8 @@ mod tests {
     fn timed_batches_follow_the_measured_throughput() {
         let mut c = BatchClock::new(TIMED);
         // 1000 steps, but at least one workgroup's worth of instances.
-        assert_eq!(c.take(std::iter::repeat(10)), MIN_TIMED_BATCH.max(100));
-        assert_eq!(c.take(std::iter::repeat(100)), MIN_TIMED_BATCH);
+        assert_eq!(c.take(std::iter::repeat(10)), MIN.max(100));
+        assert_eq!(c.take(std::iter::repeat(100)), MIN);
         assert_eq!(c.take([7; 3]), 3, "what is left");
         // 1000 steps in 0.1 s: 10,000 steps/s, but at most 4x the last target.
         c.observe(1000, 0.1);

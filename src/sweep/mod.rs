@@ -1,9 +1,10 @@
 //! Sweeps: axes and sampling, lazy expansion into instances, shards, the batch runner, the
 //! merge of shards and the validation against the reference.
 //!
-//! Layers, each using only those below it: [`batch`] (one batch of ids through an engine, with
-//! the dt/2 re-run) under [`validate`] under [`runner`] (which [`prepare`] and [`budget`]
-//! set up, and [`record`] fills the manifest for); [`merge`] joins finished runs; [`rundir`]
+//! Layers, each using only those below it: [`schedule`] (the stream of batches through an
+//! engine: first runs, each cell's error check [`check`], the refinements) under [`batch`]
+//! (a list of ids through the stream) under [`validate`] under [`runner`] (which [`prepare`]
+//! and [`budget`] set up, and [`record`] fills the manifest for); [`merge`] joins finished runs; [`rundir`]
 //! knows which files of a run directory are prsm's. The sweep
 //! writes through [`crate::output`], which knows nothing of sweeps.
 //!
@@ -43,6 +44,7 @@ pub mod record;
 pub mod rundir;
 pub mod runner;
 pub mod sampling;
+pub mod schedule;
 pub mod shard;
 pub mod validate;
 

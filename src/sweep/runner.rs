@@ -1,23 +1,24 @@
 //! Running a sweep: batches streamed through a backend into the run directory.
 //!
-//! Instances are built from their ids one batch at a time (never the whole sweep), run, re-run
-//! at dt/2 when the step check flags them (docs/model.md §11), and appended to `instances.csv` (and
-//! `probes.csv`), which is flushed and synced after every batch (the header as soon as the file
-//! is created, the probes of a batch before its rows): a run killed at any point loses at most
-//! the batch in flight, and `--resume` continues after the last complete row.
+//! Instances are built from their ids a window at a time (never the whole sweep) and run
+//! through the stream of src/sweep/schedule.rs, which also runs each cell's error check and the
+//! refinement of flagged instances (docs/model.md §11) in the same batches. After every batch
+//! the instances that complete the prefix are appended to `instances.csv` (and `probes.csv`),
+//! which is flushed and synced (the header as soon as the file is created, the probes of a
+//! batch before its rows): a run killed at any point loses at most the work in flight, and
+//! `--resume` continues after the last complete row.
 //!
 //! Batches are cut by [`BatchClock`]: a fixed count (the CPU engines, `--batch-size`), or on a
-//! device engine about 1–2 s of work each, from every instance's predicted step count and the
-//! throughput of the batches so far. The stop flag (Ctrl-C, SIGTERM) is looked at between
-//! batches and, by the engine, within one; a batch cut short is dropped whole, so a stopped run
-//! always ends on a boundary with everything finished before it on disk.
+//! device engine about 1–2 s of work each (and at least what fills its lanes), from every
+//! run's predicted step count and the throughput of the batches so far. The stop flag (Ctrl-C,
+//! SIGTERM) is looked at between batches and, by the engine, within one; a batch cut short is
+//! dropped whole, so a stopped run always ends on a boundary with everything finished before
+//! it on disk.
 
-use super::batch::{run_built, Finished, Work};
+use super::batch::Finished;
 use super::budget::BatchClock;
-use super::check::CellSteps;
-use super::expand::Plan;
 use super::prepare::Prepared;
-use super::shard::Shard;
+use super::schedule::{Ids, Stream};
 use crate::batch::Engine;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::{
@@ -27,72 +28,8 @@ use crate::output::csv::{
 use crate::output::manifest::{peak_rss_kib, Manifest};
 use crate::output::tables;
 use crate::progress::ProgressSink;
-use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
-
-/// Most instances built ahead at once for a batch still being sized.
-const BUILD_WINDOW: usize = 1024;
-
-/// An instance built ahead of its batch, with its predicted step count.
-struct Upcoming {
-    work: Work,
-    steps: u64,
-}
-
-/// The instances of the shard not yet run, built ahead in parallel windows as batches are cut.
-struct Queue<'a> {
-    plan: &'a Plan,
-    shard: Shard,
-    /// Shard position of the next instance to build.
-    next: u64,
-    /// Shard positions end here.
-    end: u64,
-    built: VecDeque<Upcoming>,
-    /// The error check's step per cell.
-    steps: CellSteps<'a>,
-}
-
-impl Queue<'_> {
-    /// The next batch as the clock cuts it, and its predicted instance-steps; `None` when the
-    /// stop flag cut a cell's error check short.
-    fn next_batch(
-        &mut self,
-        clock: &BatchClock,
-        max: usize,
-        stop: &AtomicBool,
-    ) -> Result<Option<(Vec<Work>, u64)>> {
-        loop {
-            let k = clock.take(self.built.iter().map(|u| u.steps));
-            let len = self.built.len();
-            if k < len || len >= max || self.next >= self.end {
-                break;
-            }
-            let n = (max - len).min(BUILD_WINDOW) as u64;
-            let to = (self.next + n).min(self.end);
-            let ids: Vec<u64> = (self.next..to).map(|j| self.shard.id(j)).collect();
-            if let Some(&first) = ids.first() {
-                self.steps.forget_before(self.plan.locate(first).cell);
-            }
-            if self.steps.prepare(&ids, stop)?.is_none() {
-                return Ok(None);
-            }
-            for work in self.steps.work(&ids)? {
-                // An instance without a grid fails in the engine at once: no work.
-                let steps = work.steps();
-                self.built.push_back(Upcoming { work, steps });
-            }
-            self.next = to;
-        }
-        let k = clock.take(self.built.iter().map(|u| u.steps));
-        let (mut work, mut steps) = (Vec::with_capacity(k), 0u64);
-        for u in self.built.drain(..k) {
-            work.push(u.work);
-            steps += u.steps;
-        }
-        Ok(Some((work, steps)))
-    }
-}
 
 /// How a run ended.
 #[derive(Debug, Clone)]
@@ -132,7 +69,7 @@ pub fn execute(
         plan,
         check,
         opts,
-        batch_size,
+        batch_size: _,
         batching,
         previous,
         mut manifest,
@@ -197,17 +134,11 @@ pub fn execute(
     progress.message("– instance-steps/s");
     let sim_start = Instant::now();
     let mut steps_run: u64 = 0;
+    let (mut engine_steps, mut runs) = (0u64, 0u64);
     let mut batches: u64 = 0;
     let mut interrupted = false;
     let mut clock = BatchClock::new(batching);
-    let mut queue = Queue {
-        plan: &plan,
-        shard,
-        next: done,
-        end: n_shard,
-        built: VecDeque::new(),
-        steps: CellSteps::new(&plan, engine),
-    };
+    let mut stream = Stream::new(&plan, engine, Ids::Shard(shard), done, n_shard);
     // The instances --validate compares, kept as they are written.
     let sample: Vec<u64> = opts.validate.map_or(vec![], |n| {
         super::validate::spread_ids(shard, plan.total, n)
@@ -220,18 +151,17 @@ pub fn execute(
             break;
         }
         let t0 = Instant::now();
-        let Some((work, predicted)) = queue.next_batch(&clock, batch_size, stop)? else {
-            interrupted = true;
-            break;
-        };
-        let end = done + work.len() as u64;
         let inc = |n: u64| progress.advance(n);
-        let Some(fin) = run_built(&plan, engine, work, &inc, stop)? else {
+        let Some(round) = stream.round(&clock, &inc, stop)? else {
             // Cut short by the stop flag: nothing of it is written.
             interrupted = true;
             break;
         };
-        clock.observe(predicted, t0.elapsed().as_secs_f64());
+        clock.observe(round.predicted_steps, t0.elapsed().as_secs_f64());
+        engine_steps += round.steps;
+        runs += round.runs as u64;
+        let fin = round.finished;
+        let end = done + fin.len() as u64;
         // The batch's probes are on disk before any of its rows: a row that survives a kill
         // always has all its probe rows.
         if let Some(w) = probes.as_mut() {
@@ -277,6 +207,11 @@ pub fn execute(
     manifest.timings.simulate_s = simulate_s;
     manifest.timings.instance_steps = steps_run;
     manifest.timings.instance_steps_per_s = steps_run as f64 / simulate_s.max(1e-9);
+    manifest.timings.engine_steps = engine_steps;
+    manifest.timings.engine_steps_per_s = engine_steps as f64 / simulate_s.max(1e-9);
+    manifest.timings.batches = batches;
+    manifest.timings.runs = runs;
+    manifest.timings.speculative_reruns = stream.speculative_reruns;
 
     let mut validation = None;
     if interrupted {

@@ -1,0 +1,163 @@
+//! The sweep's stream of batches (src/sweep/schedule.rs): whatever the batches, their sizes,
+//! the speculative first runs and the order of the ids, every instance's result is the same,
+//! byte for byte, and results come back in the order asked for.
+
+use prsm::batch::{CpuEngine, Engine};
+use prsm::spec::Spec;
+use prsm::sweep::budget::{BatchClock, Batching};
+use prsm::sweep::schedule::{run_all, Ids, Stream};
+use prsm::sweep::{Finished, Plan, Shard};
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+/// Six cells (three frequencies, each draw-free without machining error and with it) of three
+/// draws, short runs; at the default step factor the checks of the 4 kHz cells refine the step
+/// and the others keep it.
+const SPEC: &str = r#"
+name = "schedule"
+scenario = "harmonic"
+seed = 5
+[solver]
+step_factor = 0.5
+[harmonic]
+load_amplitude = 16000.0
+settle_cycles = 3
+measure_cycles = 2
+[sweep]
+mode = "grid"
+draws = 3
+[sweep.axes]
+frequency = [300.0, 1500.0, 4000.0]
+error_sd = [0.0, 0.44e-6]
+"#;
+
+fn plan(spec: &str) -> Plan {
+    Plan::new(&Spec::parse(spec, "schedule", Path::new(".")).unwrap()).unwrap()
+}
+
+/// Everything a row is written from, as text (NaN compares equal to itself this way).
+fn key(f: &[Finished]) -> Vec<String> {
+    f.iter()
+        .map(|f| {
+            format!(
+                "{} {} {:?} {:?} {:?}",
+                f.id, f.halvings, f.step, f.outcome, f.error
+            )
+        })
+        .collect()
+}
+
+/// A timed clock whose batches hold at least `fill` runs: first runs are speculated on while
+/// the cells' checks run.
+fn timed(fill: usize) -> BatchClock {
+    BatchClock::new(Batching::Timed {
+        seconds: 1.0,
+        first_steps: 1,
+        max_instances: 64,
+        min_instances: fill,
+    })
+}
+
+/// Every position of the whole plan through a stream cut by `clock`; the speculative runs it
+/// had to run again.
+fn stream(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u64) {
+    let n = plan.total;
+    let mut s = Stream::new(plan, e, Ids::Shard(Shard::default()), 0, n);
+    let mut out = Vec::new();
+    while !s.is_done() {
+        let r = s
+            .round(clock, &|_| {}, &AtomicBool::new(false))
+            .unwrap()
+            .expect("never cancelled");
+        out.extend(r.finished);
+    }
+    (out, s.speculative_reruns)
+}
+
+#[test]
+fn every_schedule_gives_the_same_results_in_order() {
+    let plan = plan(SPEC);
+    let e = CpuEngine::default();
+    let ids: Vec<u64> = (0..plan.total).collect();
+    let all_at_once = run_all(
+        &plan,
+        &e,
+        &ids,
+        &BatchClock::new(Batching::Fixed(ids.len())),
+        &|_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap()
+    .unwrap();
+    assert_eq!(
+        all_at_once.iter().map(|f| f.id).collect::<Vec<_>>(),
+        ids,
+        "in the order asked for"
+    );
+    assert!(
+        all_at_once.iter().any(|f| f.halvings > 0),
+        "some cell's check refined the step (else this test proves little)"
+    );
+    assert!(
+        all_at_once.iter().any(|f| f.halvings == 0),
+        "some cell's check kept the step (else no speculative run is kept)"
+    );
+    let want = key(&all_at_once);
+    for size in [1, 2, 5] {
+        let (got, _) = stream(&plan, &e, &BatchClock::new(Batching::Fixed(size)));
+        assert_eq!(key(&got), want, "fixed batches of {size}");
+    }
+    let (got, wasted) = stream(&plan, &e, &timed(24));
+    assert_eq!(key(&got), want, "timed batches with speculative runs");
+    assert!(
+        wasted > 0,
+        "a refined cell's speculative runs were run again"
+    );
+
+    // Ids in another order come back in that order, with the same results.
+    let rev: Vec<u64> = ids.iter().rev().copied().collect();
+    let back = run_all(
+        &plan,
+        &e,
+        &rev,
+        &BatchClock::new(Batching::Fixed(3)),
+        &|_| {},
+        &AtomicBool::new(false),
+    )
+    .unwrap()
+    .unwrap();
+    let mut fwd = key(&back);
+    fwd.reverse();
+    assert_eq!(fwd, want, "reversed ids");
+}
+
+#[test]
+fn refined_first_runs_are_identical_in_any_schedule() {
+    // Every instance refined on its own: ladders of first runs cross batch boundaries.
+    let plan = plan(&SPEC.replace(
+        "step_factor = 0.5",
+        "step_factor = 0.5\nerror_check = \"all\"",
+    ));
+    let e = CpuEngine::default();
+    let (want, _) = stream(
+        &plan,
+        &e,
+        &BatchClock::new(Batching::Fixed(plan.total as usize)),
+    );
+    assert!(want.iter().all(|f| f.error.is_some()), "each one compared");
+    for size in [1, 4] {
+        let (got, _) = stream(&plan, &e, &BatchClock::new(Batching::Fixed(size)));
+        assert_eq!(key(&got), key(&want), "fixed batches of {size}");
+    }
+}
+
+#[test]
+fn a_cancelled_round_keeps_nothing() {
+    let plan = plan(SPEC);
+    let e = CpuEngine::default();
+    let mut s = Stream::new(&plan, &e, Ids::Shard(Shard::default()), 0, plan.total);
+    let r = s
+        .round(&timed(24), &|_| {}, &AtomicBool::new(true))
+        .unwrap();
+    assert!(r.is_none(), "a set flag cancels the round");
+}
