@@ -96,7 +96,7 @@ pub enum BatchRun {
 
 /// A cancel flag that is never set: what [`Engine::run_batch`] passes to
 /// [`Engine::run_batch_until`].
-pub(crate) static NEVER: AtomicBool = AtomicBool::new(false);
+pub static NEVER: AtomicBool = AtomicBool::new(false);
 
 /// The outcomes of a batch run under [`NEVER`], which always completes.
 pub(crate) fn complete(run: Result<BatchRun>) -> Result<Vec<Outcome>> {

@@ -47,6 +47,7 @@ pub mod sampling;
 pub mod schedule;
 pub mod shard;
 pub mod validate;
+pub mod workload;
 
 pub use axes::{sweepable_keys, Axis, AxisKey, AxisValues, Distribution, Section};
 pub use batch::{run_ids, Finished};
