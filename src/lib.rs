@@ -15,6 +15,7 @@ pub mod model;
 pub mod modes;
 pub mod observe;
 pub mod output;
+pub mod peak;
 pub mod plot;
 pub mod progress;
 pub mod report;

@@ -17,6 +17,7 @@ mod eval;
 pub mod layout;
 mod multi;
 mod pack;
+pub mod peak;
 mod readback;
 pub mod shader;
 
