@@ -427,24 +427,22 @@ fn print_json(
 }
 
 fn print_text(workloads: &[Workload], rows: &[Row], peaks: &Peaks) {
-    let mut line = Vec::new();
-    for (name, p) in [("f32", &peaks.cpu_f32), ("f64", &peaks.cpu_f64)] {
-        if let Some(p) = p {
-            line.push(format!("cpu {name} {:.1} GFLOP/s", p.gflops));
-        }
-    }
-    if let Some(c) = peaks.cpu_f64.as_ref().or(peaks.cpu_f32.as_ref()) {
-        line.push(format!("({}, {} threads)", c.isa, c.threads));
+    let mut parts = Vec::new();
+    if let (Some(f32p), Some(f64p)) = (&peaks.cpu_f32, &peaks.cpu_f64) {
+        parts.push(format!(
+            "cpu f32 {:.1}, f64 {:.1} GFLOP/s ({}, {} threads)",
+            f32p.gflops, f64p.gflops, f64p.isa, f64p.threads
+        ));
     }
     if let Some(g) = &peaks.gpu {
         for p in &g.adapters {
-            line.push(format!("; gpu f32 {:.1} GFLOP/s ({})", p.gflops, p.adapter));
+            parts.push(format!("gpu f32 {:.1} GFLOP/s ({})", p.gflops, p.adapter));
         }
     }
-    if line.is_empty() {
+    if parts.is_empty() {
         println!("peak: not measured (--no-peak)");
     } else {
-        println!("peak (FMA kernels, an FMA = 2 flop): {}", line.join(" "));
+        println!("peak (FMA kernels, an FMA = 2 flop): {}", parts.join("; "));
     }
     for w in workloads {
         println!("prsm bench {}: {}", w.name, w.description);

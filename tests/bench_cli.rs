@@ -1,0 +1,127 @@
+//! `prsm bench` as a user runs it: `--json` keeps its keys and adds the measured peaks and the
+//! percent of peak per backend; `--no-peak` leaves the percent out; a bad `--peak-seconds` is a
+//! user error. Speed is never asserted.
+
+use std::process::{Command, Output};
+
+fn prsm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_prsm"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run prsm")
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let o = prsm(args);
+    let (out, err) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert!(o.status.success(), "prsm {args:?}: {err}");
+    serde_json::from_str(&out).unwrap_or_else(|e| panic!("not JSON ({e}): {out}"))
+}
+
+fn positive(v: &serde_json::Value, what: &str) -> f64 {
+    let x = v
+        .as_f64()
+        .unwrap_or_else(|| panic!("{what} is not a number: {v}"));
+    assert!(x.is_finite() && x > 0.0, "{what} = {x}");
+    x
+}
+
+#[test]
+fn bench_json_has_the_peaks_and_the_percent_of_peak() {
+    let doc = json(&["bench", "--instances", "8", "--steps", "200", "--json"]);
+    // The keys of before.
+    for k in ["workload", "results", "ratios"] {
+        assert!(doc.get(k).is_some(), "key {k}: {doc}");
+    }
+    assert!(doc["workload"]["nominal_flops_per_step"].as_u64() == Some(7315));
+    // The peaks.
+    for p in ["cpu_f32", "cpu_f64"] {
+        positive(&doc["peaks"][p]["gflops"], p);
+        assert_eq!(doc["peaks"][p]["check"]["ok"], true, "{p}");
+    }
+    let results = doc["results"].as_array().expect("results");
+    assert!(!results.is_empty());
+    let backends: Vec<&str> = results
+        .iter()
+        .map(|r| r["backend"].as_str().unwrap())
+        .collect();
+    if std::env::var("PRSM_REQUIRE_GPU").as_deref() == Ok("1") {
+        assert!(backends.contains(&"gpu"), "a gpu row: {backends:?}");
+    }
+    if backends.contains(&"gpu") {
+        positive(&doc["peaks"]["gpu"]["gflops"], "gpu peak");
+    }
+    for r in results {
+        let b = r["backend"].as_str().unwrap();
+        for k in [
+            "hardware",
+            "instances",
+            "steps_per_instance",
+            "wall_s",
+            "instance_steps_per_s",
+            "flank_evaluations_per_s",
+            "nominal_gflops",
+            "ok",
+            "workload",
+        ] {
+            assert!(r.get(k).is_some(), "{b}: key {k}");
+        }
+        positive(&r["instance_steps_per_s"], "instance-steps/s");
+        let gflops = positive(&r["gflops"], "gflops");
+        let peak = positive(&r["peak_gflops"], "peak_gflops");
+        let pct = positive(&r["percent_of_peak"], "percent_of_peak");
+        // Tolerance of the JSON's float round trip.
+        assert!((pct - 100.0 * gflops / peak).abs() <= 1e-9 * pct, "{b}");
+        let expected_peak = if b == "gpu" { "gpu-f32" } else { "cpu-f64" };
+        assert_eq!(r["peak"], expected_peak, "{b}");
+    }
+}
+
+#[test]
+fn bench_no_peak_leaves_the_percent_out() {
+    let doc = json(&[
+        "bench",
+        "--instances",
+        "2",
+        "--steps",
+        "200",
+        "--backend",
+        "cpu",
+        "--no-peak",
+        "--json",
+    ]);
+    let r = &doc["results"][0];
+    assert!(r["percent_of_peak"].is_null() && r["peak_gflops"].is_null(), "{r}");
+    assert!(doc["peaks"]["cpu_f64"].is_null());
+    positive(&r["gflops"], "gflops");
+}
+
+#[test]
+fn bench_text_names_the_peak_and_percent() {
+    let o = prsm(&[
+        "bench",
+        "--instances",
+        "2",
+        "--steps",
+        "200",
+        "--backend",
+        "cpu",
+        "--peak-seconds",
+        "0.02",
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("cpu f64") && out.contains("% peak"), "{out}");
+}
+
+#[test]
+fn bench_rejects_a_peak_time_out_of_range() {
+    let o = prsm(&["bench", "--peak-seconds", "0", "--backend", "cpu"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--peak-seconds") && err.contains("0.01"), "{err}");
+}

@@ -1,0 +1,134 @@
+//! The peak kernels of `prsm bench` (docs/performance.md): the CPU FMA kernel of every
+//! instruction set this processor runs returns a positive, finite throughput and a checked
+//! result; the WGSL kernel's sums are exactly what the recurrence gives (on lavapipe in CI; with
+//! `PRSM_REQUIRE_GPU=1` a missing adapter is a failure); the flop count per step is the one
+//! docs/performance.md derives. Speed is never asserted.
+
+use prsm::batch::Precision;
+use prsm::gpu::GpuContext;
+use prsm::peak::{cpu, flops_per_step, Check, Isa, StepFlops};
+use std::sync::{Arc, OnceLock};
+
+/// Seconds of each timed CPU measurement here: enough for the calibration to run its loop,
+/// short for CI.
+const CPU_SECONDS: f64 = 0.01;
+/// Seconds of the timed GPU measurement here.
+const GPU_SECONDS: f64 = 0.02;
+
+fn context() -> Option<Arc<GpuContext>> {
+    static CTX: OnceLock<Result<Arc<GpuContext>, String>> = OnceLock::new();
+    let c = CTX.get_or_init(|| {
+        GpuContext::new(None)
+            .map(Arc::new)
+            .map_err(|e| e.to_string())
+    });
+    match c {
+        Ok(c) => Some(c.clone()),
+        Err(e) => {
+            if std::env::var("PRSM_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("PRSM_REQUIRE_GPU=1 but no GPU adapter: {e}");
+            }
+            eprintln!("skipping GPU test: {e}");
+            None
+        }
+    }
+}
+
+#[test]
+fn cpu_peak_of_every_supported_kernel_is_positive_and_checked() {
+    let supported = Isa::supported();
+    assert!(
+        supported.contains(&Isa::Scalar),
+        "the portable kernel runs everywhere"
+    );
+    #[cfg(target_arch = "x86_64")]
+    assert!(supported.contains(&Isa::Sse2), "SSE2 is baseline x86-64");
+    assert_eq!(Isa::detect(), supported[0], "detect picks the widest");
+    for isa in supported {
+        for precision in [Precision::F32, Precision::F64] {
+            let p = cpu::measure_isa(isa, precision, 2, CPU_SECONDS)
+                .unwrap_or_else(|e| panic!("{isa} {precision:?}: {e}"));
+            assert!(
+                p.gflops.is_finite() && p.gflops > 0.0,
+                "{isa} {precision:?}: {} GFLOP/s",
+                p.gflops
+            );
+            assert!(p.check.ok, "{isa} {precision:?}: {:?}", p.check);
+            assert!(p.iterations >= 1024 && p.threads == 2);
+        }
+    }
+}
+
+#[test]
+fn cpu_peak_at_the_widest_kernel_uses_it() {
+    let p = cpu::measure(Precision::F64, 1, CPU_SECONDS).expect("measures");
+    assert_eq!(p.isa, Isa::detect());
+    assert_eq!(p.precision, "f64");
+    assert!(p.check.ok && p.gflops > 0.0);
+}
+
+#[test]
+fn a_kernel_this_processor_lacks_is_an_error_not_a_crash() {
+    if let Some(isa) = Isa::ALL.into_iter().find(|i| !i.available()) {
+        let e = cpu::measure_isa(isa, Precision::F32, 1, CPU_SECONDS).unwrap_err();
+        assert!(e.to_string().contains(isa.name()), "{e}");
+    }
+}
+
+#[test]
+fn a_wrong_result_fails_the_check() {
+    let good = Check::new(100.0, 100.0 + 1e-6, 1e-6);
+    assert!(good.ok && good.ensure("k").is_ok());
+    let bad = Check::new(99.0, 100.0, 1e-6);
+    assert!(!bad.ok);
+    let msg = bad.ensure("the kernel").unwrap_err().to_string();
+    assert!(msg.contains("the kernel") && msg.contains("99"), "{msg}");
+    assert!(!Check::new(f64::NAN, 1.0, 1.0).ok, "NaN never passes");
+}
+
+#[test]
+fn gpu_peak_kernel_sums_are_exact() {
+    let Some(ctx) = context() else { return };
+    eprintln!("adapter: {}", ctx.describe());
+    // 1 and the cap exercise the loop's ends; each invocation must hold 7.5 + 8 n / 4096.
+    for iters in [1, 16, prsm::gpu::peak::MAX_ITERS] {
+        let c = prsm::gpu::peak::run_checked(&ctx, iters).expect("kernel runs");
+        assert_eq!(
+            c.expected,
+            7.5 + 8.0 * f64::from(iters) / 4096.0,
+            "the host's expected sum"
+        );
+        assert_eq!(c.got, c.expected, "sums are exact in f32 (iters {iters})");
+        assert!(c.ok);
+    }
+}
+
+#[test]
+fn gpu_peak_is_positive_and_checked() {
+    let Some(ctx) = context() else { return };
+    let p = prsm::gpu::peak::measure(&ctx, GPU_SECONDS).expect("measures");
+    assert!(p.gflops.is_finite() && p.gflops > 0.0, "{p:?}");
+    assert!(p.check.ok, "{:?}", p.check);
+    assert!(p.dispatches >= 1 && p.iterations <= prsm::gpu::peak::MAX_ITERS);
+}
+
+#[test]
+fn flop_count_is_the_one_docs_performance_derives() {
+    let f = StepFlops::new(5, 20);
+    assert_eq!(f.total, flops_per_step(5, 20));
+    // Relative to the package root, where cargo runs its tests (and benches/device.sh runs a
+    // prebuilt copy of this binary: the build machine's absolute path is not there).
+    let doc = std::fs::read_to_string("docs/performance.md").expect("docs/performance.md");
+    // The doc's summary line and its table's parts, as the code computes them.
+    for line in [
+        format!("flops_per_step(5, 20) = {}", f.total),
+        format!("| one interface_sum | 7 + 7 T | {} |", f.interface),
+        format!("| one roller | 36 + 2 (7 + 7 T) | {} |", f.roller),
+        format!("| one right-hand side | 50 + R (36 + 2 (7 + 7 T)) | {} |", f.rhs),
+        format!("| integrator | 17 (10 + 4 R) | {} |", f.integrator),
+    ] {
+        assert!(doc.contains(&line), "docs/performance.md lacks `{line}`");
+    }
+    // More rollers and threads only add work.
+    assert!(flops_per_step(5, 21) > f.total && flops_per_step(6, 20) > f.total);
+}
