@@ -95,7 +95,10 @@ fn bench_no_peak_leaves_the_percent_out() {
         "--json",
     ]);
     let r = &doc["results"][0];
-    assert!(r["percent_of_peak"].is_null() && r["peak_gflops"].is_null(), "{r}");
+    assert!(
+        r["percent_of_peak"].is_null() && r["peak_gflops"].is_null(),
+        "{r}"
+    );
     assert!(doc["peaks"]["cpu_f64"].is_null());
     positive(&r["gflops"], "gflops");
 }
@@ -115,7 +118,10 @@ fn bench_text_names_the_peak_and_percent() {
     ]);
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(out.contains("cpu f64") && out.contains("% peak"), "{out}");
+    assert!(
+        out.contains("f64") && out.contains("% peak") && out.contains("[peak cpu-f64]"),
+        "{out}"
+    );
 }
 
 #[test]
@@ -123,5 +129,8 @@ fn bench_rejects_a_peak_time_out_of_range() {
     let o = prsm(&["bench", "--peak-seconds", "0", "--backend", "cpu"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("--peak-seconds") && err.contains("0.01"), "{err}");
+    assert!(
+        err.contains("--peak-seconds") && err.contains("0.01"),
+        "{err}"
+    );
 }

@@ -12,6 +12,9 @@ use std::sync::{Arc, OnceLock};
 /// Seconds of each timed CPU measurement here: enough for the calibration to run its loop,
 /// short for CI.
 const CPU_SECONDS: f64 = 0.01;
+/// Workgroups (of 64 invocations) of the exactness test: a few per core of a software adapter,
+/// so that 4096 iterations stay a fraction of a second on lavapipe.
+const WORKGROUPS: u32 = 64;
 /// Seconds of the timed GPU measurement here.
 const GPU_SECONDS: f64 = 0.02;
 
@@ -90,12 +93,13 @@ fn a_wrong_result_fails_the_check() {
 fn gpu_peak_kernel_sums_are_exact() {
     let Some(ctx) = context() else { return };
     eprintln!("adapter: {}", ctx.describe());
-    // 1 and the cap exercise the loop's ends; each invocation must hold 7.5 + 8 n / 4096.
+    // 1 and the cap exercise the loop's ends; each invocation's 16 chains start at k / 16 and
+    // gain 2^-12 per update, 8 updates per iteration: their sum is 7.5 + 16 * 8 n / 4096.
     for iters in [1, 16, prsm::gpu::peak::MAX_ITERS] {
-        let c = prsm::gpu::peak::run_checked(&ctx, iters).expect("kernel runs");
+        let c = prsm::gpu::peak::run_checked(&ctx, iters, WORKGROUPS).expect("kernel runs");
         assert_eq!(
             c.expected,
-            7.5 + 8.0 * f64::from(iters) / 4096.0,
+            7.5 + 16.0 * 8.0 * f64::from(iters) / 4096.0,
             "the host's expected sum"
         );
         assert_eq!(c.got, c.expected, "sums are exact in f32 (iters {iters})");
@@ -124,7 +128,10 @@ fn flop_count_is_the_one_docs_performance_derives() {
         format!("flops_per_step(5, 20) = {}", f.total),
         format!("| one interface_sum | 7 + 7 T | {} |", f.interface),
         format!("| one roller | 36 + 2 (7 + 7 T) | {} |", f.roller),
-        format!("| one right-hand side | 50 + R (36 + 2 (7 + 7 T)) | {} |", f.rhs),
+        format!(
+            "| one right-hand side | 50 + R (36 + 2 (7 + 7 T)) | {} |",
+            f.rhs
+        ),
         format!("| integrator | 17 (10 + 4 R) | {} |", f.integrator),
     ] {
         assert!(doc.contains(&line), "docs/performance.md lacks `{line}`");

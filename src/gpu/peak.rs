@@ -93,13 +93,16 @@ struct PeakKernel<'a> {
 }
 
 impl<'a> PeakKernel<'a> {
-    fn new(ctx: &'a GpuContext) -> Result<Self, GpuError> {
+    /// The kernel on `workgroups` workgroups per dispatch (in rows of at most the adapter's
+    /// limit per dimension).
+    fn new(ctx: &'a GpuContext, workgroups: u32) -> Result<Self, GpuError> {
         let d = &ctx.device;
         let max_dim = ctx.limits.max_compute_workgroups_per_dimension.max(1);
-        let groups = if WORKGROUPS <= max_dim {
-            (WORKGROUPS, 1)
+        let workgroups = workgroups.max(1);
+        let groups = if workgroups <= max_dim {
+            (workgroups, 1)
         } else {
-            (max_dim, WORKGROUPS.div_ceil(max_dim))
+            (max_dim, workgroups.div_ceil(max_dim))
         };
         let count = groups.0 * groups.1 * WORKGROUP;
         let bytes = u64::from(count) * 4;
@@ -268,10 +271,10 @@ fn check(sums: &[f32], iters: u32) -> Check {
     Check::new(worst, expected, CHECK_TOL)
 }
 
-/// Runs the kernel once with `iters` iterations per invocation and checks every sum (no
-/// timing): what a test of the kernel's arithmetic calls.
-pub fn run_checked(ctx: &GpuContext, iters: u32) -> Result<Check, GpuError> {
-    let k = PeakKernel::new(ctx)?;
+/// Runs the kernel once with `iters` iterations per invocation on `workgroups` workgroups of 64
+/// and checks every sum (no timing): what a test of the kernel's arithmetic calls.
+pub fn run_checked(ctx: &GpuContext, iters: u32, workgroups: u32) -> Result<Check, GpuError> {
+    let k = PeakKernel::new(ctx, workgroups)?;
     let iters = iters.clamp(1, MAX_ITERS);
     k.run(iters, 1)?;
     Ok(check(&k.read()?, iters))
@@ -282,7 +285,7 @@ pub fn run_checked(ctx: &GpuContext, iters: u32) -> Result<Check, GpuError> {
 /// returned [`GpuPeak::check`] says whether the sums were right; the caller decides what a
 /// failed check means.
 pub fn measure(ctx: &GpuContext, seconds: f64) -> Result<GpuPeak, GpuError> {
-    let k = PeakKernel::new(ctx)?;
+    let k = PeakKernel::new(ctx, WORKGROUPS)?;
     // Warm-up: the first dispatch pays for the driver's compilation.
     k.run(MIN_ITERS, 1)?;
     let mut iters = MIN_ITERS;
