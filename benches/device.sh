@@ -141,7 +141,10 @@ export PRSM_REQUIRE_GPU=1
   fi
 } > >(tee "$out/gpu-tests.log") 2>&1
 
-step validate "$prsm" validate sweeps/montecarlo.toml --backend gpu --sample "$sample" \
+# One harmonic point against the RKF45 reference (sweeps/montecarlo.toml is no check of the GPU:
+# its fixed step alone puts delta_max_sr 1.4 % off the reference on some draws, on every backend
+# at that dt).
+step validate "$prsm" validate sweeps/harmonic.toml --backend gpu --sample "$sample" \
   --json "$out/validate.json"
 repro=$(mktemp -d)
 step reproduce "$prsm" reproduce fig9 --quick --backend gpu --quiet --out "$repro"

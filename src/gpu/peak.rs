@@ -23,9 +23,12 @@ const FLOPS_PER_UPDATE: u64 = 2;
 pub const MAX_ITERS: u32 = 4096;
 /// Fewest loop iterations per invocation (the calibration's start).
 const MIN_ITERS: u32 = 16;
-/// Workgroups per dispatch: 2¹⁸ invocations, several waves on the largest GPUs (an H100 holds
-/// about 2.7 × 10⁵ resident invocations), and a few milliseconds per dispatch on a software one.
-const WORKGROUPS: u32 = 4096;
+/// Workgroups per dispatch on a GPU: 2²⁰ invocations, about four waves on the largest GPUs (an
+/// H100 holds about 2.7 × 10⁵ resident invocations), so the last wave's tail is a small part.
+const WORKGROUPS: u32 = 16_384;
+/// Workgroups per dispatch on a CPU-type adapter (llvmpipe, lavapipe): 2¹⁸ invocations, many per
+/// core, and a shortest dispatch of tens of milliseconds.
+const WORKGROUPS_CPU: u32 = 4096;
 /// Shortest calibration dispatch, s: long enough to time against the submission overhead.
 const CALIBRATION_SECONDS: f64 = 0.02;
 /// Most dispatches in the timed run.
@@ -285,7 +288,12 @@ pub fn run_checked(ctx: &GpuContext, iters: u32, workgroups: u32) -> Result<Chec
 /// returned [`GpuPeak::check`] says whether the sums were right; the caller decides what a
 /// failed check means.
 pub fn measure(ctx: &GpuContext, seconds: f64) -> Result<GpuPeak, GpuError> {
-    let k = PeakKernel::new(ctx, WORKGROUPS)?;
+    let groups = if ctx.info.device_type == wgpu::DeviceType::Cpu {
+        WORKGROUPS_CPU
+    } else {
+        WORKGROUPS
+    };
+    let k = PeakKernel::new(ctx, groups)?;
     // Warm-up: the first dispatch pays for the driver's compilation.
     k.run(MIN_ITERS, 1)?;
     let mut iters = MIN_ITERS;
