@@ -26,9 +26,9 @@ if [ "${1:-}" = "--prepare" ]; then
   mkdir -p "$dir"
   cargo build --release
   cp target/release/prsm "$dir/prsm"
-  # The GPU tests' executable: cargo prints its path.
+  # The GPU tests' executables (test targets only: the prsm binary is listed too).
   exe=$(cargo test --release --test gpu --test peak --no-run --message-format=json 2>/dev/null |
-    sed -n 's/.*"executable":"\([^"]*\)".*/\1/p')
+    grep '"kind":\["test"\]' | sed -n 's/.*"executable":"\([^"]*\)".*/\1/p')
   for e in $exe; do
     cp "$e" "$dir/$(basename "$e" | sed 's/-[0-9a-f]*$//')-tests"
   done
