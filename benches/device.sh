@@ -142,8 +142,8 @@ export PRSM_REQUIRE_GPU=1
 } > >(tee "$out/gpu-tests.log") 2>&1
 
 # One harmonic point against the RKF45 reference (sweeps/montecarlo.toml is no check of the GPU:
-# its fixed step alone puts delta_max_sr 1.4 % off the reference on some draws, on every backend
-# at that dt).
+# with --sample 4 its instance 1333 has delta_max_sr 1.4 % off the reference on gpu and 2.0 % on
+# cpu (f64), the fixed step's error, above the 1 % tolerance).
 step validate "$prsm" validate sweeps/harmonic.toml --backend gpu --sample "$sample" \
   --json "$out/validate.json"
 repro=$(mktemp -d)
