@@ -26,9 +26,10 @@ const MIN_ITERS: u32 = 16;
 /// Workgroups per dispatch on a GPU: 2²⁰ invocations, about four waves on the largest GPUs (an
 /// H100 holds about 2.7 × 10⁵ resident invocations), so the last wave's tail is a small part.
 const WORKGROUPS: u32 = 16_384;
-/// Workgroups per dispatch on a CPU-type adapter (llvmpipe, lavapipe): 2¹⁸ invocations, many per
-/// core, and a shortest dispatch of tens of milliseconds.
-const WORKGROUPS_CPU: u32 = 4096;
+/// Workgroups per dispatch on a CPU-type adapter (llvmpipe, lavapipe): 2¹⁴ invocations, still
+/// many per core, so that the calibration reaches a few hundred iterations per invocation (with
+/// 2¹⁸ it stopped at 16 on lavapipe, where the per-invocation overhead then cost about 15 %).
+const WORKGROUPS_CPU: u32 = 256;
 /// Shortest calibration dispatch, s: long enough to time against the submission overhead.
 const CALIBRATION_SECONDS: f64 = 0.02;
 /// Most dispatches in the timed run.
