@@ -28,7 +28,8 @@ const MIN_ITERS: u32 = 16;
 const WORKGROUPS: u32 = 16_384;
 /// Workgroups per dispatch on a CPU-type adapter (llvmpipe, lavapipe): 2¹⁴ invocations, still
 /// many per core, so that the calibration reaches a few hundred iterations per invocation (with
-/// 2¹⁸ it stopped at 16 on lavapipe, where the per-invocation overhead then cost about 15 %).
+/// 2¹⁸ it stopped at 16 on lavapipe; 27–44 GFLOP/s then against 39–50 now, back to back on a
+/// loaded machine).
 const WORKGROUPS_CPU: u32 = 256;
 /// Shortest calibration dispatch, s: long enough to time against the submission overhead.
 const CALIBRATION_SECONDS: f64 = 0.02;
