@@ -1,5 +1,6 @@
-//! `prsm bench` as a user runs it: `--json` keeps its keys and adds the measured peaks and the
-//! percent of peak per backend; `--no-peak` leaves the percent out; a bad `--peak-seconds` is a
+//! `prsm bench` as a user runs it: `--json` keeps its keys and adds the measured peaks, the
+//! percent of peak per backend and the heterogeneous workload; `--no-peak` leaves the percent
+//! out; a bad `--peak-seconds` is a
 //! user error. Speed is never asserted.
 
 use std::process::{Command, Output};
@@ -133,4 +134,58 @@ fn bench_rejects_a_peak_time_out_of_range() {
         err.contains("--peak-seconds") && err.contains("0.01"),
         "{err}"
     );
+}
+
+#[test]
+fn bench_runs_the_heterogeneous_workload_through_the_scheduler() {
+    let doc = json(&[
+        "bench",
+        "--instances",
+        "6",
+        "--steps",
+        "200",
+        "--backend",
+        "cpu",
+        "--no-peak",
+        "--json",
+    ]);
+    let names: Vec<&str> = doc["workloads"]
+        .as_array()
+        .expect("workloads")
+        .iter()
+        .map(|w| w["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["uniform", "heterogeneous"]);
+    let het = doc["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["workload"] == "heterogeneous")
+        .expect("a heterogeneous row");
+    assert_eq!(het["instances"], 6, "{het}");
+    // The Monte Carlo preset's lengths differ: the longest is well above the uniform 200.
+    assert!(het["steps_per_instance"].as_u64().unwrap() > 1000, "{het}");
+    // Every run's steps count, the error check's included: more than one run per instance.
+    let steps = het["instance_steps"].as_u64().unwrap();
+    assert!(steps > 6 * 1000, "{het}");
+    positive(
+        &doc["workload_ratios"]["cpu"]["heterogeneous/uniform"],
+        "heterogeneous/uniform",
+    );
+
+    // One workload alone.
+    let doc = json(&[
+        "bench",
+        "--instances",
+        "2",
+        "--steps",
+        "200",
+        "--backend",
+        "cpu",
+        "--no-peak",
+        "--workload",
+        "uniform",
+        "--json",
+    ]);
+    assert_eq!(doc["results"].as_array().unwrap().len(), 1);
 }

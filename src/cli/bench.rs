@@ -41,6 +41,10 @@ pub struct Args {
     /// Seconds of each timed peak measurement (CPU f32, CPU f64, each GPU adapter), 0.01 to 60.
     #[arg(long, default_value_t = PEAK_SECONDS)]
     peak_seconds: f64,
+    /// Workloads to measure (repeatable): `uniform` (equal lengths), `heterogeneous` (the Monte
+    /// Carlo preset's mix through the sweep scheduler). Default: both.
+    #[arg(long = "workload", value_enum)]
+    workloads: Vec<WorkloadArg>,
     /// Print the results as JSON.
     #[arg(long)]
     json: bool,
@@ -171,11 +175,60 @@ fn uniform(a: &Args) -> anyhow::Result<(Workload, serde_json::Value)> {
     ))
 }
 
+/// The heterogeneous workload: the shipped Monte Carlo preset (`sweeps/montecarlo.toml`,
+/// 100–1000 Hz, 2–16 kN, instances 14-fold apart in length) with `--instances` samples, run
+/// the way `prsm run` runs it: the engine's own batching through the sweep's stream, with the
+/// error check and the refinements. Its instance-steps are every run's, checks included.
+fn heterogeneous(a: &Args) -> anyhow::Result<Workload> {
+    let plan = prsm::sweep::workload::montecarlo(a.instances as u64)?;
+    let m = &plan.base.model;
+    let (rollers, threads) = (u64::from(m.rollers), u64::from(m.threads));
+    Ok(Workload {
+        name: "heterogeneous",
+        description: format!(
+            "sweeps/montecarlo.toml with {} samples (100-1000 Hz, 2-16 kN, lhs), run as `prsm run` runs it (error check and refinements included)",
+            a.instances
+        ),
+        rollers,
+        threads,
+        flops_per_step: flops_per_step(rollers, threads),
+        run: Box::new(move |e, max| {
+            let plan = prsm::sweep::workload::montecarlo(max as u64)?;
+            // Warm-up: the pipelines compile outside the timed run.
+            prsm::sweep::workload::run_stream(&prsm::sweep::workload::montecarlo(1)?, e)?;
+            let r = prsm::sweep::workload::run_stream(&plan, e)?;
+            Ok(Measured {
+                instances: r.instances as usize,
+                steps_per_instance: r.longest,
+                instance_steps: r.engine_steps,
+                wall_s: r.wall_s,
+                ok: r.ok as usize,
+            })
+        }),
+    })
+}
+
 /// Every workload of this bench, in the order reported; the first one's figures fill the
 /// top-level `workload` and `ratios` of `--json` (as before there were several).
 fn workloads(a: &Args) -> anyhow::Result<(Vec<Workload>, serde_json::Value)> {
     let (u, json) = uniform(a)?;
-    Ok((vec![u], json))
+    let mut out = Vec::new();
+    if a.workloads.is_empty() || a.workloads.contains(&WorkloadArg::Uniform) {
+        out.push(u);
+    }
+    if a.workloads.is_empty() || a.workloads.contains(&WorkloadArg::Heterogeneous) {
+        out.push(heterogeneous(a)?);
+    }
+    Ok((out, json))
+}
+
+/// A workload named on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum WorkloadArg {
+    /// Every instance of the same length.
+    Uniform,
+    /// The Monte Carlo preset's mix of lengths, through the sweep scheduler.
+    Heterogeneous,
 }
 
 /// The peaks measured in this run.
@@ -362,6 +415,31 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     Ok(0)
 }
 
+/// Per backend, instance-steps/s of every other workload over the first's (`heterogeneous/
+/// uniform`: what a real sweep keeps of the ideal batch's throughput).
+fn workload_ratios(rows: &[Row]) -> serde_json::Map<String, serde_json::Value> {
+    let mut out = serde_json::Map::new();
+    let Some(first) = rows.first().map(|r| r.workload) else {
+        return out;
+    };
+    for base in rows.iter().filter(|r| r.workload == first) {
+        let mut per = serde_json::Map::new();
+        for r in rows
+            .iter()
+            .filter(|r| r.workload != first && r.backend == base.backend)
+        {
+            per.insert(
+                format!("{}/{}", r.workload, first),
+                (r.instance_steps_per_s / base.instance_steps_per_s).into(),
+            );
+        }
+        if !per.is_empty() {
+            out.insert(base.backend.clone(), per.into());
+        }
+    }
+    out
+}
+
 /// Ratios of instance-steps/s between the backends of one workload, `x/y` keys.
 fn ratios(rows: &[&Row]) -> serde_json::Map<String, serde_json::Value> {
     let mut out = serde_json::Map::new();
@@ -421,12 +499,22 @@ fn print_json(
         "results": rows_json,
         "ratios": ratios(&of(workloads[0].name)),
         "ratios_by_workload": by_workload,
+        "workload_ratios": workload_ratios(rows),
     });
     println!("{}", serde_json::to_string_pretty(&doc)?);
     Ok(())
 }
 
 fn print_text(workloads: &[Workload], rows: &[Row], peaks: &Peaks) {
+    print_workloads(workloads, rows, peaks);
+    for (backend, per) in workload_ratios(rows) {
+        for (k, v) in per.as_object().into_iter().flatten() {
+            println!("{backend}: {k} {:.3}", v.as_f64().unwrap_or(f64::NAN));
+        }
+    }
+}
+
+fn print_workloads(workloads: &[Workload], rows: &[Row], peaks: &Peaks) {
     let mut parts = Vec::new();
     if let (Some(f32p), Some(f64p)) = (&peaks.cpu_f32, &peaks.cpu_f64) {
         parts.push(format!(

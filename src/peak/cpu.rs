@@ -174,7 +174,6 @@ macro_rules! x86_kernel {
 // are stable since Rust 1.89, above the rust-version of Cargo.toml (1.85), which must be raised.
 #[cfg(target_arch = "x86_64")]
 x86_kernel!(
-    #[allow(clippy::incompatible_msrv)]
     avx512_f32,
     "avx512f",
     f32,
@@ -187,7 +186,6 @@ x86_kernel!(
 );
 #[cfg(target_arch = "x86_64")]
 x86_kernel!(
-    #[allow(clippy::incompatible_msrv)]
     avx512_f64,
     "avx512f",
     f64,

@@ -40,6 +40,10 @@ pub struct StreamRun {
     pub reported_steps: u64,
     /// Speculative first runs made again at their cell's refined step.
     pub speculative_reruns: u64,
+    /// Instances whose reported run ended `ok`.
+    pub ok: u64,
+    /// Steps of the longest reported run.
+    pub longest: u64,
     /// Wall time, s.
     pub wall_s: f64,
 }
@@ -56,6 +60,8 @@ pub fn run_stream(plan: &Plan, engine: &dyn Engine) -> Result<StreamRun> {
         engine_steps: 0,
         reported_steps: 0,
         speculative_reruns: 0,
+        ok: 0,
+        longest: 0,
         wall_s: 0.0,
     };
     let t0 = Instant::now();
@@ -66,11 +72,12 @@ pub fn run_stream(plan: &Plan, engine: &dyn Engine) -> Result<StreamRun> {
             .expect("a stream under a never-set flag completes");
         clock.observe(r.predicted_steps, t.elapsed().as_secs_f64());
         run.instances += r.finished.len() as u64;
-        run.reported_steps += r
-            .finished
-            .iter()
-            .map(|f| f.outcome.metrics.steps)
-            .sum::<u64>();
+        for f in &r.finished {
+            let m = &f.outcome.metrics;
+            run.reported_steps += m.steps;
+            run.longest = run.longest.max(m.steps);
+            run.ok += u64::from(m.status == crate::observe::Status::Ok);
+        }
         run.batches += 1;
         run.runs += r.runs as u64;
         run.engine_steps += r.steps;
