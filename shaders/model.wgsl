@@ -15,8 +15,8 @@
 // against a per-invocation loop limit.
 //
 // The loader (src/gpu/shader.rs) prepends a header generated from Rust that declares, for one
-// batch, everything this file shares with Rust: the strides R, T, WG and ROLLED, MAX_ROLLERS and
-// MAX_THREADS, the state layout (NP, NS, I_PHI … I_QT, i_zsr, i_zrn, i_vr, i_beta), CL and NB,
+// batch, everything this file shares with Rust: the strides R, T, WG, the clearance variant
+// CL_PRIVATE, MAX_ROLLERS and MAX_THREADS, the state layout (NP, NS, I_PHI … I_QT, i_zsr, i_zrn, i_vr, i_beta), CL and NB,
 // the STATUS_*, SCENARIO_*, PROFILE_* and CH_* codes, NO_PROBE, the EVAL_IN_* / EVAL_OUT_*
 // positions, PAD_CLEARANCE, ENERGY_FLOOR, and the structs Dispatch, Instance and Tracker (from
 // `gpu_struct!` in src/gpu/layout.rs). Every private array thus has a compile-time size and the
@@ -54,7 +54,7 @@ struct FlankSum {
 // tests/gpu_layout.rs checks these declarations against it by name.
 @group(0) @binding(0) var<uniform> dispatch: Dispatch;
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
-// Sorted clearances, m, instance-fastest: ((iface * R + i) * T + j) * count + inst.
+// Sorted clearances, m, instance-fastest (coalesced): ((iface * R + i) * T + j) * count + inst.
 @group(0) @binding(2) var<storage, read> clearances: array<f32>;
 // State, instance-fastest: state[s * count + inst] (debug entry: NS states then the drive).
 @group(0) @binding(3) var<storage, read_write> state: array<f32>;
@@ -65,7 +65,8 @@ struct FlankSum {
 // The stage state the right-hand side reads and the derivative it writes.
 var<private> ys: array<f32, NS>;
 var<private> dy: array<f32, NS>;
-// This instance's sorted clearances, [interface][roller][thread] with strides R and T.
+// This instance's sorted clearances, [interface][roller][thread] with strides R and T, when
+// CL_PRIVATE (else a dummy entry).
 var<private> cl: array<f32, CL>;
 var<private> inst_id: u32;
 // Number of negative clearances (interference) of each (interface, roller) block.
@@ -170,8 +171,8 @@ fn interface_energy(k: f32, z: f32, base: u32, blk: u32) -> f32 {
     return e;
 }
 
-// Copies the instance's clearances into `cl` and counts each block's negative ones (sorted
-// ascending, they lead the block) into `n_neg` (once per dispatch).
+// Copies the instance's clearances into `cl` (CL_PRIVATE) and counts each block's negative ones
+// (sorted ascending, they lead the block) into `n_neg` (once per dispatch).
 fn load_clearances(inst: u32) {
     inst_id = inst;
     // #unroll
@@ -180,7 +181,7 @@ fn load_clearances(inst: u32) {
         // #unroll 32
         for (var j = 0u; j < T; j++) {
             let v = clearances[(b * T + j) * dispatch.count + inst];
-            if !ROLLED {
+            if CL_PRIVATE {
                 cl[b * T + j] = v;
             }
             neg += select(0u, 1u, v < 0.0);
@@ -189,13 +190,15 @@ fn load_clearances(inst: u32) {
     }
 }
 
-// Clearance q of this instance: from the private copy, or (strides too large to keep one in
-// registers) straight from the instance-fastest storage buffer.
+// Clearance q of this instance: from the private copy (CL_PRIVATE: registers on llvmpipe /
+// lavapipe), or straight from the instance-fastest storage buffer, where the invocations of a
+// workgroup read neighbouring words (the coalesced variant for GPUs, and any kernel whose thread
+// loops are too long to unroll). Both read the same f32, so the results are the same bits.
 fn clr(q: u32) -> f32 {
-    if ROLLED {
-        return clearances[q * dispatch.count + inst_id];
+    if CL_PRIVATE {
+        return cl[q];
     }
-    return cl[q];
+    return clearances[q * dispatch.count + inst_id];
 }
 
 // Start of roller i's block of interface iface in `cl`.

@@ -1,19 +1,25 @@
 //! GPU engine against its CPU twin and the reference: right-hand-side parity through the debug
 //! entry point, trajectory parity of the RK4, agreement with RKF45, batching and mixed batches.
+//! Every test runs with both clearance layouts of the kernel (private copy and coalesced reads,
+//! docs/model.md §13).
 //!
 //! Without an adapter these tests print why and return, unless `PRSM_REQUIRE_GPU=1`, when they
 //! fail. `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` pick the adapter (`.ci/run` runs them on lavapipe
 //! and on llvmpipe).
 
-use prsm::batch::{CpuEngine, Engine, Precision};
-use prsm::gpu::{GpuConfig, GpuContext, GpuEngine};
-use prsm::model::{rhs, Clearances, Drive, Layout, Params, Plant, Slot};
+mod gpu_support;
+
+use gpu_support::{
+    engine_with, engines, harmonic, imperfect, random_case, rel, run, same_outcome, speed,
+};
+use prsm::batch::{CpuEngine, Precision};
+use prsm::gpu::{ClearanceLayout, GpuConfig};
+use prsm::model::{rhs, Drive, Layout, Params, Plant, Slot};
 use prsm::observe::{Channel, Metrics};
-use prsm::scenario::{HarmonicCase, Profile, Scenario, SpeedCase, StepChoice};
+use prsm::scenario::{Scenario, StepChoice};
 use prsm::simulate::{run_reference, run_rk4, Instance, Outcome};
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::sync::{Arc, OnceLock};
 
 /// f32 evaluation of one right-hand side against f64: a handful of ulps of the largest term
 /// entering each derivative (sums of up to 2n flank forces, products of four factors).
@@ -28,72 +34,6 @@ const REFERENCE_TOL: f64 = 1e-2;
 const RESIDUAL_MAX: f64 = 2e-3;
 /// The GPU's residual may be at most this multiple of the CPU f32 RK4's at the same dt.
 const RESIDUAL_RATIO: f64 = 2.0;
-
-fn context() -> Option<Arc<GpuContext>> {
-    static CTX: OnceLock<Result<Arc<GpuContext>, String>> = OnceLock::new();
-    let c = CTX.get_or_init(|| {
-        GpuContext::new(None)
-            .map(Arc::new)
-            .map_err(|e| e.to_string())
-    });
-    match c {
-        Ok(c) => Some(c.clone()),
-        Err(e) => {
-            if std::env::var("PRSM_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("PRSM_REQUIRE_GPU=1 but no GPU adapter: {e}");
-            }
-            eprintln!("skipping GPU test: {e}");
-            None
-        }
-    }
-}
-
-fn engine(config: GpuConfig) -> Option<GpuEngine> {
-    let ctx = context()?;
-    eprintln!("adapter: {}", ctx.describe());
-    Some(GpuEngine::with_context(ctx, config))
-}
-
-fn run(e: &dyn Engine, batch: &[Instance]) -> Vec<Outcome> {
-    e.run_batch(batch, &|_| {}).expect("batch runs")
-}
-
-fn harmonic(params: Params, cycles: (u32, u32), frequency: f64) -> Instance {
-    let c = Clearances::drawn(&params, 7, 0);
-    let h = HarmonicCase {
-        frequency,
-        settle_cycles: cycles.0,
-        measure_cycles: cycles.1,
-        ..Default::default()
-    };
-    Instance::new(params, c, Scenario::Harmonic(h), StepChoice::AUTO, 1e-8).expect("valid instance")
-}
-
-fn speed(params: Params, duration: f64) -> Instance {
-    let c = Clearances::drawn(&params, 7, 0);
-    let s = SpeedCase {
-        duration,
-        ramp_time: 0.005,
-        profile: Profile::Ramp,
-        ..Default::default()
-    };
-    let mut i = Instance::new(params, c, Scenario::Speed(s), StepChoice::AUTO, 1e-8)
-        .expect("valid instance");
-    i.probe_samples = 400;
-    i
-}
-
-fn imperfect() -> Params {
-    Params {
-        error_sd: 0.44e-6,
-        ..Params::default()
-    }
-}
-
-/// Relative difference, with `floor` guarding values near zero.
-fn rel(a: f64, b: f64, floor: f64) -> f64 {
-    (a - b).abs() / b.abs().max(floor)
-}
 
 /// Every metric of `got` within `tol` of `want` (the step-count metrics exactly).
 fn assert_metrics(what: &str, got: &Metrics, want: &Metrics, tol: f64, skip: &[&str]) {
@@ -125,14 +65,14 @@ fn assert_metrics(what: &str, got: &Metrics, want: &Metrics, tol: f64, skip: &[&
 
 #[test]
 fn trajectory_parity_harmonic_and_speed() {
-    let Some(gpu) = engine(GpuConfig::default()) else {
+    let gpus = engines(GpuConfig::default());
+    if gpus.is_empty() {
         return;
-    };
+    }
     let batch = vec![
         harmonic(imperfect(), (3, 2), 200.0),
         speed(imperfect(), 0.08),
     ];
-    let g = run(&gpu, &batch);
     let c32 = run(
         &CpuEngine {
             precision: Precision::F32,
@@ -145,23 +85,26 @@ fn trajectory_parity_harmonic_and_speed() {
         },
         &batch,
     );
-    for (n, inst) in batch.iter().enumerate() {
-        let name = inst.scenario.name();
-        // The energy residual is a rounding measure itself (compared in its own test).
-        assert_metrics(
-            &format!("{name} gpu vs cpu-f32"),
-            &g[n].metrics,
-            &c32[n].metrics,
-            TRAJECTORY_TOL,
-            &["energy_residual"],
-        );
-        assert_metrics(
-            &format!("{name} gpu vs cpu-f64"),
-            &g[n].metrics,
-            &c64[n].metrics,
-            TRAJECTORY_TOL,
-            &["energy_residual"],
-        );
+    for (layout, gpu) in &gpus {
+        let g = run(gpu, &batch);
+        for (n, inst) in batch.iter().enumerate() {
+            let name = inst.scenario.name();
+            // The energy residual is a rounding measure itself (compared in its own test).
+            assert_metrics(
+                &format!("{name} gpu ({layout}) vs cpu-f32"),
+                &g[n].metrics,
+                &c32[n].metrics,
+                TRAJECTORY_TOL,
+                &["energy_residual"],
+            );
+            assert_metrics(
+                &format!("{name} gpu ({layout}) vs cpu-f64"),
+                &g[n].metrics,
+                &c64[n].metrics,
+                TRAJECTORY_TOL,
+                &["energy_residual"],
+            );
+        }
     }
 }
 
@@ -176,9 +119,10 @@ const H1_PHASE_TOL_DEG: f64 = 1e-4;
 
 #[test]
 fn first_harmonic_parity() {
-    let Some(gpu) = engine(GpuConfig::default()) else {
+    let gpus = engines(GpuConfig::default());
+    if gpus.is_empty() {
         return;
-    };
+    }
     // Quasi-static (100 Hz) and 200 Hz, short; and 30 measured periods at 100 Hz, ~10^5
     // window points, where a plain f32 sum would drift.
     let batch = vec![
@@ -186,9 +130,12 @@ fn first_harmonic_parity() {
         harmonic(imperfect(), (3, 2), 200.0),
         harmonic(imperfect(), (1, 30), 100.0),
     ];
-    let g = run(&gpu, &batch);
-    for (cpu, precision) in [("cpu-f32", Precision::F32), ("cpu", Precision::F64)] {
-        let c = run(&CpuEngine { precision }, &batch);
+    let cpus: Vec<(&str, Vec<Outcome>)> = [("cpu-f32", Precision::F32), ("cpu", Precision::F64)]
+        .into_iter()
+        .map(|(cpu, precision)| (cpu, run(&CpuEngine { precision }, &batch)))
+        .collect();
+    for ((layout, gpu), (cpu, c)) in gpus.iter().flat_map(|g| cpus.iter().map(move |c| (g, c))) {
+        let g = run(gpu, &batch);
         for (n, inst) in batch.iter().enumerate() {
             let (gh, ch) = (
                 g[n].metrics.harmonic.unwrap(),
@@ -197,7 +144,10 @@ fn first_harmonic_parity() {
             let Scenario::Harmonic(h) = &inst.scenario else {
                 unreachable!()
             };
-            let what = format!("{} Hz x{} gpu vs {cpu}", h.frequency, h.measure_cycles);
+            let what = format!(
+                "{} Hz x{} gpu ({layout}) vs {cpu}",
+                h.frequency, h.measure_cycles
+            );
             for (k, a, b) in [
                 ("x_amp_h1", gh.x_amp_h1, ch.x_amp_h1),
                 ("dyn_stiffness_h1", gh.dyn_stiffness_h1, ch.dyn_stiffness_h1),
@@ -230,89 +180,16 @@ fn kind(l: Layout, k: usize) -> usize {
     l.slot(k).expect("inside the state").kind()
 }
 
-fn random_case(rng: &mut ChaCha8Rng, case: u64) -> (Instance, Vec<f64>, Drive<f64>) {
-    let mut p = Params::default();
-    let u = |rng: &mut ChaCha8Rng, a: f64, b: f64| a + (b - a) * rng.random::<f64>();
-    p.rollers = match case % 50 {
-        0 => 16,
-        _ => rng.random_range(1..=8),
-    };
-    p.threads = match case % 70 {
-        0 => 64,
-        _ => rng.random_range(1..=30),
-    };
-    p.clearance = u(rng, 2e-6, 4e-5);
-    // A third of the cases have errors larger than the clearance: interference at z = 0.
-    p.error_sd = match case % 3 {
-        0 => 0.0,
-        1 => u(rng, 0.0, 0.3) * p.clearance,
-        _ => u(rng, 0.5, 2.0) * p.clearance,
-    };
-    p.damping_sr = u(rng, 1.0, 100.0);
-    p.damping_rn = u(rng, 1.0, 100.0);
-    p.torsion_damping_ratio = u(rng, 0.0, 0.1);
-    p.axial_damping_ratio = u(rng, 0.0, 0.1);
-    p.friction_coulomb = u(rng, 0.05, 0.4);
-    p.friction_static = p.friction_coulomb * u(rng, 1.0, 2.0);
-    p.stribeck_velocity = u(rng, 1e-4, 1e-2);
-    p.bristle_stiffness = u(rng, 3e4, 3e5);
-    p.bristle_damping = u(rng, 50.0, 500.0);
-    p.viscous_friction = u(rng, 0.0, 1.0);
-    p.rolling_friction = u(rng, 0.0, 0.01);
-    p.payload_mass = u(rng, 0.0, 2.0);
-    p.slide_roll_ratio = Some(u(rng, 0.1, 0.5));
-    p.roller_length = u(rng, 0.02, 0.06);
-    let c = Clearances::drawn(&p, 11, case);
-    let inst = Instance::new(
-        p.clone(),
-        c,
-        Scenario::Harmonic(HarmonicCase::default()),
-        StepChoice::AUTO,
-        1e-8,
-    )
-    .expect("valid random params");
-    let l = Layout::new(p.rollers as usize);
-    let f = |v: f64| v as f32 as f64;
-    let mut y = vec![0.0; l.len()];
-    y[0] = f(u(rng, -1e-3, 1e-3));
-    y[1] = f(u(rng, -100.0, 100.0));
-    y[2] = f(u(rng, -1e-5, 1e-5));
-    y[3] = f(u(rng, -1e-2, 1e-2));
-    for i in 0..l.rollers {
-        for idx in [l.z_sr(i), l.z_rn(i)] {
-            // Open (inside the clearance), just closed, or deeply closed, either flank.
-            let depth = match rng.random_range(0..3) {
-                0 => u(rng, -0.9, 0.9) * p.clearance,
-                1 => p.clearance + u(rng, -1.0, 2.0) * 1e-6,
-                _ => p.clearance + u(rng, 0.0, 8.0) * 1e-6,
-            };
-            y[idx] = f(if rng.random::<bool>() { depth } else { -depth });
-        }
-        y[l.v_r(i)] = f(u(rng, -0.05, 0.05));
-        y[l.beta(i)] = f(u(rng, -5e-4, 5e-4));
-    }
-    y[l.v_n()] = f(u(rng, -0.05, 0.05));
-    for v in &mut y[l.physical()..l.len()] {
-        *v = f(u(rng, -1.0, 1.0));
-    }
-    let d = Drive {
-        omega_in: f(u(rng, -70.0, 70.0)),
-        load: f(u(rng, -2e4, 2e4)),
-        window: if rng.random::<bool>() { 1.0 } else { 0.0 },
-    };
-    (inst, y, d)
-}
-
 #[test]
 fn rhs_parity_random_states() {
-    let Some(gpu) = engine(GpuConfig::default()) else {
+    let gpus = engines(GpuConfig::default());
+    if gpus.is_empty() {
         return;
-    };
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(2024);
     let cases: Vec<_> = (0..1200).map(|k| random_case(&mut rng, k)).collect();
     let items: Vec<(&Instance, Vec<f64>, Drive<f64>)> =
         cases.iter().map(|(i, y, d)| (i, y.clone(), *d)).collect();
-    let got = gpu.eval_rhs(&items).expect("eval runs");
     // CPU f64 at the same (f32-representable) points.
     let mut want = Vec::new();
     let mut open = 0;
@@ -382,49 +259,57 @@ fn rhs_parity_random_states() {
             *s += v * v / want.len() as f64;
         }
     }
-    let mut worst = (0.0f64, String::new());
-    for (n, (((inst, _, _), (dy, aux, e)), g)) in cases.iter().zip(&want).zip(&got).enumerate() {
-        let l = Layout::new(inst.params.rollers as usize);
-        for k in 0..dy.len() {
-            let err = (g.dy[k] - dy[k]).abs() / (dy[k].abs() + rms[kind(l, k)]);
-            if err > worst.0 {
-                worst = (
-                    err,
-                    format!(
-                        "case {n} dy[{}] gpu {:e} cpu {:e}",
-                        l.name(k),
-                        g.dy[k],
-                        dy[k]
-                    ),
-                );
-            }
-        }
-        for (j, (gv, cv)) in aux_fields(&g.aux)
-            .into_iter()
-            .chain([g.energy])
-            .zip(aux_fields(aux).into_iter().chain([*e]))
-            .enumerate()
+    for (layout, gpu) in &gpus {
+        let got = gpu.eval_rhs(&items).expect("eval runs");
+        let mut worst = (0.0f64, String::new());
+        for (n, (((inst, _, _), (dy, aux, e)), g)) in cases.iter().zip(&want).zip(&got).enumerate()
         {
-            let err = (gv - cv).abs() / (cv.abs() + aux_rms[j].sqrt());
-            if err > worst.0 {
-                worst = (err, format!("case {n} aux[{j}] gpu {gv:e} cpu {cv:e}"));
+            let l = Layout::new(inst.params.rollers as usize);
+            for k in 0..dy.len() {
+                let err = (g.dy[k] - dy[k]).abs() / (dy[k].abs() + rms[kind(l, k)]);
+                if err > worst.0 {
+                    worst = (
+                        err,
+                        format!(
+                            "{layout}: case {n} dy[{}] gpu {:e} cpu {:e}",
+                            l.name(k),
+                            g.dy[k],
+                            dy[k]
+                        ),
+                    );
+                }
+            }
+            for (j, (gv, cv)) in aux_fields(&g.aux)
+                .into_iter()
+                .chain([g.energy])
+                .zip(aux_fields(aux).into_iter().chain([*e]))
+                .enumerate()
+            {
+                let err = (gv - cv).abs() / (cv.abs() + aux_rms[j].sqrt());
+                if err > worst.0 {
+                    worst = (
+                        err,
+                        format!("{layout}: case {n} aux[{j}] gpu {gv:e} cpu {cv:e}"),
+                    );
+                }
             }
         }
+        eprintln!("worst scaled difference {:.3e}: {}", worst.0, worst.1);
+        assert!(
+            worst.0 <= RHS_TOL,
+            "RHS parity: {:e} > {RHS_TOL:e} at {}",
+            worst.0,
+            worst.1
+        );
     }
-    eprintln!("worst scaled difference {:.3e}: {}", worst.0, worst.1);
-    assert!(
-        worst.0 <= RHS_TOL,
-        "RHS parity: {:e} > {RHS_TOL:e} at {}",
-        worst.0,
-        worst.1
-    );
 }
 
 #[test]
 fn gpu_against_reference_and_energy_residual() {
-    let Some(gpu) = engine(GpuConfig::default()) else {
+    let gpus = engines(GpuConfig::default());
+    if gpus.is_empty() {
         return;
-    };
+    }
     // Away from resonance: 200 Hz against the ~2.4 kHz torsional mode; the seed's speed case
     // (62.8 rad/s against 1600 N), long enough for the friction to settle.
     let mut sp = speed(imperfect(), 0.06);
@@ -432,55 +317,60 @@ fn gpu_against_reference_and_energy_residual() {
         s.load = 1600.0;
     }
     let batch = vec![harmonic(imperfect(), (3, 2), 200.0), sp];
-    let g = run(&gpu, &batch);
     let c32 = run(
         &CpuEngine {
             precision: Precision::F32,
         },
         &batch,
     );
-    for (n, inst) in batch.iter().enumerate() {
-        let r = run_reference(inst).expect("reference runs");
-        let (gm, rm) = (&g[n].metrics, &r.metrics);
-        let keys = [
-            "dyn_stiffness",
-            "x_amp",
-            "delta_max",
-            "nut_velocity_ss",
-            "friction_ss",
-            "response_time",
-        ];
-        let gv: std::collections::HashMap<_, _> = gm.values().into_iter().collect();
-        for (k, want) in rm.values() {
-            if !keys.contains(&k) {
-                continue;
+    let refs: Vec<Outcome> = batch
+        .iter()
+        .map(|i| run_reference(i).expect("reference runs"))
+        .collect();
+    for (layout, gpu) in &gpus {
+        let g = run(gpu, &batch);
+        for ((n, inst), r) in batch.iter().enumerate().zip(&refs) {
+            let (gm, rm) = (&g[n].metrics, &r.metrics);
+            let keys = [
+                "dyn_stiffness",
+                "x_amp",
+                "delta_max",
+                "nut_velocity_ss",
+                "friction_ss",
+                "response_time",
+            ];
+            let gv: std::collections::HashMap<_, _> = gm.values().into_iter().collect();
+            for (k, want) in rm.values() {
+                if !keys.contains(&k) {
+                    continue;
+                }
+                let got = gv[k];
+                let d = rel(got, want, 1e-30);
+                eprintln!(
+                    "{:<9} {k:<16} gpu ({layout}) {got:>14.7e} reference {want:>14.7e} rel {d:.2e}",
+                    inst.scenario.name()
+                );
+                assert!(
+                    d <= REFERENCE_TOL,
+                    "{} ({layout}): {k} gpu {got:e} vs reference {want:e}: {d:e} > {REFERENCE_TOL:e}",
+                    inst.scenario.name()
+                );
             }
-            let got = gv[k];
-            let d = rel(got, want, 1e-30);
+            let (eg, ec) = (gm.energy_residual, c32[n].metrics.energy_residual);
             eprintln!(
-                "{:<9} {k:<16} gpu {got:>14.7e} reference {want:>14.7e} rel {d:.2e}",
-                inst.scenario.name()
+                "{:<9} energy residual gpu ({layout}) {eg:.3e} cpu-f32 {ec:.3e} reference {:.3e}",
+                inst.scenario.name(),
+                rm.energy_residual
             );
             assert!(
-                d <= REFERENCE_TOL,
-                "{}: {k} gpu {got:e} vs reference {want:e}: {d:e} > {REFERENCE_TOL:e}",
-                inst.scenario.name()
+                eg < RESIDUAL_MAX,
+                "GPU ({layout}) energy residual {eg:e} >= {RESIDUAL_MAX:e}"
+            );
+            assert!(
+                eg <= RESIDUAL_RATIO * ec.max(1e-7),
+                "GPU ({layout}) residual {eg:e} more than {RESIDUAL_RATIO}x the CPU f32's {ec:e}"
             );
         }
-        let (eg, ec) = (gm.energy_residual, c32[n].metrics.energy_residual);
-        eprintln!(
-            "{:<9} energy residual gpu {eg:.3e} cpu-f32 {ec:.3e} reference {:.3e}",
-            inst.scenario.name(),
-            rm.energy_residual
-        );
-        assert!(
-            eg < RESIDUAL_MAX,
-            "GPU energy residual {eg:e} >= {RESIDUAL_MAX:e}"
-        );
-        assert!(
-            eg <= RESIDUAL_RATIO * ec.max(1e-7),
-            "GPU residual {eg:e} more than {RESIDUAL_RATIO}x the CPU f32's {ec:e}"
-        );
     }
 }
 
@@ -488,60 +378,8 @@ fn gpu_against_reference_and_energy_residual() {
 /// contraction choices only: a few f32 ulps, accumulated over the run.
 const MIXED_TOL: f64 = 1e-5;
 
-fn same_outcome(what: &str, got: &Outcome, want: &Outcome, tol: f64) {
-    assert_eq!(got.metrics.status, want.metrics.status, "{what}: status");
-    for ((k, g), (_, w)) in got.metrics.values().into_iter().zip(want.metrics.values()) {
-        let same = g == w || (g.is_nan() && w.is_nan());
-        // The energy residual is itself a rounding measure (E − E0 − W over A): compare it on
-        // the scale of the divergence threshold 1e-2, not relative to its own tiny value.
-        let floor = match k {
-            "energy_residual" => 1e-2,
-            "velocity_error" => 1.0,
-            _ => 1e-30,
-        };
-        let ok = if tol == 0.0 {
-            g.to_bits() == w.to_bits() || same
-        } else {
-            same || rel(g, w, floor) <= tol
-        };
-        assert!(ok, "{what}: {k} = {g:e}, expected {w:e}");
-    }
-    assert_eq!(
-        got.probes.channels, want.probes.channels,
-        "{what}: probe channels"
-    );
-    assert_eq!(got.probes.times, want.probes.times, "{what}: probe times");
-    for (c, (gv, wv)) in got
-        .probes
-        .values
-        .iter()
-        .zip(&want.probes.values)
-        .enumerate()
-    {
-        assert_eq!(gv.len(), wv.len(), "{what}: probe channel {c} length");
-        // Probe values cross zero: compare on the scale of the channel's largest magnitude.
-        let scale = wv.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for (g, w) in gv.iter().zip(wv) {
-            let ok = if tol == 0.0 {
-                g.to_bits() == w.to_bits()
-            } else {
-                (g - w).abs() <= tol * scale
-            };
-            assert!(ok, "{what}: probe channel {c}: {g:e} vs {w:e}");
-        }
-    }
-}
-
 #[test]
 fn batching_beyond_dispatch_limit_is_invisible() {
-    let Some(small) = engine(GpuConfig {
-        max_batch: Some(16),
-        chunk_steps: 100,
-        ..GpuConfig::default()
-    }) else {
-        return;
-    };
-    let whole = engine(GpuConfig::default()).unwrap();
     // 70 instances: not a multiple of the workgroup (64), more than 4 sub-batches of 16.
     let batch: Vec<Instance> = (0..70)
         .map(|k| {
@@ -555,35 +393,40 @@ fn batching_beyond_dispatch_limit_is_invisible() {
             inst
         })
         .collect();
-    let a = run(&small, &batch);
-    let b = run(&whole, &batch);
-    for (k, (x, y)) in a.iter().zip(&b).enumerate() {
-        same_outcome(&format!("instance {k}"), x, y, 0.0);
-    }
-    // And in batches of 3.
-    for (c, chunk) in batch.chunks(3).enumerate().take(5) {
-        let o = run(&whole, chunk);
-        for (j, x) in o.iter().enumerate() {
-            same_outcome(
-                &format!("instance {} in a batch of 3", 3 * c + j),
-                x,
-                &b[3 * c + j],
-                0.0,
-            );
+    for layout in ClearanceLayout::ALL {
+        let Some(small) = engine_with(
+            layout,
+            GpuConfig {
+                max_batch: Some(16),
+                chunk_steps: 100,
+                ..GpuConfig::default()
+            },
+        ) else {
+            return;
+        };
+        let whole = engine_with(layout, GpuConfig::default()).unwrap();
+        let a = run(&small, &batch);
+        let b = run(&whole, &batch);
+        for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+            same_outcome(&format!("{layout}: instance {k}"), x, y, 0.0);
+        }
+        // And in batches of 3.
+        for (c, chunk) in batch.chunks(3).enumerate().take(5) {
+            let o = run(&whole, chunk);
+            for (j, x) in o.iter().enumerate() {
+                same_outcome(
+                    &format!("{layout}: instance {} in a batch of 3", 3 * c + j),
+                    x,
+                    &b[3 * c + j],
+                    0.0,
+                );
+            }
         }
     }
 }
 
 #[test]
 fn mixed_batch_matches_each_alone() {
-    let Some(grouped) = engine(GpuConfig::default()) else {
-        return;
-    };
-    let padded = engine(GpuConfig {
-        group_by_shape: false,
-        ..GpuConfig::default()
-    })
-    .unwrap();
     let shape = |rollers: u32, threads: u32| Params {
         rollers,
         threads,
@@ -606,25 +449,38 @@ fn mixed_batch_matches_each_alone() {
     let mut blow = harmonic(shape(5, 20), (2, 1), 200.0);
     blow.step = StepChoice::Fixed(1e-4);
     batch.push(blow);
-    let alone: Vec<Outcome> = batch
-        .iter()
-        .map(|i| run(&grouped, std::slice::from_ref(i)).remove(0))
-        .collect();
-    assert_eq!(
-        alone[5].metrics.status,
-        prsm::observe::Status::Nonfinite,
-        "the blown-up run"
-    );
     let cpu = run_rk4::<f32>(&batch[5]).unwrap();
     assert_eq!(
         cpu.metrics.status,
         prsm::observe::Status::Nonfinite,
         "the CPU twin blows up too"
     );
-    let g = run(&grouped, &batch);
-    let p = run(&padded, &batch);
-    for (k, a) in alone.iter().enumerate() {
-        same_outcome(&format!("grouped {k}"), &g[k], a, 0.0);
-        same_outcome(&format!("padded {k}"), &p[k], a, MIXED_TOL);
+    for layout in ClearanceLayout::ALL {
+        let Some(grouped) = engine_with(layout, GpuConfig::default()) else {
+            return;
+        };
+        let padded = engine_with(
+            layout,
+            GpuConfig {
+                group_by_shape: false,
+                ..GpuConfig::default()
+            },
+        )
+        .unwrap();
+        let alone: Vec<Outcome> = batch
+            .iter()
+            .map(|i| run(&grouped, std::slice::from_ref(i)).remove(0))
+            .collect();
+        assert_eq!(
+            alone[5].metrics.status,
+            prsm::observe::Status::Nonfinite,
+            "{layout}: the blown-up run"
+        );
+        let g = run(&grouped, &batch);
+        let p = run(&padded, &batch);
+        for (k, a) in alone.iter().enumerate() {
+            same_outcome(&format!("{layout}: grouped {k}"), &g[k], a, 0.0);
+            same_outcome(&format!("{layout}: padded {k}"), &p[k], a, MIXED_TOL);
+        }
     }
 }

@@ -9,19 +9,34 @@ use prsm::gpu::layout::{
     Access, EvalInput, EvalOutput, Member, BIND_GROUP, NO_PROBE, PAD_CLEARANCE, SHARED_CODES,
 };
 use prsm::gpu::shader::{channel_const, SCALAR_SLOTS};
-use prsm::gpu::{shader_source, GpuDispatch, GpuInstance, GpuTracker, BINDINGS, SHADER_FILES};
+use prsm::gpu::{
+    kernel_source, shader_source, ClearanceLayout, GpuDispatch, GpuInstance, GpuTracker,
+    ShaderShape, BINDINGS, SHADER_FILES,
+};
 use prsm::model::{Layout, MAX_ROLLERS, MAX_THREADS};
 use prsm::observe::Channel;
 use prsm::simulate::ENERGY_FLOOR;
 
 fn module(r: u32, t: u32, wg: u32) -> naga::Module {
-    let src = shader_source(r, t, wg);
-    naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| {
-        panic!(
-            "WGSL (R={r}, T={t}) does not parse:\n{}",
-            e.emit_to_string(&src)
-        )
-    })
+    parse(&shader_source(r, t, wg), &format!("R={r}, T={t}"))
+}
+
+fn parse(src: &str, what: &str) -> naga::Module {
+    naga::front::wgsl::parse_str(src)
+        .unwrap_or_else(|e| panic!("WGSL ({what}) does not parse:\n{}", e.emit_to_string(src)))
+}
+
+fn variant(r: u32, t: u32, clearances: ClearanceLayout) -> naga::Module {
+    let shape = ShaderShape {
+        rollers: r,
+        threads: t,
+        workgroup: 64,
+        clearances,
+    };
+    parse(
+        &kernel_source(shape),
+        &format!("R={r}, T={t}, {clearances}"),
+    )
 }
 
 fn validate(m: &naga::Module, what: &str) -> naga::valid::ModuleInfo {
@@ -42,13 +57,15 @@ fn every_shader_validates_for_every_stride_extreme() {
         (16, 1),
         (1, 64),
     ] {
-        let m = module(r, t, 64);
-        validate(&m, &format!("R={r} T={t}"));
-        for entry in ["step_chunk", "eval_rhs"] {
-            assert!(
-                m.entry_points.iter().any(|e| e.name == entry),
-                "entry point {entry} missing"
-            );
+        for layout in ClearanceLayout::ALL {
+            let m = variant(r, t, layout);
+            validate(&m, &format!("R={r} T={t} {layout}"));
+            for entry in ["step_chunk", "eval_rhs"] {
+                assert!(
+                    m.entry_points.iter().any(|e| e.name == entry),
+                    "entry point {entry} missing"
+                );
+            }
         }
     }
     // Each file is non-empty and names where its shared declarations come from.
@@ -238,8 +255,12 @@ fn generated_constants_read_back_as_rust_values() {
 
 #[test]
 fn bindings_match_the_shader_by_name() {
-    for (r, t) in [(5, 20), (2, 40)] {
-        let m = module(r, t, 64);
+    for (r, t, layout) in [
+        (5, 20, ClearanceLayout::Private),
+        (5, 20, ClearanceLayout::Coalesced),
+        (2, 40, ClearanceLayout::Private),
+    ] {
+        let m = variant(r, t, layout);
         let mut seen = vec![];
         for (_, g) in m.global_variables.iter() {
             let Some(rb) = &g.binding else { continue };
@@ -271,4 +292,34 @@ fn bindings_match_the_shader_by_name() {
         }
         assert_eq!(seen.len(), BINDINGS.len(), "one global per binding");
     }
+}
+
+fn const_bool(m: &naga::Module, name: &str) -> bool {
+    match literal(m, name) {
+        naga::Literal::Bool(v) => v,
+        l => panic!("const {name} is not a bool: {l:?}"),
+    }
+}
+
+/// The private copy exists only in the private variant with unrolled thread loops; otherwise
+/// the kernel reads storage and declares a one-entry dummy.
+#[test]
+fn the_private_copy_exists_only_where_it_should() {
+    for (r, t, layout, private) in [
+        (5, 20, ClearanceLayout::Private, true),
+        (5, 20, ClearanceLayout::Coalesced, false),
+        (2, 33, ClearanceLayout::Private, false),
+        (2, 33, ClearanceLayout::Coalesced, false),
+    ] {
+        let m = variant(r, t, layout);
+        assert_eq!(
+            const_bool(&m, "CL_PRIVATE"),
+            private,
+            "R={r} T={t} {layout}"
+        );
+        let cl = if private { 2 * r * t } else { 1 };
+        assert_eq!(const_u32(&m, "CL"), cl, "R={r} T={t} {layout}");
+    }
+    // The default source is the private variant.
+    assert!(const_bool(&module(5, 20, 64), "CL_PRIVATE"));
 }

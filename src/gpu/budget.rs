@@ -44,7 +44,9 @@ pub(super) fn budget_chunk(budget: Option<u64>, preps: &[&mut Prepared], r: usiz
         .map(|p| p.plant.clearances.iter().filter(|&&c| c < 0.0).count())
         .max()
         .unwrap_or(0) as u64;
-    // Thread loops longer than the unroll limit stay loops: 2R of them per evaluation.
+    // Thread loops longer than the unroll limit stay loops: 2R of them per evaluation. Both
+    // clearance layouts have the same loops (they differ in where `clr` reads, not in control
+    // flow), so one bound serves both.
     let t = preps.first().map_or(0, |p| p.gpu.threads.max(1)) as u64;
     let rolled = if t > UNROLL_THREADS_MAX as u64 {
         2 * r as u64 * (t + 1)

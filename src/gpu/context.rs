@@ -7,7 +7,7 @@
 //! them apart.
 
 use super::layout::BINDINGS;
-use super::shader::shader_source;
+use super::shader::{kernel_source, ShaderShape};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
@@ -212,8 +212,8 @@ fn default_adapter() -> Result<wgpu::Adapter, GpuError> {
     }
 }
 
-/// Compiled pipelines by (R, T, workgroup size, entry point).
-type PipelineCache = HashMap<(u32, u32, u32, Entry), Arc<wgpu::ComputePipeline>>;
+/// Compiled pipelines by kernel variant (R, T, workgroup size, clearance layout) and entry point.
+type PipelineCache = HashMap<(ShaderShape, Entry), Arc<wgpu::ComputePipeline>>;
 
 /// Entry points of the kernel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -352,16 +352,15 @@ impl GpuContext {
         .replace("  ", " ")
     }
 
-    /// The pipeline of `entry` for roller stride `r`, thread stride `t` and workgroup size `wg`,
-    /// compiled on first use (software adapters take seconds for a large unrolled kernel).
+    /// The pipeline of `entry` for the kernel variant `shape` (strides, workgroup size,
+    /// clearance layout), compiled on first use (software adapters take seconds for a large
+    /// unrolled kernel).
     pub fn pipeline(
         &self,
         entry: Entry,
-        r: u32,
-        t: u32,
-        wg: u32,
+        shape: ShaderShape,
     ) -> Result<Arc<wgpu::ComputePipeline>, GpuError> {
-        let key = (r, t, wg, entry);
+        let key = (shape, entry);
         if let Some(p) = self
             .pipelines
             .lock()
@@ -370,13 +369,20 @@ impl GpuContext {
         {
             return Ok(p.clone());
         }
-        let what = format!("{} R={r} T={t} WG={wg}", entry.name());
+        let what = format!(
+            "{} R={} T={} WG={} ({} clearances)",
+            entry.name(),
+            shape.rollers,
+            shape.threads,
+            shape.workgroup,
+            shape.clearances
+        );
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self
             .device
             .create_shader_module(wgpu::ShaderModuleDescriptor {
                 label: Some("prsm model+rk4"),
-                source: wgpu::ShaderSource::Wgsl(shader_source(r, t, wg).into()),
+                source: wgpu::ShaderSource::Wgsl(kernel_source(shape).into()),
             });
         let pipe = self
             .device

@@ -8,11 +8,12 @@
 use super::budget::{budget_chunk, default_loop_budget};
 use super::buffers::BufferSet;
 use super::context::{Entry, GpuContext, GpuError};
-use super::layout::status;
+use super::layout::{status, ClearanceLayout};
 use super::pack::{prepare, Prepared};
 use super::readback::outcome;
+use super::shader::ShaderShape;
 use crate::batch::{failure, BatchHint, BatchRun, Engine, Progress};
-use crate::error::Result;
+use crate::error::{PrsmError, Result};
 use crate::model::Layout;
 use crate::simulate::{Instance, Outcome};
 use std::cmp::Reverse;
@@ -43,6 +44,11 @@ pub struct GpuConfig {
     /// margin on CPU-type adapters (the Mesa software rasterisers), unlimited elsewhere.
     /// Default `None`.
     pub loop_budget: Option<u64>,
+    /// Where the kernel reads the clearances from (both variants give the same bits; they
+    /// differ in speed). `None`: the environment variable `PRSM_GPU_CLEARANCES` (`private` or
+    /// `coalesced`) when set, else by adapter type ([`ClearanceLayout::for_device`]: the
+    /// private copy on CPU-type adapters, coalesced reads on GPUs). Default `None`.
+    pub clearances: Option<ClearanceLayout>,
 }
 
 impl GpuConfig {
@@ -59,7 +65,23 @@ impl Default for GpuConfig {
             group_by_shape: true,
             dispatches_per_submit: 16,
             loop_budget: None,
+            clearances: None,
         }
+    }
+}
+
+/// The clearance layout of an engine: `config` when set, else `env` (the value of
+/// `PRSM_GPU_CLEARANCES`; unset or blank: not given), else the default of `device`. `Err`
+/// carries an `env` that names neither layout.
+fn resolve_clearances(
+    config: Option<ClearanceLayout>,
+    env: Option<String>,
+    device: wgpu::DeviceType,
+) -> std::result::Result<ClearanceLayout, String> {
+    match (config, env.filter(|v| !v.trim().is_empty())) {
+        (Some(l), _) => Ok(l),
+        (None, Some(v)) => ClearanceLayout::parse(&v).ok_or(v),
+        (None, None) => Ok(ClearanceLayout::for_device(device)),
     }
 }
 
@@ -81,6 +103,9 @@ pub struct GpuEngine {
     /// Tuning.
     pub config: GpuConfig,
     pub(super) buffers: Mutex<Option<BufferSet>>,
+    /// The clearance layout, resolved when the engine is created; `Err`: the value of
+    /// `PRSM_GPU_CLEARANCES`, which names neither layout (an error at the first batch).
+    clearances: std::result::Result<ClearanceLayout, String>,
 }
 
 impl GpuEngine {
@@ -92,13 +117,40 @@ impl GpuEngine {
         ))
     }
 
-    /// An engine on an existing context.
+    /// An engine on an existing context. The clearance layout is resolved here (see
+    /// [`GpuConfig::clearances`]): the config's, else `PRSM_GPU_CLEARANCES`, else the adapter's.
     pub fn with_context(ctx: Arc<GpuContext>, config: GpuConfig) -> Self {
+        let env = std::env::var(ClearanceLayout::ENV).ok();
+        let clearances = resolve_clearances(config.clearances, env, ctx.info.device_type);
         GpuEngine {
             ctx,
             config,
             buffers: Mutex::new(None),
+            clearances,
         }
+    }
+
+    /// Where the kernel reads the clearances from. A `PRSM_GPU_CLEARANCES` that names neither
+    /// layout is a user error naming the value and the choices.
+    pub fn clearance_layout(&self) -> Result<ClearanceLayout> {
+        self.clearances.clone().map_err(|v| {
+            let names: Vec<&str> = ClearanceLayout::ALL.iter().map(|l| l.name()).collect();
+            PrsmError::invalid(
+                ClearanceLayout::ENV,
+                format!("must be {} (or unset)", names.join(" or ")),
+                v,
+            )
+        })
+    }
+
+    /// The kernel variant for strides (r, t).
+    pub(super) fn shape(&self, r: usize, t: usize) -> Result<ShaderShape> {
+        Ok(ShaderShape {
+            rollers: r as u32,
+            threads: t as u32,
+            workgroup: self.config.workgroup,
+            clearances: self.clearance_layout()?,
+        })
     }
 
     /// The context.
@@ -119,7 +171,11 @@ impl Engine for GpuEngine {
         "gpu"
     }
     fn describe(&self) -> String {
-        format!("GPU RK4 (f32) on {}", self.ctx.describe())
+        let layout = match &self.clearances {
+            Ok(l) => format!("{l} clearances"),
+            Err(v) => format!("invalid {}={v}", ClearanceLayout::ENV),
+        };
+        format!("GPU RK4 (f32, {layout}) on {}", self.ctx.describe())
     }
     /// RK4 on the instance's grid: a `diverged` instance may be cured at dt/2.
     fn fixed_step(&self) -> bool {
@@ -180,9 +236,7 @@ impl Engine for GpuEngine {
             idx.sort_by_key(|&i| Reverse(preps[i].as_ref().map_or(0, |p| p.grid.steps)));
         }
         for ((r, t), idx) in groups {
-            let pipe = self
-                .ctx
-                .pipeline(Entry::Step, r as u32, t as u32, self.config.workgroup)?;
+            let pipe = self.ctx.pipeline(Entry::Step, self.shape(r, t)?)?;
             for sub in self.sub_batches(&preps, &idx, r, t)? {
                 let mut taken: Vec<Prepared> = sub
                     .iter()
@@ -219,5 +273,60 @@ impl Engine for GpuEngine {
                 .map(|o| o.expect("every instance has an outcome"))
                 .collect(),
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wgpu::DeviceType;
+
+    #[test]
+    fn clearance_layout_resolution() {
+        let (p, c) = (ClearanceLayout::Private, ClearanceLayout::Coalesced);
+        // By adapter type.
+        assert_eq!(resolve_clearances(None, None, DeviceType::Cpu), Ok(p));
+        for d in [
+            DeviceType::DiscreteGpu,
+            DeviceType::IntegratedGpu,
+            DeviceType::VirtualGpu,
+            DeviceType::Other,
+        ] {
+            assert_eq!(resolve_clearances(None, None, d), Ok(c), "{d:?}");
+        }
+        // The environment over the adapter, case and blanks ignored; blank is unset.
+        let env = |s: &str| Some(s.to_string());
+        assert_eq!(
+            resolve_clearances(None, env(" Coalesced "), DeviceType::Cpu),
+            Ok(c)
+        );
+        assert_eq!(
+            resolve_clearances(None, env("private"), DeviceType::DiscreteGpu),
+            Ok(p)
+        );
+        assert_eq!(resolve_clearances(None, env(" "), DeviceType::Cpu), Ok(p));
+        // The config over both, even over a bad environment value.
+        assert_eq!(
+            resolve_clearances(Some(c), env("private"), DeviceType::Cpu),
+            Ok(c)
+        );
+        assert_eq!(
+            resolve_clearances(Some(p), env("shared"), DeviceType::Cpu),
+            Ok(p)
+        );
+        // A bad value is kept for the error message.
+        assert_eq!(
+            resolve_clearances(None, env("shared"), DeviceType::Cpu),
+            Err("shared".to_string())
+        );
+    }
+
+    #[test]
+    fn layout_names_round_trip() {
+        for l in ClearanceLayout::ALL {
+            assert_eq!(ClearanceLayout::parse(l.name()), Some(l));
+            assert_eq!(l.to_string(), l.name());
+        }
+        assert_eq!(ClearanceLayout::parse("registers"), None);
     }
 }

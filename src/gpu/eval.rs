@@ -32,9 +32,7 @@ impl GpuEngine {
         }
         let r = preps.iter().map(|p| p.layout().rollers).max().unwrap_or(1);
         let t = preps.iter().map(|p| p.threads()).max().unwrap_or(1);
-        let pipe = self
-            .ctx
-            .pipeline(Entry::Eval, r as u32, t as u32, self.config.workgroup)?;
+        let pipe = self.ctx.pipeline(Entry::Eval, self.shape(r, t)?)?;
         let kl = Layout::new(r);
         let ns = kl.len();
         let count = items.len();

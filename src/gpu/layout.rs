@@ -247,6 +247,60 @@ pub const NO_PROBE: u32 = u32::MAX;
 /// Clearance of padding threads and rollers: no flank ever touches (WGSL `PAD_CLEARANCE`), m.
 pub const PAD_CLEARANCE: f32 = 3.0e38;
 
+/// Where the kernel reads an instance's sorted clearances from during the run. The buffer is
+/// the same for both (instance-minor: clearance k of instance n at k · count + n, so that
+/// neighbouring invocations read neighbouring words); the kernels do the same arithmetic in the
+/// same order, so they give bit-identical results (tests/gpu_clearances.rs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ClearanceLayout {
+    /// Copied once per dispatch into a private array (registers on Mesa's llvmpipe/lavapipe,
+    /// where that is much faster; a discrete GPU spills 2·R·T private words to memory).
+    Private,
+    /// Read from the storage buffer at every use: a warp's loads of one clearance coalesce
+    /// into one transaction, and nothing spills.
+    Coalesced,
+}
+
+impl ClearanceLayout {
+    /// Both, in the order tests and tables list them.
+    pub const ALL: [ClearanceLayout; 2] = [ClearanceLayout::Private, ClearanceLayout::Coalesced];
+
+    /// The environment variable that overrides the adapter's default when
+    /// `GpuConfig::clearances` is `None`: `private` or `coalesced`.
+    pub const ENV: &'static str = "PRSM_GPU_CLEARANCES";
+
+    /// Its name (what [`ClearanceLayout::ENV`] takes and `describe()` prints).
+    pub fn name(self) -> &'static str {
+        match self {
+            ClearanceLayout::Private => "private",
+            ClearanceLayout::Coalesced => "coalesced",
+        }
+    }
+
+    /// The layout named `s` (case-insensitive, surrounding blanks ignored).
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|l| l.name().eq_ignore_ascii_case(s.trim()))
+    }
+
+    /// The default of an adapter type: the private copy on CPU-type adapters (the Mesa software
+    /// rasterisers), coalesced reads on every GPU (discrete, integrated, virtual, other).
+    pub fn for_device(device_type: wgpu::DeviceType) -> Self {
+        if device_type == wgpu::DeviceType::Cpu {
+            ClearanceLayout::Private
+        } else {
+            ClearanceLayout::Coalesced
+        }
+    }
+}
+
+impl std::fmt::Display for ClearanceLayout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// Every named u32 code the WGSL shares with Rust, with its WGSL name.
 pub const SHARED_CODES: [(&str, u32); 9] = [
     ("STATUS_RUNNING", status::RUNNING),

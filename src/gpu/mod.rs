@@ -23,6 +23,6 @@ pub mod shader;
 pub use context::{list_adapters, ordered_adapters, AdapterSummary, GpuContext, GpuError};
 pub use engine::{GpuConfig, GpuEngine};
 pub use eval::RhsEval;
-pub use layout::{GpuDispatch, GpuInstance, GpuTracker, BINDINGS};
+pub use layout::{ClearanceLayout, GpuDispatch, GpuInstance, GpuTracker, BINDINGS};
 pub use multi::{adapter_of, MultiGpuEngine};
-pub use shader::{shader_source, SHADER_FILES};
+pub use shader::{kernel_source, shader_source, ShaderShape, SHADER_FILES};
