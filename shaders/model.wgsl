@@ -16,7 +16,8 @@
 //
 // The loader (src/gpu/shader.rs) prepends a header generated from Rust that declares, for one
 // batch, everything this file shares with Rust: the strides R, T, WG, the clearance variant
-// CL_PRIVATE, MAX_ROLLERS and MAX_THREADS, the state layout (NP, NS, I_PHI … I_QT, i_zsr, i_zrn, i_vr, i_beta), CL and NB,
+// CL_PRIVATE, the feature switches INTERFERENCE, PROBES and ENERGY_PROBE (KernelFeatures: code no
+// instance of the batch needs is left out), MAX_ROLLERS and MAX_THREADS, the state layout (NP, NS, I_PHI … I_QT, i_zsr, i_zrn, i_vr, i_beta), CL and NB,
 // the STATUS_*, SCENARIO_*, PROFILE_* and CH_* codes, NO_PROBE, the EVAL_IN_* / EVAL_OUT_*
 // positions, PAD_CLEARANCE, ENERGY_FLOOR, and the structs Dispatch, Instance and Tracker (from
 // `gpu_struct!` in src/gpu/layout.rs). Every private array thus has a compile-time size and the
@@ -120,8 +121,11 @@ fn theta_in(p: Instance, k: u32) -> f32 {
 // c_j >= |z|. Here, for SIMD lanes that all run to the end anyway: with δa = |z| − c_j (the
 // flank on z's side) and δb = −|z| − c_j (the other one, which can touch only where c_j < 0,
 // i.e. interference), every thread's z-side flank is evaluated branch-free with one square root
-// (open flanks add exactly +0), and the other flank only for the leading n_neg[blk] threads with
-// negative clearance (none without interference). σ = sign z maps them back to F⁺ and F⁻:
+// (open flanks add exactly +0: with d⁺ = max(δa, 0) the elastic term is k d⁺ √d⁺ = +0, only the
+// force needs the select, since ż may push), and the other flank only for the leading n_neg[blk]
+// threads with negative clearance (none without interference; a kernel built for a batch without
+// interference, INTERFERENCE false, has no such loop at all: on llvmpipe/lavapipe a loop body
+// runs at least once, masked, even when no lane enters it). σ = sign z maps them back to F⁺ and F⁻:
 // f = σ (Σ F_a − Σ F_b), |f| sum = Σ F_a + Σ F_b, elastic = σ (Σ E_a − Σ E_b). Padding threads
 // (j >= n) carry PAD_CLEARANCE and never touch.
 fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32, blk: u32) -> FlankSum {
@@ -134,19 +138,21 @@ fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32, blk: u32) -> Fla
     // #unroll 32
     for (var j = 0u; j < T; j++) {
         let d = az - clr(base + j);
-        let e = k * d * sqrt(max(d, 0.0));
-        let touch = d > 0.0;
-        fa += select(0.0, max(e + cz, 0.0), touch);
-        ea += select(0.0, e, touch);
+        let dp = max(d, 0.0);
+        let e = k * dp * sqrt(dp);
+        fa += select(0.0, max(e + cz, 0.0), d > 0.0);
+        ea += e;
     }
     var fb = 0.0;
     var eb = 0.0;
-    for (var j = 0u; j < n_neg[blk]; j++) {
-        let d = -az - clr(base + j);
-        if d > 0.0 {
-            let e = k * d * sqrt(d);
-            fb += max(e - cz, 0.0);
-            eb += e;
+    if INTERFERENCE {
+        for (var j = 0u; j < n_neg[blk]; j++) {
+            let d = -az - clr(base + j);
+            if d > 0.0 {
+                let e = k * d * sqrt(d);
+                fb += max(e - cz, 0.0);
+                eb += e;
+            }
         }
     }
     return FlankSum(sg * (fa - fb), fa + fb, sg * (ea - eb));
@@ -162,10 +168,12 @@ fn interface_energy(k: f32, z: f32, base: u32, blk: u32) -> f32 {
         let d = az - clr(base + j);
         e += select(0.0, 0.4 * k * d * d * sqrt(max(d, 0.0)), d > 0.0);
     }
-    for (var j = 0u; j < n_neg[blk]; j++) {
-        let d = -az - clr(base + j);
-        if d > 0.0 {
-            e += 0.4 * k * d * d * sqrt(d);
+    if INTERFERENCE {
+        for (var j = 0u; j < n_neg[blk]; j++) {
+            let d = -az - clr(base + j);
+            if d > 0.0 {
+                e += 0.4 * k * d * d * sqrt(d);
+            }
         }
     }
     return e;
@@ -186,7 +194,9 @@ fn load_clearances(inst: u32) {
             }
             neg += select(0u, 1u, v < 0.0);
         }
-        n_neg[b] = neg;
+        if INTERFERENCE {
+            n_neg[b] = neg;
+        }
     }
 }
 

@@ -30,7 +30,13 @@ fn write_probe(p: Instance, s: u32, x_n: f32, aux: Aux, inst: u32) {
             case CH_INPUT_TORQUE: { v = aux.input_torque; }
             case CH_CONTACT_FORCE_SR: { v = aux.force_sr; }
             case CH_CONTACT_FORCE_RN: { v = aux.force_rn; }
-            default: { v = (energy(p) - tr.e0 - ys[I_W]) / max(ys[I_A], ENERGY_FLOOR); }
+            default: {
+                // Only a kernel for a batch that samples the energy residual contains the energy
+                // (llvmpipe/lavapipe would evaluate it, masked, at every step).
+                if ENERGY_PROBE {
+                    v = (energy(p) - tr.e0 - ys[I_W]) / max(ys[I_A], ENERGY_FLOOR);
+                }
+            }
         }
         probes[slot] = v;
         slot += 1u;
@@ -76,16 +82,20 @@ fn observe_point(p: Instance, k: u32, aux: Aux, inst: u32, once: bool) {
             tr.h1_sin_err = s.y;
         }
     }
-    loop {
-        if tr.next_probe_step != k {
-            break;
-        }
-        write_probe(p, tr.next_probe, x_n, aux, inst);
-        tr.next_probe += 1u;
-        if tr.next_probe < p.probe_samples {
-            tr.next_probe_step = probe_step(p, tr.next_probe);
-        } else {
-            tr.next_probe_step = NO_PROBE;
+    // A kernel for a batch without probes has no probe loop (on llvmpipe/lavapipe its body, the
+    // probe writes, would run masked at every step).
+    if PROBES {
+        loop {
+            if tr.next_probe_step != k {
+                break;
+            }
+            write_probe(p, tr.next_probe, x_n, aux, inst);
+            tr.next_probe += 1u;
+            if tr.next_probe < p.probe_samples {
+                tr.next_probe_step = probe_step(p, tr.next_probe);
+            } else {
+                tr.next_probe_step = NO_PROBE;
+            }
         }
     }
 }

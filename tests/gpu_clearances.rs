@@ -1,6 +1,7 @@
 //! The two clearance layouts of the GPU kernel (docs/model.md §13), private copy and coalesced
 //! storage reads, do the same arithmetic in the same order: every result is the same bits, per
-//! instance, through the debug entry point, the RK4 engine and the command line. And the
+//! instance, through the debug entry point, the RK4 engine and the command line; so do kernels
+//! with and without the code only some batches need (KernelFeatures). And the
 //! variant is chosen as documented: `GpuConfig::clearances`, else `PRSM_GPU_CLEARANCES`, else
 //! by adapter type, named by `describe()`; a bad `PRSM_GPU_CLEARANCES` is a user error.
 //!
@@ -83,6 +84,49 @@ fn both_layouts_give_the_same_bits_per_instance() {
     let pc = run(&padded(ClearanceLayout::Coalesced), &b);
     for (k, (x, y)) in pc.iter().zip(&pp).enumerate() {
         same_outcome(&format!("padded coalesced vs private, {k}"), x, y, 0.0);
+    }
+}
+
+/// A kernel leaves out the code no instance of its batch needs (KernelFeatures: the opposite-
+/// flank loops, the probe loop, the energy): an instance gives the same bits in a kernel with
+/// all of it as in one without.
+#[test]
+fn kernel_features_change_no_bits() {
+    if context().is_none() {
+        return;
+    }
+    // Alone: no interference, no probes. With company of its shape (5 x 20): an interfering
+    // instance that samples the energy residual, so the shared kernel has every feature.
+    let lone = harmonic(imperfect(), (2, 1), 200.0);
+    let mut company = harmonic(
+        Params {
+            error_sd: 1.5 * Params::default().clearance,
+            ..imperfect()
+        },
+        (2, 1),
+        170.0,
+    );
+    company.probes = vec![Channel::EnergyResidual];
+    company.probe_samples = 40;
+    assert!(
+        company
+            .plant::<f32>()
+            .unwrap()
+            .clearances
+            .iter()
+            .any(|&c| c < 0.0),
+        "the company interferes"
+    );
+    for layout in ClearanceLayout::ALL {
+        let gpu = engine_with(layout, GpuConfig::default()).unwrap();
+        let alone = run(&gpu, std::slice::from_ref(&lone));
+        let shared = run(&gpu, &[lone.clone(), company.clone()]);
+        same_outcome(
+            &format!("{layout}: alone vs shared"),
+            &shared[0],
+            &alone[0],
+            0.0,
+        );
     }
 }
 

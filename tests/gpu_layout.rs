@@ -11,7 +11,7 @@ use prsm::gpu::layout::{
 use prsm::gpu::shader::{channel_const, SCALAR_SLOTS};
 use prsm::gpu::{
     kernel_source, shader_source, ClearanceLayout, GpuDispatch, GpuInstance, GpuTracker,
-    ShaderShape, BINDINGS, SHADER_FILES,
+    KernelFeatures, ShaderShape, BINDINGS, SHADER_FILES,
 };
 use prsm::model::{Layout, MAX_ROLLERS, MAX_THREADS};
 use prsm::observe::Channel;
@@ -27,11 +27,21 @@ fn parse(src: &str, what: &str) -> naga::Module {
 }
 
 fn variant(r: u32, t: u32, clearances: ClearanceLayout) -> naga::Module {
+    with_features(r, t, clearances, KernelFeatures::ALL)
+}
+
+fn with_features(
+    r: u32,
+    t: u32,
+    clearances: ClearanceLayout,
+    features: KernelFeatures,
+) -> naga::Module {
     let shape = ShaderShape {
         rollers: r,
         threads: t,
         workgroup: 64,
         clearances,
+        features,
     };
     parse(
         &kernel_source(shape),
@@ -322,4 +332,23 @@ fn the_private_copy_exists_only_where_it_should() {
     }
     // The default source is the private variant.
     assert!(const_bool(&module(5, 20, 64), "CL_PRIVATE"));
+}
+
+/// Every combination of the feature switches validates, and the header says which it is.
+#[test]
+fn every_feature_combination_validates() {
+    for bits in 0..8u32 {
+        let f = KernelFeatures {
+            interference: bits & 1 != 0,
+            probes: bits & 2 != 0,
+            energy_probe: bits & 4 != 0,
+        };
+        for layout in ClearanceLayout::ALL {
+            let m = with_features(5, 20, layout, f);
+            validate(&m, &format!("{f:?} {layout}"));
+            assert_eq!(const_bool(&m, "INTERFERENCE"), f.interference, "{f:?}");
+            assert_eq!(const_bool(&m, "PROBES"), f.probes, "{f:?}");
+            assert_eq!(const_bool(&m, "ENERGY_PROBE"), f.energy_probe, "{f:?}");
+        }
+    }
 }

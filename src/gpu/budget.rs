@@ -15,7 +15,7 @@
 //! is counted below.
 
 use super::pack::Prepared;
-use super::shader::{UNROLL_ROLLERS_MAX, UNROLL_THREADS_MAX};
+use super::shader::{ShaderShape, UNROLL_ROLLERS_MAX, UNROLL_THREADS_MAX};
 
 /// gallivm's `LP_MAX_TGSI_LOOP_ITERATIONS`: iterations of all loops of one invocation together.
 const LLVMPIPE_LOOP_LIMIT: u64 = 65_535;
@@ -28,13 +28,18 @@ pub(super) fn default_loop_budget(device_type: wgpu::DeviceType) -> Option<u64> 
     (device_type == wgpu::DeviceType::Cpu).then_some(LLVMPIPE_LOOP_LIMIT - LOOP_MARGIN)
 }
 
-/// Most steps per dispatch such that no invocation of a sub-batch of stride `r` exceeds
-/// `budget`: an upper bound of the kernel's loop iterations (every thread loop running to the
-/// end, no unrolling). `u32::MAX` without a budget.
-pub(super) fn budget_chunk(budget: Option<u64>, preps: &[&mut Prepared], r: usize) -> u32 {
+/// Most steps per dispatch such that no invocation of a sub-batch run by the kernel `shape`
+/// exceeds `budget`: an upper bound of the kernel's loop iterations (every thread loop running
+/// to the end, no unrolling). `u32::MAX` without a budget.
+pub(super) fn budget_chunk(
+    budget: Option<u64>,
+    preps: &[&mut Prepared],
+    shape: &ShaderShape,
+) -> u32 {
     let Some(budget) = budget else {
         return u32::MAX;
     };
+    let r = shape.rollers as usize;
     // Loops left after `// #unroll` expansion: the chunk loop and the 4-stage loop per step
     // (plus the probe check), per right-hand side and energy one loop over the negative
     // clearances of each of the 2R blocks (counted with one extra pass), and per probe
@@ -58,8 +63,14 @@ pub(super) fn budget_chunk(budget: Option<u64>, preps: &[&mut Prepared], r: usiz
         0
     };
     // gallivm charges a loop with a data-dependent trip count a few iterations even when it
-    // runs none (measured: ~116 per step for 5 x 20); count 3 per such loop.
-    let per_eval = 3 * 2 * r as u64 + neg + rolled;
+    // runs none (measured: ~116 per step for 5 x 20); count 3 per such loop. A kernel built
+    // without interference has none of these loops.
+    let neg_loops = if shape.features.interference {
+        3 * 2 * r as u64 + neg
+    } else {
+        0
+    };
+    let per_eval = neg_loops + rolled;
     let per_step = 1 + 4 + 1 + 4 * per_eval;
     let per_probe = 1 + 8 + per_eval;
     let rate = preps

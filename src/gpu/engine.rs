@@ -9,9 +9,9 @@ use super::budget::{budget_chunk, default_loop_budget};
 use super::buffers::BufferSet;
 use super::context::{Entry, GpuContext, GpuError};
 use super::layout::{status, ClearanceLayout};
-use super::pack::{prepare, Prepared};
+use super::pack::{features, prepare, Prepared};
 use super::readback::outcome;
-use super::shader::ShaderShape;
+use super::shader::{KernelFeatures, ShaderShape};
 use crate::batch::{failure, BatchHint, BatchRun, Engine, Progress};
 use crate::error::{PrsmError, Result};
 use crate::model::Layout;
@@ -143,13 +143,19 @@ impl GpuEngine {
         })
     }
 
-    /// The kernel variant for strides (r, t).
-    pub(super) fn shape(&self, r: usize, t: usize) -> Result<ShaderShape> {
+    /// The kernel variant for strides (r, t) with `features`.
+    pub(super) fn shape(
+        &self,
+        r: usize,
+        t: usize,
+        features: KernelFeatures,
+    ) -> Result<ShaderShape> {
         Ok(ShaderShape {
             rollers: r as u32,
             threads: t as u32,
             workgroup: self.config.workgroup,
             clearances: self.clearance_layout()?,
+            features,
         })
     }
 
@@ -236,7 +242,13 @@ impl Engine for GpuEngine {
             idx.sort_by_key(|&i| Reverse(preps[i].as_ref().map_or(0, |p| p.grid.steps)));
         }
         for ((r, t), idx) in groups {
-            let pipe = self.ctx.pipeline(Entry::Step, self.shape(r, t)?)?;
+            // The kernel leaves out what no instance of the group needs (KernelFeatures).
+            let shape = self.shape(
+                r,
+                t,
+                features(idx.iter().filter_map(|&i| preps[i].as_ref())),
+            )?;
+            let pipe = self.ctx.pipeline(Entry::Step, shape)?;
             for sub in self.sub_batches(&preps, &idx, r, t)? {
                 let mut taken: Vec<Prepared> = sub
                     .iter()
@@ -245,7 +257,7 @@ impl Engine for GpuEngine {
                 let mut refs: Vec<&mut Prepared> = taken.iter_mut().collect();
                 let mut chunk =
                     self.chunk(refs.len())
-                        .min(budget_chunk(self.loop_budget(), &refs, r));
+                        .min(budget_chunk(self.loop_budget(), &refs, &shape));
                 let mut watch = Watch {
                     cancel,
                     progress,

@@ -6,7 +6,7 @@ use super::buffers::{BufferSet, BufferSizes, ReadSizes};
 use super::context::{Entry, GpuError};
 use super::engine::GpuEngine;
 use super::layout::{EvalInput, EvalOutput, GpuDispatch, BIND_GROUP};
-use super::pack::{place_state, prepare, Prepared};
+use super::pack::{features, place_state, prepare, Prepared};
 use crate::error::Result;
 use crate::model::{Aux, Drive, Layout};
 use crate::simulate::Instance;
@@ -32,7 +32,9 @@ impl GpuEngine {
         }
         let r = preps.iter().map(|p| p.layout().rollers).max().unwrap_or(1);
         let t = preps.iter().map(|p| p.threads()).max().unwrap_or(1);
-        let pipe = self.ctx.pipeline(Entry::Eval, self.shape(r, t)?)?;
+        let pipe = self
+            .ctx
+            .pipeline(Entry::Eval, self.shape(r, t, features(&preps))?)?;
         let kl = Layout::new(r);
         let ns = kl.len();
         let count = items.len();

@@ -25,4 +25,4 @@ pub use engine::{GpuConfig, GpuEngine};
 pub use eval::RhsEval;
 pub use layout::{ClearanceLayout, GpuDispatch, GpuInstance, GpuTracker, BINDINGS};
 pub use multi::{adapter_of, MultiGpuEngine};
-pub use shader::{kernel_source, shader_source, ShaderShape, SHADER_FILES};
+pub use shader::{kernel_source, shader_source, KernelFeatures, ShaderShape, SHADER_FILES};

@@ -2,6 +2,7 @@
 //! clearances, laid out instance-fastest in the kernel's roller and thread strides.
 
 use super::layout::{profile_code, scenario_code, GpuInstance, NO_PROBE, PAD_CLEARANCE};
+use super::shader::KernelFeatures;
 use crate::error::Result;
 use crate::model::{Layout, Plant};
 use crate::observe::{Channel, ProbeSchedule};
@@ -31,6 +32,11 @@ impl Prepared {
     pub fn threads(&self) -> usize {
         self.plant.threads
     }
+    /// True when a clearance is negative (interference): the kernel then needs its loops over
+    /// the opposite flanks.
+    pub fn interferes(&self) -> bool {
+        self.plant.clearances.iter().any(|&c| c < 0.0)
+    }
     /// Step of the first probe sample, or [`NO_PROBE`] when nothing is sampled.
     pub fn first_probe_step(&self) -> u32 {
         if self.gpu.probe_mask == 0 {
@@ -39,6 +45,22 @@ impl Prepared {
             0
         }
     }
+}
+
+/// The kernel features the instances `preps` need (see [`KernelFeatures`]).
+pub(super) fn features<'a>(preps: impl IntoIterator<Item = &'a Prepared>) -> KernelFeatures {
+    let energy = channel_bit(Channel::EnergyResidual);
+    let mut f = KernelFeatures {
+        interference: false,
+        probes: false,
+        energy_probe: false,
+    };
+    for p in preps {
+        f.interference |= p.interferes();
+        f.probes |= p.gpu.probe_mask != 0;
+        f.energy_probe |= p.gpu.probe_mask & energy != 0;
+    }
+    f
 }
 
 /// Bit of channel `c` in `probe_mask`: its position in [`Channel::ALL`].
