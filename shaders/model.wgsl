@@ -15,8 +15,9 @@
 // against a per-invocation loop limit.
 //
 // The loader (src/gpu/shader.rs) prepends a header generated from Rust that declares, for one
-// batch, everything this file shares with Rust: the strides R, T, WG and ROLLED, MAX_ROLLERS and
-// MAX_THREADS, the state layout (NP, NS, I_PHI … I_QT, i_zsr, i_zrn, i_vr, i_beta), CL and NB,
+// batch, everything this file shares with Rust: the strides R, T, WG, the clearance variant
+// CL_PRIVATE, the feature switches INTERFERENCE, PROBES and ENERGY_PROBE (KernelFeatures: code no
+// instance of the batch needs is left out), MAX_ROLLERS and MAX_THREADS, the state layout (NP, NS, I_PHI … I_QT, i_zsr, i_zrn, i_vr, i_beta), CL and NB,
 // the STATUS_*, SCENARIO_*, PROFILE_* and CH_* codes, NO_PROBE, the EVAL_IN_* / EVAL_OUT_*
 // positions, PAD_CLEARANCE, ENERGY_FLOOR, and the structs Dispatch, Instance and Tracker (from
 // `gpu_struct!` in src/gpu/layout.rs). Every private array thus has a compile-time size and the
@@ -54,7 +55,7 @@ struct FlankSum {
 // tests/gpu_layout.rs checks these declarations against it by name.
 @group(0) @binding(0) var<uniform> dispatch: Dispatch;
 @group(0) @binding(1) var<storage, read> instances: array<Instance>;
-// Sorted clearances, m, instance-fastest: ((iface * R + i) * T + j) * count + inst.
+// Sorted clearances, m, instance-fastest (coalesced): ((iface * R + i) * T + j) * count + inst.
 @group(0) @binding(2) var<storage, read> clearances: array<f32>;
 // State, instance-fastest: state[s * count + inst] (debug entry: NS states then the drive).
 @group(0) @binding(3) var<storage, read_write> state: array<f32>;
@@ -65,7 +66,8 @@ struct FlankSum {
 // The stage state the right-hand side reads and the derivative it writes.
 var<private> ys: array<f32, NS>;
 var<private> dy: array<f32, NS>;
-// This instance's sorted clearances, [interface][roller][thread] with strides R and T.
+// This instance's sorted clearances, [interface][roller][thread] with strides R and T, when
+// CL_PRIVATE (else a dummy entry).
 var<private> cl: array<f32, CL>;
 var<private> inst_id: u32;
 // Number of negative clearances (interference) of each (interface, roller) block.
@@ -119,8 +121,11 @@ fn theta_in(p: Instance, k: u32) -> f32 {
 // c_j >= |z|. Here, for SIMD lanes that all run to the end anyway: with δa = |z| − c_j (the
 // flank on z's side) and δb = −|z| − c_j (the other one, which can touch only where c_j < 0,
 // i.e. interference), every thread's z-side flank is evaluated branch-free with one square root
-// (open flanks add exactly +0), and the other flank only for the leading n_neg[blk] threads with
-// negative clearance (none without interference). σ = sign z maps them back to F⁺ and F⁻:
+// (open flanks add exactly +0: with d⁺ = max(δa, 0) the elastic term is k d⁺ √d⁺ = +0, only the
+// force needs the select, since ż may push), and the other flank only for the leading n_neg[blk]
+// threads with negative clearance (none without interference; a kernel built for a batch without
+// interference, INTERFERENCE false, has no such loop at all: on llvmpipe/lavapipe a loop body
+// runs at least once, masked, even when no lane enters it). σ = sign z maps them back to F⁺ and F⁻:
 // f = σ (Σ F_a − Σ F_b), |f| sum = Σ F_a + Σ F_b, elastic = σ (Σ E_a − Σ E_b). Padding threads
 // (j >= n) carry PAD_CLEARANCE and never touch.
 fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32, blk: u32) -> FlankSum {
@@ -133,19 +138,21 @@ fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32, blk: u32) -> Fla
     // #unroll 32
     for (var j = 0u; j < T; j++) {
         let d = az - clr(base + j);
-        let e = k * d * sqrt(max(d, 0.0));
-        let touch = d > 0.0;
-        fa += select(0.0, max(e + cz, 0.0), touch);
-        ea += select(0.0, e, touch);
+        let dp = max(d, 0.0);
+        let e = k * dp * sqrt(dp);
+        fa += select(0.0, max(e + cz, 0.0), d > 0.0);
+        ea += e;
     }
     var fb = 0.0;
     var eb = 0.0;
-    for (var j = 0u; j < n_neg[blk]; j++) {
-        let d = -az - clr(base + j);
-        if d > 0.0 {
-            let e = k * d * sqrt(d);
-            fb += max(e - cz, 0.0);
-            eb += e;
+    if INTERFERENCE {
+        for (var j = 0u; j < n_neg[blk]; j++) {
+            let d = -az - clr(base + j);
+            if d > 0.0 {
+                let e = k * d * sqrt(d);
+                fb += max(e - cz, 0.0);
+                eb += e;
+            }
         }
     }
     return FlankSum(sg * (fa - fb), fa + fb, sg * (ea - eb));
@@ -161,17 +168,19 @@ fn interface_energy(k: f32, z: f32, base: u32, blk: u32) -> f32 {
         let d = az - clr(base + j);
         e += select(0.0, 0.4 * k * d * d * sqrt(max(d, 0.0)), d > 0.0);
     }
-    for (var j = 0u; j < n_neg[blk]; j++) {
-        let d = -az - clr(base + j);
-        if d > 0.0 {
-            e += 0.4 * k * d * d * sqrt(d);
+    if INTERFERENCE {
+        for (var j = 0u; j < n_neg[blk]; j++) {
+            let d = -az - clr(base + j);
+            if d > 0.0 {
+                e += 0.4 * k * d * d * sqrt(d);
+            }
         }
     }
     return e;
 }
 
-// Copies the instance's clearances into `cl` and counts each block's negative ones (sorted
-// ascending, they lead the block) into `n_neg` (once per dispatch).
+// Copies the instance's clearances into `cl` (CL_PRIVATE) and counts each block's negative ones
+// (sorted ascending, they lead the block) into `n_neg` (once per dispatch).
 fn load_clearances(inst: u32) {
     inst_id = inst;
     // #unroll
@@ -180,22 +189,26 @@ fn load_clearances(inst: u32) {
         // #unroll 32
         for (var j = 0u; j < T; j++) {
             let v = clearances[(b * T + j) * dispatch.count + inst];
-            if !ROLLED {
+            if CL_PRIVATE {
                 cl[b * T + j] = v;
             }
             neg += select(0u, 1u, v < 0.0);
         }
-        n_neg[b] = neg;
+        if INTERFERENCE {
+            n_neg[b] = neg;
+        }
     }
 }
 
-// Clearance q of this instance: from the private copy, or (strides too large to keep one in
-// registers) straight from the instance-fastest storage buffer.
+// Clearance q of this instance: from the private copy (CL_PRIVATE: registers on llvmpipe /
+// lavapipe), or straight from the instance-fastest storage buffer, where the invocations of a
+// workgroup read neighbouring words (the coalesced variant for GPUs, and any kernel whose thread
+// loops are too long to unroll). Both read the same f32, so the results are the same bits.
 fn clr(q: u32) -> f32 {
-    if ROLLED {
-        return clearances[q * dispatch.count + inst_id];
+    if CL_PRIVATE {
+        return cl[q];
     }
-    return cl[q];
+    return clearances[q * dispatch.count + inst_id];
 }
 
 // Start of roller i's block of interface iface in `cl`.

@@ -8,7 +8,8 @@
 //! and the numeric constants `PAD_CLEARANCE` and `ENERGY_FLOOR`.
 
 use super::layout::{
-    EvalInput, EvalOutput, GpuDispatch, GpuInstance, GpuTracker, PAD_CLEARANCE, SHARED_CODES,
+    ClearanceLayout, EvalInput, EvalOutput, GpuDispatch, GpuInstance, GpuTracker, PAD_CLEARANCE,
+    SHARED_CODES,
 };
 use crate::model::{Layout, Slot, MAX_ROLLERS, MAX_THREADS};
 use crate::observe::Channel;
@@ -39,8 +40,9 @@ pub const SHADER_FILES: [(&str, &str); 2] = [
     ("shaders/rk4.wgsl", include_str!("../../shaders/rk4.wgsl")),
 ];
 
-/// One batch shape: the strides every private array and unrolled loop is sized by.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// One kernel variant: the batch shape (the strides every private array and unrolled loop is
+/// sized by) and where the clearances are read from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct ShaderShape {
     /// Roller stride R (the batch's largest roller count).
     pub rollers: u32,
@@ -48,6 +50,34 @@ pub struct ShaderShape {
     pub threads: u32,
     /// Workgroup size.
     pub workgroup: u32,
+    /// Private copy or coalesced reads of the clearances.
+    pub clearances: ClearanceLayout,
+    /// The code the batch needs beyond the strides.
+    pub features: KernelFeatures,
+}
+
+/// What a batch needs of the kernel beyond its strides. Code that only some batches run is left
+/// out of the kernels of the others: on llvmpipe/lavapipe, whose invocations are SIMD lanes, a
+/// branch no lane takes still runs (masked), and a loop body runs at least once. Leaving code
+/// out changes no arithmetic of the code that stays, so no result changes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct KernelFeatures {
+    /// Some instance has a negative clearance (interference): the loops over the opposite
+    /// flanks (docs/model.md §4) exist.
+    pub interference: bool,
+    /// Some instance samples probes: the probe loop exists.
+    pub probes: bool,
+    /// Some instance samples the energy residual: the stored energy is evaluated.
+    pub energy_probe: bool,
+}
+
+impl KernelFeatures {
+    /// Every feature: a kernel that runs any batch.
+    pub const ALL: KernelFeatures = KernelFeatures {
+        interference: true,
+        probes: true,
+        energy_probe: true,
+    };
 }
 
 impl ShaderShape {
@@ -55,17 +85,22 @@ impl ShaderShape {
     pub fn layout(&self) -> Layout {
         Layout::new(self.rollers as usize)
     }
-    /// True when the thread loops are too long to unroll: clearances are then read from
-    /// storage instead of a private copy.
+    /// True when the thread loops are too long to unroll.
     pub fn rolled(&self) -> bool {
         self.threads > UNROLL_THREADS_MAX
     }
-    /// Entries of the private clearance copy (a single dummy entry when rolled).
+    /// True when the kernel copies the clearances into a private array: the
+    /// [`ClearanceLayout::Private`] variant, and only while the thread loops unroll (a rolled
+    /// loop would index the copy per lane through memory, so a rolled kernel reads storage).
+    pub fn private_copy(&self) -> bool {
+        self.clearances == ClearanceLayout::Private && !self.rolled()
+    }
+    /// Entries of the private clearance copy (a single dummy entry without one).
     pub fn private_clearances(&self) -> u32 {
-        if self.rolled() {
-            1
-        } else {
+        if self.private_copy() {
             2 * self.rollers * self.threads
+        } else {
+            1
         }
     }
     /// (interface, roller) clearance blocks.
@@ -85,17 +120,21 @@ impl ShaderShape {
 }
 
 /// The generated header followed by the WGSL files with every `// #unroll` loop expanded
-/// (see [`expand_unroll`]).
+/// (see [`expand_unroll`]), for the [`ClearanceLayout::Private`] variant.
 pub fn shader_source(rollers: u32, threads: u32, workgroup: u32) -> String {
-    let shape = ShaderShape {
+    kernel_source(ShaderShape {
         rollers,
         threads,
         workgroup,
-    };
-    expand_unroll(
-        &raw_shader_source(rollers, threads, workgroup),
-        &shape.trip_counts(),
-    )
+        clearances: ClearanceLayout::Private,
+        features: KernelFeatures::ALL,
+    })
+}
+
+/// The kernel of one variant: the generated header followed by the WGSL files with every
+/// `// #unroll` loop expanded (see [`expand_unroll`]).
+pub fn kernel_source(shape: ShaderShape) -> String {
+    expand_unroll(&raw_kernel_source(shape), &shape.trip_counts())
 }
 
 /// Thread loops are unrolled up to this trip count (`// #unroll 32` in the WGSL), roller loops
@@ -177,13 +216,21 @@ fn expand_lines(lines: &[&str], consts: &[(&str, u32)], out: &mut String) {
     }
 }
 
-/// The header and the WGSL files as written (loops not expanded; valid WGSL too).
+/// The header and the WGSL files as written (loops not expanded; valid WGSL too), for the
+/// [`ClearanceLayout::Private`] variant.
 pub fn raw_shader_source(rollers: u32, threads: u32, workgroup: u32) -> String {
-    let mut s = header(ShaderShape {
+    raw_kernel_source(ShaderShape {
         rollers,
         threads,
         workgroup,
-    });
+        clearances: ClearanceLayout::Private,
+        features: KernelFeatures::ALL,
+    })
+}
+
+/// The header of `shape` and the WGSL files as written (loops not expanded; valid WGSL too).
+pub fn raw_kernel_source(shape: ShaderShape) -> String {
+    let mut s = header(shape);
     for (name, text) in SHADER_FILES {
         s.push_str(&format!("\n// ---- {name} ----\n"));
         s.push_str(text);
@@ -211,15 +258,15 @@ pub fn header(shape: ShaderShape) -> String {
         writeln!(s, "const {name}: u32 = {v}u;").expect("write to String");
     };
     let mut s = format!(
-        "// Generated by src/gpu/shader.rs for R = {}, T = {}, WG = {}: every constant and struct\n\
-         // below is written from its Rust definition; the WGSL files only use them.\n",
-        shape.rollers, shape.threads, shape.workgroup
+        "// Generated by src/gpu/shader.rs for R = {}, T = {}, WG = {}, {} clearances, {:?}:\n\
+         // every constant and struct below is written from its Rust definition; the WGSL files\n\
+         // only use them.\n",
+        shape.rollers, shape.threads, shape.workgroup, shape.clearances, shape.features
     );
     s.push_str("\n// Batch shape and compiled maxima (src/model/params.rs).\n");
     u(&mut s, "R", shape.rollers as usize);
     u(&mut s, "T", shape.threads as usize);
     u(&mut s, "WG", shape.workgroup as usize);
-    writeln!(s, "const ROLLED: bool = {};", shape.rolled()).expect("write to String");
     u(&mut s, "MAX_ROLLERS", MAX_ROLLERS as usize);
     u(&mut s, "MAX_THREADS", MAX_THREADS as usize);
 
@@ -244,7 +291,18 @@ pub fn header(shape: ShaderShape) -> String {
         )
         .expect("write to String");
     }
-    s.push_str("// Private clearance copy (one dummy entry when ROLLED) and clearance blocks.\n");
+    s.push_str(
+        "// Clearances from a private copy of CL entries (CL_PRIVATE), else from storage at every\n\
+         // use (CL = 1, a dummy); clearance blocks.\n",
+    );
+    writeln!(s, "const CL_PRIVATE: bool = {};", shape.private_copy()).expect("write to String");
+    let f = shape.features;
+    s.push_str(
+        "// Code this batch needs: opposite-flank loops, probes, the energy residual probe.\n",
+    );
+    writeln!(s, "const INTERFERENCE: bool = {};", f.interference).expect("write to String");
+    writeln!(s, "const PROBES: bool = {};", f.probes).expect("write to String");
+    writeln!(s, "const ENERGY_PROBE: bool = {};", f.energy_probe).expect("write to String");
     u(&mut s, "CL", shape.private_clearances() as usize);
     u(&mut s, "NB", shape.blocks() as usize);
 
