@@ -236,8 +236,10 @@ impl Engine for GpuEngine {
                 }
             }
         }
-        // Group by stride: exact shapes, or everything padded to the largest.
-        let mut groups: BTreeMap<(usize, usize), Vec<usize>> = BTreeMap::new();
+        // Group by stride (exact shapes, or everything padded to the largest) and by the
+        // kernel features an instance needs: an instance with interference (or probes) does not
+        // make the others of its batch run the longer kernel.
+        let mut groups: BTreeMap<(usize, usize, KernelFeatures), Vec<usize>> = BTreeMap::new();
         let pad = (
             preps
                 .iter()
@@ -254,25 +256,24 @@ impl Engine for GpuEngine {
         );
         for (i, p) in preps.iter().enumerate() {
             if let Some(p) = p {
-                let key = if self.config.group_by_shape {
+                let (r, t) = if self.config.group_by_shape {
                     (p.layout().rollers, p.threads())
                 } else {
                     pad
                 };
-                groups.entry(key).or_default().push(i);
+                groups
+                    .entry((r, t, features(std::iter::once(p))))
+                    .or_default()
+                    .push(i);
             }
         }
         // Longest first (stable: ties keep their batch order).
         for idx in groups.values_mut() {
             idx.sort_by_key(|&i| Reverse(preps[i].as_ref().map_or(0, |p| p.grid.steps)));
         }
-        for ((r, t), idx) in groups {
+        for ((r, t, needs), idx) in groups {
             // The kernel leaves out what no instance of the group needs (KernelFeatures).
-            let shape = self.shape(
-                r,
-                t,
-                features(idx.iter().filter_map(|&i| preps[i].as_ref())),
-            )?;
+            let shape = self.shape(r, t, needs)?;
             let pipe = self.ctx.pipeline(Entry::Step, shape)?;
             for sub in self.sub_batches(&preps, &idx, r, t)? {
                 let mut taken: Vec<Prepared> = sub

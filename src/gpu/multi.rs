@@ -76,7 +76,13 @@ impl Engine for MultiGpuEngine {
             .engines
             .iter()
             .enumerate()
-            .map(|(k, e)| format!("[{k}] {}", e.context().describe()))
+            .map(|(k, e)| {
+                format!(
+                    "[{k}] {} ({} clearances)",
+                    e.context().describe(),
+                    e.clearance_layout().map_or("?", |l| l.name())
+                )
+            })
             .collect();
         format!(
             "GPU RK4 (f32) on {} adapters, instances by hash: {}",

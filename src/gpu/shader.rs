@@ -60,7 +60,7 @@ pub struct ShaderShape {
 /// out of the kernels of the others: on llvmpipe/lavapipe, whose invocations are SIMD lanes, a
 /// branch no lane takes still runs (masked), and a loop body runs at least once. Leaving code
 /// out changes no arithmetic of the code that stays, so no result changes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct KernelFeatures {
     /// Some instance has a negative clearance (interference): the loops over the opposite
     /// flanks (docs/model.md §4) exist.
