@@ -1,26 +1,25 @@
 //! Thread-flank contact law (docs/model.md §4): switched Hertz spring with damping, pushing only.
+//!
+//! Written branch-free (comparisons to masks and [`Value::select`]), so the same code runs on one
+//! float and on a vector of lanes; on one float the select gives exactly what the branch gave.
 
-use super::real::Real;
+use super::real::Value;
 
 /// Force of one flank with penetration `delta` (m) closing at `delta_dot` (m/s):
 /// max(K δ^{3/2} + c δ̇, 0) when δ > 0, else 0. N.
 #[inline(always)]
-pub fn flank_force<T: Real>(k: T, c: T, delta: T, delta_dot: T) -> T {
-    if delta > T::zero() {
-        (k * delta * delta.sqrt() + c * delta_dot).max(T::zero())
-    } else {
-        T::zero()
-    }
+pub fn flank_force<T: Value>(k: T, c: T, delta: T, delta_dot: T) -> T {
+    let zero = T::zero();
+    let f = (k * delta * delta.max(zero).sqrt() + c * delta_dot).max(zero);
+    T::select(delta.gt(zero), f, zero)
 }
 
 /// Elastic energy of one flank, (2/5) K δ^{5/2} for δ > 0, J.
 #[inline(always)]
-pub fn flank_energy<T: Real>(k: T, delta: T) -> T {
-    if delta > T::zero() {
-        T::c(0.4) * k * delta * delta * delta.sqrt()
-    } else {
-        T::zero()
-    }
+pub fn flank_energy<T: Value>(k: T, delta: T) -> T {
+    let zero = T::zero();
+    let e = T::c(0.4) * k * delta * delta * delta.max(zero).sqrt();
+    T::select(delta.gt(zero), e, zero)
 }
 
 /// Sums over the n thread pairs of one roller interface.
@@ -34,48 +33,92 @@ pub struct FlankSum<T> {
     pub elastic: T,
 }
 
-/// Flank sums of one interface at approach `z` (m) and approach rate `z_dot` (m/s).
-///
-/// `clearances` must be sorted ascending: once c_j ≥ |z| neither flank of this or any later
-/// thread can touch, so the loop stops there (the sum is order-independent by construction and
-/// the order is fixed, so results stay deterministic). Mirrors `interface_sum` in the WGSL.
+/// Hertz spring K δ^{3/2} of a penetration `d`, m; garbage (but finite for finite input) where
+/// d ≤ 0, which the callers mask out.
 #[inline(always)]
-pub fn interface_sum<T: Real>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> FlankSum<T> {
-    let mut s = FlankSum {
-        force: T::zero(),
-        magnitude: T::zero(),
-        elastic: T::zero(),
-    };
-    let az = z.abs();
-    for &cj in clearances {
-        if cj >= az {
-            break;
-        }
-        let dp = z - cj;
-        if dp > T::zero() {
-            let e = k * dp * dp.sqrt();
-            let f = (e + c * z_dot).max(T::zero());
-            s.force += f;
-            s.magnitude += f;
-            s.elastic += e;
-        }
-        let dm = -z - cj;
-        if dm > T::zero() {
-            let e = k * dm * dm.sqrt();
-            let f = (e - c * z_dot).max(T::zero());
-            s.force -= f;
-            s.magnitude += f;
-            s.elastic -= e;
-        }
-    }
-    s
+fn spring<T: Value>(k: T, d: T) -> T {
+    k * d * d.max(T::zero()).sqrt()
 }
 
-/// Elastic energy stored in one interface's flanks at approach `z`, J.
-pub fn interface_energy<T: Real>(k: T, z: T, clearances: &[T]) -> T {
+/// Number of leading threads of `clearances` (ascending) with a negative clearance in some lane:
+/// only there can the flank on the far side of z touch.
+#[inline(always)]
+fn interfering<T: Value>(clearances: &[T]) -> usize {
+    clearances
+        .iter()
+        .take_while(|c| T::any(c.lt(T::zero())))
+        .count()
+}
+
+/// Flank sums of one interface at approach `z` (m) and approach rate `z_dot` (m/s).
+///
+/// `clearances` must be sorted ascending. The split of the WGSL `interface_sum`, branch-free:
+/// the leading threads with a negative clearance (interference; none without it) get both
+/// flanks, F⁺ then F⁻, as docs/model.md §4 writes them; every later thread (c_j ≥ 0) can touch
+/// only on z's side, so it costs one square root, and an open flank adds exactly +0, so threads
+/// that cannot touch (c_j ≥ |z|, padding) change nothing. Unlike the WGSL, the sums keep the
+/// order of a loop over the threads that adds F⁺ and subtracts F⁻ as it goes: z's side is
+/// accumulated with the sign σ = sign z folded in at both ends (round to nearest is symmetric),
+/// so the result is bit for bit that loop's (docs/model.md §13).
+#[inline(always)]
+pub fn interface_sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> FlankSum<T> {
+    let zero = T::zero();
+    let lead = interfering(clearances);
+    let mut force = zero;
+    let mut magnitude = zero;
+    let mut elastic = zero;
+    for &cj in &clearances[..lead] {
+        let dp = z - cj;
+        let ep = spring(k, dp);
+        let touch = dp.gt(zero);
+        let fp = T::select(touch, (ep + c * z_dot).max(zero), zero);
+        force += fp;
+        magnitude += fp;
+        elastic += T::select(touch, ep, zero);
+        let dm = -z - cj;
+        let em = spring(k, dm);
+        let touch = dm.gt(zero);
+        let fm = T::select(touch, (em - c * z_dot).max(zero), zero);
+        force -= fm;
+        magnitude += fm;
+        elastic -= T::select(touch, em, zero);
+    }
+    // z's side: F⁺ for z ≥ 0, F⁻ (subtracted) for z < 0. Accumulating −(running sum) for z < 0
+    // and negating at the end gives the same bits as subtracting each term (0 − x, not −x, so
+    // that a zero sum stays +0 as in the loop).
+    let az = z.abs();
+    let pos = z.ge(zero);
+    let cz = T::select(pos, c * z_dot, -(c * z_dot));
+    let mut fa = T::select(pos, force, zero - force);
+    let mut ea = T::select(pos, elastic, zero - elastic);
+    for &cj in &clearances[lead..] {
+        let d = az - cj;
+        let e = spring(k, d);
+        let touch = d.gt(zero);
+        let f = T::select(touch, (e + cz).max(zero), zero);
+        fa += f;
+        magnitude += f;
+        ea += T::select(touch, e, zero);
+    }
+    FlankSum {
+        force: T::select(pos, fa, zero - fa),
+        magnitude,
+        elastic: T::select(pos, ea, zero - ea),
+    }
+}
+
+/// Elastic energy stored in one interface's flanks at approach `z`, J: split as
+/// [`interface_sum`], the same sum as both flanks of every thread.
+#[inline(always)]
+pub fn interface_energy<T: Value>(k: T, z: T, clearances: &[T]) -> T {
+    let lead = interfering(clearances);
     let mut e = T::zero();
-    for &cj in clearances {
+    for &cj in &clearances[..lead] {
         e += flank_energy(k, z - cj) + flank_energy(k, -z - cj);
+    }
+    let az = z.abs();
+    for &cj in &clearances[lead..] {
+        e += flank_energy(k, az - cj);
     }
     e
 }

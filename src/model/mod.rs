@@ -17,5 +17,5 @@ pub use derived::Derived;
 pub use layout::{Layout, Slot};
 pub use params::{Params, MAX_ROLLERS, MAX_THREADS, PARAMS};
 pub use plant::{Plant, PlantConstants};
-pub use real::Real;
+pub use real::{Real, Value};
 pub use rhs::{energy, nut_displacement, rhs, Aux, Drive};

@@ -1,15 +1,14 @@
-//! The right-hand side (docs/model.md §6) and the energy terms (§7), generic over the precision.
-//! `shaders/model.wgsl` follows it operation for operation, except the flank sums: the WGSL's
-//! `interface_sum` / `interface_energy` are a different, branch-free algorithm (every thread's
-//! flank on z's side, then the other flank only for the threads with negative clearance),
-//! where contact.rs evaluates both flanks per thread (and `interface_sum` stops at the first
-//! thread whose clearance exceeds |z|). `rhs_parity_random_states` in tests/gpu.rs proves they
-//! agree.
+//! The right-hand side (docs/model.md §6) and the energy terms (§7), generic over the number
+//! type: one float (f32, f64) or a vector of lanes (`crate::simd`), branch-free.
+//! `shaders/model.wgsl` follows it operation for operation, except the order of the flank sums:
+//! both split the threads into those with negative clearance (both flanks) and the rest (z's
+//! side only), but contact.rs adds the terms in thread order where the WGSL sums each side
+//! apart. `rhs_parity_random_states` in tests/gpu.rs proves they agree.
 
 use super::contact::{interface_energy, interface_sum};
 use super::friction::{lugre, rolling_torque, stribeck};
 use super::plant::Plant;
-use super::real::Real;
+use super::real::Value;
 
 /// External inputs at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -42,8 +41,17 @@ pub struct Aux<T> {
     pub power_in: T,
 }
 
+/// Sorted clearances of roller `i` at interface `k` (0 = SR, 1 = RN): `Plant::clearances_of`
+/// for any [`Value`].
+#[inline(always)]
+fn block<T>(p: &Plant<T>, k: usize, i: usize) -> &[T] {
+    let start = (k * p.layout.rollers + i) * p.threads;
+    &p.clearances[start..start + p.threads]
+}
+
 /// Evaluates dy = f(y) for the drive `d` and returns the auxiliary outputs.
-pub fn rhs<T: Real>(p: &Plant<T>, d: &Drive<T>, y: &[T], dy: &mut [T]) -> Aux<T> {
+#[inline(always)]
+pub fn rhs<T: Value>(p: &Plant<T>, d: &Drive<T>, y: &[T], dy: &mut [T]) -> Aux<T> {
     let l = p.layout;
     let n = l.rollers;
     let zero = T::zero();
@@ -72,10 +80,11 @@ pub fn rhs<T: Real>(p: &Plant<T>, d: &Drive<T>, y: &[T], dy: &mut [T]) -> Aux<T>
         let v_ri = y[l.v_r(i)];
         let zd_sr = v_ri - v_s - p.a * omega;
         let zd_rn = v_n - v_ri;
-        let sr = interface_sum(p.k_sr, p.c_sr, z_sr, zd_sr, p.clearances_of(0, i));
-        let rn = interface_sum(p.k_rn, p.c_rn, z_rn, zd_rn, p.clearances_of(1, i));
-        pen_sr = pen_sr.max(z_sr.abs() - p.min_clearance(0, i));
-        pen_rn = pen_rn.max(z_rn.abs() - p.min_clearance(1, i));
+        let (c_sr, c_rn) = (block(p, 0, i), block(p, 1, i));
+        let sr = interface_sum(p.k_sr, p.c_sr, z_sr, zd_sr, c_sr);
+        let rn = interface_sum(p.k_rn, p.c_rn, z_rn, zd_rn, c_rn);
+        pen_sr = pen_sr.max(z_sr.abs() - c_sr[0]);
+        pen_rn = pen_rn.max(z_rn.abs() - c_rn[0]);
 
         let fn_sr = sr.magnitude * p.inv_cos_sr;
         let fn_rn = rn.magnitude * p.inv_cos_rn;
@@ -123,7 +132,7 @@ pub fn rhs<T: Real>(p: &Plant<T>, d: &Drive<T>, y: &[T], dy: &mut [T]) -> Aux<T>
 }
 
 /// Stored energy E (docs/model.md §7): kinetic, shaft springs, flanks and bristles, J.
-pub fn energy<T: Real>(p: &Plant<T>, y: &[T]) -> T {
+pub fn energy<T: Value>(p: &Plant<T>, y: &[T]) -> T {
     let l = p.layout;
     let half = T::c(0.5);
     let mut e = half * p.j_eq * y[1] * y[1]
@@ -135,14 +144,14 @@ pub fn energy<T: Real>(p: &Plant<T>, y: &[T]) -> T {
         let v = y[l.v_r(i)];
         let b = y[l.beta(i)];
         e += half * p.m_r * v * v + half * p.k0 * b * b;
-        e += interface_energy(p.k_sr, y[l.z_sr(i)], p.clearances_of(0, i));
-        e += interface_energy(p.k_rn, y[l.z_rn(i)], p.clearances_of(1, i));
+        e += interface_energy(p.k_sr, y[l.z_sr(i)], block(p, 0, i));
+        e += interface_energy(p.k_rn, y[l.z_rn(i)], block(p, 1, i));
     }
     e
 }
 
 /// Nut displacement x_N = x_S + z_SR,1 + z_RN,1 + a (θ_in − φ), m (docs/model.md §6).
-pub fn nut_displacement<T: Real>(p: &Plant<T>, y: &[T], theta_in: T) -> T {
+pub fn nut_displacement<T: Value>(p: &Plant<T>, y: &[T], theta_in: T) -> T {
     let l = p.layout;
     y[2] + y[l.z_sr(0)] + y[l.z_rn(0)] + p.a * (theta_in - y[0])
 }

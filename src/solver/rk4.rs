@@ -2,7 +2,7 @@
 //! the integer step index (t = (k + c)·dt), so time never accumulates rounding error
 //! (docs/model.md §11). `shaders/rk4.wgsl` follows the same stage order.
 
-use crate::model::Real;
+use crate::model::Value;
 
 /// Where a stage is evaluated within the step [t_k, t_k + dt].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -36,7 +36,7 @@ pub struct Rk4<T> {
     tmp: Vec<T>,
 }
 
-impl<T: Real> Rk4<T> {
+impl<T: Value> Rk4<T> {
     /// Buffers for a state of length `dim`.
     pub fn new(dim: usize) -> Self {
         let z = vec![T::zero(); dim];
@@ -51,6 +51,7 @@ impl<T: Real> Rk4<T> {
 
     /// Advances `y` by one step of `dt`: y += dt/6 (k1 + 2 k2 + 2 k3 + k4).
     /// `f(stage, y, dy)` evaluates the derivative; stage 1 is called first, at the current y.
+    #[inline(always)]
     pub fn step(&mut self, dt: T, y: &mut [T], mut f: impl FnMut(Stage, &[T], &mut [T])) {
         let half = T::c(0.5) * dt;
         f(Stage::Start, y, &mut self.k1);
