@@ -1,11 +1,15 @@
-//! Backend selection: `auto`, `gpu`, `cpu` or `reference`, and which GPU adapter(s).
+//! Backend selection: `auto`, `gpu`, `cpu`, `cpu-simd`, `cpu-simd-f32` or `reference`, and
+//! which GPU adapter(s).
 //!
-//! The library reports and never prints: [`open`] returns the engine with the reason `auto`
-//! fell back to the CPU, and the binary prints it.
+//! `auto`'s rule, deterministic (no timing): the `gpu` backend when a GPU engine can be built,
+//! else `cpu-simd`, the fastest CPU backend in f64 (its outcomes are bit for bit `cpu`'s). The
+//! library reports and never prints: [`open`] returns the engine with the reason `auto` fell
+//! back to the CPU, and the binary prints it.
 
 use crate::batch::{CpuEngine, Engine, Precision, ReferenceEngine};
 use crate::error::{PrsmError, Result};
 use crate::gpu::{GpuConfig, GpuContext, GpuEngine, GpuError, MultiGpuEngine};
+use crate::simd::SimdEngine;
 use std::sync::Arc;
 
 /// What `--adapter` names.
@@ -74,22 +78,28 @@ fn gpu(choice: &AdapterChoice) -> Result<std::result::Result<Box<dyn Engine>, Gp
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendKind {
-    /// `gpu` when an adapter exists, else `cpu` (with a one-line notice naming why).
+    /// `gpu` when an adapter exists, else `cpu-simd` (with a one-line notice naming why).
     Auto,
     /// The WGSL RK4 kernel through wgpu.
     Gpu,
     /// The CPU RK4 (f64) across all cores.
     Cpu,
+    /// The CPU RK4 (f64) on SIMD lanes across all cores, bit for bit `cpu`'s outcomes.
+    CpuSimd,
+    /// The CPU RK4 in f32 on SIMD lanes across all cores.
+    CpuSimdF32,
     /// The adaptive RKF45 reference.
     Reference,
 }
 
 impl BackendKind {
     /// Every backend, in the order the command line lists them.
-    pub const ALL: [BackendKind; 4] = [
+    pub const ALL: [BackendKind; 6] = [
         BackendKind::Auto,
         BackendKind::Gpu,
         BackendKind::Cpu,
+        BackendKind::CpuSimd,
+        BackendKind::CpuSimdF32,
         BackendKind::Reference,
     ];
 
@@ -97,10 +107,14 @@ impl BackendKind {
     pub fn summary(self) -> &'static str {
         match self {
             BackendKind::Auto => {
-                "`gpu` when an adapter exists, else `cpu` (with a notice naming why)"
+                "`gpu` when an adapter exists, else `cpu-simd` (with a notice naming why)"
             }
             BackendKind::Gpu => "the WGSL RK4 kernel (f32) through wgpu",
             BackendKind::Cpu => "the CPU RK4 (f64) across all cores",
+            BackendKind::CpuSimd => {
+                "the CPU RK4 (f64) on SIMD lanes across all cores, the same outcomes as `cpu`"
+            }
+            BackendKind::CpuSimdF32 => "the CPU RK4 (f32) on SIMD lanes across all cores",
             BackendKind::Reference => "the adaptive RKF45 reference (f64)",
         }
     }
@@ -111,6 +125,8 @@ impl BackendKind {
             BackendKind::Auto => "auto",
             BackendKind::Gpu => "gpu",
             BackendKind::Cpu => "cpu",
+            BackendKind::CpuSimd => "cpu-simd",
+            BackendKind::CpuSimdF32 => "cpu-simd-f32",
             BackendKind::Reference => "reference",
         }
     }
@@ -130,7 +146,11 @@ impl std::str::FromStr for BackendKind {
             .into_iter()
             .find(|k| k.name() == s)
             .ok_or_else(|| {
-                PrsmError::invalid("--backend", "must be auto, gpu, cpu or reference", s)
+                PrsmError::invalid(
+                    "--backend",
+                    "must be auto, gpu, cpu, cpu-simd, cpu-simd-f32 or reference",
+                    s,
+                )
             })
     }
 }
@@ -138,13 +158,19 @@ impl std::str::FromStr for BackendKind {
 /// Why `auto` runs on the CPU: no GPU engine could be built.
 #[derive(Debug)]
 pub struct Fallback {
+    /// The backend `auto` took instead.
+    pub backend: BackendKind,
     /// Why the GPU engine could not be built.
     pub reason: GpuError,
 }
 
 impl std::fmt::Display for Fallback {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "using the cpu backend: {}", self.reason)
+        write!(
+            f,
+            "using the {} backend (the fastest CPU one in f64): {}",
+            self.backend, self.reason
+        )
     }
 }
 
@@ -162,6 +188,10 @@ fn cpu() -> Box<dyn Engine> {
     })
 }
 
+fn simd(precision: Precision) -> Box<dyn Engine> {
+    Box::new(SimdEngine::new(precision))
+}
+
 /// Builds the engine for `kind`. `adapter` is `--adapter` (see [`AdapterChoice`]): an index
 /// of `prsm info --adapters`, `all`, or part of a name (case-insensitive); `WGPU_ADAPTER_NAME`
 /// when `None`. The cpu and reference backends ignore it.
@@ -169,14 +199,19 @@ pub fn open(kind: BackendKind, adapter: Option<&str>) -> Result<Selection> {
     let choice = AdapterChoice::parse(adapter);
     let engine: Box<dyn Engine> = match kind {
         BackendKind::Cpu => cpu(),
+        BackendKind::CpuSimd => simd(Precision::F64),
+        BackendKind::CpuSimdF32 => simd(Precision::F32),
         BackendKind::Reference => Box::new(ReferenceEngine),
         BackendKind::Gpu => gpu(&choice)??,
         BackendKind::Auto => match gpu(&choice)? {
             Ok(g) => g,
             Err(reason) => {
                 return Ok(Selection {
-                    engine: cpu(),
-                    fallback: Some(Fallback { reason }),
+                    engine: simd(Precision::F64),
+                    fallback: Some(Fallback {
+                        backend: BackendKind::CpuSimd,
+                        reason,
+                    }),
                 })
             }
         },
@@ -222,6 +257,8 @@ mod tests {
     fn cpu_and_reference_open_without_a_notice() {
         for (k, name) in [
             (BackendKind::Cpu, "cpu"),
+            (BackendKind::CpuSimd, "cpu-simd"),
+            (BackendKind::CpuSimdF32, "cpu-simd-f32"),
             (BackendKind::Reference, "reference"),
         ] {
             let s = open(k, None).unwrap();
@@ -231,13 +268,14 @@ mod tests {
     }
 
     #[test]
-    fn the_fallback_notice_reads_as_before() {
+    fn the_fallback_notice_names_the_backend_and_why() {
         let f = Fallback {
+            backend: BackendKind::CpuSimd,
             reason: GpuError::Readback("x".into()),
         };
         assert_eq!(
             f.to_string(),
-            "using the cpu backend: GPU readback failed: x"
+            "using the cpu-simd backend (the fastest CPU one in f64): GPU readback failed: x"
         );
     }
 }

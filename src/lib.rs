@@ -21,6 +21,7 @@ pub mod report;
 pub mod reproduce;
 pub mod scenario;
 pub mod sensitivity;
+pub mod simd;
 pub mod simulate;
 pub mod solver;
 pub mod spec;

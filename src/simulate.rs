@@ -165,6 +165,76 @@ pub fn running_residual<T: Real>(plant: &Plant<T>, y: &[T], e0: f64) -> f64 {
     (energy(plant, y).f64() - e0 - y[l.work()].f64()) / a
 }
 
+/// One fixed-step RK4 run's observation of its step points: the probe schedule and E(0), shared
+/// by [`run_rk4`] and the lanes of the SIMD engine (`crate::simd`), so both observe alike.
+#[derive(Debug, Clone)]
+pub(crate) struct PointObserver {
+    /// The instance's grid.
+    pub grid: Grid,
+    /// E(0), J.
+    pub e0: f64,
+    sched: ProbeSchedule,
+    next_probe: u32,
+}
+
+impl PointObserver {
+    /// Ready for step 0 of `grid` with E(0) = `e0`.
+    pub fn new(inst: &Instance, grid: Grid, e0: f64) -> Result<Self> {
+        Ok(PointObserver {
+            sched: ProbeSchedule::new(inst.probe_samples, grid.steps)?,
+            grid,
+            e0,
+            next_probe: 0,
+        })
+    }
+
+    /// Observes step point `k` at state `y` with the right-hand side's `aux` there.
+    pub fn observe<T: Real>(
+        &mut self,
+        inst: &Instance,
+        plant: &Plant<T>,
+        k: u64,
+        y: &[T],
+        aux: &Aux<T>,
+        obs: &mut Observer,
+    ) {
+        let grid = &self.grid;
+        let mut probes = 0;
+        while self.next_probe < self.sched.samples && self.sched.step_of(self.next_probe) == k {
+            self.next_probe += 1;
+            probes += 1;
+        }
+        let theta = inst.scenario.theta_at::<T>(grid, k);
+        let mut s = sample(plant, y, aux, theta);
+        if probes > 0 && obs.wants_energy() {
+            s.energy_residual = running_residual(plant, y, self.e0);
+        }
+        let in_window = k >= grid.window_start && k <= grid.window_end;
+        obs.observe(grid.time(k), &s, in_window, probes > 0);
+        for _ in 1..probes {
+            obs.observe(grid.time(k), &s, in_window, true);
+        }
+    }
+
+    /// Observes the last point of a finished run at `y` (it has no following step whose first
+    /// stage would report it); `dy` is scratch.
+    pub fn observe_end<T: Real>(
+        &mut self,
+        inst: &Instance,
+        plant: &Plant<T>,
+        y: &[T],
+        dy: &mut [T],
+        obs: &mut Observer,
+    ) {
+        let k = self.grid.steps;
+        let drive = inst
+            .scenario
+            .drive_at::<T>(&self.grid, k.saturating_sub(1), 1.0);
+        let aux = rhs(plant, &drive, y, dy);
+        self.observe(inst, plant, k, y, &aux, obs);
+    }
+}
+
 /// Fixed-step RK4 in precision `T` at the instance's grid: the CPU twin of the GPU kernel.
 pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
     let grid = inst.grid()?;
@@ -172,32 +242,13 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
     let l = plant.layout;
     let mut y: Vec<T> = inst.initial_state()?.into_iter().map(T::c).collect();
     let e0 = energy(&plant, &y).f64();
-    let sched = ProbeSchedule::new(inst.probe_samples, grid.steps)?;
+    let mut points = PointObserver::new(inst, grid, e0)?;
     let mut obs = Observer::new(&inst.scenario, &inst.probes);
-    let mut next_probe = 0u32;
     let mut rk = Rk4::new(l.len());
     let dt = T::c(grid.dt);
     let mut dy = vec![T::zero(); l.len()];
     let mut status = Status::Ok;
     let mut steps_done = grid.steps;
-
-    let mut observe_point = |k: u64, y: &[T], aux: &Aux<T>, obs: &mut Observer| {
-        let mut probes = 0;
-        while next_probe < sched.samples && sched.step_of(next_probe) == k {
-            next_probe += 1;
-            probes += 1;
-        }
-        let theta = inst.scenario.theta_at::<T>(&grid, k);
-        let mut s = sample(&plant, y, aux, theta);
-        if probes > 0 && obs.wants_energy() {
-            s.energy_residual = running_residual(&plant, y, e0);
-        }
-        let in_window = k >= grid.window_start && k <= grid.window_end;
-        obs.observe(grid.time(k), &s, in_window, probes > 0);
-        for _ in 1..probes {
-            obs.observe(grid.time(k), &s, in_window, true);
-        }
-    };
 
     for k in 0..grid.steps {
         rk.step(dt, &mut y, |stage, ys, dys| {
@@ -205,7 +256,7 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
             let drive = inst.scenario.drive_at::<T>(&grid, k, c);
             let aux = rhs(&plant, &drive, ys, dys);
             if stage == Stage::Start {
-                observe_point(k, ys, &aux, &mut obs);
+                points.observe(inst, &plant, k, ys, &aux, &mut obs);
             }
         });
         if y.iter().any(|v| !v.is_finite()) {
@@ -215,11 +266,7 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
         }
     }
     if status == Status::Ok {
-        let k = grid.steps;
-        // The last point has no following step whose first stage would report it.
-        let drive = inst.scenario.drive_at::<T>(&grid, k.saturating_sub(1), 1.0);
-        let aux = rhs(&plant, &drive, &y, &mut dy);
-        observe_point(k, &y, &aux, &mut obs);
+        points.observe_end(inst, &plant, &y, &mut dy, &mut obs);
     }
     Ok(finish_rk4(
         inst,

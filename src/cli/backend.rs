@@ -15,11 +15,13 @@ impl From<BackendArg> for BackendKind {
     }
 }
 
-const VARIANTS: [BackendArg; 4] = [
+const VARIANTS: [BackendArg; 6] = [
     BackendArg(BackendKind::ALL[0]),
     BackendArg(BackendKind::ALL[1]),
     BackendArg(BackendKind::ALL[2]),
     BackendArg(BackendKind::ALL[3]),
+    BackendArg(BackendKind::ALL[4]),
+    BackendArg(BackendKind::ALL[5]),
 ];
 
 impl clap::ValueEnum for BackendArg {

@@ -1,0 +1,338 @@
+//! The lane runner: each worker thread keeps one lane vector of instances in flight and refills
+//! a lane from the batch's queue (longest instance first) as soon as its instance ends, so a
+//! short instance never waits for a long one. Each lane has its own step, step count, drive and
+//! observer; the lanes share only the arithmetic of the right-hand side and the RK4 step.
+
+use super::lanes::Lanes;
+use super::pack::{lanes_of, set_lane};
+use crate::batch::{failure, BatchRun, Progress};
+use crate::error::Result;
+use crate::model::{energy, rhs, Aux, Drive, Plant, Real, Value};
+use crate::observe::{Observer, Status};
+use crate::simulate::{finish_rk4, Instance, Outcome, PointObserver, Rk4End};
+use crate::solver::{Rk4, Stage};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// The instruction set the hot loop is built for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// What every CPU of the target has (SSE2 on x86-64).
+    Baseline,
+    /// AVX2 (x86-64), detected at run time.
+    Avx2,
+}
+
+impl Isa {
+    /// The widest this CPU runs.
+    pub fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            return Isa::Avx2;
+        }
+        Isa::Baseline
+    }
+
+    /// Name in the engine's description.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Baseline => "baseline",
+            Isa::Avx2 => "AVX2",
+        }
+    }
+}
+
+/// One batch's instances in the order the lanes take them.
+struct Queue<'a> {
+    batch: &'a [Instance],
+    order: Vec<usize>,
+    next: AtomicUsize,
+}
+
+impl Queue<'_> {
+    fn pop(&self) -> Option<usize> {
+        self.order
+            .get(self.next.fetch_add(1, Ordering::Relaxed))
+            .copied()
+    }
+}
+
+/// Outcomes of a worker by batch position; `None` once the cancel flag was seen.
+type Finished = Option<Vec<(usize, Outcome)>>;
+
+/// Runs `batch` on lane vectors `V` across the rayon threads. Instances of different shapes
+/// (rollers, threads) never share a vector: each shape runs as its own queue.
+pub(crate) fn run_lanes<V: Lanes>(
+    batch: &[Instance],
+    isa: Isa,
+    progress: Progress<'_>,
+    cancel: &AtomicBool,
+) -> Result<BatchRun> {
+    let mut shapes: Vec<(usize, usize)> = batch
+        .iter()
+        .map(|i| (i.derived.rollers, i.derived.threads))
+        .collect();
+    shapes.sort_unstable();
+    shapes.dedup();
+    let mut outs: Vec<Option<Outcome>> = vec![None; batch.len()];
+    for shape in shapes {
+        let mut order: Vec<(u64, usize)> = (0..batch.len())
+            .filter(|&i| (batch[i].derived.rollers, batch[i].derived.threads) == shape)
+            .map(|i| (batch[i].grid().map_or(0, |g| g.steps), i))
+            .collect();
+        // Longest first (ties by position): the last lanes to run are the short ones.
+        order.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
+        let q = Queue {
+            batch,
+            order: order.into_iter().map(|(_, i)| i).collect(),
+            next: AtomicUsize::new(0),
+        };
+        let workers = rayon::current_num_threads()
+            .min(q.order.len().div_ceil(V::LANES))
+            .max(1);
+        let done: Vec<Finished> = (0..workers)
+            .into_par_iter()
+            .map(|_| worker::<V>(&q, isa, progress, cancel))
+            .collect::<Result<_>>()?;
+        for part in done {
+            let Some(part) = part else {
+                return Ok(BatchRun::Interrupted);
+            };
+            for (i, o) in part {
+                outs[i] = Some(o);
+            }
+        }
+    }
+    Ok(outs
+        .into_iter()
+        .collect::<Option<Vec<_>>>()
+        .map_or(BatchRun::Interrupted, BatchRun::Complete))
+}
+
+fn worker<V: Lanes>(
+    q: &Queue<'_>,
+    isa: Isa,
+    progress: Progress<'_>,
+    cancel: &AtomicBool,
+) -> Result<Finished> {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 if std::arch::is_x86_feature_detected!("avx2") => {
+            // SAFETY: the CPU has AVX2, checked just above.
+            unsafe { work_avx2::<V>(q, progress, cancel) }
+        }
+        _ => work::<V>(q, progress, cancel),
+    }
+}
+
+/// [`work`] built for AVX2: the lane loops of the inlined right-hand side become 256-bit
+/// instructions. Same operations, so the same bits as the baseline build.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn work_avx2<V: Lanes>(
+    q: &Queue<'_>,
+    progress: Progress<'_>,
+    cancel: &AtomicBool,
+) -> Result<Finished> {
+    work::<V>(q, progress, cancel)
+}
+
+/// The instance in one lane.
+struct Active<'a, S> {
+    index: usize,
+    inst: &'a Instance,
+    plant: Plant<S>,
+    points: PointObserver,
+    obs: Observer,
+    /// Steps taken.
+    k: u64,
+}
+
+/// The lane vector of one worker and its instances.
+struct Vector<'a, V: Lanes> {
+    active: Vec<Option<Active<'a, V::Scalar>>>,
+    plant: Plant<V>,
+    y: Vec<V>,
+    dt: V,
+    rk: Rk4<V>,
+}
+
+/// What `prepare` gives: an instance ready for a lane, with its initial state.
+struct Ready<'a, S> {
+    lane: Active<'a, S>,
+    y0: Vec<S>,
+}
+
+/// The start of [`crate::simulate::run_rk4`] for `inst`.
+fn prepare<S: Real>(index: usize, inst: &Instance) -> Result<Ready<'_, S>> {
+    let grid = inst.grid()?;
+    let plant = inst.plant::<S>()?;
+    let y0: Vec<S> = inst.initial_state()?.into_iter().map(S::c).collect();
+    let e0 = energy(&plant, &y0).f64();
+    Ok(Ready {
+        lane: Active {
+            index,
+            inst,
+            points: PointObserver::new(inst, grid, e0)?,
+            obs: Observer::new(&inst.scenario, &inst.probes),
+            plant,
+            k: 0,
+        },
+        y0,
+    })
+}
+
+/// Lane `l` of `y` as one instance's state.
+#[inline(always)]
+fn extract<V: Lanes>(y: &[V], l: usize, out: &mut [V::Scalar]) {
+    for (o, v) in out.iter_mut().zip(y) {
+        *o = v.lane(l);
+    }
+}
+
+/// Lane `l` of the auxiliary outputs.
+#[inline(always)]
+fn aux_lane<V: Lanes>(a: &Aux<V>, l: usize) -> Aux<V::Scalar> {
+    Aux {
+        friction: a.friction.lane(l),
+        input_torque: a.input_torque.lane(l),
+        force_sr: a.force_sr.lane(l),
+        force_rn: a.force_rn.lane(l),
+        penetration_sr: a.penetration_sr.lane(l),
+        penetration_rn: a.penetration_rn.lane(l),
+        power_in: a.power_in.lane(l),
+    }
+}
+
+/// The end of [`crate::simulate::run_rk4`] for the instance of lane state `y` (scalar).
+fn finish<S: Real>(mut a: Active<'_, S>, y: &[S], dy: &mut [S], status: Status) -> Outcome {
+    if status == Status::Ok {
+        a.points.observe_end(a.inst, &a.plant, y, dy, &mut a.obs);
+    }
+    let grid = a.points.grid;
+    finish_rk4(
+        a.inst,
+        &grid,
+        &a.plant,
+        a.obs,
+        Rk4End {
+            y,
+            e0: a.points.e0,
+            status,
+            steps: a.k,
+        },
+    )
+}
+
+/// One worker's loop: fill free lanes, step every lane once, retire the lanes that ended.
+#[inline(always)]
+fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) -> Result<Finished> {
+    let n = V::LANES;
+    let mut out = Vec::new();
+    let mut vec: Option<Vector<'_, V>> = None;
+    let mut ys: Vec<V::Scalar> = Vec::new();
+    let mut dys: Vec<V::Scalar> = Vec::new();
+    let zero_drive = Drive {
+        omega_in: V::Scalar::zero(),
+        load: V::Scalar::zero(),
+        window: V::Scalar::zero(),
+    };
+    let mut drives = vec![zero_drive; n];
+    loop {
+        if cancel.load(Ordering::Relaxed) {
+            return Ok(None);
+        }
+        // Refill: an instance that ends before its first step (0 steps) leaves at once.
+        for l in 0..n {
+            while vec.as_ref().is_none_or(|v| v.active[l].is_none()) {
+                let Some(i) = q.pop() else { break };
+                let inst = &q.batch[i];
+                let ready = match prepare::<V::Scalar>(i, inst) {
+                    Ok(r) => r,
+                    Err(e) => {
+                        out.push((i, failure(inst, e)?));
+                        progress(1);
+                        continue;
+                    }
+                };
+                let v = vec.get_or_insert_with(|| {
+                    let len = ready.y0.len();
+                    ys = vec![V::Scalar::zero(); len];
+                    dys = ys.clone();
+                    Vector {
+                        active: (0..n).map(|_| None).collect(),
+                        plant: lanes_of(&ready.lane.plant),
+                        y: vec![V::zero(); len],
+                        dt: V::zero(),
+                        rk: Rk4::new(len),
+                    }
+                });
+                set_lane(&mut v.plant, l, &ready.lane.plant);
+                for (y, &y0) in v.y.iter_mut().zip(&ready.y0) {
+                    y.set_lane(l, y0);
+                }
+                v.dt.set_lane(l, V::Scalar::c(ready.lane.points.grid.dt));
+                if ready.lane.points.grid.steps == 0 {
+                    out.push((i, finish(ready.lane, &ready.y0, &mut dys, Status::Ok)));
+                    progress(1);
+                } else {
+                    v.active[l] = Some(ready.lane);
+                }
+            }
+        }
+        let Some(v) = vec.as_mut() else {
+            break;
+        };
+        if v.active.iter().all(Option::is_none) {
+            break;
+        }
+        let Vector {
+            active,
+            plant,
+            y,
+            dt,
+            rk,
+        } = v;
+        rk.step(*dt, y, |stage, yv, dyv| {
+            let c = stage.fraction();
+            for (d, a) in drives.iter_mut().zip(active.iter()) {
+                *d = a.as_ref().map_or(zero_drive, |a| {
+                    a.inst.scenario.drive_at(&a.points.grid, a.k, c)
+                });
+            }
+            let drive = Drive {
+                omega_in: V::from_fn(|l| drives[l].omega_in),
+                load: V::from_fn(|l| drives[l].load),
+                window: V::from_fn(|l| drives[l].window),
+            };
+            let aux = rhs(plant, &drive, yv, dyv);
+            if stage == Stage::Start {
+                for (l, a) in active.iter_mut().enumerate() {
+                    if let Some(a) = a {
+                        extract(yv, l, &mut ys);
+                        let aux = aux_lane(&aux, l);
+                        a.points
+                            .observe(a.inst, &a.plant, a.k, &ys, &aux, &mut a.obs);
+                    }
+                }
+            }
+        });
+        let bad = V::nonfinite_lanes(y);
+        for (l, slot) in active.iter_mut().enumerate() {
+            let Some(a) = slot else { continue };
+            a.k += 1;
+            let status = if bad & (1 << l) != 0 {
+                Status::Nonfinite
+            } else if a.k == a.points.grid.steps {
+                Status::Ok
+            } else {
+                continue;
+            };
+            let a = slot.take().expect("an active lane");
+            extract(y, l, &mut ys);
+            out.push((a.index, finish(a, &ys, &mut dys, status)));
+            progress(1);
+        }
+    }
+    Ok(Some(out))
+}

@@ -1,0 +1,203 @@
+//! Lane vectors: `N` instances side by side, one per lane, with the model's arithmetic
+//! ([`Value`]) lane by lane.
+//!
+//! A [`Pack`] is a plain array and every operation a loop over its lanes, written so that the
+//! compiler turns it into vector instructions of whatever width the calling function is built
+//! for (`super::engine` builds its hot loop once for the baseline and once for AVX2). Each lane
+//! computes exactly the scalar IEEE operation, so a lane's instance gets the bits the scalar
+//! code gives it; exp and tanh (two per right-hand side) call the scalar functions lane by lane
+//! for the same reason.
+
+use crate::model::{Real, Value};
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+
+/// `N` values of the float `S`, one per lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(C, align(32))]
+pub struct Pack<S, const N: usize>(pub [S; N]);
+
+/// A lane vector: a [`Value`] made of `LANES` scalars.
+pub trait Lanes: Value {
+    /// The float of one lane.
+    type Scalar: Real;
+    /// Number of lanes.
+    const LANES: usize;
+    /// The vector whose lane `i` is `f(i)`.
+    fn from_fn(f: impl FnMut(usize) -> Self::Scalar) -> Self;
+    /// Lane `i`.
+    fn lane(&self, i: usize) -> Self::Scalar;
+    /// Sets lane `i` to `v`.
+    fn set_lane(&mut self, i: usize, v: Self::Scalar);
+    /// Bit `l` set where lane `l` of some value of `y` is infinite or NaN.
+    fn nonfinite_lanes(y: &[Self]) -> u64;
+}
+
+macro_rules! binary {
+    ($tr:ident, $f:ident, $atr:ident, $af:ident, $op:tt) => {
+        impl<S: Real, const N: usize> $tr for Pack<S, N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                Pack(std::array::from_fn(|i| self.0[i] $op o.0[i]))
+            }
+        }
+        impl<S: Real, const N: usize> $atr for Pack<S, N> {
+            #[inline(always)]
+            fn $af(&mut self, o: Self) {
+                *self = *self $op o;
+            }
+        }
+    };
+}
+
+binary!(Add, add, AddAssign, add_assign, +);
+binary!(Sub, sub, SubAssign, sub_assign, -);
+binary!(Mul, mul, MulAssign, mul_assign, *);
+
+impl<S: Real, const N: usize> Div for Pack<S, N> {
+    type Output = Self;
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        Pack(std::array::from_fn(|i| self.0[i] / o.0[i]))
+    }
+}
+
+impl<S: Real, const N: usize> Neg for Pack<S, N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Pack(self.0.map(|v| -v))
+    }
+}
+
+impl<S: Real, const N: usize> Pack<S, N> {
+    #[inline(always)]
+    fn map(self, f: impl Fn(S) -> S) -> Self {
+        Pack(self.0.map(f))
+    }
+    #[inline(always)]
+    fn zip(self, o: Self, f: impl Fn(S, S) -> S) -> Self {
+        Pack(std::array::from_fn(|i| f(self.0[i], o.0[i])))
+    }
+    #[inline(always)]
+    fn test(self, o: Self, f: impl Fn(S, S) -> bool) -> [bool; N] {
+        std::array::from_fn(|i| f(self.0[i], o.0[i]))
+    }
+}
+
+impl<S: Real, const N: usize> Value for Pack<S, N> {
+    type Mask = [bool; N];
+
+    #[inline(always)]
+    fn c(v: f64) -> Self {
+        Pack([S::c(v); N])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(S::sqrt)
+    }
+    #[inline(always)]
+    fn exp(self) -> Self {
+        self.map(S::exp)
+    }
+    #[inline(always)]
+    fn tanh(self) -> Self {
+        self.map(S::tanh)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.map(S::abs)
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        self.zip(o, S::max)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        self.zip(o, S::min)
+    }
+    #[inline(always)]
+    fn gt(self, o: Self) -> [bool; N] {
+        self.test(o, |a, b| a > b)
+    }
+    #[inline(always)]
+    fn ge(self, o: Self) -> [bool; N] {
+        self.test(o, |a, b| a >= b)
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> [bool; N] {
+        self.test(o, |a, b| a < b)
+    }
+    #[inline(always)]
+    fn select(m: [bool; N], a: Self, b: Self) -> Self {
+        Pack(std::array::from_fn(|i| if m[i] { a.0[i] } else { b.0[i] }))
+    }
+    #[inline(always)]
+    fn any(m: [bool; N]) -> bool {
+        m.iter().fold(false, |acc, &b| acc | b)
+    }
+}
+
+impl<S: Real, const N: usize> Lanes for Pack<S, N> {
+    type Scalar = S;
+    const LANES: usize = N;
+    #[inline(always)]
+    fn from_fn(f: impl FnMut(usize) -> S) -> Self {
+        Pack(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn lane(&self, i: usize) -> S {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn set_lane(&mut self, i: usize, v: S) {
+        self.0[i] = v;
+    }
+    #[inline(always)]
+    fn nonfinite_lanes(y: &[Self]) -> u64 {
+        let mut bad = [false; N];
+        for v in y {
+            for (b, x) in bad.iter_mut().zip(v.0) {
+                *b |= !x.is_finite();
+            }
+        }
+        bad.iter()
+            .enumerate()
+            .fold(0, |m, (l, &b)| m | (u64::from(b) << l))
+    }
+}
+
+/// f64 lanes of the `cpu-simd` backend: four, one 256-bit register under AVX2.
+pub type F64s = Pack<f64, 4>;
+/// f32 lanes of the `cpu-simd-f32` backend: eight, one 256-bit register under AVX2.
+pub type F32s = Pack<f32, 8>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every lane computes what the scalar computes, bit for bit, NaN and zeros included.
+    #[test]
+    fn lanes_are_the_scalar_operations() {
+        let a = Pack([1.5f64, -0.0, f64::NAN, 3e-310]);
+        let b = Pack([2.0f64, 0.0, 1.0, -7.0]);
+        let ops: [(&str, fn(f64, f64) -> f64, fn(F64s, F64s) -> F64s); 5] = [
+            ("max", |x, y| Value::max(x, y), |x, y| x.max(y)),
+            ("min", |x, y| Value::min(x, y), |x, y| x.min(y)),
+            ("div", |x, y| x / y, |x, y| x / y),
+            ("sqrt", |x, _| Value::sqrt(x), |x, _| x.sqrt()),
+            ("exp", |x, _| Value::exp(x), |x, _| x.exp()),
+        ];
+        for (name, s, v) in ops {
+            let r = v(a, b);
+            for i in 0..4 {
+                assert_eq!(r.0[i].to_bits(), s(a.0[i], b.0[i]).to_bits(), "{name} {i}");
+            }
+        }
+        let m = a.gt(b);
+        assert_eq!(m, [false, false, false, true]);
+        assert!(<F64s as Value>::any(m));
+        assert!(!<F64s as Value>::any(a.lt(F64s::c(-1.0))));
+        assert_eq!(<F64s as Value>::select(m, a, b).0[3], 3e-310);
+    }
+}

@@ -1,0 +1,93 @@
+//! The SIMD CPU engine (`cpu-simd`, `cpu-simd-f32`): the generic right-hand side and RK4 step
+//! of `crate::model` and `crate::solver` run on lane vectors ([`lanes::Pack`]), several
+//! instances per vector, one vector per worker thread, lanes refilled from a longest-first
+//! queue as their instances end ([`engine`]).
+//!
+//! Every lane computes the scalar IEEE operations of its instance in the scalar order, so an
+//! instance's outcome is bit for bit the `cpu` backend's of the same precision, whatever lane,
+//! worker or batch order it ran in, and whichever instruction set ([`Isa`]) was detected.
+
+pub mod engine;
+pub mod lanes;
+pub mod pack;
+
+pub use engine::Isa;
+pub use lanes::{F32s, F64s, Lanes, Pack};
+
+use crate::batch::{BatchHint, BatchRun, Engine, Precision, Progress};
+use crate::error::Result;
+use crate::simulate::Instance;
+use std::sync::atomic::AtomicBool;
+
+/// Throughput of the SIMD engine over the scalar `cpu` one, about: its batches hold that many
+/// times the scalar engine's instance-steps, so each still takes about a second per thread.
+const SPEEDUP_OVER_SCALAR: u64 = 4;
+
+/// The SIMD CPU RK4 backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SimdEngine {
+    /// Precision of the integration.
+    pub precision: Precision,
+    /// Instruction set of the hot loop ([`Isa::detect`] by default; the outcomes are the same).
+    pub isa: Isa,
+}
+
+impl SimdEngine {
+    /// The engine for `precision` at the widest instruction set this CPU has.
+    pub fn new(precision: Precision) -> Self {
+        SimdEngine {
+            precision,
+            isa: Isa::detect(),
+        }
+    }
+
+    /// Lanes per vector.
+    pub fn lanes(&self) -> usize {
+        match self.precision {
+            Precision::F64 => F64s::LANES,
+            Precision::F32 => F32s::LANES,
+        }
+    }
+}
+
+impl Engine for SimdEngine {
+    fn name(&self) -> &'static str {
+        match self.precision {
+            Precision::F64 => "cpu-simd",
+            Precision::F32 => "cpu-simd-f32",
+        }
+    }
+    fn describe(&self) -> String {
+        let p = match self.precision {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        };
+        format!(
+            "CPU RK4 ({p}), {} lanes ({}), {} threads",
+            self.lanes(),
+            self.isa.name(),
+            rayon::current_num_threads()
+        )
+    }
+    fn run_batch_until(
+        &self,
+        batch: &[Instance],
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<BatchRun> {
+        match self.precision {
+            Precision::F64 => engine::run_lanes::<F64s>(batch, self.isa, progress, cancel),
+            Precision::F32 => engine::run_lanes::<F32s>(batch, self.isa, progress, cancel),
+        }
+    }
+    fn fixed_step(&self) -> bool {
+        true
+    }
+    fn batch_hint(&self) -> BatchHint {
+        let h = BatchHint::cpu_threads();
+        BatchHint {
+            instance_steps: h.instance_steps * SPEEDUP_OVER_SCALAR,
+            ..h
+        }
+    }
+}
