@@ -10,7 +10,7 @@ use super::real::Value;
 #[inline(always)]
 pub fn flank_force<T: Value>(k: T, c: T, delta: T, delta_dot: T) -> T {
     let zero = T::zero();
-    let f = (k * delta * delta.max(zero).sqrt() + c * delta_dot).max(zero);
+    let f = (k * delta * delta.sqrt() + c * delta_dot).max(zero);
     T::select(delta.gt(zero), f, zero)
 }
 
@@ -18,7 +18,7 @@ pub fn flank_force<T: Value>(k: T, c: T, delta: T, delta_dot: T) -> T {
 #[inline(always)]
 pub fn flank_energy<T: Value>(k: T, delta: T) -> T {
     let zero = T::zero();
-    let e = T::c(0.4) * k * delta * delta * delta.max(zero).sqrt();
+    let e = T::c(0.4) * k * delta * delta * delta.sqrt();
     T::select(delta.gt(zero), e, zero)
 }
 
@@ -33,11 +33,20 @@ pub struct FlankSum<T> {
     pub elastic: T,
 }
 
-/// Hertz spring K δ^{3/2} of a penetration `d`, m; garbage (but finite for finite input) where
-/// d ≤ 0, which the callers mask out.
+/// Hertz spring K δ^{3/2} of a penetration `d`, m; NaN where d < 0, which the callers mask out
+/// (a select, unlike a product with 0, drops a NaN).
 #[inline(always)]
 fn spring<T: Value>(k: T, d: T) -> T {
-    k * d * d.max(T::zero()).sqrt()
+    k * d * d.sqrt()
+}
+
+/// max(x, 0) where it matters here: x where x > 0, else +0 (also for NaN, as `f64::max`). Only
+/// −0 maps differently (to +0), and the sums it feeds never hold −0, so their bits are the
+/// same; a compare and a mask instead of the NaN-aware max's three instructions.
+#[inline(always)]
+fn positive<T: Value>(x: T) -> T {
+    let zero = T::zero();
+    T::select(x.gt(zero), x, zero)
 }
 
 /// Number of leading threads of `clearances` (ascending) with a negative clearance in some lane:
@@ -71,14 +80,14 @@ pub fn interface_sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> 
         let dp = z - cj;
         let ep = spring(k, dp);
         let touch = dp.gt(zero);
-        let fp = T::select(touch, (ep + c * z_dot).max(zero), zero);
+        let fp = T::select(touch, positive(ep + c * z_dot), zero);
         force += fp;
         magnitude += fp;
         elastic += T::select(touch, ep, zero);
         let dm = -z - cj;
         let em = spring(k, dm);
         let touch = dm.gt(zero);
-        let fm = T::select(touch, (em - c * z_dot).max(zero), zero);
+        let fm = T::select(touch, positive(em - c * z_dot), zero);
         force -= fm;
         magnitude += fm;
         elastic -= T::select(touch, em, zero);
@@ -95,7 +104,7 @@ pub fn interface_sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> 
         let d = az - cj;
         let e = spring(k, d);
         let touch = d.gt(zero);
-        let f = T::select(touch, (e + cz).max(zero), zero);
+        let f = T::select(touch, positive(e + cz), zero);
         fa += f;
         magnitude += f;
         ea += T::select(touch, e, zero);

@@ -10,6 +10,7 @@ use crate::error::Result;
 use crate::model::{energy, rhs, Aux, Drive, Plant, Real, Value};
 use crate::observe::{Observer, Status};
 use crate::simulate::{finish_rk4, Instance, Outcome, PointObserver, Rk4End};
+use crate::solver::rk4::Derivative;
 use crate::solver::{Rk4, Stage};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -224,6 +225,55 @@ fn finish<S: Real>(mut a: Active<'_, S>, y: &[S], dy: &mut [S], status: Status) 
     )
 }
 
+/// The right-hand side of every lane at one stage, and the step point's observation of each
+/// active lane at the first stage.
+struct Stages<'s, 'a, V: Lanes> {
+    active: &'s mut [Option<Active<'a, V::Scalar>>],
+    plant: &'s Plant<V>,
+    drives: &'s mut [Drive<V::Scalar>],
+    ys: &'s mut [V::Scalar],
+}
+
+impl<V: Lanes> Derivative<V> for Stages<'_, '_, V> {
+    // Inlined into `work`, so that the right-hand side is built for `work_avx2`'s instruction
+    // set too.
+    #[inline(always)]
+    fn eval(&mut self, stage: Stage, y: &[V], dy: &mut [V]) {
+        let c = stage.fraction();
+        for (d, a) in self.drives.iter_mut().zip(self.active.iter()) {
+            if let Some(a) = a {
+                *d = a.inst.scenario.drive_at(&a.points.grid, a.k, c);
+            }
+        }
+        let drives = &*self.drives;
+        let drive = Drive {
+            omega_in: V::from_fn(|l| drives[l].omega_in),
+            load: V::from_fn(|l| drives[l].load),
+            window: V::from_fn(|l| drives[l].window),
+        };
+        let aux = rhs(self.plant, &drive, y, dy);
+        if stage == Stage::Start {
+            observe_lanes(self.active, y, &aux, self.ys);
+        }
+    }
+}
+
+/// The step point of every active lane, through the scalar observer of its instance.
+fn observe_lanes<V: Lanes>(
+    active: &mut [Option<Active<'_, V::Scalar>>],
+    y: &[V],
+    aux: &Aux<V>,
+    ys: &mut [V::Scalar],
+) {
+    for (l, a) in active.iter_mut().enumerate() {
+        if let Some(a) = a {
+            extract(y, l, ys);
+            let aux = aux_lane(aux, l);
+            a.points.observe(a.inst, &a.plant, a.k, ys, &aux, &mut a.obs);
+        }
+    }
+}
+
 /// One worker's loop: fill free lanes, step every lane once, retire the lanes that ended.
 #[inline(always)]
 fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) -> Result<Finished> {
@@ -232,12 +282,15 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
     let mut vec: Option<Vector<'_, V>> = None;
     let mut ys: Vec<V::Scalar> = Vec::new();
     let mut dys: Vec<V::Scalar> = Vec::new();
-    let zero_drive = Drive {
-        omega_in: V::Scalar::zero(),
-        load: V::Scalar::zero(),
-        window: V::Scalar::zero(),
-    };
-    let mut drives = vec![zero_drive; n];
+    // Idle lanes keep the last drive they had: any finite one serves.
+    let mut drives = vec![
+        Drive {
+            omega_in: V::Scalar::zero(),
+            load: V::Scalar::zero(),
+            window: V::Scalar::zero(),
+        };
+        n
+    ];
     loop {
         if cancel.load(Ordering::Relaxed) {
             return Ok(None);
@@ -293,30 +346,13 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
             dt,
             rk,
         } = v;
-        rk.step(*dt, y, |stage, yv, dyv| {
-            let c = stage.fraction();
-            for (d, a) in drives.iter_mut().zip(active.iter()) {
-                *d = a.as_ref().map_or(zero_drive, |a| {
-                    a.inst.scenario.drive_at(&a.points.grid, a.k, c)
-                });
-            }
-            let drive = Drive {
-                omega_in: V::from_fn(|l| drives[l].omega_in),
-                load: V::from_fn(|l| drives[l].load),
-                window: V::from_fn(|l| drives[l].window),
-            };
-            let aux = rhs(plant, &drive, yv, dyv);
-            if stage == Stage::Start {
-                for (l, a) in active.iter_mut().enumerate() {
-                    if let Some(a) = a {
-                        extract(yv, l, &mut ys);
-                        let aux = aux_lane(&aux, l);
-                        a.points
-                            .observe(a.inst, &a.plant, a.k, &ys, &aux, &mut a.obs);
-                    }
-                }
-            }
-        });
+        let mut f = Stages {
+            active,
+            plant,
+            drives: &mut drives,
+            ys: &mut ys,
+        };
+        rk.step_with(*dt, y, &mut f);
         let bad = V::nonfinite_lanes(y);
         for (l, slot) in active.iter_mut().enumerate() {
             let Some(a) = slot else { continue };

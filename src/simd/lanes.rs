@@ -79,66 +79,77 @@ impl<S: Real, const N: usize> Pack<S, N> {
     fn zip(self, o: Self, f: impl Fn(S, S) -> S) -> Self {
         Pack(std::array::from_fn(|i| f(self.0[i], o.0[i])))
     }
-    #[inline(always)]
-    fn test(self, o: Self, f: impl Fn(S, S) -> bool) -> [bool; N] {
-        std::array::from_fn(|i| f(self.0[i], o.0[i]))
-    }
 }
 
-impl<S: Real, const N: usize> Value for Pack<S, N> {
-    type Mask = [bool; N];
+/// The [`Value`] of lanes of one float type. The mask is one integer of the float's width per
+/// lane (all ones or zero), as vector compares produce it, so that the compiler keeps masks,
+/// compares and selects at the full vector width.
+macro_rules! lanes_of {
+    ($s:ty, $bits:ty) => {
+        impl<const N: usize> Value for Pack<$s, N> {
+            type Mask = [$bits; N];
 
-    #[inline(always)]
-    fn c(v: f64) -> Self {
-        Pack([S::c(v); N])
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        self.map(S::sqrt)
-    }
-    #[inline(always)]
-    fn exp(self) -> Self {
-        self.map(S::exp)
-    }
-    #[inline(always)]
-    fn tanh(self) -> Self {
-        self.map(S::tanh)
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        self.map(S::abs)
-    }
-    #[inline(always)]
-    fn max(self, o: Self) -> Self {
-        self.zip(o, S::max)
-    }
-    #[inline(always)]
-    fn min(self, o: Self) -> Self {
-        self.zip(o, S::min)
-    }
-    #[inline(always)]
-    fn gt(self, o: Self) -> [bool; N] {
-        self.test(o, |a, b| a > b)
-    }
-    #[inline(always)]
-    fn ge(self, o: Self) -> [bool; N] {
-        self.test(o, |a, b| a >= b)
-    }
-    #[inline(always)]
-    fn lt(self, o: Self) -> [bool; N] {
-        self.test(o, |a, b| a < b)
-    }
-    #[inline(always)]
-    fn select(m: [bool; N], a: Self, b: Self) -> Self {
-        Pack(std::array::from_fn(|i| if m[i] { a.0[i] } else { b.0[i] }))
-    }
-    #[inline(always)]
-    fn any(m: [bool; N]) -> bool {
-        m.iter().fold(false, |acc, &b| acc | b)
-    }
+            #[inline(always)]
+            fn c(v: f64) -> Self {
+                Pack([v as $s; N])
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                self.map(<$s>::sqrt)
+            }
+            #[inline(always)]
+            fn exp(self) -> Self {
+                self.map(<$s>::exp)
+            }
+            #[inline(always)]
+            fn tanh(self) -> Self {
+                self.map(<$s>::tanh)
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                self.map(<$s>::abs)
+            }
+            #[inline(always)]
+            fn max(self, o: Self) -> Self {
+                self.zip(o, <$s>::max)
+            }
+            #[inline(always)]
+            fn min(self, o: Self) -> Self {
+                self.zip(o, <$s>::min)
+            }
+            #[inline(always)]
+            fn gt(self, o: Self) -> [$bits; N] {
+                std::array::from_fn(|i| <$bits>::from(self.0[i] > o.0[i]).wrapping_neg())
+            }
+            #[inline(always)]
+            fn ge(self, o: Self) -> [$bits; N] {
+                std::array::from_fn(|i| <$bits>::from(self.0[i] >= o.0[i]).wrapping_neg())
+            }
+            #[inline(always)]
+            fn lt(self, o: Self) -> [$bits; N] {
+                std::array::from_fn(|i| <$bits>::from(self.0[i] < o.0[i]).wrapping_neg())
+            }
+            #[inline(always)]
+            fn select(m: [$bits; N], a: Self, b: Self) -> Self {
+                Pack(std::array::from_fn(|i| {
+                    <$s>::from_bits((a.0[i].to_bits() & m[i]) | (b.0[i].to_bits() & !m[i]))
+                }))
+            }
+            #[inline(always)]
+            fn any(m: [$bits; N]) -> bool {
+                m.iter().fold(0, |acc, &b| acc | b) != 0
+            }
+        }
+    };
 }
 
-impl<S: Real, const N: usize> Lanes for Pack<S, N> {
+lanes_of!(f64, u64);
+lanes_of!(f32, u32);
+
+impl<S: Real, const N: usize> Lanes for Pack<S, N>
+where
+    Pack<S, N>: Value,
+{
     type Scalar = S;
     const LANES: usize = N;
     #[inline(always)]
@@ -195,7 +206,7 @@ mod tests {
             }
         }
         let m = a.gt(b);
-        assert_eq!(m, [false, false, false, true]);
+        assert_eq!(m, [0, 0, 0, u64::MAX]);
         assert!(<F64s as Value>::any(m));
         assert!(!<F64s as Value>::any(a.lt(F64s::c(-1.0))));
         assert_eq!(<F64s as Value>::select(m, a, b).0[3], 3e-310);

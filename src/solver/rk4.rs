@@ -26,6 +26,21 @@ impl Stage {
     }
 }
 
+/// What an RK4 step evaluates: dy = f(y) at a stage. Every `FnMut(Stage, &[T], &mut [T])` is
+/// one; a type of its own can mark its `eval` `#[inline(always)]`, which a closure cannot on
+/// stable Rust (the SIMD engine needs it inlined into its instruction-set builds).
+pub trait Derivative<T> {
+    /// Writes the derivative at `y` into `dy`.
+    fn eval(&mut self, stage: Stage, y: &[T], dy: &mut [T]);
+}
+
+impl<T, F: FnMut(Stage, &[T], &mut [T])> Derivative<T> for F {
+    #[inline(always)]
+    fn eval(&mut self, stage: Stage, y: &[T], dy: &mut [T]) {
+        self(stage, y, dy)
+    }
+}
+
 /// Work buffers of the RK4 step, allocated once per instance.
 #[derive(Debug, Clone)]
 pub struct Rk4<T> {
@@ -53,20 +68,26 @@ impl<T: Value> Rk4<T> {
     /// `f(stage, y, dy)` evaluates the derivative; stage 1 is called first, at the current y.
     #[inline(always)]
     pub fn step(&mut self, dt: T, y: &mut [T], mut f: impl FnMut(Stage, &[T], &mut [T])) {
+        self.step_with(dt, y, &mut f);
+    }
+
+    /// [`Rk4::step`] with any [`Derivative`].
+    #[inline(always)]
+    pub fn step_with(&mut self, dt: T, y: &mut [T], f: &mut impl Derivative<T>) {
         let half = T::c(0.5) * dt;
-        f(Stage::Start, y, &mut self.k1);
+        f.eval(Stage::Start, y, &mut self.k1);
         for ((t, &yi), &k) in self.tmp.iter_mut().zip(y.iter()).zip(&self.k1) {
             *t = yi + half * k;
         }
-        f(Stage::Mid, &self.tmp, &mut self.k2);
+        f.eval(Stage::Mid, &self.tmp, &mut self.k2);
         for ((t, &yi), &k) in self.tmp.iter_mut().zip(y.iter()).zip(&self.k2) {
             *t = yi + half * k;
         }
-        f(Stage::Mid, &self.tmp, &mut self.k3);
+        f.eval(Stage::Mid, &self.tmp, &mut self.k3);
         for ((t, &yi), &k) in self.tmp.iter_mut().zip(y.iter()).zip(&self.k3) {
             *t = yi + dt * k;
         }
-        f(Stage::End, &self.tmp, &mut self.k4);
+        f.eval(Stage::End, &self.tmp, &mut self.k4);
         let sixth = dt / T::c(6.0);
         let two = T::c(2.0);
         for (i, yi) in y.iter_mut().enumerate() {
