@@ -269,7 +269,8 @@ fn observe_lanes<V: Lanes>(
         if let Some(a) = a {
             extract(y, l, ys);
             let aux = aux_lane(aux, l);
-            a.points.observe(a.inst, &a.plant, a.k, ys, &aux, &mut a.obs);
+            a.points
+                .observe(a.inst, &a.plant, a.k, ys, &aux, &mut a.obs);
         }
     }
 }

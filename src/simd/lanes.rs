@@ -179,7 +179,7 @@ where
 }
 
 /// f64 lanes of the `cpu-simd` backend: four, one 256-bit register under AVX2.
-pub type F64s = Pack<f64, 4>;
+pub type F64s = Pack<f64, 8>;
 /// f32 lanes of the `cpu-simd-f32` backend: eight, one 256-bit register under AVX2.
 pub type F32s = Pack<f32, 8>;
 
