@@ -7,6 +7,7 @@ use prsm::batch::{CpuEngine, Engine, Precision, ReferenceEngine};
 use prsm::gpu::GpuEngine;
 use prsm::model::{Clearances, Params};
 use prsm::scenario::{HarmonicCase, Scenario, StepChoice};
+use prsm::simd::SimdEngine;
 use prsm::simulate::Instance;
 
 /// `n` default-model harmonic instances (16 kN, 200 Hz) of `cycles` load periods.
@@ -83,9 +84,18 @@ fn cpu_batch(c: &mut Criterion) {
     );
 }
 
+fn cpu_simd_batch(c: &mut Criterion) {
+    for (name, precision) in [
+        ("cpu_simd_batch_f64", Precision::F64),
+        ("cpu_simd_batch_f32", Precision::F32),
+    ] {
+        bench_engine(c, name, &SimdEngine::new(precision), &workload(64, 2));
+    }
+}
+
 fn reference(c: &mut Criterion) {
     bench_engine(c, "reference", &ReferenceEngine, &workload(2, 2));
 }
 
-criterion_group!(benches, gpu_batch, cpu_batch, reference);
+criterion_group!(benches, gpu_batch, cpu_batch, cpu_simd_batch, reference);
 criterion_main!(benches);

@@ -178,7 +178,9 @@ where
     }
 }
 
-/// f64 lanes of the `cpu-simd` backend: four, one 256-bit register under AVX2.
+/// f64 lanes of the `cpu-simd` backend: eight, two 256-bit registers under AVX2 (on this
+/// project's 2-core AVX-512 machine 8 ran faster than 4 in the runs made, within their noise:
+/// two independent chains hide the latency of the square roots).
 pub type F64s = Pack<f64, 8>;
 /// f32 lanes of the `cpu-simd-f32` backend: eight, one 256-bit register under AVX2.
 pub type F32s = Pack<f32, 8>;
@@ -190,9 +192,11 @@ mod tests {
     /// Every lane computes what the scalar computes, bit for bit, NaN and zeros included.
     #[test]
     fn lanes_are_the_scalar_operations() {
+        type F64s = Pack<f64, 4>;
+        type Op = (&'static str, fn(f64, f64) -> f64, fn(F64s, F64s) -> F64s);
         let a = Pack([1.5f64, -0.0, f64::NAN, 3e-310]);
         let b = Pack([2.0f64, 0.0, 1.0, -7.0]);
-        let ops: [(&str, fn(f64, f64) -> f64, fn(F64s, F64s) -> F64s); 5] = [
+        let ops: [Op; 5] = [
             ("max", |x, y| Value::max(x, y), |x, y| x.max(y)),
             ("min", |x, y| Value::min(x, y), |x, y| x.min(y)),
             ("div", |x, y| x / y, |x, y| x / y),
