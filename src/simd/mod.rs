@@ -19,8 +19,9 @@ use crate::error::Result;
 use crate::simulate::Instance;
 use std::sync::atomic::AtomicBool;
 
-/// Throughput of the SIMD engine over the scalar `cpu` one, about: its batches hold that many
-/// times the scalar engine's instance-steps, so each still takes about a second per thread.
+/// Throughput of the SIMD engine over the scalar `cpu` one, roughly (measured on a 2-core AVX-512
+/// Xeon: 2–3× in f64, 4–6× in f32): its batches hold that many times the scalar engine's
+/// instance-steps, so each takes about 0.7–2 s per thread.
 const SPEEDUP_OVER_SCALAR: u64 = 4;
 
 /// The SIMD CPU RK4 backend.
