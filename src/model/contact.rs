@@ -65,7 +65,8 @@ fn interfering<T: Value>(clearances: &[T]) -> usize {
 /// the leading threads with a negative clearance (interference; none without it) get both
 /// flanks, F⁺ then F⁻, as docs/model.md §4 writes them; every later thread (c_j ≥ 0) can touch
 /// only on z's side, so it costs one square root, and an open flank adds exactly +0, so threads
-/// that cannot touch (c_j ≥ |z|, padding) change nothing. Unlike the WGSL, the sums keep the
+/// that cannot touch (c_j ≥ |z|, padding) change nothing; the loop stops at the first thread
+/// with c_j ≥ |z| in every lane. Unlike the WGSL, the sums keep the
 /// order of a loop over the threads that adds F⁺ and subtracts F⁻ as it goes: z's side is
 /// accumulated with the sign σ = sign z folded in at both ends (round to nearest is symmetric),
 /// so the result is bit for bit that loop's (docs/model.md §13).
@@ -101,6 +102,10 @@ pub fn interface_sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> 
     let mut fa = T::select(pos, force, zero - force);
     let mut ea = T::select(pos, elastic, zero - elastic);
     for &cj in &clearances[lead..] {
+        // Ascending: once no lane has c_j < |z|, no later thread touches either (and adds +0).
+        if !T::any(cj.lt(az)) {
+            break;
+        }
         let d = az - cj;
         let e = spring(k, d);
         let touch = d.gt(zero);
