@@ -77,7 +77,11 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
         let pct = positive(&r["percent_of_peak"], "percent_of_peak");
         // Tolerance of the JSON's float round trip.
         assert!((pct - 100.0 * gflops / peak).abs() <= 1e-9 * pct, "{b}");
-        let expected_peak = if b == "gpu" { "gpu-f32" } else { "cpu-f64" };
+        let expected_peak = match b {
+            "gpu" => "gpu-f32",
+            "cpu-simd-f32" => "cpu-f32",
+            _ => "cpu-f64",
+        };
         assert_eq!(r["peak"], expected_peak, "{b}");
     }
 }

@@ -25,7 +25,8 @@ pub struct Args {
     /// Steps per instance (rounded up to whole load periods, at least two).
     #[arg(long, default_value_t = 10_000)]
     steps: u64,
-    /// Backends to measure, in order (repeatable). Default: gpu (when an adapter exists) and cpu.
+    /// Backends to measure, in order (repeatable). Default: gpu (when an adapter exists), cpu,
+    /// cpu-simd and cpu-simd-f32.
     #[arg(long = "backend", value_enum)]
     backends: Vec<BackendArg>,
     /// GPU adapter: its number in `prsm info --adapters` or part of its name (default
@@ -372,6 +373,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             Err(e) => eprintln!("note: no gpu backend in this bench: {e}"),
         }
         engines.push(select(BackendKind::Cpu, None)?);
+        engines.push(select(BackendKind::CpuSimd, None)?);
+        engines.push(select(BackendKind::CpuSimdF32, None)?);
     } else {
         for &k in &a.backends {
             engines.push(select(k, a.adapter.as_deref())?);
