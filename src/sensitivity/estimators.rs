@@ -43,7 +43,7 @@ impl SobolOutputs {
     pub fn from_rows(y: &[f64], k: usize, second_order: bool) -> SobolOutputs {
         let block = if second_order { 2 * k + 2 } else { k + 2 };
         assert!(
-            y.len() % block == 0,
+            y.len().is_multiple_of(block),
             "outputs are whole base points of {block}"
         );
         let n = y.len() / block;

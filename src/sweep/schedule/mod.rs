@@ -84,7 +84,7 @@ enum Cell {
         draw_free: bool,
     },
     /// Done: its step is known.
-    Ready(CellStep),
+    Ready(Box<CellStep>),
 }
 
 /// An instance being refined on its own, with the halvings of its cell's step.

@@ -198,11 +198,11 @@ impl Stream<'_> {
                     let r = l.finish();
                     self.cells.insert(
                         cell,
-                        Cell::Ready(CellStep {
+                        Cell::Ready(Box::new(CellStep {
                             halvings: r.halvings,
                             check: Finished::refined(r, 0),
                             draw_free,
-                        }),
+                        })),
                     );
                 }
             }
