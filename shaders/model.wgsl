@@ -190,7 +190,10 @@ fn load_clearances(inst: u32) {
         for (var j = 0u; j < T; j++) {
             let v = clearances[(b * T + j) * dispatch.count + inst];
             if CL_PRIVATE {
-                cl[b * T + j] = v;
+                // min: a no-op here (the index is < CL), but it keeps the unrolled constant
+                // indices inside the coalesced variant's one-entry dummy, which the GL backend's
+                // GLSL compiler rejects even in a branch never taken.
+                cl[min(b * T + j, CL - 1u)] = v;
             }
             neg += select(0u, 1u, v < 0.0);
         }
@@ -206,7 +209,7 @@ fn load_clearances(inst: u32) {
 // loops are too long to unroll). Both read the same f32, so the results are the same bits.
 fn clr(q: u32) -> f32 {
     if CL_PRIVATE {
-        return cl[q];
+        return cl[min(q, CL - 1u)];
     }
     return clearances[q * dispatch.count + inst_id];
 }

@@ -4,10 +4,11 @@
 //! `PRSM_REQUIRE_GPU=1` a missing adapter is a failure); the flop count per step is the one
 //! docs/performance.md derives. Speed is never asserted.
 
+mod gpu_support;
+
+use gpu_support::context;
 use prsm::batch::Precision;
-use prsm::gpu::GpuContext;
 use prsm::peak::{cpu, flops_per_step, Check, Isa, StepFlops};
-use std::sync::{Arc, OnceLock};
 
 /// Seconds of each timed CPU measurement here: enough for the calibration to run its loop,
 /// short for CI.
@@ -17,25 +18,6 @@ const CPU_SECONDS: f64 = 0.01;
 const WORKGROUPS: u32 = 64;
 /// Seconds of the timed GPU measurement here.
 const GPU_SECONDS: f64 = 0.02;
-
-fn context() -> Option<Arc<GpuContext>> {
-    static CTX: OnceLock<Result<Arc<GpuContext>, String>> = OnceLock::new();
-    let c = CTX.get_or_init(|| {
-        GpuContext::new(None)
-            .map(Arc::new)
-            .map_err(|e| e.to_string())
-    });
-    match c {
-        Ok(c) => Some(c.clone()),
-        Err(e) => {
-            if std::env::var("PRSM_REQUIRE_GPU").as_deref() == Ok("1") {
-                panic!("PRSM_REQUIRE_GPU=1 but no GPU adapter: {e}");
-            }
-            eprintln!("skipping GPU test: {e}");
-            None
-        }
-    }
-}
 
 #[test]
 fn cpu_peak_of_every_supported_kernel_is_positive_and_checked() {

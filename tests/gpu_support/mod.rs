@@ -1,4 +1,4 @@
-//! Helpers shared by the GPU test crates (tests/gpu.rs, tests/gpu_clearances.rs): the shared
+//! Helpers shared by the GPU test crates (tests/gpu.rs, tests/gpu_clearances.rs, tests/peak.rs): the shared
 //! context, engines of either clearance layout, the test instances, random right-hand-side
 //! cases and outcome comparison.
 //!
