@@ -21,6 +21,16 @@ pub enum Precision {
     F32,
 }
 
+impl Precision {
+    /// Name as printed (`f64`, `f32`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F64 => "f64",
+            Precision::F32 => "f32",
+        }
+    }
+}
+
 /// Progress callback: called with the number of instances just finished.
 pub type Progress<'a> = &'a (dyn Fn(u64) + Sync);
 
@@ -181,11 +191,11 @@ impl Engine for CpuEngine {
         "cpu"
     }
     fn describe(&self) -> String {
-        let p = match self.precision {
-            Precision::F64 => "f64",
-            Precision::F32 => "f32",
-        };
-        format!("CPU RK4 ({p}), {} threads", rayon::current_num_threads())
+        format!(
+            "CPU RK4 ({}), {} threads",
+            self.precision.name(),
+            rayon::current_num_threads()
+        )
     }
     fn run_batch_until(
         &self,

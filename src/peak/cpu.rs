@@ -330,14 +330,6 @@ pub struct CpuPeak {
     pub check: Check,
 }
 
-/// Name of a precision as printed.
-pub(super) fn precision_name(p: Precision) -> &'static str {
-    match p {
-        Precision::F32 => "f32",
-        Precision::F64 => "f64",
-    }
-}
-
 /// Measures the peak of kernel `isa` at `precision` on `threads` threads at once, the timed run
 /// calibrated to about `seconds` (in [`REPEATS`] repeats, the best kept). Fails when `isa` is not
 /// available here or a repeat's sum is not what the recurrence gives.
@@ -383,14 +375,11 @@ pub fn measure_isa(
             threads as f64 * expected_sum(values, iters),
             check_tolerance(precision),
         );
-        check.ensure(&format!(
-            "cpu {isa} {} peak kernel",
-            precision_name(precision)
-        ))?;
+        check.ensure(&format!("cpu {isa} {} peak kernel", precision.name()))?;
         let flops = (threads as u64 * iters * values * FLOPS_PER_UPDATE) as f64;
         let peak = CpuPeak {
             isa,
-            precision: precision_name(precision),
+            precision: precision.name(),
             threads,
             iterations: iters,
             seconds: wall,

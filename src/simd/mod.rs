@@ -59,12 +59,9 @@ impl Engine for SimdEngine {
         }
     }
     fn describe(&self) -> String {
-        let p = match self.precision {
-            Precision::F64 => "f64",
-            Precision::F32 => "f32",
-        };
         format!(
-            "CPU RK4 ({p}), {} lanes ({}), {} threads",
+            "CPU RK4 ({}), {} lanes ({}), {} threads",
+            self.precision.name(),
             self.lanes(),
             self.isa.name(),
             rayon::current_num_threads()
