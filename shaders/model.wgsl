@@ -70,8 +70,6 @@ var<private> dy: array<f32, NS>;
 // CL_PRIVATE (else a dummy entry).
 var<private> cl: array<f32, CL>;
 var<private> inst_id: u32;
-// Number of negative clearances (interference) of each (interface, roller) block.
-var<private> n_neg: array<u32, NB>;
 
 // Drive at time (k + c) dt as Scenario::drive_at: time from the integer step, sine phase from
 // k mod period_steps.
@@ -114,7 +112,7 @@ fn theta_in(p: Instance, k: u32) -> f32 {
 
 // Flank sums of one interface at approach z (the same sums as contact.rs interface_sum, by a
 // different algorithm) over the clearances
-// cl[base .. base + T], ascending, of interface block `blk`.
+// cl[base .. base + T], ascending, of one (interface, roller) block.
 //
 // Deliberately not the CPU's algorithm (tests/gpu.rs rhs_parity_random_states proves they
 // agree). The CPU loops over the threads with both flanks per thread and stops at the first
@@ -122,13 +120,15 @@ fn theta_in(p: Instance, k: u32) -> f32 {
 // flank on z's side) and δb = −|z| − c_j (the other one, which can touch only where c_j < 0,
 // i.e. interference), every thread's z-side flank is evaluated branch-free with one square root
 // (open flanks add exactly +0: with d⁺ = max(δa, 0) the elastic term is k d⁺ √d⁺ = +0, only the
-// force needs the select, since ż may push), and the other flank only for the leading n_neg[blk]
-// threads with negative clearance (none without interference; a kernel built for a batch without
-// interference, INTERFERENCE false, has no such loop at all: on llvmpipe/lavapipe a loop body
-// runs at least once, masked, even when no lane enters it). σ = sign z maps them back to F⁺ and F⁻:
+// force needs the select, since ż may push). A kernel built for interference (INTERFERENCE)
+// evaluates the other flank of every thread the same way: where c_j >= 0, δb <= 0 and it adds
+// +0, so the sums are those of the interfering threads alone, bit for bit. (A loop over only the
+// leading threads with negative clearance was 1.6× slower on lavapipe: its trip count differs
+// per lane, so it indexes the private clearances per lane through memory; a kernel without
+// interference has neither loop.) σ = sign z maps them back to F⁺ and F⁻:
 // f = σ (Σ F_a − Σ F_b), |f| sum = Σ F_a + Σ F_b, elastic = σ (Σ E_a − Σ E_b). Padding threads
 // (j >= n) carry PAD_CLEARANCE and never touch.
-fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32, blk: u32) -> FlankSum {
+fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32) -> FlankSum {
     let az = abs(z);
     let sg = select(-1.0, 1.0, z >= 0.0);
     // The z-side flank closes at +σ ż, the other one at −σ ż.
@@ -146,13 +146,13 @@ fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32, blk: u32) -> Fla
     var fb = 0.0;
     var eb = 0.0;
     if INTERFERENCE {
-        for (var j = 0u; j < n_neg[blk]; j++) {
+        // #unroll 32
+        for (var j = 0u; j < T; j++) {
             let d = -az - clr(base + j);
-            if d > 0.0 {
-                let e = k * d * sqrt(d);
-                fb += max(e - cz, 0.0);
-                eb += e;
-            }
+            let dp = max(d, 0.0);
+            let e = k * dp * sqrt(dp);
+            fb += select(0.0, max(e - cz, 0.0), d > 0.0);
+            eb += e;
         }
     }
     return FlankSum(sg * (fa - fb), fa + fb, sg * (ea - eb));
@@ -160,7 +160,7 @@ fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32, blk: u32) -> Fla
 
 // Elastic energy of one interface's flanks (contact.rs interface_energy), split and branch-free
 // as in interface_sum.
-fn interface_energy(k: f32, z: f32, base: u32, blk: u32) -> f32 {
+fn interface_energy(k: f32, z: f32, base: u32) -> f32 {
     let az = abs(z);
     var e = 0.0;
     // #unroll 32
@@ -169,36 +169,29 @@ fn interface_energy(k: f32, z: f32, base: u32, blk: u32) -> f32 {
         e += select(0.0, 0.4 * k * d * d * sqrt(max(d, 0.0)), d > 0.0);
     }
     if INTERFERENCE {
-        for (var j = 0u; j < n_neg[blk]; j++) {
+        // #unroll 32
+        for (var j = 0u; j < T; j++) {
             let d = -az - clr(base + j);
-            if d > 0.0 {
-                e += 0.4 * k * d * d * sqrt(d);
-            }
+            e += select(0.0, 0.4 * k * d * d * sqrt(max(d, 0.0)), d > 0.0);
         }
     }
     return e;
 }
 
-// Copies the instance's clearances into `cl` (CL_PRIVATE) and counts each block's negative ones
-// (sorted ascending, they lead the block) into `n_neg` (once per dispatch).
+// Copies the instance's clearances into `cl` (CL_PRIVATE; once per dispatch).
 fn load_clearances(inst: u32) {
     inst_id = inst;
+    if !CL_PRIVATE {
+        return;
+    }
     // #unroll
     for (var b = 0u; b < NB; b++) {
-        var neg = 0u;
         // #unroll 32
         for (var j = 0u; j < T; j++) {
-            let v = clearances[(b * T + j) * dispatch.count + inst];
-            if CL_PRIVATE {
-                // min: a no-op here (the index is < CL), but it keeps the unrolled constant
-                // indices inside the coalesced variant's one-entry dummy, which the GL backend's
-                // GLSL compiler rejects even in a branch never taken.
-                cl[min(b * T + j, CL - 1u)] = v;
-            }
-            neg += select(0u, 1u, v < 0.0);
-        }
-        if INTERFERENCE {
-            n_neg[b] = neg;
+            // min: a no-op here (the index is < CL), but it keeps the unrolled constant indices
+            // inside the coalesced variant's one-entry dummy, which the GL backend's GLSL
+            // compiler rejects even in code never run.
+            cl[min(b * T + j, CL - 1u)] = clearances[(b * T + j) * dispatch.count + inst];
         }
     }
 }
@@ -259,8 +252,8 @@ fn rhs(p: Instance, d: Drive) -> Aux {
             let v_ri = ys[i_vr(i)];
             let zd_sr = v_ri - v_s - p.a * omega;
             let zd_rn = v_n - v_ri;
-            let sr = interface_sum(p.k_sr, p.c_sr, z_sr, zd_sr, cl_base(0u, i), i);
-            let rn = interface_sum(p.k_rn, p.c_rn, z_rn, zd_rn, cl_base(1u, i), R + i);
+            let sr = interface_sum(p.k_sr, p.c_sr, z_sr, zd_sr, cl_base(0u, i));
+            let rn = interface_sum(p.k_rn, p.c_rn, z_rn, zd_rn, cl_base(1u, i));
             pen_sr = max(pen_sr, abs(z_sr) - clr(cl_base(0u, i)));
             pen_rn = max(pen_rn, abs(z_rn) - clr(cl_base(1u, i)));
 
@@ -323,8 +316,8 @@ fn energy(p: Instance) -> f32 {
             let v = ys[i_vr(i)];
             let b = ys[i_beta(i)];
             e += 0.5 * p.m_r * v * v + 0.5 * p.k0 * b * b;
-            e += interface_energy(p.k_sr, ys[i_zsr(i)], cl_base(0u, i), i);
-            e += interface_energy(p.k_rn, ys[i_zrn(i)], cl_base(1u, i), R + i);
+            e += interface_energy(p.k_sr, ys[i_zsr(i)], cl_base(0u, i));
+            e += interface_energy(p.k_rn, ys[i_zrn(i)], cl_base(1u, i));
         }
     }
     return e;

@@ -177,6 +177,13 @@ pub trait Engine: Send + Sync {
     fn batch_hint(&self) -> BatchHint {
         BatchHint::DEVICE
     }
+    /// Does, outside a timed run, the one-off work that running `batch` would start with
+    /// (compiling the GPU kernel variants its instances need); no results. The default does
+    /// nothing.
+    fn warm_up(&self, batch: &[Instance]) -> Result<()> {
+        let _ = batch;
+        Ok(())
+    }
 }
 
 /// The CPU RK4 backend.

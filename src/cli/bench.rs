@@ -195,8 +195,10 @@ fn heterogeneous(a: &Args) -> anyhow::Result<Workload> {
         flops_per_step: flops_per_step(rollers, threads),
         run: Box::new(move |e, max| {
             let plan = prsm::sweep::workload::montecarlo(max as u64)?;
-            // Warm-up: the pipelines compile outside the timed run.
+            // Warm-up: buffers are allocated and every kernel variant the run needs is
+            // compiled outside the timed run, as for the uniform workload.
             prsm::sweep::workload::run_stream(&prsm::sweep::workload::montecarlo(1)?, e)?;
+            prsm::sweep::workload::warm_up(&plan, e)?;
             let r = prsm::sweep::workload::run_stream(&plan, e)?;
             Ok(Measured {
                 instances: r.instances as usize,

@@ -41,20 +41,17 @@ pub(super) fn budget_chunk(
     };
     let r = shape.rollers as usize;
     // Loops left after `// #unroll` expansion: the chunk loop and the 4-stage loop per step
-    // (plus the probe check), per right-hand side and energy one loop over the negative
-    // clearances of each of the 2R blocks (counted with one extra pass), and per probe
-    // sample its while-loop, the 8-channel loop and possibly an energy.
-    let neg = preps
-        .iter()
-        .map(|p| p.plant.clearances.iter().filter(|&&c| c < 0.0).count())
-        .max()
-        .unwrap_or(0) as u64;
-    // Thread loops longer than the unroll limit stay loops: 2R of them per evaluation. Both
-    // clearance layouts have the same loops (they differ in where `clr` reads, not in control
-    // flow), so one bound serves both.
+    // (plus the probe check), and per probe sample its while-loop, the 8-channel loop and
+    // possibly an energy.
+    //
+    // Thread loops longer than the unroll limit stay loops: 2R of them per evaluation, twice
+    // that in a kernel built for interference (the loop over the other flank). Both clearance
+    // layouts have the same loops (they differ in where `clr` reads, not in control flow), so
+    // one bound serves both.
     let t = preps.first().map_or(0, |p| p.gpu.threads.max(1)) as u64;
+    let flank_loops = if shape.features.interference { 2 } else { 1 };
     let rolled = if t > UNROLL_THREADS_MAX as u64 {
-        2 * r as u64 * (t + 1)
+        flank_loops * 2 * r as u64 * (t + 1)
     } else {
         0
     } + if r > UNROLL_ROLLERS_MAX as usize {
@@ -62,15 +59,7 @@ pub(super) fn budget_chunk(
     } else {
         0
     };
-    // gallivm charges a loop with a data-dependent trip count a few iterations even when it
-    // runs none (measured: ~116 per step for 5 x 20); count 3 per such loop. A kernel built
-    // without interference has none of these loops.
-    let neg_loops = if shape.features.interference {
-        3 * 2 * r as u64 + neg
-    } else {
-        0
-    };
-    let per_eval = neg_loops + rolled;
+    let per_eval = rolled;
     let per_step = 1 + 4 + 1 + 4 * per_eval;
     let per_probe = 1 + 8 + per_eval;
     let rate = preps

@@ -131,7 +131,7 @@ impl GpuEngine {
         }
         let mut sorted = need.clone();
         sorted.sort_unstable();
-        let wg = self.config.workgroup;
+        let wg = self.workgroup();
         let groups_at = |j: u64| {
             let live = suffix.partition_point(|&x| x > j).max(1) as u32;
             live.div_ceil(wg)
@@ -213,7 +213,7 @@ impl GpuEngine {
         r: usize,
         t: usize,
     ) -> Result<Vec<Vec<usize>>> {
-        let max_count = self.max_count(r, t, self.config.workgroup);
+        let max_count = self.max_count(r, t, self.workgroup());
         let lim = self.max_binding();
         let mut out: Vec<Vec<usize>> = vec![];
         let mut cur: Vec<usize> = vec![];

@@ -1,8 +1,10 @@
-//! [`GpuEngine`]: the batch engine on the GPU. Per batch: group the instances by shape, order
-//! each group by predicted step count (longest first, so that instances of similar length share
-//! a workgroup and the dispatches shrink as the short ones finish), split it into sub-batches
-//! that fit the adapter's limits (src/gpu/dispatch.rs), run each to completion, and turn the
-//! kernel's trackers into the same metrics as the CPU (src/gpu/readback.rs). An instance's
+//! [`GpuEngine`]: the batch engine on the GPU. Per batch: group the instances by shape and by
+//! the kernel features they need, order each group by predicted step count (longest first, so
+//! that instances of similar length share a workgroup and the dispatches shrink as the short
+//! ones finish), split it into sub-batches that fit the adapter's limits (src/gpu/dispatch.rs),
+//! run each to completion (on a CPU-type adapter the groups side by side, each on a device of
+//! its own), and turn the kernel's trackers into the same metrics as the CPU
+//! (src/gpu/readback.rs). An instance's
 //! results depend neither on its place in the buffers nor on the other instances there.
 
 use super::budget::{budget_chunk, default_loop_budget};
@@ -21,9 +23,22 @@ use std::collections::BTreeMap;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
 
-/// Workgroups per thread of a software rasteriser that a batch should hold at least (see
+/// Instances per thread of a software rasteriser that a batch should hold at least (see
 /// [`GpuEngine::lanes_to_fill`]).
-const WORKGROUPS_PER_THREAD: usize = 4;
+const INSTANCES_PER_THREAD: usize = 256;
+/// Invocations per workgroup on a CPU-type adapter: one 256-bit vector of f32 lanes, the unit
+/// llvmpipe/lavapipe runs a workgroup's invocations in. Workgroups that small let each dispatch
+/// spread evenly over the threads as the instances of a batch finish (measured on 2 cores, the
+/// Monte Carlo preset's batches: 1.93e6 instance-steps/s against 1.65e6 with 64; equal-length
+/// batches run at the same speed either way).
+const CPU_WORKGROUP: u32 = 8;
+/// Steps of the one-instance run of each kernel variant in [`GpuEngine::warm_up`].
+const WARM_UP_STEPS: u64 = 16;
+/// Invocations per workgroup on a GPU.
+const GPU_WORKGROUP: u32 = 64;
+/// Devices of one CPU-type adapter that run a batch's kernel variants side by side (see
+/// [`GpuConfig::devices`]).
+const CPU_DEVICES: usize = 2;
 /// Instances a hardware GPU batch should hold at least: about the invocations a large GPU
 /// keeps resident (132 SMs × 2048 on an H100 is 270k; a quarter of that already hides the
 /// latency of this compute-bound kernel), before the time target grows batches further.
@@ -38,7 +53,8 @@ pub struct GpuConfig {
     /// Most instances in one sub-batch on top of the adapter's limits (a test knob to force
     /// splitting). Default `None`.
     pub max_batch: Option<usize>,
-    /// Invocations per workgroup. Default 64.
+    /// Invocations per workgroup; 0 picks by adapter type: 8 on CPU-type adapters (one vector
+    /// of lanes), 64 on GPUs. Default 0.
     pub workgroup: u32,
     /// Run each (rollers, threads) shape with its own exact strides (default true); false pads
     /// every instance to the batch's largest shape in one set of dispatches.
@@ -57,6 +73,13 @@ pub struct GpuConfig {
     /// `coalesced`) when set, else by adapter type ([`ClearanceLayout::for_device`]: the
     /// private copy on CPU-type adapters, coalesced reads on GPUs). Default `None`.
     pub clearances: Option<ClearanceLayout>,
+    /// Devices that run the kernel variants of one batch side by side (the instances that need
+    /// the interference kernel beside those that do not, each variant's dispatches on its own
+    /// device and thread). A software rasteriser runs one queue's dispatches one after another,
+    /// each over all cores: a small group alone leaves most of them idle, beside a large one it
+    /// fills the gaps. `None`: 2 on CPU-type adapters, 1 on GPUs. Results do not depend on it.
+    /// Default `None`.
+    pub devices: Option<usize>,
 }
 
 impl GpuConfig {
@@ -69,11 +92,12 @@ impl Default for GpuConfig {
         GpuConfig {
             chunk_steps: 0,
             max_batch: None,
-            workgroup: 64,
+            workgroup: 0,
             group_by_shape: true,
             dispatches_per_submit: 16,
             loop_budget: None,
             clearances: None,
+            devices: None,
         }
     }
 }
@@ -114,6 +138,8 @@ pub struct GpuEngine {
     /// The clearance layout, resolved when the engine is created; `Err`: the value of
     /// `PRSM_GPU_CLEARANCES`, which names neither layout (an error at the first batch).
     clearances: std::result::Result<ClearanceLayout, String>,
+    /// Further devices of a CPU adapter ([`GpuEngine::concurrent_engines`]).
+    siblings: std::sync::OnceLock<Vec<GpuEngine>>,
 }
 
 impl GpuEngine {
@@ -135,6 +161,7 @@ impl GpuEngine {
             config,
             buffers: Mutex::new(None),
             clearances,
+            siblings: std::sync::OnceLock::new(),
         }
     }
 
@@ -161,7 +188,7 @@ impl GpuEngine {
         Ok(ShaderShape {
             rollers: r as u32,
             threads: t as u32,
-            workgroup: self.config.workgroup,
+            workgroup: self.workgroup(),
             clearances: self.clearance_layout()?,
             features,
         })
@@ -174,18 +201,42 @@ impl GpuEngine {
 
     /// Fewest instances of a batch that keep the device busy to its last dispatches. A software
     /// rasteriser (lavapipe) runs whole workgroups on each of its threads, one per core: with
-    /// fewer than [`WORKGROUPS_PER_THREAD`] per thread, a batch sorted longest first ends on a
-    /// few long workgroups while the other threads idle (measured on 2 cores: batches of 64–100
+    /// fewer than [`INSTANCES_PER_THREAD`] per thread, a batch sorted longest first ends on a
+    /// few long instances while the other threads idle (measured on 2 cores: batches of 64–100
     /// instances ran at 1.0e6 instance-steps/s, batches of 1000 at 2.2e6). A hardware GPU holds
     /// tens of thousands of invocations in flight.
     pub fn lanes_to_fill(&self) -> usize {
-        let wg = self.config.workgroup.max(1) as usize;
-        if self.ctx.info.device_type == wgpu::DeviceType::Cpu {
+        if self.is_cpu_adapter() {
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-            threads * WORKGROUPS_PER_THREAD * wg
+            threads * INSTANCES_PER_THREAD
         } else {
             HARDWARE_LANES
         }
+    }
+
+    fn is_cpu_adapter(&self) -> bool {
+        self.ctx.info.device_type == wgpu::DeviceType::Cpu
+    }
+
+    /// Invocations per workgroup (see [`GpuConfig::workgroup`]).
+    pub fn workgroup(&self) -> u32 {
+        match self.config.workgroup {
+            0 if self.is_cpu_adapter() => CPU_WORKGROUP,
+            0 => GPU_WORKGROUP,
+            n => n,
+        }
+    }
+
+    /// Devices that run a batch's kernel variants side by side (see [`GpuConfig::devices`]).
+    pub fn devices(&self) -> usize {
+        self.config
+            .devices
+            .unwrap_or(if self.is_cpu_adapter() {
+                CPU_DEVICES
+            } else {
+                1
+            })
+            .max(1)
     }
 
     /// The loop-iteration budget per invocation and dispatch (see [`GpuConfig::loop_budget`]).
@@ -196,50 +247,34 @@ impl GpuEngine {
     }
 }
 
-impl Engine for GpuEngine {
-    fn name(&self) -> &'static str {
-        "gpu"
+/// A kernel variant: roller and thread strides, features.
+type GroupKey = (usize, usize, KernelFeatures);
+
+/// Outcomes by batch position, or `None` when the run was cancelled.
+type Placed = Option<Vec<(usize, Outcome)>>;
+
+/// One kernel variant's instances of a batch: strides, features, batch indices, prepared.
+struct GroupJob {
+    r: usize,
+    t: usize,
+    needs: KernelFeatures,
+    idx: Vec<usize>,
+    preps: Vec<Prepared>,
+}
+
+impl GroupJob {
+    fn work(&self) -> u64 {
+        self.preps.iter().map(|p| p.grid.steps).sum()
     }
-    fn describe(&self) -> String {
-        let layout = match &self.clearances {
-            Ok(l) => format!("{l} clearances"),
-            Err(v) => format!("invalid {}={v}", ClearanceLayout::ENV),
-        };
-        format!("GPU RK4 (f32, {layout}) on {}", self.ctx.describe())
-    }
-    /// RK4 on the instance's grid: a `diverged` instance may be cured at dt/2.
-    fn fixed_step(&self) -> bool {
-        true
-    }
-    /// One device runs the whole batch: large batches keep its lanes busy, at least
-    /// [`GpuEngine::lanes_to_fill`] instances each.
-    fn batch_hint(&self) -> BatchHint {
-        BatchHint::device(self.lanes_to_fill())
-    }
-    /// Looks at `cancel` between submissions (each kept under about a quarter of a second);
-    /// reports progress as instances finish, not only per sub-batch.
-    fn run_batch_until(
-        &self,
-        batch: &[Instance],
-        progress: Progress<'_>,
-        cancel: &AtomicBool,
-    ) -> Result<BatchRun> {
-        let mut outs: Vec<Option<Outcome>> = vec![None; batch.len()];
-        let mut preps: Vec<Option<Prepared>> = Vec::with_capacity(batch.len());
-        for (i, inst) in batch.iter().enumerate() {
-            match prepare(inst) {
-                Ok(p) => preps.push(Some(p)),
-                Err(e) => {
-                    outs[i] = Some(failure(inst, e)?);
-                    progress(1);
-                    preps.push(None);
-                }
-            }
-        }
-        // Group by stride (exact shapes, or everything padded to the largest) and by the
-        // kernel features an instance needs: an instance with interference (or probes) does not
-        // make the others of its batch run the longer kernel.
-        let mut groups: BTreeMap<(usize, usize, KernelFeatures), Vec<usize>> = BTreeMap::new();
+}
+
+impl GpuEngine {
+    /// The batch positions of `preps` by kernel variant: by stride (exact shapes, or everything
+    /// padded to the largest) and by the kernel features an instance needs, so that an instance
+    /// with interference (or probes) does not make the others of its batch run the longer
+    /// kernel.
+    fn groups(&self, preps: &[Option<Prepared>]) -> BTreeMap<GroupKey, Vec<usize>> {
+        let mut groups: BTreeMap<GroupKey, Vec<usize>> = BTreeMap::new();
         let pad = (
             preps
                 .iter()
@@ -267,18 +302,57 @@ impl Engine for GpuEngine {
                     .push(i);
             }
         }
-        // Longest first (stable: ties keep their batch order).
-        for idx in groups.values_mut() {
-            idx.sort_by_key(|&i| Reverse(preps[i].as_ref().map_or(0, |p| p.grid.steps)));
+        groups
+    }
+
+    /// The engines that run a batch's `groups` side by side: this one and, with more than one
+    /// group, up to [`GpuEngine::devices`] − 1 more on further devices of the same adapter
+    /// (created on first use; one that cannot be created is done without).
+    fn side_by_side(&self, groups: usize) -> Vec<&GpuEngine> {
+        let mut v = vec![self];
+        let extra = self.devices().min(groups).saturating_sub(1);
+        if extra > 0 {
+            let more = self.siblings.get_or_init(|| {
+                let config = GpuConfig {
+                    devices: Some(1),
+                    ..self.config.clone()
+                };
+                (1..self.devices())
+                    .filter_map(|_| GpuContext::on(self.ctx.adapter.clone()).ok())
+                    .map(|c| GpuEngine::with_context(Arc::new(c), config.clone()))
+                    .collect()
+            });
+            v.extend(more.iter().take(extra));
         }
-        for ((r, t, needs), idx) in groups {
+        v
+    }
+
+    /// Runs `jobs` one after another; `None` when cancelled.
+    fn run_groups(
+        &self,
+        batch: &[Instance],
+        jobs: Vec<GroupJob>,
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<Placed> {
+        let mut out = Vec::new();
+        for job in jobs {
+            let GroupJob {
+                r,
+                t,
+                needs,
+                idx,
+                mut preps,
+            } = job;
             // The kernel leaves out what no instance of the group needs (KernelFeatures).
             let shape = self.shape(r, t, needs)?;
             let pipe = self.ctx.pipeline(Entry::Step, shape)?;
-            for sub in self.sub_batches(&preps, &idx, r, t)? {
+            let mut slots: Vec<Option<Prepared>> = preps.drain(..).map(Some).collect();
+            let local: Vec<usize> = (0..slots.len()).collect();
+            for sub in self.sub_batches(&slots, &local, r, t)? {
                 let mut taken: Vec<Prepared> = sub
                     .iter()
-                    .map(|&i| preps[i].take().expect("prepared once"))
+                    .map(|&i| slots[i].take().expect("prepared once"))
                     .collect();
                 let mut refs: Vec<&mut Prepared> = taken.iter_mut().collect();
                 let mut chunk =
@@ -292,7 +366,7 @@ impl Engine for GpuEngine {
                 let res = loop {
                     let run = self.run_sub(&pipe, &mut refs, r, t, chunk, &mut watch)?;
                     let Some(res) = run else {
-                        return Ok(BatchRun::Interrupted);
+                        return Ok(None);
                     };
                     if chunk == 1 || !res.iter().any(|x| x.tracker.status == status::LOOP_LIMIT) {
                         break res;
@@ -300,11 +374,143 @@ impl Engine for GpuEngine {
                     // The driver's loop limit cut a dispatch: repeat with half the chunk.
                     chunk /= 2;
                 };
-                for ((&i, p), kr) in sub.iter().zip(&taken).zip(&res) {
-                    outs[i] = Some(outcome(&batch[i], p, Layout::new(r), kr));
+                for ((&l, p), kr) in sub.iter().zip(&taken).zip(&res) {
+                    let i = idx[l];
+                    out.push((i, outcome(&batch[i], p, Layout::new(r), kr)));
                 }
                 progress((sub.len() as u64).saturating_sub(watch.reported));
             }
+        }
+        Ok(Some(out))
+    }
+}
+
+impl Engine for GpuEngine {
+    fn name(&self) -> &'static str {
+        "gpu"
+    }
+    fn describe(&self) -> String {
+        let layout = match &self.clearances {
+            Ok(l) => format!("{l} clearances"),
+            Err(v) => format!("invalid {}={v}", ClearanceLayout::ENV),
+        };
+        format!("GPU RK4 (f32, {layout}) on {}", self.ctx.describe())
+    }
+    /// RK4 on the instance's grid: a `diverged` instance may be cured at dt/2.
+    fn fixed_step(&self) -> bool {
+        true
+    }
+    /// One device runs the whole batch: large batches keep its lanes busy, at least
+    /// [`GpuEngine::lanes_to_fill`] instances each.
+    fn batch_hint(&self) -> BatchHint {
+        BatchHint::device(self.lanes_to_fill())
+    }
+    /// Compiles, on every device a batch may use, each kernel variant `batch` needs, and runs
+    /// it once for [`WARM_UP_STEPS`] steps of one of its instances: the driver compiles a
+    /// pipeline to machine code at its first dispatch (seconds on lavapipe).
+    fn warm_up(&self, batch: &[Instance]) -> Result<()> {
+        let preps: Vec<Option<Prepared>> = batch.iter().map(|i| prepare(i).ok()).collect();
+        let groups = self.groups(&preps);
+        for e in self.side_by_side(self.devices()) {
+            for (&(r, t, needs), idx) in &groups {
+                let pipe = e.ctx.pipeline(Entry::Step, e.shape(r, t, needs)?)?;
+                let Some(Ok(mut p)) = idx.first().map(|&i| prepare(&batch[i])) else {
+                    continue;
+                };
+                // Cut short: its results are dropped.
+                p.grid.steps = p.grid.steps.min(WARM_UP_STEPS);
+                p.gpu.steps = p.grid.steps as u32;
+                let mut watch = Watch {
+                    cancel: &crate::batch::NEVER,
+                    progress: &|_| {},
+                    reported: 0,
+                };
+                e.run_sub(&pipe, &mut [&mut p], r, t, WARM_UP_STEPS as u32, &mut watch)?;
+            }
+        }
+        Ok(())
+    }
+    /// Looks at `cancel` between submissions (each kept under about a quarter of a second);
+    /// reports progress as instances finish, not only per sub-batch.
+    fn run_batch_until(
+        &self,
+        batch: &[Instance],
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<BatchRun> {
+        let mut outs: Vec<Option<Outcome>> = vec![None; batch.len()];
+        let mut preps: Vec<Option<Prepared>> = Vec::with_capacity(batch.len());
+        for (i, inst) in batch.iter().enumerate() {
+            match prepare(inst) {
+                Ok(p) => preps.push(Some(p)),
+                Err(e) => {
+                    outs[i] = Some(failure(inst, e)?);
+                    progress(1);
+                    preps.push(None);
+                }
+            }
+        }
+        let mut groups = self.groups(&preps);
+        // Longest first (stable: ties keep their batch order).
+        for idx in groups.values_mut() {
+            idx.sort_by_key(|&i| Reverse(preps[i].as_ref().map_or(0, |p| p.grid.steps)));
+        }
+        // Every group with its prepared instances, largest predicted work first.
+        let mut jobs: Vec<GroupJob> = groups
+            .into_iter()
+            .map(|((r, t, needs), idx)| {
+                let preps: Vec<Prepared> = idx
+                    .iter()
+                    .map(|&i| preps[i].take().expect("prepared once"))
+                    .collect();
+                GroupJob {
+                    r,
+                    t,
+                    needs,
+                    idx,
+                    preps,
+                }
+            })
+            .collect();
+        jobs.sort_by_key(|j| Reverse(j.work()));
+        let engines = self.side_by_side(jobs.len());
+        // Greedy: each group to the engine with the least predicted work so far.
+        let mut load = vec![0u64; engines.len()];
+        let mut lists: Vec<Vec<GroupJob>> = (0..engines.len()).map(|_| Vec::new()).collect();
+        for j in jobs {
+            let e = (0..load.len()).min_by_key(|&e| load[e]).unwrap_or(0);
+            load[e] += j.work();
+            lists[e].push(j);
+        }
+        let results: Vec<Result<Placed>> = if lists.len() == 1 {
+            let l = lists.pop().unwrap_or_default();
+            vec![self.run_groups(batch, l, progress, cancel)]
+        } else {
+            std::thread::scope(|sc| {
+                let handles: Vec<_> = engines
+                    .iter()
+                    .zip(lists)
+                    .map(|(e, l)| sc.spawn(move || e.run_groups(batch, l, progress, cancel)))
+                    .collect();
+                handles
+                    .into_iter()
+                    .map(|h| h.join().expect("a group thread does not panic"))
+                    .collect()
+            })
+        };
+        let mut interrupted = false;
+        for r in results {
+            match r? {
+                Some(v) => {
+                    for (i, o) in v {
+                        outs[i] = Some(o);
+                    }
+                }
+                None => interrupted = true,
+            }
+        }
+        if interrupted {
+            return Ok(BatchRun::Interrupted);
         }
         Ok(BatchRun::Complete(
             outs.into_iter()

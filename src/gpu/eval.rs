@@ -88,7 +88,7 @@ impl GpuEngine {
             });
             pass.set_pipeline(&pipe);
             pass.set_bind_group(BIND_GROUP, &b.bind, &[]);
-            pass.dispatch_workgroups((count as u32).div_ceil(self.config.workgroup), 1, 1);
+            pass.dispatch_workgroups((count as u32).div_ceil(self.workgroup()), 1, 1);
         }
         self.ctx.queue.submit([enc.finish()]);
         let back = b.read_back(

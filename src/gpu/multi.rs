@@ -104,6 +104,19 @@ impl Engine for MultiGpuEngine {
             min_instances: fill,
         }
     }
+    /// Every adapter compiles what its part of `batch` needs.
+    fn warm_up(&self, batch: &[Instance]) -> Result<()> {
+        let n = self.engines.len();
+        for (k, e) in self.engines.iter().enumerate() {
+            let part: Vec<Instance> = batch
+                .iter()
+                .filter(|i| adapter_of(i, n) == k)
+                .cloned()
+                .collect();
+            e.warm_up(&part)?;
+        }
+        Ok(())
+    }
     /// Interrupted when any part was; the first error (in adapter order) when any failed.
     fn run_batch_until(
         &self,

@@ -10,6 +10,7 @@ use super::shard::Shard;
 use crate::batch::{Engine, NEVER};
 use crate::error::Result;
 use crate::spec::Spec;
+use rayon::prelude::*;
 use std::path::Path;
 use std::time::Instant;
 
@@ -46,6 +47,16 @@ pub struct StreamRun {
     pub longest: u64,
     /// Wall time, s.
     pub wall_s: f64,
+}
+
+/// Has `engine` do, before a timed [`run_stream`] of `plan`, the one-off work the run would
+/// start with (compiling every GPU kernel variant its instances need: [`Engine::warm_up`]).
+pub fn warm_up(plan: &Plan, engine: &dyn Engine) -> Result<()> {
+    let insts = (0..plan.total)
+        .into_par_iter()
+        .map(|id| plan.instance(id))
+        .collect::<Result<Vec<_>>>()?;
+    engine.warm_up(&insts)
 }
 
 /// Runs every instance of `plan` through a stream batched as a sweep on `engine` is.
