@@ -93,8 +93,17 @@ fn defaults_follow_the_adapter_type() {
     };
     let e = engine(GpuConfig::default()).unwrap();
     let cpu = ctx.info.device_type == wgpu::DeviceType::Cpu;
+    let gl = ctx.info.backend == wgpu::Backend::Gl;
     assert_eq!(e.workgroup(), if cpu { 8 } else { 64 });
-    assert_eq!(e.devices(), if cpu { 2 } else { 1 });
+    assert_eq!(e.devices(), if cpu && !gl { 2 } else { 1 });
+    if gl {
+        let two = engine(GpuConfig {
+            devices: Some(2),
+            ..GpuConfig::default()
+        })
+        .unwrap();
+        assert_eq!(two.devices(), 1, "GL: one device, whatever the config");
+    }
     let set = engine(GpuConfig {
         workgroup: 16,
         devices: Some(0),

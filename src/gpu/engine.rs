@@ -77,8 +77,8 @@ pub struct GpuConfig {
     /// the interference kernel beside those that do not, each variant's dispatches on its own
     /// device and thread). A software rasteriser runs one queue's dispatches one after another,
     /// each over all cores: a small group alone leaves most of them idle, beside a large one it
-    /// fills the gaps. `None`: 2 on CPU-type adapters, 1 on GPUs. Results do not depend on it.
-    /// Default `None`.
+    /// fills the gaps. `None`: 2 on CPU-type adapters, 1 on GPUs; always 1 on the GL backend
+    /// ([`GpuEngine::devices`]). Results do not depend on it. Default `None`.
     pub devices: Option<usize>,
 }
 
@@ -228,7 +228,13 @@ impl GpuEngine {
     }
 
     /// Devices that run a batch's kernel variants side by side (see [`GpuConfig::devices`]).
+    /// Always 1 on the GL backend: its devices of one adapter share the adapter's one GL
+    /// context behind a lock, and a second device waits on it (wgpu-hal gives up after a
+    /// second: "Could not lock adapter context").
     pub fn devices(&self) -> usize {
+        if self.ctx.info.backend == wgpu::Backend::Gl {
+            return 1;
+        }
         self.config
             .devices
             .unwrap_or(if self.is_cpu_adapter() {
