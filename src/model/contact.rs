@@ -61,12 +61,13 @@ fn interfering<T: Value>(clearances: &[T]) -> usize {
 
 /// Flank sums of one interface at approach `z` (m) and approach rate `z_dot` (m/s).
 ///
-/// `clearances` must be sorted ascending. The split of the WGSL `interface_sum`, branch-free:
-/// the leading threads with a negative clearance (interference; none without it) get both
-/// flanks, F⁺ then F⁻, as docs/model.md §4 writes them; every later thread (c_j ≥ 0) can touch
+/// `clearances` must be sorted ascending. Branch-free, split in two: the leading threads with
+/// a negative clearance (interference; none without it) get both flanks, F⁺ then F⁻, as docs/model.md §4 writes them; every later thread (c_j ≥ 0) can touch
 /// only on z's side, so it costs one square root, and an open flank adds exactly +0, so threads
 /// that cannot touch (c_j ≥ |z|, padding) change nothing; the loop stops at the first thread
-/// with c_j ≥ |z| in every lane. Unlike the WGSL, the sums keep the
+/// with c_j ≥ |z| in every lane. (The WGSL `interface_sum` instead evaluates z's side for every
+/// thread and, in its interference kernel, the opposite flank for every thread too, which adds
+/// the same terms and exact zeros.) Unlike the WGSL, the sums keep the
 /// order of a loop over the threads that adds F⁺ and subtracts F⁻ as it goes: z's side is
 /// accumulated with the sign σ = sign z folded in at both ends (round to nearest is symmetric),
 /// so the result is bit for bit that loop's (docs/model.md §13).
