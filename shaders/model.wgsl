@@ -135,24 +135,24 @@ fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32) -> FlankSum {
     let cz = sg * c * z_dot;
     var fa = 0.0;
     var ea = 0.0;
+    var fb = 0.0;
+    var eb = 0.0;
     // #unroll 32
     for (var j = 0u; j < T; j++) {
-        let d = az - clr(base + j);
+        let cj = clr(base + j);
+        let d = az - cj;
         let dp = max(d, 0.0);
         let e = k * dp * sqrt(dp);
         fa += select(0.0, max(e + cz, 0.0), d > 0.0);
         ea += e;
-    }
-    var fb = 0.0;
-    var eb = 0.0;
-    if INTERFERENCE {
-        // #unroll 32
-        for (var j = 0u; j < T; j++) {
-            let d = -az - clr(base + j);
-            let dp = max(d, 0.0);
-            let e = k * dp * sqrt(dp);
-            fb += select(0.0, max(e - cz, 0.0), d > 0.0);
-            eb += e;
+        // The opposite flank, in the same pass (one clearance read); its own sums keep their
+        // order, so the bits are those of a separate loop.
+        if INTERFERENCE {
+            let db = -az - cj;
+            let dbp = max(db, 0.0);
+            let eo = k * dbp * sqrt(dbp);
+            fb += select(0.0, max(eo - cz, 0.0), db > 0.0);
+            eb += eo;
         }
     }
     return FlankSum(sg * (fa - fb), fa + fb, sg * (ea - eb));

@@ -138,7 +138,7 @@ pub struct GpuEngine {
     /// The clearance layout, resolved when the engine is created; `Err`: the value of
     /// `PRSM_GPU_CLEARANCES`, which names neither layout (an error at the first batch).
     clearances: std::result::Result<ClearanceLayout, String>,
-    /// Further devices of a CPU adapter ([`GpuEngine::concurrent_engines`]).
+    /// Further devices of a CPU adapter ([`GpuEngine::side_by_side`]).
     siblings: std::sync::OnceLock<Vec<GpuEngine>>,
 }
 
@@ -265,12 +265,13 @@ struct GroupJob {
     t: usize,
     needs: KernelFeatures,
     idx: Vec<usize>,
-    preps: Vec<Prepared>,
+    /// Prepared instances in `idx` order (each taken once, by its sub-batch).
+    preps: Vec<Option<Prepared>>,
 }
 
 impl GroupJob {
     fn work(&self) -> u64 {
-        self.preps.iter().map(|p| p.grid.steps).sum()
+        self.preps.iter().flatten().map(|p| p.grid.steps).sum()
     }
 }
 
@@ -353,12 +354,11 @@ impl GpuEngine {
             // The kernel leaves out what no instance of the group needs (KernelFeatures).
             let shape = self.shape(r, t, needs)?;
             let pipe = self.ctx.pipeline(Entry::Step, shape)?;
-            let mut slots: Vec<Option<Prepared>> = preps.drain(..).map(Some).collect();
-            let local: Vec<usize> = (0..slots.len()).collect();
-            for sub in self.sub_batches(&slots, &local, r, t)? {
+            let local: Vec<usize> = (0..preps.len()).collect();
+            for sub in self.sub_batches(&preps, &local, r, t)? {
                 let mut taken: Vec<Prepared> = sub
                     .iter()
-                    .map(|&i| slots[i].take().expect("prepared once"))
+                    .map(|&i| preps[i].take().expect("prepared once"))
                     .collect();
                 let mut refs: Vec<&mut Prepared> = taken.iter_mut().collect();
                 let mut chunk =
@@ -415,17 +415,17 @@ impl Engine for GpuEngine {
     /// it once for [`WARM_UP_STEPS`] steps of one of its instances: the driver compiles a
     /// pipeline to machine code at its first dispatch (seconds on lavapipe).
     fn warm_up(&self, batch: &[Instance]) -> Result<()> {
-        let preps: Vec<Option<Prepared>> = batch.iter().map(|i| prepare(i).ok()).collect();
-        let groups = self.groups(&preps);
-        for e in self.side_by_side(self.devices()) {
-            for (&(r, t, needs), idx) in &groups {
+        let mut preps: Vec<Option<Prepared>> = batch.iter().map(|i| prepare(i).ok()).collect();
+        let engines = self.side_by_side(self.devices());
+        for ((r, t, needs), idx) in self.groups(&preps) {
+            let Some(mut p) = preps[idx[0]].take() else {
+                continue;
+            };
+            // Cut short: its results are dropped.
+            p.grid.steps = p.grid.steps.min(WARM_UP_STEPS);
+            p.gpu.steps = p.grid.steps as u32;
+            for e in &engines {
                 let pipe = e.ctx.pipeline(Entry::Step, e.shape(r, t, needs)?)?;
-                let Some(Ok(mut p)) = idx.first().map(|&i| prepare(&batch[i])) else {
-                    continue;
-                };
-                // Cut short: its results are dropped.
-                p.grid.steps = p.grid.steps.min(WARM_UP_STEPS);
-                p.gpu.steps = p.grid.steps as u32;
                 let mut watch = Watch {
                     cancel: &crate::batch::NEVER,
                     progress: &|_| {},
@@ -465,10 +465,7 @@ impl Engine for GpuEngine {
         let mut jobs: Vec<GroupJob> = groups
             .into_iter()
             .map(|((r, t, needs), idx)| {
-                let preps: Vec<Prepared> = idx
-                    .iter()
-                    .map(|&i| preps[i].take().expect("prepared once"))
-                    .collect();
+                let preps = idx.iter().map(|&i| preps[i].take()).collect();
                 GroupJob {
                     r,
                     t,
