@@ -5,7 +5,8 @@
 //! it comes back with its status and NaN metrics.
 
 use crate::error::{PrsmError, Result};
-use crate::observe::{HarmonicMetrics, Metrics, ProbeSeries, SpeedMetrics, Status};
+use crate::metric::{HarmonicMetrics, SpeedMetrics};
+use crate::observe::{Metrics, ProbeSeries, Status};
 use crate::scenario::Scenario;
 use crate::simulate::{run_reference, run_rk4, Instance, Outcome};
 use rayon::prelude::*;
@@ -302,24 +303,8 @@ fn failed_with(inst: &Instance, status: Status) -> Outcome {
         energy_residual: f64::NAN,
         delta_obs_sr: f64::NAN,
         delta_obs_rn: f64::NAN,
-        harmonic: matches!(inst.scenario, Scenario::Harmonic(_)).then_some(HarmonicMetrics {
-            x_amp: f64::NAN,
-            dyn_stiffness: f64::NAN,
-            delta_max_sr: f64::NAN,
-            delta_max_rn: f64::NAN,
-            delta_max: f64::NAN,
-            x_amp_h1: f64::NAN,
-            dyn_stiffness_h1: f64::NAN,
-            phase_h1: f64::NAN,
-        }),
-        speed: matches!(inst.scenario, Scenario::Speed(_)).then_some(SpeedMetrics {
-            nut_velocity_ss: f64::NAN,
-            velocity_error: f64::NAN,
-            friction_ss: f64::NAN,
-            torque_ss: f64::NAN,
-            response_time: f64::NAN,
-            friction_overshoot: f64::NAN,
-        }),
+        harmonic: matches!(inst.scenario, Scenario::Harmonic(_)).then_some(HarmonicMetrics::NAN),
+        speed: matches!(inst.scenario, Scenario::Speed(_)).then_some(SpeedMetrics::NAN),
         evaluations: 0,
         rejected: 0,
     };

@@ -64,15 +64,7 @@ fn trim(s: &str) -> String {
     }
 }
 
-/// How a quantity is shown: its SI value times `factor`, followed by `unit` (empty for a
-/// dimensionless number).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DisplayUnit {
-    /// Unit as printed (`mm`, `µm`, `Hz`, `kN`, `rad/s`, or empty).
-    pub unit: &'static str,
-    /// What the SI value is multiplied by.
-    pub factor: f64,
-}
+pub use crate::metric::DisplayUnit;
 
 const fn du(unit: &'static str, factor: f64) -> DisplayUnit {
     DisplayUnit { unit, factor }
@@ -81,27 +73,23 @@ const fn du(unit: &'static str, factor: f64) -> DisplayUnit {
 /// The unit of every quantity a person reads, by its name (axis key, metric, probe channel,
 /// `t` for time): the one table of this module. `None`: an unknown name (shown bare).
 pub fn display_unit(name: &str) -> Option<DisplayUnit> {
+    if let Some(m) = crate::metric::find(name) {
+        return Some(m.display);
+    }
     Some(match name {
         // Small lengths: clearance and its spread in mm and µm, deformations in µm.
         "clearance" => du("mm", 1e3),
-        "error_sd" | "x_amp" | "x_amp_h1" | "delta_max" | "delta_max_sr" | "delta_max_rn"
-        | "nut_displacement" => du("µm", 1e6),
+        "error_sd" | "nut_displacement" => du("µm", 1e6),
         "frequency" => du("Hz", 1.0),
         "omega" | "screw_speed" => du("rad/s", 1.0),
         "load" => du("N", 1.0),
         "load_amplitude" => du("kN", 1e-3),
-        "friction_force" | "friction_ss" | "contact_force_sr" | "contact_force_rn" => du("N", 1.0),
-        "input_torque" | "torque_ss" => du("N·m", 1.0),
-        "nut_velocity" | "nut_velocity_ss" => du("mm/s", 1e3),
-        "dyn_stiffness" | "dyn_stiffness_h1" => du("N/µm", 1e-6),
-        "phase_h1" => du("°", 1.0),
-        "t" | "response_time" | "ramp_time" | "duration" => du("s", 1.0),
-        "dt" => du("µs", 1e6),
-        "energy_residual" => du("J", 1.0),
-        "steps" | "settle_cycles" | "measure_cycles" | "velocity_error" | "friction_overshoot"
-        | "delta_max_ratio" | "slide_roll_ratio" | "instance" | "draw" | "halvings" | "checked" => {
-            du("", 1.0)
-        }
+        "friction_force" | "contact_force_sr" | "contact_force_rn" => du("N", 1.0),
+        "input_torque" => du("N·m", 1.0),
+        "nut_velocity" => du("mm/s", 1e3),
+        "t" | "ramp_time" | "duration" => du("s", 1.0),
+        "settle_cycles" | "measure_cycles" | "delta_max_ratio" | "slide_roll_ratio"
+        | "instance" | "draw" | "halvings" | "checked" => du("", 1.0),
         other => return model_unit(other),
     })
 }

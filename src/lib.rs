@@ -11,6 +11,7 @@ pub mod batch;
 pub mod error;
 pub mod format;
 pub mod gpu;
+pub mod metric;
 pub mod model;
 pub mod modes;
 pub mod observe;

@@ -2,6 +2,8 @@
 //! kernel tracks the same quantities at the same step points.
 
 use crate::error::{PrsmError, Result};
+use crate::metric;
+pub use crate::metric::{HarmonicMetrics, SpeedMetrics};
 use crate::scenario::{Grid, Scenario};
 use serde::Serialize;
 
@@ -197,45 +199,6 @@ pub const STEP_CHECK_FACTOR: f64 = 2.0;
 /// Band around F_ss that defines the friction response time (docs/model.md §9).
 pub const RESPONSE_BAND: f64 = 0.05;
 
-/// Harmonic metrics.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct HarmonicMetrics {
-    /// Nut displacement amplitude (max − min)/2 over the window, m.
-    pub x_amp: f64,
-    /// F_0 / x_amp, N/m.
-    pub dyn_stiffness: f64,
-    /// Largest SR flank penetration in the window, m.
-    pub delta_max_sr: f64,
-    /// Largest RN flank penetration in the window, m.
-    pub delta_max_rn: f64,
-    /// The larger of the two, m.
-    pub delta_max: f64,
-    /// First-harmonic amplitude |X1| of x_N over the window ([`FirstHarmonic`]), m.
-    pub x_amp_h1: f64,
-    /// First-harmonic dynamic stiffness |F_0| / |X1|, N/m.
-    pub dyn_stiffness_h1: f64,
-    /// Lag of the displacement behind the load, arg K of the complex dynamic stiffness, in
-    /// (−180, 180], degrees.
-    pub phase_h1: f64,
-}
-
-/// Speed metrics.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct SpeedMetrics {
-    /// Mean nut velocity over the last 20 % of the run, m/s.
-    pub nut_velocity_ss: f64,
-    /// v_ss / v_kin − 1.
-    pub velocity_error: f64,
-    /// Mean friction Σ F_L over the window, N.
-    pub friction_ss: f64,
-    /// Mean input torque over the window, N·m.
-    pub torque_ss: f64,
-    /// Earliest time after which the friction stays within ±5 % of F_ss, s.
-    pub response_time: f64,
-    /// max F_L / F_ss − 1.
-    pub friction_overshoot: f64,
-}
-
 /// Metrics of one instance.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metrics {
@@ -270,34 +233,16 @@ impl Metrics {
             .map_or(f64::NAN, |p| p.1)
     }
 
-    /// (name, value) of every scalar metric, with the names of the spec (for tables, CSV, JSON).
+    /// (name, value) of every scalar metric, with the names of the spec (for tables, CSV, JSON):
+    /// [`metric::ALWAYS`], then the scenario's own, in registry order.
     pub fn values(&self) -> Vec<(&'static str, f64)> {
-        let mut v = vec![
-            ("energy_residual", self.energy_residual),
-            ("steps", self.steps as f64),
-            ("dt", self.dt),
-        ];
+        let always = [self.energy_residual, self.steps as f64, self.dt];
+        let mut v: Vec<_> = metric::ALWAYS.iter().map(|m| m.name).zip(always).collect();
         if let Some(h) = &self.harmonic {
-            v.extend([
-                ("x_amp", h.x_amp),
-                ("dyn_stiffness", h.dyn_stiffness),
-                ("delta_max_sr", h.delta_max_sr),
-                ("delta_max_rn", h.delta_max_rn),
-                ("delta_max", h.delta_max),
-                ("x_amp_h1", h.x_amp_h1),
-                ("dyn_stiffness_h1", h.dyn_stiffness_h1),
-                ("phase_h1", h.phase_h1),
-            ]);
+            v.extend(h.values());
         }
         if let Some(s) = &self.speed {
-            v.extend([
-                ("nut_velocity_ss", s.nut_velocity_ss),
-                ("velocity_error", s.velocity_error),
-                ("friction_ss", s.friction_ss),
-                ("torque_ss", s.torque_ss),
-                ("response_time", s.response_time),
-                ("friction_overshoot", s.friction_overshoot),
-            ]);
+            v.extend(s.values());
         }
         v
     }

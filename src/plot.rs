@@ -118,20 +118,22 @@ impl Figure {
     }
 }
 
-/// Unit of a known column or channel name, for axis labels.
+/// SI unit of a known column or channel name, for axis labels (raw SI values are plotted).
+/// A metric's comes from the registry ([`crate::metric`]).
 pub fn unit(name: &str) -> &'static str {
+    if let Some(m) = crate::metric::find(name) {
+        return m.unit;
+    }
     match name {
-        "t" | "response_time" | "duration" | "ramp_time" | "dt" => "s",
+        "t" | "duration" | "ramp_time" => "s",
         "frequency" => "Hz",
-        "dyn_stiffness" | "dyn_stiffness_h1" => "N/m",
-        "phase_h1" => "deg",
-        "delta_max_ratio" | "velocity_error" | "friction_overshoot" | "slide_roll_ratio" => "-",
-        "x_amp" | "x_amp_h1" | "delta_max" | "delta_max_sr" | "delta_max_rn" | "clearance"
-        | "error_sd" | "nut_displacement" => "m",
-        "nut_velocity" | "nut_velocity_ss" => "m/s",
-        "friction_force" | "friction_ss" | "load" | "load_amplitude" | "contact_force_sr"
-        | "contact_force_rn" => "N",
-        "input_torque" | "torque_ss" => "N*m",
+        "delta_max_ratio" | "slide_roll_ratio" => "-",
+        "clearance" | "error_sd" | "nut_displacement" => "m",
+        "nut_velocity" => "m/s",
+        "friction_force" | "load" | "load_amplitude" | "contact_force_sr" | "contact_force_rn" => {
+            "N"
+        }
+        "input_torque" => "N·m",
         "screw_speed" | "omega" => "rad/s",
         _ => "-",
     }

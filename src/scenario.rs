@@ -6,6 +6,31 @@ use crate::model::{Derived, Drive, Real};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
+pub mod keys;
+
+/// Which scenario a spec runs (the `scenario` key).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ScenarioKind {
+    /// `speed`.
+    Speed,
+    /// `harmonic`.
+    Harmonic,
+}
+
+impl ScenarioKind {
+    /// Both scenarios, in the order docs and messages list them.
+    pub const ALL: [ScenarioKind; 2] = [ScenarioKind::Speed, ScenarioKind::Harmonic];
+
+    /// Name as in the spec (`scenario = "…"`) and in its section header.
+    pub fn name(self) -> &'static str {
+        match self {
+            ScenarioKind::Speed => "speed",
+            ScenarioKind::Harmonic => "harmonic",
+        }
+    }
+}
+
 /// Speed input profile.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -209,55 +234,17 @@ impl Scenario {
         }
     }
 
-    /// Scenario name as in the spec.
-    pub fn name(&self) -> &'static str {
+    /// Which scenario this is.
+    pub fn kind(&self) -> ScenarioKind {
         match self {
-            Scenario::Speed(_) => "speed",
-            Scenario::Harmonic(_) => "harmonic",
+            Scenario::Speed(_) => ScenarioKind::Speed,
+            Scenario::Harmonic(_) => ScenarioKind::Harmonic,
         }
     }
 
-    /// Checks the scenario's own values.
-    pub fn validate(&self) -> Result<()> {
-        let finite_pos = |key: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(PrsmError::invalid(key, "must be finite and > 0", v))
-            }
-        };
-        match self {
-            Scenario::Speed(s) => {
-                if !s.omega.is_finite() {
-                    return Err(PrsmError::invalid("speed.omega", "must be finite", s.omega));
-                }
-                if !s.load.is_finite() {
-                    return Err(PrsmError::invalid("speed.load", "must be finite", s.load));
-                }
-                finite_pos("speed.duration", s.duration)?;
-                if s.profile == Profile::Ramp {
-                    finite_pos("speed.ramp_time", s.ramp_time)?;
-                }
-            }
-            Scenario::Harmonic(h) => {
-                if !h.load_amplitude.is_finite() {
-                    return Err(PrsmError::invalid(
-                        "harmonic.load_amplitude",
-                        "must be finite",
-                        h.load_amplitude,
-                    ));
-                }
-                finite_pos("harmonic.frequency", h.frequency)?;
-                if h.measure_cycles < 1 {
-                    return Err(PrsmError::invalid(
-                        "harmonic.measure_cycles",
-                        "must be >= 1",
-                        h.measure_cycles,
-                    ));
-                }
-            }
-        }
-        Ok(())
+    /// Scenario name as in the spec.
+    pub fn name(&self) -> &'static str {
+        self.kind().name()
     }
 
     /// The step grid for `d` with the step choice `choice`.

@@ -43,15 +43,50 @@ pub struct Instance {
     pub probe_samples: u32,
 }
 
-impl Instance {
-    /// Validates and assembles an instance.
-    pub fn new(
-        params: Params,
-        clearances: Clearances,
-        scenario: Scenario,
-        step: StepChoice,
-        rtol: f64,
-    ) -> Result<Self> {
+/// Assembles an [`Instance`]: every setting is given before [`InstanceBuilder::build`]
+/// validates the whole, so no instance exists with fields patched after its checks.
+#[derive(Debug, Clone)]
+pub struct InstanceBuilder {
+    params: Params,
+    clearances: Clearances,
+    scenario: Scenario,
+    step: StepChoice,
+    rtol: f64,
+    probes: Vec<Channel>,
+    probe_samples: u32,
+}
+
+impl InstanceBuilder {
+    /// The fixed-step choice of the RK4 paths (default: the automatic step).
+    pub fn step(mut self, step: StepChoice) -> Self {
+        self.step = step;
+        self
+    }
+
+    /// The reference path's relative tolerance (default [`DEFAULT_RTOL`]).
+    pub fn rtol(mut self, rtol: f64) -> Self {
+        self.rtol = rtol;
+        self
+    }
+
+    /// Probe channels to record, with `samples` samples over the run (default: none).
+    pub fn probes(mut self, channels: Vec<Channel>, samples: u32) -> Self {
+        self.probes = channels;
+        self.probe_samples = samples;
+        self
+    }
+
+    /// Validates and assembles the instance.
+    pub fn build(self) -> Result<Instance> {
+        let InstanceBuilder {
+            params,
+            clearances,
+            scenario,
+            step,
+            rtol,
+            probes,
+            probe_samples,
+        } = self;
         let derived = Derived::new(&params)?;
         scenario.validate()?;
         if clearances.rollers != derived.rollers || clearances.threads != derived.threads {
@@ -77,11 +112,41 @@ impl Instance {
             scenario,
             step,
             rtol,
-            probes: vec![],
-            probe_samples: DEFAULT_PROBE_SAMPLES,
+            probes,
+            probe_samples,
         };
         inst.grid()?;
         Ok(inst)
+    }
+}
+
+impl Instance {
+    /// Validates and assembles an instance with the default output (no probes): the short
+    /// form of [`Instance::builder`].
+    pub fn new(
+        params: Params,
+        clearances: Clearances,
+        scenario: Scenario,
+        step: StepChoice,
+        rtol: f64,
+    ) -> Result<Self> {
+        Instance::builder(params, clearances, scenario)
+            .step(step)
+            .rtol(rtol)
+            .build()
+    }
+
+    /// An instance to assemble: the automatic step, [`DEFAULT_RTOL`], no probes until set.
+    pub fn builder(params: Params, clearances: Clearances, scenario: Scenario) -> InstanceBuilder {
+        InstanceBuilder {
+            params,
+            clearances,
+            scenario,
+            step: StepChoice::AUTO,
+            rtol: DEFAULT_RTOL,
+            probes: vec![],
+            probe_samples: DEFAULT_PROBE_SAMPLES,
+        }
     }
 
     /// The step grid.

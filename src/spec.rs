@@ -8,23 +8,14 @@ use crate::error::{PrsmError, Result};
 use crate::model::params::unknown_key;
 use crate::model::{Clearances, Params, PARAMS};
 use crate::observe::{Channel, ProbeSchedule};
+use crate::scenario::keys::{choice_rule, CaseKey, Field, HARMONIC_KEYS, MAX_CYCLES, SPEED_KEYS};
 use crate::scenario::{
-    HarmonicCase, Initial, Profile, Scenario, SpeedCase, StepChoice, DEFAULT_STEP_FACTOR,
+    HarmonicCase, Scenario, ScenarioKind, SpeedCase, StepChoice, DEFAULT_STEP_FACTOR,
 };
 use crate::simulate::{Instance, DEFAULT_PROBE_SAMPLES, DEFAULT_RTOL};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use toml::{Table, Value};
-
-/// Which scenario the spec runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ScenarioKind {
-    /// `speed`.
-    Speed,
-    /// `harmonic`.
-    Harmonic,
-}
 
 /// A parsed spec file.
 #[derive(Debug, Clone, Serialize)]
@@ -78,20 +69,6 @@ const TOP_KEYS: &[&str] = &[
     "output",
     "sweep",
     "requirements",
-];
-const SPEED_KEYS: &[&str] = &[
-    "omega",
-    "profile",
-    "ramp_time",
-    "load",
-    "duration",
-    "initial",
-];
-const HARMONIC_KEYS: &[&str] = &[
-    "load_amplitude",
-    "frequency",
-    "settle_cycles",
-    "measure_cycles",
 ];
 const SOLVER_KEYS: &[&str] = &["dt", "step_factor", "rtol", "error_check"];
 const OUTPUT_KEYS: &[&str] = &["probes", "probe_samples"];
@@ -176,6 +153,38 @@ fn check_keys(section: &str, t: &Table, valid: &[&str]) -> Result<()> {
     Ok(())
 }
 
+/// Reads a `[speed]` or `[harmonic]` table into `case`, key by key, from the keys' one
+/// declaration (`crate::scenario::keys`).
+fn case_section<C>(section: &str, t: &Table, keys: &[CaseKey<C>], case: &mut C) -> Result<()> {
+    // Every key is known before any value is read, so a typo is reported first.
+    let names: Vec<&str> = keys.iter().map(|d| d.name).collect();
+    check_keys(section, t, &names)?;
+    for (k, v) in t {
+        let key = keys
+            .iter()
+            .find(|d| d.name == k)
+            .expect("keys checked above");
+        match key.field {
+            Field::Number(f) => *f(case) = number(section, k, v)?,
+            Field::Count(f) => *f(case) = integer(section, k, v, MAX_CYCLES as u64)? as u32,
+            Field::Choice { options, set } => {
+                let given = string(section, k, v)?;
+                match options.iter().position(|o| *o == given) {
+                    Some(i) => set(case, i),
+                    None => {
+                        return Err(PrsmError::invalid(
+                            format!("{section}.{k}"),
+                            choice_rule(options),
+                            given,
+                        ))
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
 impl Spec {
     /// Reads and parses the spec at `path`.
     pub fn from_file(path: &Path) -> Result<Self> {
@@ -233,20 +242,26 @@ impl Spec {
                     "(missing)",
                 ));
             }
-            Some(v) => match string("spec", "scenario", v)? {
-                "speed" => ScenarioKind::Speed,
-                "harmonic" => ScenarioKind::Harmonic,
-                other => {
-                    return Err(PrsmError::invalid(
-                        "scenario",
-                        format!(
-                            "must be \"speed\" or \"harmonic\"{}",
-                            crate::suggest::did_you_mean(other, ["speed", "harmonic"])
-                        ),
-                        other,
-                    ))
+            Some(v) => {
+                let name = string("spec", "scenario", v)?;
+                match ScenarioKind::ALL.into_iter().find(|k| k.name() == name) {
+                    Some(k) => k,
+                    None => {
+                        return Err(PrsmError::invalid(
+                            "scenario",
+                            format!(
+                                "{}{}",
+                                choice_rule(&ScenarioKind::ALL.map(ScenarioKind::name)),
+                                crate::suggest::did_you_mean(
+                                    name,
+                                    ScenarioKind::ALL.map(ScenarioKind::name)
+                                )
+                            ),
+                            name,
+                        ))
+                    }
                 }
-            },
+            }
         };
         let mut spec = Spec::default_for(kind);
         spec.name = default_name.to_string();
@@ -282,62 +297,15 @@ impl Spec {
             }
         }
         if let Some(v) = root.get("speed") {
-            let t = table("speed", v)?;
-            check_keys("speed", t, SPEED_KEYS)?;
-            let s = &mut spec.speed;
-            for (k, v) in t {
-                match k.as_str() {
-                    "omega" => s.omega = number("speed", k, v)?,
-                    "ramp_time" => s.ramp_time = number("speed", k, v)?,
-                    "load" => s.load = number("speed", k, v)?,
-                    "duration" => s.duration = number("speed", k, v)?,
-                    "profile" => {
-                        s.profile = match string("speed", k, v)? {
-                            "step" => Profile::Step,
-                            "ramp" => Profile::Ramp,
-                            o => {
-                                return Err(PrsmError::invalid(
-                                    "speed.profile",
-                                    "must be \"step\" or \"ramp\"",
-                                    o,
-                                ))
-                            }
-                        }
-                    }
-                    "initial" => {
-                        s.initial = match string("speed", k, v)? {
-                            "rest" => Initial::Rest,
-                            "equilibrium" => Initial::Equilibrium,
-                            o => {
-                                return Err(PrsmError::invalid(
-                                    "speed.initial",
-                                    "must be \"rest\" or \"equilibrium\"",
-                                    o,
-                                ))
-                            }
-                        }
-                    }
-                    _ => unreachable!("keys checked above"),
-                }
-            }
+            case_section("speed", table("speed", v)?, SPEED_KEYS, &mut spec.speed)?;
         }
         if let Some(v) = root.get("harmonic") {
-            let t = table("harmonic", v)?;
-            check_keys("harmonic", t, HARMONIC_KEYS)?;
-            let h = &mut spec.harmonic;
-            for (k, v) in t {
-                match k.as_str() {
-                    "load_amplitude" => h.load_amplitude = number("harmonic", k, v)?,
-                    "frequency" => h.frequency = number("harmonic", k, v)?,
-                    "settle_cycles" => {
-                        h.settle_cycles = integer("harmonic", k, v, 1_000_000)? as u32
-                    }
-                    "measure_cycles" => {
-                        h.measure_cycles = integer("harmonic", k, v, 1_000_000)? as u32
-                    }
-                    _ => unreachable!("keys checked above"),
-                }
-            }
+            case_section(
+                "harmonic",
+                table("harmonic", v)?,
+                HARMONIC_KEYS,
+                &mut spec.harmonic,
+            )?;
         }
         if let Some(v) = root.get("solver") {
             let t = table("solver", v)?;
@@ -402,7 +370,7 @@ impl Spec {
         if let Some(v) = root.get("requirements") {
             spec.requirements =
                 crate::analysis::requirement::from_table(table("requirements", v)?)?;
-            let metrics: Vec<String> = crate::output::csv::metric_names(kind)
+            let metrics: Vec<String> = crate::metric::names(kind)
                 .iter()
                 .map(|m| m.to_string())
                 .collect();
@@ -442,10 +410,11 @@ impl Spec {
     /// The single instance this spec describes, with error draw `draw`.
     pub fn instance(&self, draw: u64) -> Result<Instance> {
         let c = self.clearances(&self.model, draw)?;
-        let mut inst = Instance::new(self.model.clone(), c, self.scenario(), self.dt, self.rtol)?;
-        inst.probes = self.probes.clone();
-        inst.probe_samples = self.probe_samples;
-        Ok(inst)
+        Instance::builder(self.model.clone(), c, self.scenario())
+            .step(self.dt)
+            .rtol(self.rtol)
+            .probes(self.probes.clone(), self.probe_samples)
+            .build()
     }
 }
 

@@ -8,9 +8,10 @@ use common::sweep::{ok, prsm, run_cpu, setup, text};
 use prsm::accuracy::{refine, Trial, ACCURACY_TARGET, MAX_HALVINGS};
 use prsm::batch::{BatchRun, Engine, Progress};
 use prsm::observe::{HarmonicMetrics, Metrics, ProbeSeries, Status};
+use prsm::scenario::ScenarioKind;
 use prsm::scenario::{auto_step, StepChoice, DEFAULT_STEP_FACTOR};
 use prsm::simulate::{Instance, Outcome};
-use prsm::spec::{ScenarioKind, Spec};
+use prsm::spec::Spec;
 use prsm::sweep::Plan;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
@@ -122,7 +123,7 @@ fn refinement_stops_at_the_coarsest_step_that_agrees_and_marks_what_never_does()
     .unwrap()
     .unwrap()
     .remove(0);
-    let names = prsm::output::csv::metric_names(ScenarioKind::Harmonic);
+    let names = prsm::metric::names(ScenarioKind::Harmonic);
     let at = |n: &str| names.iter().position(|m| *m == n).unwrap();
     assert_eq!(r.halvings, 2, "x_amp agrees first between dt/4 and dt/8");
     assert_eq!(r.trial.step, StepChoice::AUTO.refined(2));

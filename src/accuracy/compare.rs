@@ -9,10 +9,10 @@
 //! compared as an angle against a full turn's scale, |a − b| / 180°, so a phase near zero is not
 //! held to a relative accuracy it cannot have.
 
+use crate::metric::names as metric_names;
 use crate::observe::Metrics;
-use crate::output::csv::metric_names;
 use crate::output::tables::counts_in_statistics;
-use crate::spec::ScenarioKind;
+use crate::scenario::ScenarioKind;
 use serde::Serialize;
 
 /// Metrics of the form ratio − 1, compared through the ratio (see the module docs).

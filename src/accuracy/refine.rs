@@ -14,9 +14,9 @@ use super::{ACCURACY_TARGET, MAX_HALVINGS};
 use crate::batch::{BatchRun, Engine};
 use crate::error::Result;
 use crate::observe::Status;
+use crate::scenario::ScenarioKind;
 use crate::scenario::StepChoice;
 use crate::simulate::{Instance, Outcome};
-use crate::spec::ScenarioKind;
 use rayon::prelude::*;
 use std::sync::atomic::AtomicBool;
 
@@ -85,7 +85,7 @@ impl Ladder {
     /// The ladder of a first run, which may be halved at most `limit` times (at most
     /// [`MAX_HALVINGS`]).
     pub fn new(scenario: ScenarioKind, first: Trial, limit: u32) -> Self {
-        let n_metrics = crate::output::csv::metric_names(scenario).len();
+        let n_metrics = crate::metric::names(scenario).len();
         Ladder {
             runs: vec![first],
             limit: limit.min(MAX_HALVINGS),

@@ -14,7 +14,7 @@ use super::compare::relative_difference;
 use super::{refine, Trial, ACCURACY_TARGET};
 use crate::batch::{CpuEngine, Engine, Precision, ReferenceEngine, NEVER};
 use crate::error::Result;
-use crate::output::csv::metric_names;
+use crate::metric::names as metric_names;
 use crate::output::tables::counts_in_statistics;
 use crate::progress::ProgressSink;
 use crate::reproduce::cases::CASES;

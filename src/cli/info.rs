@@ -67,7 +67,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         );
     }
     if a.modes {
-        let spec = spec.unwrap_or_else(|| Spec::default_for(prsm::spec::ScenarioKind::Speed));
+        let spec = spec.unwrap_or_else(|| Spec::default_for(prsm::scenario::ScenarioKind::Speed));
         let inst = spec.instance(0)?;
         let load = spec.scenario().load_scale();
         let plant = inst.plant::<f64>()?;

@@ -7,31 +7,9 @@
 use crate::error::{PrsmError, Result};
 use crate::observe::ProbeSeries;
 use crate::simulate::Outcome;
-use crate::spec::ScenarioKind;
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Seek, SeekFrom};
 use std::path::Path;
-
-/// Metric columns of harmonic runs, in CSV order (names of [`crate::observe::Metrics::values`]).
-pub const HARMONIC_METRICS: &[&str] = &[
-    "x_amp",
-    "dyn_stiffness",
-    "delta_max_sr",
-    "delta_max_rn",
-    "delta_max",
-    "x_amp_h1",
-    "dyn_stiffness_h1",
-    "phase_h1",
-];
-/// Metric columns of speed runs, in CSV order.
-pub const SPEED_METRICS: &[&str] = &[
-    "nut_velocity_ss",
-    "velocity_error",
-    "friction_ss",
-    "torque_ss",
-    "response_time",
-    "friction_overshoot",
-];
 
 /// Columns of `instances.csv` before the axes.
 pub const LEAD_COLUMNS: &[&str] = &["instance", "draw"];
@@ -52,14 +30,6 @@ pub const ERROR_SUFFIX: &str = "_error";
 /// The numerical-error column of `metric`.
 pub fn error_column(metric: &str) -> String {
     format!("{metric}{ERROR_SUFFIX}")
-}
-
-/// The scenario's metric columns.
-pub fn metric_names(s: ScenarioKind) -> &'static [&'static str] {
-    match s {
-        ScenarioKind::Harmonic => HARMONIC_METRICS,
-        ScenarioKind::Speed => SPEED_METRICS,
-    }
 }
 
 /// A number as written in every CSV file.

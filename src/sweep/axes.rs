@@ -8,22 +8,11 @@ use super::sampling::normal_quantile;
 use crate::error::{PrsmError, Result};
 use crate::model::params::unknown_key;
 use crate::model::{Params, PARAMS};
+use crate::scenario::keys::{self as case_keys, CaseKey, HARMONIC_KEYS, MAX_CYCLES, SPEED_KEYS};
+use crate::scenario::ScenarioKind;
 use crate::scenario::{HarmonicCase, SpeedCase};
-use crate::spec::ScenarioKind;
 use serde::Serialize;
 use toml::Value;
-
-/// Numeric `[speed]` keys an axis may set.
-pub const SPEED_AXIS_KEYS: &[&str] = &["omega", "ramp_time", "load", "duration"];
-/// Numeric `[harmonic]` keys an axis may set.
-pub const HARMONIC_AXIS_KEYS: &[&str] = &[
-    "load_amplitude",
-    "frequency",
-    "settle_cycles",
-    "measure_cycles",
-];
-/// `[harmonic]` keys that take integers.
-const HARMONIC_INTEGER_KEYS: &[&str] = &["settle_cycles", "measure_cycles"];
 
 /// The spec section an axis writes into.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -69,19 +58,28 @@ pub fn sweepable_keys(scenario: ScenarioKind) -> Vec<AxisKey> {
             integer: p.integer,
         })
         .collect();
-    match scenario {
-        ScenarioKind::Speed => keys.extend(SPEED_AXIS_KEYS.iter().map(|k| AxisKey {
-            section: Section::Speed,
-            name: k,
-            integer: false,
-        })),
-        ScenarioKind::Harmonic => keys.extend(HARMONIC_AXIS_KEYS.iter().map(|k| AxisKey {
-            section: Section::Harmonic,
-            name: k,
-            integer: HARMONIC_INTEGER_KEYS.contains(k),
-        })),
-    }
+    let section = match scenario {
+        ScenarioKind::Speed => Section::Speed,
+        ScenarioKind::Harmonic => Section::Harmonic,
+    };
+    let own = match scenario {
+        ScenarioKind::Speed => sweepable(SPEED_KEYS),
+        ScenarioKind::Harmonic => sweepable(HARMONIC_KEYS),
+    };
+    keys.extend(own.into_iter().map(|(name, integer)| AxisKey {
+        section,
+        name,
+        integer,
+    }));
     keys
+}
+
+/// (name, integer) of the keys of one scenario section an axis may set.
+fn sweepable<C>(keys: &[CaseKey<C>]) -> Vec<(&'static str, bool)> {
+    keys.iter()
+        .filter(|k| k.sweepable())
+        .map(|k| (k.name, k.integer()))
+        .collect()
 }
 
 /// Resolves an axis name (bare or `section.key`) for `scenario`, or says what is wrong with it:
@@ -99,16 +97,17 @@ pub fn resolve_key(scenario: ScenarioKind, raw: &str) -> Result<AxisKey> {
         return Ok(*k);
     }
     let other = match scenario {
-        ScenarioKind::Speed => ("harmonic", HARMONIC_AXIS_KEYS),
-        ScenarioKind::Harmonic => ("speed", SPEED_AXIS_KEYS),
+        ScenarioKind::Speed => ScenarioKind::Harmonic,
+        ScenarioKind::Harmonic => ScenarioKind::Speed,
     };
+    let other = (other.name(), case_keys::names(other, true));
     if other.1.contains(&bare) && section.is_none_or(|s| s == other.0) {
         return Err(PrsmError::invalid(
             format!("sweep.axes.{raw}"),
             format!(
                 "is a [{}] key, which has no effect in a {} scenario",
                 other.0,
-                scenario_name(scenario)
+                scenario.name()
             ),
             raw,
         ));
@@ -117,20 +116,10 @@ pub fn resolve_key(scenario: ScenarioKind, raw: &str) -> Result<AxisKey> {
     let mut e = unknown_key("sweep.axes", raw, names.iter().map(String::as_str));
     if let PrsmError::InvalidParameter { rule, .. } = &mut e {
         rule.push_str(" (an axis names a numeric [model] or [");
-        rule.push_str(match scenario {
-            ScenarioKind::Speed => "speed",
-            ScenarioKind::Harmonic => "harmonic",
-        });
+        rule.push_str(scenario.name());
         rule.push_str("] key)");
     }
     Err(e)
-}
-
-fn scenario_name(s: ScenarioKind) -> &'static str {
-    match s {
-        ScenarioKind::Speed => "speed",
-        ScenarioKind::Harmonic => "harmonic",
-    }
 }
 
 /// The settings one axis value is written into.
@@ -147,11 +136,12 @@ pub struct Settings {
 impl AxisKey {
     /// Writes `value` into `s`. Integer keys must get integral values.
     pub fn apply(&self, s: &mut Settings, value: f64) -> Result<()> {
+        let max = match self.section {
+            Section::Model => u32::MAX,
+            Section::Speed | Section::Harmonic => MAX_CYCLES,
+        };
         if self.integer
-            && !(value.is_finite()
-                && value.fract() == 0.0
-                && value >= 0.0
-                && value <= u32::MAX as f64)
+            && !(value.is_finite() && value.fract() == 0.0 && value >= 0.0 && value <= max as f64)
         {
             return Err(PrsmError::invalid(
                 self.qualified(),
@@ -162,24 +152,11 @@ impl AxisKey {
         match self.section {
             Section::Model => s.model.set(self.name, value),
             Section::Speed => {
-                let f = match self.name {
-                    "omega" => &mut s.speed.omega,
-                    "ramp_time" => &mut s.speed.ramp_time,
-                    "load" => &mut s.speed.load,
-                    "duration" => &mut s.speed.duration,
-                    other => unreachable!("speed key {other} is not sweepable"),
-                };
-                *f = value;
+                set_case(SPEED_KEYS, self.name, &mut s.speed, value);
                 Ok(())
             }
             Section::Harmonic => {
-                match self.name {
-                    "load_amplitude" => s.harmonic.load_amplitude = value,
-                    "frequency" => s.harmonic.frequency = value,
-                    "settle_cycles" => s.harmonic.settle_cycles = value as u32,
-                    "measure_cycles" => s.harmonic.measure_cycles = value as u32,
-                    other => unreachable!("harmonic key {other} is not sweepable"),
-                }
+                set_case(HARMONIC_KEYS, self.name, &mut s.harmonic, value);
                 Ok(())
             }
         }
@@ -189,6 +166,15 @@ impl AxisKey {
     pub fn qualified(&self) -> String {
         format!("{}.{}", self.section.name(), self.name)
     }
+}
+
+/// Writes `value` into the sweepable key `name` of a case ([`sweepable_keys`] only resolves
+/// those).
+fn set_case<C>(keys: &[CaseKey<C>], name: &str, case: &mut C, value: f64) {
+    keys.iter()
+        .find(|k| k.name == name)
+        .and_then(|k| k.set_number(case, value))
+        .unwrap_or_else(|| unreachable!("{name} is not a sweepable key"))
 }
 
 /// A distribution a monte-carlo or lhs axis samples from.

@@ -4,7 +4,7 @@
 use super::axes::AxisValues;
 use super::expand::{Plan, PlanCheck};
 use crate::batch::Engine;
-use crate::output::csv::metric_names;
+use crate::metric::names as metric_names;
 use crate::output::tables;
 
 /// Memory one batch may hold (instances and outcomes with their probe series), bytes.
@@ -34,7 +34,7 @@ fn instance_bytes(plan: &Plan) -> u64 {
     }
     let samples = u64::from(plan.base.probe_samples);
     let channels = plan.base.probes.len() as u64;
-    let speed = matches!(plan.base.scenario, crate::spec::ScenarioKind::Speed) as u64;
+    let speed = matches!(plan.base.scenario, crate::scenario::ScenarioKind::Speed) as u64;
     4096 + 2 * 8 * max_rt + samples * 8 * (channels + 1 + 2 * speed)
 }
 

@@ -24,10 +24,11 @@ use super::sampling::{axis_key, uniform, Permutation};
 use crate::error::{PrsmError, Result};
 use crate::model::params::unknown_key;
 use crate::model::{Clearances, Derived};
+use crate::scenario::ScenarioKind;
 use crate::scenario::{Scenario, StepChoice};
 use crate::sensitivity::design::{self, Design, ERROR_PATTERN};
 use crate::simulate::Instance;
-use crate::spec::{ScenarioKind, Spec};
+use crate::spec::Spec;
 use serde::Serialize;
 use toml::Value;
 
@@ -488,10 +489,11 @@ impl Plan {
             None => Clearances::drawn(&s.model, self.base.seed, loc.draw),
         };
         let scenario = self.scenario(&s);
-        let mut inst = Instance::new(s.model, clearances, scenario, step, self.base.rtol)?;
-        inst.probes = self.base.probes.clone();
-        inst.probe_samples = self.base.probe_samples;
-        Ok(inst)
+        Instance::builder(s.model, clearances, scenario)
+            .step(step)
+            .rtol(self.base.rtol)
+            .probes(self.base.probes.clone(), self.base.probe_samples)
+            .build()
     }
 
     /// Checks every point before any work starts (values out of range, too many steps), and

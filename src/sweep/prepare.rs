@@ -7,7 +7,7 @@ use super::record::manifest_for;
 use super::shard::Shard;
 use crate::batch::{Engine, CPU_MAX_BATCH};
 use crate::error::{PrsmError, Result};
-use crate::output::csv::metric_names;
+use crate::metric::names as metric_names;
 use crate::output::manifest::{available_memory, Manifest, StepRecord};
 use std::path::{Path, PathBuf};
 

@@ -8,7 +8,7 @@ use crate::error::{PrsmError, Result};
 use crate::output::manifest::{AxisRecord, Manifest};
 use crate::output::manifest::{NumericalRecord, SensitiveCell};
 use crate::output::tables::Tables;
-use crate::spec::ScenarioKind;
+use crate::scenario::ScenarioKind;
 
 fn fnv_hex(s: &str) -> String {
     format!("{:016x}", fnv1a(s))

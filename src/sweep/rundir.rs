@@ -11,9 +11,10 @@
 
 use super::axes::sweepable_keys;
 use crate::error::{PrsmError, Result};
+use crate::metric::names as metric_names;
 use crate::observe::Channel;
-use crate::output::csv::{metric_names, LEAD_COLUMNS, STATUS_COLUMNS};
-use crate::spec::ScenarioKind;
+use crate::output::csv::{LEAD_COLUMNS, STATUS_COLUMNS};
+use crate::scenario::ScenarioKind;
 use std::path::Path;
 
 /// Files `prsm run` and `prsm merge` write into a run directory.

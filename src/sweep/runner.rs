@@ -21,9 +21,10 @@ use super::prepare::Prepared;
 use super::schedule::{Ids, Stream};
 use crate::batch::Engine;
 use crate::error::{PrsmError, Result};
+use crate::metric::names as metric_names;
 use crate::output::csv::{
-    instance_header, instance_row, metric_names, probe_header, scan_and_truncate, truncate_probes,
-    write_probes, Appender, StepRecord,
+    instance_header, instance_row, probe_header, scan_and_truncate, truncate_probes, write_probes,
+    Appender, StepRecord,
 };
 use crate::output::manifest::{peak_rss_kib, Manifest};
 use crate::output::tables;

@@ -29,7 +29,7 @@ use crate::accuracy::study::{reference_spread, REFERENCE_TIGHTENING};
 use crate::accuracy::{relative_difference, ACCURACY_TARGET};
 use crate::batch::{Engine, ReferenceEngine};
 use crate::error::Result;
-use crate::output::csv::metric_names;
+use crate::metric::names as metric_names;
 use crate::output::tables::counts_in_statistics;
 use crate::simulate::Outcome;
 use crate::stats::summarize;
