@@ -27,6 +27,20 @@ pub struct DisplayUnit {
     pub factor: f64,
 }
 
+/// How two values of a metric are compared by the error check, the convergence study and the
+/// validation (`crate::accuracy::compare`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Compare {
+    /// |a − b| / |b|: a quantity measured on its own scale.
+    Relative,
+    /// |a − b| / |1 + b|: a deviation ratio − 1, compared through the ratio it comes from (a
+    /// settled run has it near 1e-13, where a relative difference would measure rounding).
+    Deviation,
+    /// |a − b| / 180°: an angle in degrees, against a half turn (a phase near zero cannot be
+    /// held to a relative accuracy).
+    Angle,
+}
+
 /// One metric's declaration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Metric {
@@ -38,6 +52,8 @@ pub struct Metric {
     pub unit: &'static str,
     /// The unit a person reads it in (terminal, tables, reports).
     pub display: DisplayUnit,
+    /// How two values of it are compared.
+    pub compare: Compare,
     /// What it is, as docs/model.md §9's table describes it (Markdown).
     pub doc: &'static str,
 }
@@ -51,7 +67,7 @@ macro_rules! metrics {
     (
         $(#[doc = $sdoc:literal])*
         struct $S:ident, $DECL:ident, $NAMES:ident, $scenario:expr;
-        $( $(#[doc = $fdoc:literal])* $f:ident: $unit:literal, $shown:expr, $doc:literal; )*
+        $( $(#[doc = $fdoc:literal])* $f:ident: $unit:literal, $shown:expr, $cmp:ident, $doc:literal; )*
     ) => {
         $(#[doc = $sdoc])*
         #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -76,6 +92,7 @@ macro_rules! metrics {
                 scenario: $scenario,
                 unit: $unit,
                 display: $shown,
+                compare: Compare::$cmp,
                 doc: $doc,
             }, )*
         ];
@@ -89,29 +106,29 @@ metrics! {
     /// Harmonic metrics, over the measuring window.
     struct HarmonicMetrics, HARMONIC, HARMONIC_NAMES, Some(ScenarioKind::Harmonic);
     /// Nut displacement amplitude (max − min)/2 over the window, m.
-    x_amp: "m", shown("µm", 1e6),
+    x_amp: "m", shown("µm", 1e6), Relative,
         "x_amp = (max − min)/2 of x_N, tracked at every step point (peak-based, the seed's)";
     /// F_0 / x_amp, N/m.
-    dyn_stiffness: "N/m", shown("N/µm", 1e-6),
+    dyn_stiffness: "N/m", shown("N/µm", 1e-6), Relative,
         "dynamic stiffness K_d = \\|F_0\\| / x_amp (peak-based, the seed's)";
     /// Largest SR flank penetration in the window, m.
-    delta_max_sr: "m", shown("µm", 1e6),
+    delta_max_sr: "m", shown("µm", 1e6), Relative,
         "δ_max,SR, largest screw–roller flank penetration max_i (\\|z_SR,i\\| − min_j c_ij) (§4)";
     /// Largest RN flank penetration in the window, m.
-    delta_max_rn: "m", shown("µm", 1e6),
+    delta_max_rn: "m", shown("µm", 1e6), Relative,
         "δ_max,RN, largest roller–nut flank penetration";
     /// The larger of the two, m.
-    delta_max: "m", shown("µm", 1e6),
+    delta_max: "m", shown("µm", 1e6), Relative,
         "δ_max = the larger of the two";
     /// First-harmonic amplitude |X1| of x_N over the window ([`crate::observe::FirstHarmonic`]), m.
-    x_amp_h1: "m", shown("µm", 1e6),
+    x_amp_h1: "m", shown("µm", 1e6), Relative,
         "\\|X1\\|, the first harmonic of x_N: X1 = (2/T_w) ∫ x_N(t) e^{−iωt} dt over the window (T_w its duration, whole periods, ω = 2πf)";
     /// First-harmonic dynamic stiffness |F_0| / |X1|, N/m.
-    dyn_stiffness_h1: "N/m", shown("N/µm", 1e-6),
+    dyn_stiffness_h1: "N/m", shown("N/µm", 1e-6), Relative,
         "first-harmonic dynamic stiffness \\|K\\| = \\|F_0\\| / \\|X1\\|";
     /// Lag of the displacement behind the load, arg K of the complex dynamic stiffness, in
     /// (−180, 180], degrees.
-    phase_h1: "deg", shown("°", 1.0),
+    phase_h1: "deg", shown("°", 1.0), Angle,
         "arg K in (−180, 180]: the lag of the displacement behind the load";
 }
 
@@ -119,22 +136,22 @@ metrics! {
     /// Speed metrics, over the last 20 % of the run (the metric window).
     struct SpeedMetrics, SPEED, SPEED_NAMES, Some(ScenarioKind::Speed);
     /// Mean nut velocity over the last 20 % of the run, m/s.
-    nut_velocity_ss: "m/s", shown("mm/s", 1e3),
+    nut_velocity_ss: "m/s", shown("mm/s", 1e3), Relative,
         "v_ss, mean nut velocity (∫v_N dt / window length)";
     /// v_ss / v_kin − 1.
-    velocity_error: "-", shown("", 1.0),
+    velocity_error: "-", shown("", 1.0), Deviation,
         "v_ss / v_kin − 1, with v_kin = a ω_0";
     /// Mean friction Σ F_L over the window, N.
-    friction_ss: "N", shown("N", 1.0),
+    friction_ss: "N", shown("N", 1.0), Relative,
         "F_ss, mean friction F_L = Σ_i F_L,i";
     /// Mean input torque over the window, N·m.
-    torque_ss: "N·m", shown("N·m", 1.0),
+    torque_ss: "N·m", shown("N·m", 1.0), Relative,
         "mean input torque T_S";
     /// Earliest time after which the friction stays within ±5 % of F_ss, s.
-    response_time: "s", shown("s", 1.0),
+    response_time: "s", shown("s", 1.0), Relative,
         "t_r, the earliest time after which F_L stays within ±5 % of F_ss (from the probe series)";
     /// max F_L / F_ss − 1.
-    friction_overshoot: "-", shown("", 1.0),
+    friction_overshoot: "-", shown("", 1.0), Deviation,
         "max F_L / F_ss − 1 (maximum over the whole run)";
 }
 
@@ -146,6 +163,7 @@ pub const ALWAYS: &[Metric] = &[
         scenario: None,
         unit: "-",
         display: shown("", 1.0),
+        compare: Compare::Relative,
         doc: "\\|E(T) − E(0) − W(T)\\| / max(A(T), 1e-12), the energy balance's closure (§7)",
     },
     Metric {
@@ -153,6 +171,7 @@ pub const ALWAYS: &[Metric] = &[
         scenario: None,
         unit: "-",
         display: shown("", 1.0),
+        compare: Compare::Relative,
         doc: "steps taken (accepted steps on the reference path)",
     },
     Metric {
@@ -160,6 +179,7 @@ pub const ALWAYS: &[Metric] = &[
         scenario: None,
         unit: "s",
         display: shown("µs", 1e6),
+        compare: Compare::Relative,
         doc: "the grid step",
     },
 ];

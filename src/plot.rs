@@ -119,22 +119,26 @@ impl Figure {
 }
 
 /// SI unit of a known column or channel name, for axis labels (raw SI values are plotted).
-/// A metric's comes from the registry ([`crate::metric`]).
+/// A metric's comes from the registry ([`crate::metric`]), a scenario key's from its declaration
+/// ([`crate::scenario::keys`]), a `[model]` key's from `PARAMS`.
 pub fn unit(name: &str) -> &'static str {
     if let Some(m) = crate::metric::find(name) {
         return m.unit;
     }
+    if let Some(u) = crate::scenario::keys::unit(name).filter(|u| !u.is_empty()) {
+        return u;
+    }
+    if let Some(p) = crate::model::PARAMS.iter().find(|p| p.key == name) {
+        return p.unit;
+    }
     match name {
-        "t" | "duration" | "ramp_time" => "s",
-        "frequency" => "Hz",
+        "t" => "s",
         "delta_max_ratio" | "slide_roll_ratio" => "-",
-        "clearance" | "error_sd" | "nut_displacement" => "m",
+        "nut_displacement" => "m",
         "nut_velocity" => "m/s",
-        "friction_force" | "load" | "load_amplitude" | "contact_force_sr" | "contact_force_rn" => {
-            "N"
-        }
+        "friction_force" | "contact_force_sr" | "contact_force_rn" => "N",
         "input_torque" => "N·m",
-        "screw_speed" | "omega" => "rad/s",
+        "screw_speed" => "rad/s",
         _ => "-",
     }
 }

@@ -134,3 +134,35 @@ fn the_table_parser_sees_a_changed_row() {
     );
     assert_ne!(rows[0].2, metric::HARMONIC[0].unit);
 }
+
+#[test]
+fn the_readme_lists_the_registry_metrics() {
+    let readme = include_str!("../README.md");
+    let start = readme
+        .find("## Metrics")
+        .expect("README has a Metrics section");
+    let section = &readme[start..];
+    let section = &section[..section[3..].find("\n## ").map_or(section.len(), |e| e + 3)];
+    for (label, scenario) in [
+        ("harmonic:", ScenarioKind::Harmonic),
+        ("speed:", ScenarioKind::Speed),
+    ] {
+        let at = section
+            .find(label)
+            .unwrap_or_else(|| panic!("README's Metrics names {label}"));
+        let line = &section[at + label.len()..];
+        let line = &line[..line.find(';').unwrap_or(line.len())];
+        let listed: Vec<&str> = line
+            .split(',')
+            .map(|w| w.trim().trim_matches('`'))
+            .collect();
+        assert_eq!(listed, metric::names(scenario), "README's {label} list");
+    }
+    for m in metric::ALWAYS {
+        assert!(
+            section.contains(&format!("`{}`", m.name)),
+            "README's Metrics names {}",
+            m.name
+        );
+    }
+}

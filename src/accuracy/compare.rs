@@ -2,23 +2,19 @@
 //! the convergence study and the validation.
 //!
 //! |a − b| / |b| against the value b taken as the better one (the finer step, the reference);
-//! the absolute difference where b = 0. Metrics that are themselves relative deviations
+//! the absolute difference where b = 0. Each metric's registry line (`crate::metric`) says which
+//! form applies. Metrics that are themselves relative deviations
 //! (`velocity_error` = v_ss/v_kin − 1, `friction_overshoot` = max F_L/F_ss − 1) are compared as
 //! the ratios they come from, |a − b| / |1 + b|: a settled run has them near 1e-13, where a
 //! relative difference of the deviations would measure rounding noise. `phase_h1` (degrees) is
 //! compared as an angle against a full turn's scale, |a − b| / 180°, so a phase near zero is not
 //! held to a relative accuracy it cannot have.
 
-use crate::metric::names as metric_names;
+use crate::metric::{self, names as metric_names, Compare};
 use crate::observe::Metrics;
 use crate::output::tables::counts_in_statistics;
 use crate::scenario::ScenarioKind;
 use serde::Serialize;
-
-/// Metrics of the form ratio − 1, compared through the ratio (see the module docs).
-pub const DEVIATION_METRICS: &[&str] = &["velocity_error", "friction_overshoot"];
-/// Metrics that are angles in degrees, compared against 180° (see the module docs).
-pub const ANGLE_METRICS: &[&str] = &["phase_h1"];
 
 /// Relative difference of metric `name` between `a` and the better value `b` (module docs);
 /// NaN when either is not finite.
@@ -26,12 +22,10 @@ pub fn relative_difference(name: &str, a: f64, b: f64) -> f64 {
     if !(a.is_finite() && b.is_finite()) {
         return f64::NAN;
     }
-    let denom = if DEVIATION_METRICS.contains(&name) {
-        1.0 + b
-    } else if ANGLE_METRICS.contains(&name) {
-        180.0
-    } else {
-        b
+    let denom = match metric::find(name).map_or(Compare::Relative, |m| m.compare) {
+        Compare::Relative => b,
+        Compare::Deviation => 1.0 + b,
+        Compare::Angle => 180.0,
     };
     if denom == 0.0 {
         (a - b).abs()

@@ -216,6 +216,20 @@ pub fn names(scenario: ScenarioKind, sweepable: bool) -> Vec<&'static str> {
     }
 }
 
+/// The SI unit of the number or count `name` of either section (`None` for a choice or an
+/// unknown name; empty for a count).
+pub fn unit(name: &str) -> Option<&'static str> {
+    let speed = SPEED_KEYS
+        .iter()
+        .filter(|k| k.sweepable())
+        .map(|k| (k.name, k.unit));
+    let harmonic = HARMONIC_KEYS
+        .iter()
+        .filter(|k| k.sweepable())
+        .map(|k| (k.name, k.unit));
+    speed.chain(harmonic).find(|k| k.0 == name).map(|k| k.1)
+}
+
 impl Scenario {
     /// Checks every key against its rule (the same message whether the value came from the
     /// spec or from a sweep axis).

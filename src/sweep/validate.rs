@@ -37,8 +37,6 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-pub use crate::accuracy::compare::DEVIATION_METRICS;
-
 /// Draws of a cell the statistical comparison runs on each path: enough for a t-interval of
 /// the mean to be meaningful (t₀.₉₇₅ = 2.36 at 8), few enough that the reference stays cheap.
 pub const STATISTICAL_SAMPLE: u64 = 8;
