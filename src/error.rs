@@ -54,8 +54,10 @@ pub enum PrsmError {
         t: f64,
     },
     /// The GPU backend failed (no adapter, device lost, a buffer beyond the adapter's limits).
+    /// The cause is a `crate::gpu::GpuError`, boxed so that this module, which every layer
+    /// uses, depends on none of them (`gpu` converts its errors with `?`).
     #[error("gpu: {0}")]
-    Gpu(#[from] crate::gpu::GpuError),
+    Gpu(#[source] Box<dyn std::error::Error + Send + Sync>),
     /// File input/output failed.
     #[error("{path}: {source}")]
     Io {

@@ -9,6 +9,11 @@
 
 use serde::Serialize;
 
+/// Statuses whose values enter the statistics: a run's status by its name in instances.csv.
+pub fn counts_in_statistics(status: &str) -> bool {
+    status == "ok" || status == "step_limited"
+}
+
 /// Summary of one sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Summary {

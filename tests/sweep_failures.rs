@@ -93,7 +93,7 @@ fn a_rejected_instance_is_failed_and_not_rerun() {
     let out = CpuEngine::default().run_batch(&[inst], &|_| {}).unwrap();
     assert_eq!(out[0].metrics.status, prsm::observe::Status::Failed);
     assert_eq!(out[0].metrics.status.name(), "failed");
-    assert!(!prsm::output::tables::counts_in_statistics("failed"));
+    assert!(!prsm::stats::counts_in_statistics("failed"));
 
     let rejecting = Scripted {
         status: Some(prsm::observe::Status::Failed),

@@ -11,9 +11,13 @@
 
 use crate::observe::Metrics;
 use crate::output::csv::metric_names;
-use crate::output::tables::counts_in_statistics;
+use crate::simulate::Outcome;
 use crate::spec::ScenarioKind;
+use crate::stats::counts_in_statistics;
 use serde::Serialize;
+
+/// The reference's tolerance is divided by this for the tighter run.
+pub const REFERENCE_TIGHTENING: f64 = 100.0;
 
 /// Metrics of the form ratio − 1, compared through the ratio (see the module docs).
 pub const DEVIATION_METRICS: &[&str] = &["velocity_error", "friction_overshoot"];
@@ -89,5 +93,27 @@ impl Difference {
     pub fn within(&self, tolerance: f64) -> bool {
         let m = self.max();
         m.is_finite() && m <= tolerance
+    }
+}
+
+/// The relative difference of one metric between two outcomes; NaN when either run does not
+/// count in the statistics.
+pub fn metric_difference(name: &str, a: &Outcome, b: &Outcome) -> f64 {
+    let valid = |o: &Outcome| counts_in_statistics(o.metrics.status.name());
+    if !(valid(a) && valid(b)) {
+        return f64::NAN;
+    }
+    relative_difference(name, a.metrics.value(name), b.metrics.value(name))
+}
+
+/// How far the references at rtol and rtol/10 lie from the one at rtol/100 (the last), the
+/// larger of the two; NaN when any of them failed.
+pub fn reference_spread(name: &str, r: [&Outcome; 3]) -> f64 {
+    let a = metric_difference(name, r[0], r[2]);
+    let b = metric_difference(name, r[1], r[2]);
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
     }
 }

@@ -3,15 +3,19 @@
 //! - [`compare`]: the one relative difference of two runs' metrics, used by the error check,
 //!   the convergence study and the validation alike;
 //! - [`refine`]: the error check of a sweep: a run compared with the same instance at half the
-//!   step, halving until two successive steps agree within [`ACCURACY_TARGET`];
-//! - [`study`]: the convergence study behind the default step factor
-//!   ([`crate::scenario::DEFAULT_STEP_FACTOR`]), `prsm accuracy`.
+//!   step, halving until two successive steps agree within [`ACCURACY_TARGET`].
+//!
+//! These are the small types the layers from [`crate::output`] up share. The convergence study
+//! behind the default step factor ([`crate::scenario::DEFAULT_STEP_FACTOR`], `prsm accuracy`)
+//! samples the shipped cases of [`crate::reproduce`], so it sits above them in
+//! [`crate::convergence`].
 
 pub mod compare;
 pub mod refine;
-pub mod study;
 
-pub use compare::{relative_difference, Difference};
+pub use compare::{
+    metric_difference, reference_spread, relative_difference, Difference, REFERENCE_TIGHTENING,
+};
 pub use refine::{refine, Ladder, Refined, Trial};
 
 use serde::Serialize;

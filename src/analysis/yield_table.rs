@@ -18,7 +18,7 @@
 use super::requirement::Requirement;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::num;
-use crate::output::tables::counts_in_statistics;
+use crate::stats::counts_in_statistics;
 use std::collections::HashMap;
 use std::path::Path;
 

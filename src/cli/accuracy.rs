@@ -3,7 +3,7 @@
 use super::progress::Bar;
 use super::run::set_threads;
 use anyhow::Context;
-use prsm::accuracy::study::{run_study, study_cases};
+use prsm::convergence::{run_study, study_cases};
 use std::path::PathBuf;
 
 /// Marks the start of the generated part of the accuracy document.

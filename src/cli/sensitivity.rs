@@ -38,7 +38,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let bad: Vec<String> = r
         .status_counts
         .iter()
-        .filter(|(s, _)| !prsm::output::tables::counts_in_statistics(s))
+        .filter(|(s, _)| !prsm::stats::counts_in_statistics(s))
         .map(|(s, n)| format!("{n} {s}"))
         .collect();
     if !bad.is_empty() {

@@ -61,6 +61,20 @@ pub enum GpuError {
     },
 }
 
+// `error` and `peak` sit below `gpu` and hold the cause boxed: the conversions live here, on
+// the side that knows both types.
+impl From<GpuError> for crate::error::PrsmError {
+    fn from(e: GpuError) -> Self {
+        crate::error::PrsmError::Gpu(Box::new(e))
+    }
+}
+
+impl From<GpuError> for crate::peak::PeakError {
+    fn from(e: GpuError) -> Self {
+        crate::peak::PeakError::Gpu(Box::new(e))
+    }
+}
+
 /// What `prsm info` prints about one adapter.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct AdapterSummary {

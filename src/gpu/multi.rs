@@ -13,19 +13,10 @@ use super::engine::{GpuConfig, GpuEngine};
 use super::GpuContext;
 use crate::batch::{BatchHint, BatchRun, Engine, Progress};
 use crate::error::Result;
+use crate::hash::fnv1a;
 use crate::simulate::{Instance, Outcome};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-
-/// FNV-1a, 64 bit: a hash fixed by its definition (std's hashers may change between Rust
-/// releases, and the assignment of instances to adapters must not).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-    const PRIME: u64 = 0x0000_0100_0000_01b3;
-    bytes
-        .iter()
-        .fold(OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
-}
 
 /// The adapter (0 … `adapters` − 1) that runs `inst` when `adapters` share a batch: the FNV-1a
 /// hash of the instance's JSON form (every field that affects its results) modulo the count.
@@ -174,17 +165,5 @@ impl Engine for MultiGpuEngine {
                 .map(|k| outs[k].next().expect("one outcome per instance of a part"))
                 .collect(),
         ))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn fnv1a_is_the_published_function() {
-        // Test vectors of the FNV reference (draft-eastlake-fnv): "" and "a".
-        assert_eq!(fnv1a(b""), 0xcbf2_9ce4_8422_2325);
-        assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
     }
 }

@@ -3,6 +3,7 @@
 
 use super::params::Params;
 use crate::error::{PrsmError, Result};
+use crate::hash::splitmix;
 use rand::RngExt;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -54,13 +55,6 @@ pub fn xi_stream(
         splitmix(splitmix(splitmix(seed) ^ draw) ^ ((interface as u64) << 32 | roller as u64));
     let mut rng = ChaCha8Rng::seed_from_u64(key);
     std::iter::from_fn(move || Some(rng.sample::<f64, _>(StandardNormal)))
-}
-
-fn splitmix(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    x ^ (x >> 31)
 }
 
 /// Effective clearance of every thread pair, m, in original thread order.

@@ -11,7 +11,7 @@
 
 use super::csv::num;
 use crate::error::{PrsmError, Result};
-use crate::stats::{summarize, turning_point, Summary};
+use crate::stats::{counts_in_statistics, summarize, turning_point, Summary};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -23,11 +23,6 @@ pub const RATIO_METRIC: &str = "delta_max";
 pub const FREQUENCY_AXIS: &str = "frequency";
 /// Axis of the error ratio.
 pub const ERROR_AXIS: &str = "error_sd";
-
-/// Statuses whose values enter the statistics.
-pub fn counts_in_statistics(status: &str) -> bool {
-    status == "ok" || status == "step_limited"
-}
 
 /// One group's summary of one metric.
 #[derive(Debug, Clone, PartialEq)]

@@ -73,7 +73,8 @@ pub enum PeakError {
     /// The kernel asked for does not run on this processor.
     #[error("the {0} peak kernel does not run on this processor")]
     Unsupported(&'static str),
-    /// The GPU failed.
+    /// The GPU failed. The cause is a `crate::gpu::GpuError`, boxed because `gpu` sits above
+    /// this module (its peak kernel returns a [`Check`]) and converts its errors with `?`.
     #[error("gpu: {0}")]
-    Gpu(#[from] crate::gpu::GpuError),
+    Gpu(#[source] Box<dyn std::error::Error + Send + Sync>),
 }

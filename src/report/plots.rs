@@ -6,12 +6,13 @@
 use super::html::escape;
 use crate::analysis::varied_grid_axes;
 use crate::error::Result;
-use crate::output::tables::{counts_in_statistics, FREQUENCY_AXIS};
+use crate::output::tables::FREQUENCY_AXIS;
 use crate::output::Manifest;
 use crate::plot::bode::{bode_from_dir, render_bode, MAGNITUDE, PHASE};
 use crate::plot::hist::render_histogram;
 use crate::plot::map::{map_from_dir, render_map};
 use crate::plot::{label, render_svg, series_from_dir, Figure, Legend, Table};
+use crate::stats::counts_in_statistics;
 use std::path::Path;
 
 struct Plot {

@@ -18,7 +18,7 @@ use super::estimators::SobolOutputs;
 use super::morris::Effects;
 use crate::error::{PrsmError, Result};
 use crate::output::manifest::Manifest;
-use crate::output::tables::counts_in_statistics;
+use crate::stats::counts_in_statistics;
 use crate::suggest::unknown_name;
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -22,7 +22,7 @@
 //! (seed, t).
 
 use crate::error::{PrsmError, Result};
-use crate::sweep::sampling::{fnv1a, splitmix};
+use crate::hash::{fnv1a, splitmix};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;

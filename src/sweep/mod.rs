@@ -1,12 +1,14 @@
 //! Sweeps: axes and sampling, lazy expansion into instances, shards, the batch runner, the
 //! merge of shards and the validation against the reference.
 //!
-//! Layers, each using only those below it: [`schedule`] (the stream of batches through an
-//! engine: first runs, each cell's error check [`check`], the refinements) under [`batch`]
-//! (a list of ids through the stream) under [`validate`] under [`runner`] (which [`prepare`]
-//! and [`budget`] set up, and [`record`] fills the manifest for); [`merge`] joins finished runs; [`rundir`]
-//! knows which files of a run directory are prsm's. The sweep
-//! writes through [`crate::output`], which knows nothing of sweeps.
+//! Layers, each using only those below it (bottom first): [`sampling`] and [`shard`]; [`axes`];
+//! [`expand`] (the [`Plan`]); [`budget`] (batch sizes), [`record`] (the manifest's part the
+//! plan fixes) and [`rundir`] (which files of a run directory are prsm's); [`schedule`] (the
+//! stream of batches through an engine: first runs, each cell's error check
+//! [`schedule::check`], the refinements, and the [`Finished`] instances it hands out);
+//! [`batch`] (a list of ids through the stream); [`validate`]; [`prepare`] and [`workload`];
+//! [`runner`]; [`merge`] joins finished runs. The sweep writes through [`crate::output`], which
+//! knows nothing of sweeps.
 //!
 //! # The `[sweep]` section
 //!
@@ -36,7 +38,6 @@
 pub mod axes;
 pub mod batch;
 pub mod budget;
-pub mod check;
 pub mod expand;
 pub mod merge;
 pub mod prepare;
@@ -50,7 +51,7 @@ pub mod validate;
 pub mod workload;
 
 pub use axes::{sweepable_keys, Axis, AxisKey, AxisValues, Distribution, Section};
-pub use batch::{run_ids, Finished};
+pub use batch::run_ids;
 pub use budget::{default_batch_size, memory_estimate};
 pub use expand::{Location, Mode, Plan, PlanCheck};
 pub use merge::merge;
@@ -58,5 +59,6 @@ pub use prepare::{prepare, Prepared, RunOptions};
 pub use record::manifest_for;
 pub use rundir::{is_run_file, remove_run_files, OUTPUT_FILES};
 pub use runner::{execute, RunReport};
+pub use schedule::Finished;
 pub use shard::Shard;
 pub use validate::{spread_ids, validate, ValidationReport, DEFAULT_TOLERANCE};

@@ -3,16 +3,12 @@
 
 use super::axes::AxisValues;
 use super::expand::Plan;
-use super::sampling::fnv1a;
 use crate::error::{PrsmError, Result};
+use crate::hash::fingerprint;
 use crate::output::manifest::{AxisRecord, Manifest};
 use crate::output::manifest::{NumericalRecord, SensitiveCell};
 use crate::output::tables::Tables;
 use crate::spec::ScenarioKind;
-
-fn fnv_hex(s: &str) -> String {
-    format!("{:016x}", fnv1a(s))
-}
 
 fn json_err(what: &str, e: serde_json::Error) -> PrsmError {
     PrsmError::Json {
@@ -29,7 +25,7 @@ pub fn manifest_for(plan: &Plan, metrics: &[&str]) -> Result<Manifest> {
         Some(t) => serde_json::to_value(t).map_err(|e| json_err("sweep", e))?,
         None => serde_json::Value::Null,
     };
-    let fingerprint = fnv_hex(&format!("{spec}|{sweep}"));
+    let fingerprint = fingerprint(&format!("{spec}|{sweep}"));
     let axes = plan
         .axes
         .iter()

@@ -1,7 +1,7 @@
 //! Running a sweep: batches streamed through a backend into the run directory.
 //!
 //! Instances are built from their ids a window at a time (never the whole sweep) and run
-//! through the stream of src/sweep/schedule.rs, which also runs each cell's error check and the
+//! through the stream of src/sweep/schedule/, which also runs each cell's error check and the
 //! refinement of flagged instances (docs/model.md §11) in the same batches. After every batch
 //! the instances that complete the prefix are appended to `instances.csv` (and `probes.csv`),
 //! which is flushed and synced (the header as soon as the file is created, the probes of a
@@ -15,9 +15,9 @@
 //! dropped whole, so a stopped run always ends on a boundary with everything finished before
 //! it on disk.
 
-use super::batch::Finished;
 use super::budget::BatchClock;
 use super::prepare::Prepared;
+use super::schedule::Finished;
 use super::schedule::{Ids, Stream};
 use crate::batch::Engine;
 use crate::error::{PrsmError, Result};

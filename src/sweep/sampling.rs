@@ -6,23 +6,7 @@
 //! strata come from a keyed bijection of `0..samples` (a Feistel network with cycle walking), so
 //! no permutation table is ever stored: memory stays flat however many samples a sweep has.
 
-/// SplitMix64 finaliser: a bijective 64-bit mixer with good avalanche.
-pub fn splitmix(mut x: u64) -> u64 {
-    x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    x = (x ^ (x >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    x = (x ^ (x >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    x ^ (x >> 31)
-}
-
-/// FNV-1a hash of a string (stable across platforms and releases).
-pub fn fnv1a(s: &str) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in s.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
+use crate::hash::{fnv1a, splitmix};
 
 /// Domain separators so the uniform stream and the stratum permutation never share keys.
 const UNIFORM_TAG: u64 = 0x7072_736d_756e_6966; // "prsmunif"

@@ -21,18 +21,19 @@
 //! A status that fails on one path only (diverged or nonfinite against ok or step_limited) is a
 //! failure too.
 
-use super::batch::{run_ids, Finished};
-use super::check::check_id;
+use super::batch::run_ids;
 use super::expand::Plan;
+use super::schedule::check::check_id;
+use super::schedule::Finished;
 use super::shard::Shard;
-use crate::accuracy::study::{reference_spread, REFERENCE_TIGHTENING};
-use crate::accuracy::{relative_difference, ACCURACY_TARGET};
+use crate::accuracy::{
+    reference_spread, relative_difference, ACCURACY_TARGET, REFERENCE_TIGHTENING,
+};
 use crate::batch::{Engine, ReferenceEngine};
 use crate::error::Result;
 use crate::output::csv::metric_names;
-use crate::output::tables::counts_in_statistics;
 use crate::simulate::Outcome;
-use crate::stats::summarize;
+use crate::stats::{counts_in_statistics, summarize};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::Instant;

@@ -2,10 +2,10 @@
 //! check, or speculatively at the spec's step while the check runs; and starting the checks of
 //! the cells ahead.
 
+use super::check::check_id;
 use super::{Cell, Job, Purpose, Stream, Upcoming, BUILD_WINDOW};
 use crate::accuracy::MAX_HALVINGS;
 use crate::error::Result;
-use crate::sweep::check::check_id;
 use rayon::prelude::*;
 
 impl Stream<'_> {

@@ -17,17 +17,20 @@
 //! those of any other schedule, byte for byte.
 
 mod admit;
+pub mod check;
+mod finished;
 mod outcome;
 
-use super::batch::Finished;
+pub use finished::Finished;
+
 use super::budget::BatchClock;
-use super::check::CellStep;
 use super::expand::Plan;
 use super::shard::Shard;
 use crate::accuracy::{ErrorCheck, Ladder};
 use crate::batch::{BatchRun, Engine, Progress};
 use crate::error::Result;
 use crate::simulate::{Instance, Outcome};
+use check::CellStep;
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 

@@ -2,13 +2,13 @@
 //! ready), a first run finishes or starts its own refinement, a speculative run is kept or
 //! made again, and finished instances release their draw-free copies.
 
+use super::check::{check_id, CellStep};
+use super::finished::{needs_refinement, Finished};
 use super::{Cell, Job, Purpose, Refining, Stream, Upcoming};
 use crate::accuracy::{Ladder, Trial, MAX_HALVINGS};
 use crate::error::Result;
 use crate::scenario::StepChoice;
 use crate::simulate::Outcome;
-use crate::sweep::batch::{needs_refinement, Finished};
-use crate::sweep::check::{check_id, CellStep};
 
 impl Stream<'_> {
     /// Files one run's outcome with its purpose; `touched` collects the cells whose check

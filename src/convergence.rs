@@ -1,5 +1,8 @@
 //! The convergence study behind the default step factor (docs/accuracy.md; `prsm accuracy`).
 //!
+//! It sits above [`crate::reproduce`], whose shipped cases it samples, and [`crate::sweep`];
+//! the comparisons it shares with the validation live below both, in [`crate::accuracy`].
+//!
 //! For a sample of instances of every shipped case, plus a light-load harmonic case, it runs the
 //! adaptive reference at its tolerance, a tenth and a hundredth of it, and the fixed-step RK4
 //! (f64 and f32, the GPU's precision) at each factor of [`STUDY_FACTORS`]. Per instance and
@@ -10,12 +13,11 @@
 //! reference's, while three tight references still agree). Only then is the RK4's error at a
 //! factor meaningful, and only those errors enter the table; the others are listed. The cost is the mean number of instance-steps per simulated second.
 
-use super::compare::relative_difference;
-use super::{refine, Trial, ACCURACY_TARGET};
+use crate::accuracy::{metric_difference, reference_spread, refine, Trial};
+use crate::accuracy::{ACCURACY_TARGET, MAX_HALVINGS, REFERENCE_TIGHTENING};
 use crate::batch::{CpuEngine, Engine, Precision, ReferenceEngine, NEVER};
 use crate::error::Result;
 use crate::output::csv::metric_names;
-use crate::output::tables::counts_in_statistics;
 use crate::progress::ProgressSink;
 use crate::reproduce::cases::CASES;
 use crate::scenario::StepChoice;
@@ -28,7 +30,7 @@ use std::path::Path;
 /// Step factors c of dt = c / ω_max the study compares.
 pub const STUDY_FACTORS: [f64; 5] = [1.0, 0.7, 0.5, 0.35, 0.25];
 /// The fine fixed step that must agree with the references for an instance to count as
-/// well-conditioned: the study's finest factor halved [`super::MAX_HALVINGS`] times, the
+/// well-conditioned: the study's finest factor halved [`MAX_HALVINGS`] times, the
 /// finest step the error check would reach from it.
 pub const FINE_FACTOR: f64 = 0.25 / 8.0;
 /// Instances sampled per case (spread evenly over the sweep, first and last included); Figure 11
@@ -36,8 +38,6 @@ pub const FINE_FACTOR: f64 = 0.25 / 8.0;
 const SAMPLE_PER_CASE: u64 = 8;
 /// Instances sampled from Figure 11.
 const SAMPLE_FIG11: u64 = 24;
-/// The reference's tolerance is divided by this for the tighter run.
-pub const REFERENCE_TIGHTENING: f64 = 100.0;
 
 /// The light-load harmonic case: 2 kN at 100 Hz, b = 0.02 mm, no machining errors, where the
 /// contacts run at a small fraction of the design deflection the automatic step is sized for.
@@ -226,7 +226,7 @@ pub fn run_study(cases: &[StudyCase], progress: &dyn ProgressSink) -> Result<Stu
                             step: StepChoice::Auto(c),
                             outcome: o.clone(),
                         };
-                        (t, super::MAX_HALVINGS)
+                        (t, MAX_HALVINGS)
                     })
                     .collect();
                 let one = |id: u64, s: StepChoice| case.plan.instance_with_step(id, s);
@@ -275,18 +275,6 @@ pub fn run_study(cases: &[StudyCase], progress: &dyn ProgressSink) -> Result<Stu
     Ok(study)
 }
 
-/// How far the references at rtol and rtol/10 lie from the one at rtol/100 (the last), the
-/// larger of the two; NaN when any of them failed.
-pub fn reference_spread(name: &str, r: [&Outcome; 3]) -> f64 {
-    let a = metric_difference(name, r[0], r[2]);
-    let b = metric_difference(name, r[1], r[2]);
-    if a.is_nan() || b.is_nan() {
-        f64::NAN
-    } else {
-        a.max(b)
-    }
-}
-
 /// Keeps the larger of `max` and `e` with its instance; a run that fails where the reference
 /// does not (NaN) is an infinite error.
 fn worst(max: &mut f64, at: &mut Option<u64>, id: u64, e: f64) {
@@ -295,16 +283,6 @@ fn worst(max: &mut f64, at: &mut Option<u64>, id: u64, e: f64) {
         *max = e;
         *at = Some(id);
     }
-}
-
-/// The relative difference of one metric between two outcomes; NaN when either run does not
-/// count in the statistics.
-pub fn metric_difference(name: &str, a: &Outcome, b: &Outcome) -> f64 {
-    let valid = |o: &Outcome| counts_in_statistics(o.metrics.status.name());
-    if !(valid(a) && valid(b)) {
-        return f64::NAN;
-    }
-    relative_difference(name, a.metrics.value(name), b.metrics.value(name))
 }
 
 impl Study {
