@@ -398,9 +398,17 @@ fn scan(files: &[(String, String)]) -> Vec<Edge> {
         .collect()
 }
 
+/// A cycle of the module graph: the strongly connected set of modules it lies in, and a
+/// shortest cycle through the set's first module, as its edges (one witness each).
+#[derive(Debug)]
+struct Cycle {
+    members: Vec<String>,
+    edges: Vec<Edge>,
+}
+
 /// The cycles of the module graph of `edges`: one per strongly connected set of two or more
-/// modules, a shortest cycle through its first module, as its edges (one witness each).
-fn cycles(edges: &[Edge]) -> Vec<Vec<Edge>> {
+/// modules.
+fn cycles(edges: &[Edge]) -> Vec<Cycle> {
     let mut graph: BTreeMap<&str, BTreeMap<&str, &Edge>> = BTreeMap::new();
     for e in edges {
         graph.entry(&e.to).or_default();
@@ -458,15 +466,22 @@ fn cycles(edges: &[Edge]) -> Vec<Vec<Edge>> {
             }
         }
         cycle.reverse();
-        out.push(cycle);
+        out.push(Cycle {
+            members: set.iter().map(|m| m.to_string()).collect(),
+            edges: cycle,
+        });
     }
     out
 }
 
-/// `a -> b (file:line: path) -> … -> a`, one edge a line.
-fn describe(cycle: &[Edge]) -> String {
-    let mut s = cycle[0].from.clone();
-    for e in cycle {
+/// `a -> b (file:line: path) -> … -> a`, one edge a line, after the modules of its set.
+fn describe(cycle: &Cycle) -> String {
+    let mut s = format!(
+        "[{}] use each other, e.g.\n{}",
+        cycle.members.join(", "),
+        cycle.edges[0].from
+    );
+    for e in &cycle.edges {
         write!(
             s,
             "\n  -> {}   ({}:{}: crate::{})",
@@ -523,7 +538,7 @@ fn top_level_modules_form_no_cycle() {
     );
     let kept: Vec<Edge> = edges.into_iter().filter(|e| !pending(e)).collect();
     let found = cycles(&kept);
-    let text: Vec<String> = found.iter().map(|c| describe(c)).collect();
+    let text: Vec<String> = found.iter().map(describe).collect();
     assert!(
         found.is_empty(),
         "{} cycle(s) between top-level modules of src/ (cut one edge of each; the layering is in \
@@ -583,7 +598,7 @@ fn a_synthetic_cycle_is_found_and_printed() {
     assert_eq!(found.len(), 1, "{found:?}");
     assert_eq!(
         describe(&found[0]),
-        "a\n  -> c   (a/deep.rs:4: crate::c::C)\n  -> a   (c/mod.rs:3: crate::a::deep::f)"
+        "[a, c] use each other, e.g.\na\n  -> c   (a/deep.rs:4: crate::c::C)\n  -> a   (c/mod.rs:3: crate::a::deep::f)"
     );
     // Cutting the one edge back leaves a layered graph.
     let cut: Vec<Edge> = edges
