@@ -3,7 +3,7 @@
 //! A top-level module is the first path segment below `src/` (`src/foo.rs` and `src/foo/` are
 //! the same module `foo`); files inside one module use each other freely. The binary
 //! (`main.rs`, `cli/`) sits above everything and is not scanned. A module may use only those
-//! below it; bottom first (modules on one line do not use each other):
+//! below it; bottom first (modules named together do not use each other):
 //!
 //! 1. `error`, `hash`, `progress`, `stats`; then `suggest`; then `model`;
 //! 2. `format`, `modes`, `scenario`, `solver`; then `observe`; then `simulate`; then `batch`
@@ -15,7 +15,9 @@
 //!    those cases).
 //!
 //! `error` and `peak` hold the GPU's errors boxed, so `gpu` converts its own errors into theirs;
-//! the hashes that results depend on live in `hash`, below every user of them.
+//! the hashes that results depend on live in `hash`, below every user of them. The references
+//! listed in [`PENDING`] still point up (`accuracy` and `output` name `spec::ScenarioKind`,
+//! `accuracy` and `spec` name `output::csv::metric_names`) until their items move down.
 //!
 //! An edge is any path that reaches another top-level module: `crate::m::…` and `super::…`
 //! resolved to the module it names, in `use` items (grouped `use crate::{a, b::c}` forms
@@ -267,14 +269,26 @@ fn use_tree(toks: &[(Tok, usize)], mut i: usize) -> (Vec<(Vec<String>, usize)>, 
                         i += 1;
                         continue;
                     }
-                    let (inner, next) = use_tree(toks, i);
-                    for (p, l) in inner {
-                        let mut full = segs.clone();
-                        full.extend(p);
-                        out.push((full, if segs.is_empty() { l } else { line }));
+                    if is_ident(toks.get(i), "self") {
+                        // `m::{self}` names `m` itself.
+                        if !segs.is_empty() {
+                            out.push((segs.clone(), line));
+                        }
+                        i += 1;
+                    } else {
+                        let (inner, next) = use_tree(toks, i);
+                        for (p, l) in inner {
+                            let mut full = segs.clone();
+                            full.extend(p);
+                            out.push((full, if segs.is_empty() { l } else { line }));
+                        }
+                        // A stray token (`*`) must not stall the loop.
+                        i = next.max(i + 1);
                     }
-                    // A stray token (`*`, `as`, an alias) must not stall the loop.
-                    i = next.max(i + 1);
+                    // An alias renames what was reached; it reaches nothing more.
+                    if is_ident(toks.get(i), "as") {
+                        i += 2;
+                    }
                 }
                 return (out, i + 1);
             }
@@ -549,8 +563,9 @@ fn top_level_modules_form_no_cycle() {
 }
 
 /// The check on a made-up crate: `a` and `c` use each other (through `super::` from a nested
-/// file and a grouped `use`), `b` sits below both, and the references in a comment, a string,
-/// a test module and an inline module's own `super::` make no edge.
+/// file and a grouped `use` with an alias), `b` sits below both (reached through `b::{self}`
+/// too), and the references in a comment, a string, a test module, the binary and an inline
+/// module's own `super::` make no edge.
 #[test]
 fn a_synthetic_cycle_is_found_and_printed() {
     let file = |p: &str, s: &str| (p.to_string(), s.to_string());
@@ -569,7 +584,7 @@ fn a_synthetic_cycle_is_found_and_printed() {
         file("b.rs", "pub struct B;\n#[cfg(test)]\nmod tests { use crate::a::x; }\n"),
         file(
             "c/mod.rs",
-            "/* block /* nested crate::b */ */\nuse crate::{\n    a::deep::f,\n    b::{B, self},\n};\n",
+            "/* block /* nested crate::b */ */\nuse crate::{\n    a::deep::f as g,\n    b::{self},\n};\n",
         ),
     ];
     let edges = scan(&files);
