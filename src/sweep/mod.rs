@@ -6,9 +6,9 @@
 //! plan fixes) and [`rundir`] (which files of a run directory are prsm's); [`schedule`] (the
 //! stream of batches through an engine: first runs, each cell's error check
 //! [`schedule::check`], the refinements, and the [`Finished`] instances it hands out);
-//! [`batch`] (a list of ids through the stream); [`validate`]; [`prepare`] and [`workload`];
-//! [`runner`]; [`merge`] joins finished runs. The sweep writes through [`crate::output`], which
-//! knows nothing of sweeps.
+//! [`batch`] (a list of ids through the stream); [`validate`](mod@validate);
+//! [`prepare`](mod@prepare) and [`workload`]; [`runner`]; [`merge`](mod@merge) joins finished
+//! runs. The sweep writes through [`crate::output`], which knows nothing of sweeps.
 //!
 //! # The `[sweep]` section
 //!
