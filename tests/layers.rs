@@ -613,7 +613,10 @@ fn a_synthetic_cycle_is_found_and_printed() {
     assert_eq!(found.len(), 1, "{found:?}");
     assert_eq!(
         describe(&found[0]),
-        "[a, c] use each other, e.g.\na\n  -> c   (a/deep.rs:4: crate::c::C)\n  -> a   (c/mod.rs:3: crate::a::deep::f)"
+        "[a, c] use each other, e.g.\n\
+         a\n  \
+         -> c   (a/deep.rs:4: crate::c::C)\n  \
+         -> a   (c/mod.rs:3: crate::a::deep::f)"
     );
     // Cutting the one edge back leaves a layered graph.
     let cut: Vec<Edge> = edges

@@ -2,8 +2,8 @@
 //!
 //! - [`compare`]: the one relative difference of two runs' metrics, used by the error check,
 //!   the convergence study and the validation alike;
-//! - [`refine`](mod@refine): the error check of a sweep: a run compared with the same instance at half the
-//!   step, halving until two successive steps agree within [`ACCURACY_TARGET`].
+//! - [`refine`](mod@refine): the error check of a sweep: a run compared with the same instance
+//!   at half the step, halving until two successive steps agree within [`ACCURACY_TARGET`].
 //!
 //! These are the small types the layers from [`crate::output`] up share. The convergence study
 //! behind the default step factor ([`crate::scenario::DEFAULT_STEP_FACTOR`], `prsm accuracy`)
