@@ -308,9 +308,14 @@ fn use_tree(toks: &[(Tok, usize)], mut i: usize) -> (Vec<(Vec<String>, usize)>, 
     (out, i)
 }
 
-/// Every reference of file `rel` (relative to `src/`, of the top-level modules `modules`) into
-/// another top-level module.
-fn file_edges(rel: &str, toks: &[(Tok, usize)], modules: &BTreeSet<String>) -> Vec<Edge> {
+/// Every reference of file `rel` (relative to `src/`) into another top-level module: one of
+/// `modules`, or the module of a name `lib.rs` re-exports (`root`: name → module).
+fn file_edges(
+    rel: &str,
+    toks: &[(Tok, usize)],
+    modules: &BTreeSet<String>,
+    root: &BTreeMap<String, String>,
+) -> Vec<Edge> {
     let file_path = module_path(rel);
     let from = file_path[0].clone();
     // Inline modules (`mod name { … }`) shift what `super` reaches: (name, depth inside it).
@@ -355,10 +360,22 @@ fn file_edges(rel: &str, toks: &[(Tok, usize)], modules: &BTreeSet<String>) -> V
                     if ups == 0 || ups == here.len() {
                         let (paths, next) = use_tree(toks, j);
                         for (p, line) in paths {
-                            if p[0] != from && modules.contains(&p[0]) {
+                            let to = if modules.contains(&p[0]) {
+                                p[0].clone()
+                            } else {
+                                root.get(&p[0]).cloned().unwrap_or_else(|| {
+                                    panic!(
+                                        "{rel}:{line}: crate::{} names neither a top-level \
+                                         module nor a re-export of lib.rs; teach \
+                                         tests/layers.rs where it lives",
+                                        p.join("::")
+                                    )
+                                })
+                            };
+                            if to != from {
                                 edges.push(Edge {
                                     from: from.clone(),
-                                    to: p[0].clone(),
+                                    to,
                                     file: rel.to_string(),
                                     line,
                                     path: p.join("::"),
@@ -390,6 +407,20 @@ fn scan(files: &[(String, String)]) -> Vec<Edge> {
         .iter()
         .map(|(rel, _)| module_path(rel)[0].clone())
         .collect();
+    // `pub use m::{A, b::C};` in lib.rs: `crate::A` and `crate::C` reach `m`.
+    let mut root = BTreeMap::new();
+    if let Some((_, lib)) = files.iter().find(|(rel, _)| rel == "lib.rs") {
+        let toks = tokens(&strip(lib));
+        for i in 0..toks.len() {
+            if is_ident(toks.get(i), "use") {
+                for (p, _) in use_tree(&toks, i + 1).0 {
+                    if p.len() > 1 && modules.contains(&p[0]) {
+                        root.insert(p[p.len() - 1].clone(), p[0].clone());
+                    }
+                }
+            }
+        }
+    }
     let mut parsed = Vec::new();
     let mut test_only: Vec<Vec<String>> = Vec::new();
     for (rel, src) in &scanned {
@@ -408,7 +439,7 @@ fn scan(files: &[(String, String)]) -> Vec<Edge> {
             let p = module_path(rel);
             !test_only.iter().any(|t| p.starts_with(t))
         })
-        .flat_map(|(rel, toks)| file_edges(rel, toks, &modules))
+        .flat_map(|(rel, toks)| file_edges(rel, toks, &modules, &root))
         .collect()
 }
 
@@ -570,10 +601,10 @@ fn top_level_modules_form_no_cycle() {
 fn a_synthetic_cycle_is_found_and_printed() {
     let file = |p: &str, s: &str| (p.to_string(), s.to_string());
     let files = vec![
-        file("lib.rs", "pub mod a; pub mod b; pub mod c;"),
+        file("lib.rs", "pub mod a; pub mod b; pub mod c;\npub use b::{B, Other};"),
         file("main.rs", "use prsm::a::x; fn main() { crate::c::y(); }"),
         file("cli/mod.rs", "use crate::c::Y;"),
-        file("a/mod.rs", "pub mod deep;\nuse crate::b::B;\n"),
+        file("a/mod.rs", "pub mod deep;\nuse crate::B;\n"),
         file(
             "a/deep.rs",
             "// crate::b::Nothing in a comment\n\
@@ -624,4 +655,16 @@ fn a_synthetic_cycle_is_found_and_printed() {
         .filter(|e| e.from != "c" || e.to != "a")
         .collect();
     assert!(cycles(&cut).is_empty());
+}
+
+/// A `crate::` name that is no module and no re-export of lib.rs cannot be placed in a layer:
+/// the check says so instead of dropping the edge.
+#[test]
+#[should_panic(expected = "a.rs:2: crate::Gone names neither a top-level module")]
+fn a_root_name_the_check_cannot_place_fails() {
+    let files = [
+        ("lib.rs".to_string(), "pub mod a;".to_string()),
+        ("a.rs".to_string(), "\nuse crate::Gone;\n".to_string()),
+    ];
+    scan(&files);
 }
