@@ -1,14 +1,16 @@
 // The planetary roller screw model (docs/model.md) in f32: the kernel's resources, the flank
 // law (§4), LuGre and rolling friction (§5), the right-hand side (§6) and the stored energy (§7).
 // It follows src/model/{contact,friction,rhs}.rs operation for operation, with one deliberate
-// exception: `interface_sum` and `interface_energy` use a branch-free algorithm (described at
-// `interface_sum`) instead of the CPU's loop over both flanks of each thread (which, in
-// interface_sum, stops at the first open thread). Both give the same sums up to rounding;
-// `rhs_parity_random_states` in tests/gpu.rs checks the GPU's right-hand side against the
-// CPU's over open, closed and interfering contacts.
+// exception: `interface_sum` and `interface_energy` evaluate z's side of every thread and, in a
+// kernel built for interference, the opposite side of every thread, branch-free (described at
+// `interface_sum`), where the CPU gives both sides only to the leading threads with negative
+// clearance, z's side to the rest, and stops at the first thread that cannot touch. Both give
+// the same sums up to rounding; `rhs_parity_random_states` in tests/gpu.rs checks the GPU's
+// right-hand side against the CPU's over open, closed and interfering contacts.
 //
 // A loop preceded by the line `// #unroll` (or `// #unroll M`: only when the trip count is at
-// most M, which bounds the code size and the driver's compile time) has a constant trip count;
+// most M, which bounds the code size and the driver's compile time; M names a Rust constant,
+// UNROLL_THREADS_MAX or UNROLL_ROLLERS_MAX of src/gpu/shader.rs) has a constant trip count;
 // the loader replaces it by that many copies of its body (`let` binding the index), so indices
 // into the private arrays are constants and the arrays live in registers: Mesa's
 // llvmpipe/lavapipe otherwise index them per lane through memory and count every iteration
@@ -16,40 +18,18 @@
 //
 // The loader (src/gpu/shader.rs) prepends a header generated from Rust that declares, for one
 // batch, everything this file shares with Rust: the strides R, T, WG, the clearance variant
-// CL_PRIVATE, the feature switches INTERFERENCE, PROBES and ENERGY_PROBE (KernelFeatures: code no
-// instance of the batch needs is left out), MAX_ROLLERS and MAX_THREADS, the state layout (NP, NS, I_PHI … I_QT, i_zsr, i_zrn, i_vr, i_beta), CL and NB,
-// the STATUS_*, SCENARIO_*, PROFILE_* and CH_* codes, NO_PROBE, the EVAL_IN_* / EVAL_OUT_*
-// positions, PAD_CLEARANCE, ENERGY_FLOOR, and the structs Dispatch, Instance and Tracker (from
-// `gpu_struct!` in src/gpu/layout.rs). Every private array thus has a compile-time size and the
-// roller loops unroll.
+// CL_PRIVATE, the feature switches INTERFERENCE, PROBES and ENERGY_PROBE (KernelFeatures: code
+// no instance of the batch needs is left out), MAX_ROLLERS and MAX_THREADS, the state layout
+// (NP, NS, I_PHI … I_QT, i_zsr, i_zrn, i_vr, i_beta), the clearance blocks (cl_base, CL, NB),
+// the STATUS_*, SCENARIO_*, PROFILE_* and CH_* codes, NO_PROBE, the probe channel switch
+// `probe_value`, the EVAL_IN_* / EVAL_OUT_* positions, PAD_CLEARANCE, ENERGY_FLOOR, TWO_PI,
+// NEG_BIG, the structs Dispatch, Instance and Tracker (from `gpu_struct!` in
+// src/gpu/layout.rs), and Drive, Aux and FlankSum (the model's, from `wgsl_mirror!` there).
+// Every private array thus has a compile-time size and the roller loops unroll.
 
-// Most negative f32: stands for -inf in running maxima (WGSL has no infinite literals).
-const NEG_BIG: f32 = -3.4028235e38;
 // tanh saturates to 1 in f32 beyond |x| = 9.1; clamping keeps drivers that compute tanh from
 // exponentials away from inf/inf.
 const TANH_CLAMP: f32 = 20.0;
-
-struct Drive {
-    omega_in: f32,
-    load: f32,
-    window: f32,
-}
-
-struct Aux {
-    friction: f32,
-    input_torque: f32,
-    force_sr: f32,
-    force_rn: f32,
-    penetration_sr: f32,
-    penetration_rn: f32,
-    power_in: f32,
-}
-
-struct FlankSum {
-    force: f32,
-    magnitude: f32,
-    elastic: f32,
-}
 
 // Bindings: BINDINGS in src/gpu/layout.rs builds the bind group layout and every bind group;
 // tests/gpu_layout.rs checks these declarations against it by name.
@@ -87,7 +67,7 @@ fn drive_at(p: Instance, k: u32, c: f32) -> Drive {
         d.load = p.load;
     } else {
         let m = p.period_steps;
-        let phase = 6.2831855 * (f32(k % m) + c) / f32(m);
+        let phase = TWO_PI * (f32(k % m) + c) / f32(m);
         d.omega_in = 0.0;
         d.load = p.load * sin(phase);
     }
@@ -114,18 +94,18 @@ fn theta_in(p: Instance, k: u32) -> f32 {
 // different algorithm) over the clearances
 // cl[base .. base + T], ascending, of one (interface, roller) block.
 //
-// Deliberately not the CPU's algorithm (tests/gpu.rs rhs_parity_random_states proves they
-// agree). The CPU loops over the threads with both flanks per thread and stops at the first
-// c_j >= |z|. Here, for SIMD lanes that all run to the end anyway: with δa = |z| − c_j (the
-// flank on z's side) and δb = −|z| − c_j (the other one, which can touch only where c_j < 0,
-// i.e. interference), every thread's z-side flank is evaluated branch-free with one square root
-// (open flanks add exactly +0: with d⁺ = max(δa, 0) the elastic term is k d⁺ √d⁺ = +0, only the
-// force needs the select, since ż may push). A kernel built for interference (INTERFERENCE)
-// evaluates the other flank of every thread the same way: where c_j >= 0, δb <= 0 and it adds
-// +0, so the sums are those of the interfering threads alone, bit for bit. (A loop over only the
-// leading threads with negative clearance was 1.6× slower on lavapipe: its trip count differs
-// per lane, so it indexes the private clearances per lane through memory; a kernel without
-// interference has neither loop.) σ = sign z maps them back to F⁺ and F⁻:
+// Deliberately not the CPU's algorithm (tests/gpu.rs rhs_parity_random_states proves they agree).
+// The CPU gives both flanks to the leading threads with c_j < 0 only, z's side to the rest, and
+// stops at the first c_j >= |z|. Here, for SIMD lanes that all run to the end anyway: with
+// δa = |z| − c_j (the flank on z's side) and δb = −|z| − c_j (the other one, which can touch only
+// where c_j < 0, i.e. interference), every thread's z-side flank is evaluated branch-free with one
+// square root (open flanks add exactly +0: with d⁺ = max(δa, 0) the elastic term is k d⁺ √d⁺ = +0,
+// only the force needs the select, since ż may push). A kernel built for interference
+// (INTERFERENCE) evaluates the other flank of every thread the same way: where c_j >= 0, δb <= 0
+// and it adds +0, so the sums are those of the interfering threads alone, bit for bit. (A loop
+// over only the leading threads with negative clearance was 1.6× slower on lavapipe: its trip
+// count differs per lane, so it indexes the private clearances per lane through memory; a kernel
+// without interference has neither loop.) σ = sign z maps them back to F⁺ and F⁻:
 // f = σ (Σ F_a − Σ F_b), |f| sum = Σ F_a + Σ F_b, elastic = σ (Σ E_a − Σ E_b). Padding threads
 // (j >= n) carry PAD_CLEARANCE and never touch.
 fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32) -> FlankSum {
@@ -137,7 +117,7 @@ fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32) -> FlankSum {
     var ea = 0.0;
     var fb = 0.0;
     var eb = 0.0;
-    // #unroll 32
+    // #unroll UNROLL_THREADS_MAX
     for (var j = 0u; j < T; j++) {
         let cj = clr(base + j);
         let d = az - cj;
@@ -155,7 +135,11 @@ fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32) -> FlankSum {
             eb += eo;
         }
     }
-    return FlankSum(sg * (fa - fb), fa + fb, sg * (ea - eb));
+    var r: FlankSum;
+    r.force = sg * (fa - fb);
+    r.magnitude = fa + fb;
+    r.elastic = sg * (ea - eb);
+    return r;
 }
 
 // Elastic energy of one interface's flanks (contact.rs interface_energy), split and branch-free
@@ -163,13 +147,13 @@ fn interface_sum(k: f32, c: f32, z: f32, z_dot: f32, base: u32) -> FlankSum {
 fn interface_energy(k: f32, z: f32, base: u32) -> f32 {
     let az = abs(z);
     var e = 0.0;
-    // #unroll 32
+    // #unroll UNROLL_THREADS_MAX
     for (var j = 0u; j < T; j++) {
         let d = az - clr(base + j);
         e += select(0.0, 0.4 * k * d * d * sqrt(max(d, 0.0)), d > 0.0);
     }
     if INTERFERENCE {
-        // #unroll 32
+        // #unroll UNROLL_THREADS_MAX
         for (var j = 0u; j < T; j++) {
             let d = -az - clr(base + j);
             e += select(0.0, 0.4 * k * d * d * sqrt(max(d, 0.0)), d > 0.0);
@@ -186,7 +170,7 @@ fn load_clearances(inst: u32) {
     }
     // #unroll
     for (var b = 0u; b < NB; b++) {
-        // #unroll 32
+        // #unroll UNROLL_THREADS_MAX
         for (var j = 0u; j < T; j++) {
             // min: a no-op here (the index is < CL), but it keeps the unrolled constant indices
             // inside the coalesced variant's one-entry dummy, which the GL backend's GLSL
@@ -205,11 +189,6 @@ fn clr(q: u32) -> f32 {
         return cl[min(q, CL - 1u)];
     }
     return clearances[q * dispatch.count + inst_id];
-}
-
-// Start of roller i's block of interface iface in `cl`.
-fn cl_base(iface: u32, i: u32) -> u32 {
-    return (iface * R + i) * T;
 }
 
 // friction.rs stribeck.
@@ -244,7 +223,7 @@ fn rhs(p: Instance, d: Drive) -> Aux {
     var pen_rn = NEG_BIG;
     var p_flank = 0.0;
     var p_lugre = 0.0;
-    // #unroll 8
+    // #unroll UNROLL_ROLLERS_MAX
     for (var i = 0u; i < R; i++) {
         if i < p.rollers {
             let z_sr = ys[i_zsr(i)];
@@ -300,7 +279,15 @@ fn rhs(p: Instance, d: Drive) -> Aux {
     dy[I_QF] = d.window * sum_fl;
     dy[I_QT] = d.window * torque_in;
 
-    return Aux(sum_fl, torque_in, sum_f_sr, sum_f_rn, pen_sr, pen_rn, power_in);
+    var aux: Aux;
+    aux.friction = sum_fl;
+    aux.input_torque = torque_in;
+    aux.force_sr = sum_f_sr;
+    aux.force_rn = sum_f_rn;
+    aux.penetration_sr = pen_sr;
+    aux.penetration_rn = pen_rn;
+    aux.power_in = power_in;
+    return aux;
 }
 
 // Stored energy E of ys (rhs.rs energy), J.
@@ -310,7 +297,7 @@ fn energy(p: Instance) -> f32 {
         + 0.5 * p.m_n * ys[I_VN] * ys[I_VN]
         + 0.5 * p.k1 * ys[I_PHI] * ys[I_PHI]
         + 0.5 * p.k2 * ys[I_XS] * ys[I_XS];
-    // #unroll 8
+    // #unroll UNROLL_ROLLERS_MAX
     for (var i = 0u; i < R; i++) {
         if i < p.rollers {
             let v = ys[i_vr(i)];

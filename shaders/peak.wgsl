@@ -1,4 +1,7 @@
 // The adapter's peak f32 FMA throughput (src/gpu/peak.rs), on its own bindings (not the model's).
+// The loader (src/gpu/peak.rs) prepends a header generated from Rust: the workgroup size WG, the
+// updates per chain per iteration UNROLL, the uniform's type PeakParams (from `gpu_struct!`) and
+// the two bindings `params` and `sums`; the `// #unroll` loop is expanded as in the model's files.
 //
 // Every invocation runs 16 independent chains (four vec4) of x <- fma(x, a, b), UNROLL = 8 updates
 // per chain written out per iteration of its one loop, `iters` iterations: 256 flop per
@@ -13,25 +16,7 @@
 // updates allowed), so the sum each invocation writes is exact and tells whether every
 // iteration ran.
 
-struct PeakParams {
-    // Multiplier of the recurrence (1).
-    a: f32,
-    // Addend of the recurrence (2^-12).
-    b: f32,
-    // Spacing of the chains' starting values (1/16).
-    spacing: f32,
-    // Iterations of the loop per invocation.
-    iters: u32,
-    // Invocations in x per row of the dispatch (workgroups in x times 64).
-    row: u32,
-    // Invocations that write a result.
-    count: u32,
-}
-
-@group(0) @binding(0) var<uniform> params: PeakParams;
-@group(0) @binding(1) var<storage, read_write> sums: array<f32>;
-
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn peak(@builtin(global_invocation_id) gid: vec3<u32>) {
     let a = vec4<f32>(params.a);
     let b = vec4<f32>(params.b);
@@ -41,14 +26,10 @@ fn peak(@builtin(global_invocation_id) gid: vec3<u32>) {
     var x2 = vec4<f32>(8.0, 9.0, 10.0, 11.0) * s;
     var x3 = vec4<f32>(12.0, 13.0, 14.0, 15.0) * s;
     for (var i = 0u; i < params.iters; i++) {
-        x0 = fma(x0, a, b); x1 = fma(x1, a, b); x2 = fma(x2, a, b); x3 = fma(x3, a, b);
-        x0 = fma(x0, a, b); x1 = fma(x1, a, b); x2 = fma(x2, a, b); x3 = fma(x3, a, b);
-        x0 = fma(x0, a, b); x1 = fma(x1, a, b); x2 = fma(x2, a, b); x3 = fma(x3, a, b);
-        x0 = fma(x0, a, b); x1 = fma(x1, a, b); x2 = fma(x2, a, b); x3 = fma(x3, a, b);
-        x0 = fma(x0, a, b); x1 = fma(x1, a, b); x2 = fma(x2, a, b); x3 = fma(x3, a, b);
-        x0 = fma(x0, a, b); x1 = fma(x1, a, b); x2 = fma(x2, a, b); x3 = fma(x3, a, b);
-        x0 = fma(x0, a, b); x1 = fma(x1, a, b); x2 = fma(x2, a, b); x3 = fma(x3, a, b);
-        x0 = fma(x0, a, b); x1 = fma(x1, a, b); x2 = fma(x2, a, b); x3 = fma(x3, a, b);
+        // #unroll
+        for (var u = 0u; u < UNROLL; u++) {
+            x0 = fma(x0, a, b); x1 = fma(x1, a, b); x2 = fma(x2, a, b); x3 = fma(x3, a, b);
+        }
     }
     let idx = gid.y * params.row + gid.x;
     if idx < params.count {

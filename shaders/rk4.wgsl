@@ -14,6 +14,26 @@ fn probe_step(p: Instance, s: u32) -> u32 {
     return s * p.probe_q + (s * p.probe_r) / (p.probe_samples - 1u);
 }
 
+// The probe channels at the step point held in ys (x_n its nut displacement, aux its stage-1
+// outputs): the header's `probe_value` switches over Channel::ALL and calls probe_<channel>, so
+// a channel added in Rust without its function here fails to compile.
+fn probe_nut_displacement(p: Instance, x_n: f32, aux: Aux) -> f32 { return x_n; }
+fn probe_nut_velocity(p: Instance, x_n: f32, aux: Aux) -> f32 { return ys[I_VN]; }
+fn probe_friction_force(p: Instance, x_n: f32, aux: Aux) -> f32 { return aux.friction; }
+fn probe_screw_speed(p: Instance, x_n: f32, aux: Aux) -> f32 { return ys[I_OMEGA]; }
+fn probe_input_torque(p: Instance, x_n: f32, aux: Aux) -> f32 { return aux.input_torque; }
+fn probe_contact_force_sr(p: Instance, x_n: f32, aux: Aux) -> f32 { return aux.force_sr; }
+fn probe_contact_force_rn(p: Instance, x_n: f32, aux: Aux) -> f32 { return aux.force_rn; }
+fn probe_energy_residual(p: Instance, x_n: f32, aux: Aux) -> f32 {
+    // Only a kernel for a batch that samples the energy residual contains the energy
+    // (llvmpipe/lavapipe would evaluate it, masked, at every step).
+    var v = 0.0;
+    if ENERGY_PROBE {
+        v = (energy(p) - tr.e0 - ys[I_W]) / max(ys[I_A], ENERGY_FLOOR);
+    }
+    return v;
+}
+
 // Writes probe sample s of the step point held in ys (only the channels in the mask).
 fn write_probe(p: Instance, s: u32, x_n: f32, aux: Aux, inst: u32) {
     var slot = p.probe_offset + s * p.probe_channels;
@@ -21,24 +41,7 @@ fn write_probe(p: Instance, s: u32, x_n: f32, aux: Aux, inst: u32) {
         if (p.probe_mask & (1u << c)) == 0u {
             continue;
         }
-        var v = 0.0;
-        switch c {
-            case CH_NUT_DISPLACEMENT: { v = x_n; }
-            case CH_NUT_VELOCITY: { v = ys[I_VN]; }
-            case CH_FRICTION_FORCE: { v = aux.friction; }
-            case CH_SCREW_SPEED: { v = ys[I_OMEGA]; }
-            case CH_INPUT_TORQUE: { v = aux.input_torque; }
-            case CH_CONTACT_FORCE_SR: { v = aux.force_sr; }
-            case CH_CONTACT_FORCE_RN: { v = aux.force_rn; }
-            default: {
-                // Only a kernel for a batch that samples the energy residual contains the energy
-                // (llvmpipe/lavapipe would evaluate it, masked, at every step).
-                if ENERGY_PROBE {
-                    v = (energy(p) - tr.e0 - ys[I_W]) / max(ys[I_A], ENERGY_FLOOR);
-                }
-            }
-        }
-        probes[slot] = v;
+        probes[slot] = probe_value(c, p, x_n, aux);
         slot += 1u;
     }
 }
@@ -71,7 +74,7 @@ fn observe_point(p: Instance, k: u32, aux: Aux, inst: u32, once: bool) {
             // First harmonic (observe::FirstHarmonic): the trapezoid rule over the uniform step
             // points, the phase from the integer step as drive_at's.
             let m = p.period_steps;
-            let theta = 6.2831855 * f32(k % m) / f32(m);
+            let theta = TWO_PI * f32(k % m) / f32(m);
             let edge = k == p.window_start || k == p.window_end;
             let wx = select(p.dt, 0.5 * p.dt, edge) * x_n;
             let c = kahan_add(vec2<f32>(tr.h1_cos, tr.h1_cos_err), wx * cos(theta), tr.one);

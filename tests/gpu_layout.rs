@@ -3,17 +3,25 @@
 //! files) for several batch shapes and validates it; naga's layout of each generated struct
 //! (WGSL alignment rules included) must equal Rust's repr(C) sizes and offsets; the generated
 //! constants must read back as Rust's values; and every resource binding of the shader must
-//! match the `BINDINGS` table by name. No adapter needed.
+//! match the `BINDINGS` table by name. The same holds for the peak kernel (shaders/peak.wgsl).
+//! No adapter needed.
 
 use prsm::gpu::layout::{
-    Access, EvalInput, EvalOutput, Member, BIND_GROUP, NO_PROBE, PAD_CLEARANCE, SHARED_CODES,
+    Access, EvalInput, EvalOutput, Member, BIND_GROUP, MIRRORED_STRUCTS, NEG_BIG, NO_PROBE,
+    PAD_CLEARANCE, SHARED_CODES, TWO_PI,
 };
-use prsm::gpu::shader::{channel_const, SCALAR_SLOTS};
+use prsm::gpu::peak::{
+    peak_source, PeakParams, PARAMS_BINDING, PEAK_FILE, SUMS_BINDING, UNROLL, WORKGROUP,
+};
+use prsm::gpu::shader::{
+    channel_const, channel_fn, SCALAR_SLOTS, UNROLL_LIMITS, UNROLL_THREADS_MAX,
+};
 use prsm::gpu::{
     kernel_source, shader_source, ClearanceLayout, GpuDispatch, GpuInstance, GpuTracker,
     KernelFeatures, ShaderShape, BINDINGS, SHADER_FILES,
 };
-use prsm::model::{Layout, MAX_ROLLERS, MAX_THREADS};
+use prsm::model::layout::ClearanceIndex;
+use prsm::model::{Layout, Value, MAX_ROLLERS, MAX_THREADS};
 use prsm::observe::Channel;
 use prsm::simulate::ENERGY_FLOOR;
 
@@ -107,10 +115,63 @@ fn shader_files_do_not_restate_generated_declarations() {
             "const NO_PROBE",
             "const MAX_ROLLERS",
             "fn i_zsr",
+            "struct Drive",
+            "struct Aux",
+            "struct FlankSum",
+            "const NEG_BIG",
+            "const TWO_PI",
+            "6.283",
+            "fn cl_base",
+            "case CH_",
         ] {
             assert!(!text.contains(decl), "{name} declares `{decl}` itself");
         }
     }
+    for decl in [
+        "struct PeakParams",
+        "@binding",
+        "const WG",
+        "const UNROLL",
+        "@workgroup_size(6",
+    ] {
+        assert!(
+            !PEAK_FILE.contains(decl),
+            "peak.wgsl declares `{decl}` itself"
+        );
+    }
+}
+
+/// Every `// #unroll` limit in the files names a Rust constant, never a number that could
+/// drift from it.
+#[test]
+fn unroll_limits_name_their_rust_constants() {
+    let mut named = 0;
+    for (name, text) in SHADER_FILES
+        .into_iter()
+        .chain([("shaders/peak.wgsl", PEAK_FILE)])
+    {
+        for line in text.lines() {
+            let Some(limit) = line.trim().strip_prefix("// #unroll") else {
+                continue;
+            };
+            let limit = limit.trim();
+            assert!(
+                limit.is_empty() || UNROLL_LIMITS.iter().any(|(n, _)| *n == limit),
+                "{name}: `{}` is not one of {UNROLL_LIMITS:?}",
+                line.trim()
+            );
+            named += usize::from(!limit.is_empty());
+        }
+    }
+    assert_eq!(
+        named, 6,
+        "the thread loops (4) and roller loops (2) of model.wgsl"
+    );
+    // The limits act: thread loops unroll up to UNROLL_THREADS_MAX and stay loops beyond it.
+    let thread_loop = "for (var j = 0u; j < T; j++) {";
+    let t_max = UNROLL_THREADS_MAX;
+    assert!(!shader_source(2, t_max, 64).contains(thread_loop));
+    assert!(shader_source(2, t_max + 1, 64).contains(thread_loop));
 }
 
 fn check_struct(m: &naga::Module, wgsl: &str, size: usize, members: &[Member]) {
@@ -160,6 +221,19 @@ fn check_struct(m: &naga::Module, wgsl: &str, size: usize, members: &[Member]) {
 #[test]
 fn shared_structs_match_rust() {
     let m = module(5, 20, 64);
+    for s in MIRRORED_STRUCTS {
+        let members: Vec<Member> = s
+            .members
+            .iter()
+            .enumerate()
+            .map(|(k, &name)| Member {
+                name,
+                offset: 4 * k,
+                wgsl_type: "f32",
+            })
+            .collect();
+        check_struct(&m, s.name, 4 * s.members.len(), &members);
+    }
     check_struct(
         &m,
         GpuDispatch::WGSL_NAME,
@@ -260,6 +334,113 @@ fn generated_constants_read_back_as_rust_values() {
     assert_eq!(
         const_f32(&m, "ENERGY_FLOOR").to_bits(),
         (ENERGY_FLOOR as f32).to_bits()
+    );
+    // 2π as Scenario::drive_at computes it in f32.
+    let two_pi = <f32 as Value>::c(2.0 * std::f64::consts::PI);
+    assert_eq!(TWO_PI.to_bits(), two_pi.to_bits());
+    assert_eq!(const_f32(&m, "TWO_PI").to_bits(), two_pi.to_bits());
+    assert_eq!(NEG_BIG, f32::MIN);
+    assert_eq!(const_f32(&m, "NEG_BIG").to_bits(), f32::MIN.to_bits());
+}
+
+/// The header's clearance strides are ClearanceIndex's for every shape (its `cl_base` is the
+/// affine map they define: src/model/layout.rs checks that the index is that map).
+#[test]
+fn clearance_strides_match_rust() {
+    for (r, t) in [(1u32, 1u32), (5, 20), (2, 33), (MAX_ROLLERS, MAX_THREADS)] {
+        let m = module(r, t, 64);
+        let c = ClearanceIndex::new(r as usize, t as usize);
+        let what = format!("R={r} T={t}");
+        assert_eq!(
+            const_u32(&m, "CL_STRIDE_INTERFACE") as usize,
+            c.interface_stride(),
+            "{what}"
+        );
+        assert_eq!(
+            const_u32(&m, "CL_STRIDE_ROLLER") as usize,
+            c.roller_stride(),
+            "{what}"
+        );
+        assert_eq!(const_u32(&m, "NB") as usize, c.blocks(), "{what}");
+    }
+}
+
+/// The generated `probe_value` switches over every channel of Channel::ALL, once each, and
+/// every channel has its WGSL function.
+#[test]
+fn the_probe_switch_covers_every_channel() {
+    let m = module(5, 20, 64);
+    for c in Channel::ALL {
+        assert!(
+            m.functions
+                .iter()
+                .any(|(_, f)| f.name.as_deref() == Some(channel_fn(c).as_str())),
+            "no WGSL function {} for {c:?}",
+            channel_fn(c)
+        );
+    }
+    let (_, f) = m
+        .functions
+        .iter()
+        .find(|(_, f)| f.name.as_deref() == Some("probe_value"))
+        .expect("fn probe_value");
+    let cases = f
+        .body
+        .iter()
+        .find_map(|st| match st {
+            naga::Statement::Switch { cases, .. } => Some(cases),
+            _ => None,
+        })
+        .expect("a switch in probe_value");
+    let mut values: Vec<u32> = cases
+        .iter()
+        .filter_map(|c| match c.value {
+            naga::SwitchValue::U32(v) => Some(v),
+            naga::SwitchValue::Default => None,
+            ref v => panic!("case {v:?}"),
+        })
+        .collect();
+    values.sort();
+    let bits: Vec<u32> = (0..Channel::ALL.len() as u32).collect();
+    assert_eq!(values, bits, "one case per channel bit");
+}
+
+/// The peak kernel: its generated header and file validate, and its struct, constants, entry
+/// point and bindings are Rust's.
+#[test]
+fn peak_shader_matches_rust() {
+    let src = peak_source();
+    let m = parse(&src, "peak");
+    validate(&m, "peak");
+    check_struct(
+        &m,
+        PeakParams::WGSL_NAME,
+        std::mem::size_of::<PeakParams>(),
+        &PeakParams::members(),
+    );
+    assert_eq!(const_u32(&m, "WG"), WORKGROUP);
+    assert_eq!(const_u32(&m, "UNROLL"), UNROLL);
+    let entry = m
+        .entry_points
+        .iter()
+        .find(|e| e.name == "peak")
+        .expect("entry point peak");
+    assert_eq!(entry.workgroup_size, [WORKGROUP, 1, 1]);
+    // The UNROLL updates of each chain are written out: no loop but the one over `iters`.
+    assert_eq!(src.matches("for (").count(), 1, "{src}");
+    assert_eq!(src.matches("x0 = fma(").count(), UNROLL as usize);
+    let mut bound: Vec<(u32, String)> = m
+        .global_variables
+        .iter()
+        .filter_map(|(_, g)| Some((g.binding.as_ref()?.binding, g.name.clone()?)))
+        .collect();
+    bound.sort();
+    assert_eq!(
+        bound,
+        [
+            (PARAMS_BINDING, "params".into()),
+            (SUMS_BINDING, "sums".into())
+        ]
     );
 }
 

@@ -8,6 +8,9 @@ mod gpu_support;
 
 use gpu_support::context;
 use prsm::batch::Precision;
+use prsm::peak::flops::{
+    PER_STATE_PER_STAGE, PER_STATE_UPDATE, ROLLER_STATES, SHAFT_STATES, STAGES,
+};
 use prsm::peak::{cpu, flops_per_step, Check, Isa, StepFlops};
 
 /// Seconds of each timed CPU measurement here: enough for the calibration to run its loop,
@@ -114,7 +117,11 @@ fn flop_count_is_the_one_docs_performance_derives() {
             "| one right-hand side | 50 + R (36 + 2 (7 + 7 T)) | {} |",
             f.rhs
         ),
-        format!("| integrator | 17 (10 + 4 R) | {} |", f.integrator),
+        format!(
+            "| integrator | {} ({SHAFT_STATES} + {ROLLER_STATES} R) | {} |",
+            STAGES * PER_STATE_PER_STAGE + PER_STATE_UPDATE,
+            f.integrator
+        ),
     ] {
         assert!(doc.contains(&line), "docs/performance.md lacks `{line}`");
     }

@@ -5,7 +5,8 @@
 //! layout with naga (sizes, offsets, WGSL alignment rules) and the bindings against naga's
 //! reflection of the shader.
 
-use crate::model::PlantConstants;
+use crate::model::contact::FlankSum;
+use crate::model::{Aux, Drive, PlantConstants};
 use crate::observe::Trackers;
 use bytemuck::{Pod, Zeroable};
 
@@ -76,7 +77,7 @@ macro_rules! gpu_struct {
     ($(#[doc = $sd:literal])* $name:ident = $wgsl:literal { $( $(#[doc = $d:literal])* $f:ident : $t:ty ),* $(,)? }) => {
         $(#[doc = $sd])*
         #[repr(C)]
-        #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
+        #[derive(Debug, Clone, Copy, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
         pub struct $name {
             $( $(#[doc = $d])* pub $f: $t, )*
         }
@@ -84,9 +85,9 @@ macro_rules! gpu_struct {
             /// Name of the generated WGSL struct.
             pub const WGSL_NAME: &'static str = $wgsl;
             /// Every scalar member as the WGSL declares it, in order (nested structs flattened).
-            pub fn members() -> Vec<Member> {
+            pub fn members() -> Vec<$crate::gpu::layout::Member> {
                 let mut out = Vec::new();
-                $( <$t as WgslField>::flatten(stringify!($f), std::mem::offset_of!($name, $f), &mut out); )*
+                $( <$t as $crate::gpu::layout::WgslField>::flatten(stringify!($f), std::mem::offset_of!($name, $f), &mut out); )*
                 out
             }
             /// The WGSL declaration of the struct.
@@ -101,6 +102,9 @@ macro_rules! gpu_struct {
         }
     };
 }
+
+// The peak kernel's uniform (src/gpu/peak.rs) is declared by the same macro.
+pub(crate) use gpu_struct;
 
 gpu_struct! {
     /// One dispatch's constants (WGSL `Dispatch`, a uniform).
@@ -212,6 +216,82 @@ impl GpuTracker {
         }
     }
 }
+
+/// A struct the WGSL uses internally (never in a buffer) with the members of a Rust struct of
+/// the model: the header declares it from [`WgslStruct::members`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WgslStruct {
+    /// Name of the WGSL struct (and of its Rust twin).
+    pub name: &'static str,
+    /// Member names, every one an f32, in the order the WGSL declares them. The WGSL sets and
+    /// reads them by name only, so the order changes no result.
+    pub members: &'static [&'static str],
+}
+
+impl WgslStruct {
+    /// The WGSL declaration of the struct.
+    pub fn wgsl_decl(&self) -> String {
+        let mut s = format!("struct {} {{\n", self.name);
+        for m in self.members {
+            s.push_str(&format!("    {m}: f32,\n"));
+        }
+        s.push_str("}\n");
+        s
+    }
+}
+
+/// Declares a [`WgslStruct`] for the Rust struct `$rust<f32>` with the listed fields, and a
+/// pattern that names exactly those fields without `..`: a field added to or removed from the
+/// Rust struct fails the build here until the list (and so the WGSL) follows.
+macro_rules! wgsl_mirror {
+    ($(#[doc = $sd:literal])* $konst:ident = $rust:ident { $($f:ident),* $(,)? }) => {
+        $(#[doc = $sd])*
+        pub const $konst: WgslStruct = WgslStruct {
+            name: stringify!($rust),
+            members: &[$(stringify!($f)),*],
+        };
+        const _: () = {
+            #[allow(dead_code)]
+            fn names_every_field(v: $rust<f32>) {
+                let $rust { $($f: _),* } = v;
+            }
+        };
+    };
+}
+
+wgsl_mirror! {
+    /// WGSL `Drive`: [`Drive`] in f32 (the drive of one right-hand side evaluation).
+    DRIVE = Drive { omega_in, load, window }
+}
+
+wgsl_mirror! {
+    /// WGSL `Aux`: [`Aux`] in f32 (what the right-hand side reports for observation).
+    AUX = Aux {
+        friction,
+        input_torque,
+        force_sr,
+        force_rn,
+        penetration_sr,
+        penetration_rn,
+        power_in,
+    }
+}
+
+wgsl_mirror! {
+    /// WGSL `FlankSum`: [`FlankSum`] in f32 (one interface's flank sums).
+    FLANK_SUM = FlankSum { force, magnitude, elastic }
+}
+
+/// The structs the WGSL mirrors from the model, in the order the header declares them.
+pub const MIRRORED_STRUCTS: [WgslStruct; 3] = [DRIVE, AUX, FLANK_SUM];
+
+/// 2π in f32 as `Scenario::drive_at` computes it (`T::c(2.0 * PI)`, rounded once): the WGSL
+/// `TWO_PI` of the harmonic drive's phase and of the first harmonic's.
+pub const TWO_PI: f32 = (2.0 * std::f64::consts::PI) as f32;
+
+/// The most negative finite f32 (WGSL `NEG_BIG`): the kernel's −∞ where the CPU starts a running
+/// maximum at −∞ (WGSL has no infinite literals).
+pub const NEG_BIG: f32 = f32::MIN;
 
 /// Tracker status codes (WGSL `STATUS_*`).
 pub mod status {

@@ -4,6 +4,7 @@
 use super::layout::{profile_code, scenario_code, GpuInstance, NO_PROBE, PAD_CLEARANCE};
 use super::shader::KernelFeatures;
 use crate::error::Result;
+use crate::model::layout::ClearanceIndex;
 use crate::model::{Layout, Plant};
 use crate::observe::{Channel, ProbeSchedule};
 use crate::scenario::{Grid, Profile, Scenario};
@@ -168,17 +169,19 @@ pub(super) fn place_state(
 }
 
 /// The clearances of a sub-batch, instance-fastest in strides (r, t):
-/// `((iface * r + i) * t + j) * count + n`; padding threads and rollers get [`PAD_CLEARANCE`].
+/// `ClearanceIndex::new(r, t).entry(iface, i, j) * count + n`; padding threads and rollers get
+/// [`PAD_CLEARANCE`].
 pub(super) fn pack_clearances(preps: &[&Prepared], r: usize, t: usize) -> Vec<f32> {
     let count = preps.len();
-    let mut clear = vec![PAD_CLEARANCE; 2 * r * t * count];
+    let into = ClearanceIndex::new(r, t);
+    let mut clear = vec![PAD_CLEARANCE; into.len() * count];
     for (n, p) in preps.iter().enumerate() {
-        let (pr, pt) = (p.layout().rollers, p.threads());
-        for iface in 0..2 {
-            for i in 0..pr {
-                for j in 0..pt {
-                    clear[((iface * r + i) * t + j) * count + n] =
-                        p.plant.clearances[(iface * pr + i) * pt + j];
+        let from = p.plant.clearance_index();
+        for iface in 0..ClearanceIndex::INTERFACES {
+            for i in 0..from.rollers {
+                for j in 0..from.threads {
+                    clear[into.entry(iface, i, j) * count + n] =
+                        p.plant.clearances[from.entry(iface, i, j)];
                 }
             }
         }

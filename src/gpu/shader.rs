@@ -2,15 +2,20 @@
 //! in `shaders/`, with every `// #unroll` loop expanded.
 //!
 //! The header carries every fact Rust and WGSL share, so the WGSL never restates one: the
-//! strides, the compiled maxima, the state layout (from [`Layout`]), the structs that cross to the
-//! GPU (from `gpu_struct!` in src/gpu/layout.rs), the status / scenario / profile codes, the
-//! probe channel bits (from [`Channel::ALL`]), the debug entry point's input and output order,
-//! and the numeric constants `PAD_CLEARANCE` and `ENERGY_FLOOR`.
+//! strides, the compiled maxima, the state layout (from [`Layout`]), the clearance block index
+//! (from [`ClearanceIndex`]), the structs that cross to the GPU (from `gpu_struct!` in
+//! src/gpu/layout.rs) and those that mirror the model's `Drive`, `Aux` and `FlankSum` (from
+//! `wgsl_mirror!`), the status / scenario / profile codes, the probe channel bits and the
+//! channel switch (from [`Channel::ALL`]), the debug entry point's input and output order, and
+//! the numeric constants `PAD_CLEARANCE`, `ENERGY_FLOOR`, `TWO_PI` and `NEG_BIG`. The `// #unroll`
+//! limits of the files name [`UNROLL_THREADS_MAX`] and [`UNROLL_ROLLERS_MAX`], which the loader
+//! reads from here.
 
 use super::layout::{
-    ClearanceLayout, EvalInput, EvalOutput, GpuDispatch, GpuInstance, GpuTracker, PAD_CLEARANCE,
-    SHARED_CODES,
+    ClearanceLayout, EvalInput, EvalOutput, GpuDispatch, GpuInstance, GpuTracker, MIRRORED_STRUCTS,
+    NEG_BIG, PAD_CLEARANCE, SHARED_CODES, TWO_PI,
 };
+use crate::model::layout::ClearanceIndex;
 use crate::model::{Layout, Slot, MAX_ROLLERS, MAX_THREADS};
 use crate::observe::Channel;
 use crate::simulate::ENERGY_FLOOR;
@@ -95,26 +100,32 @@ impl ShaderShape {
     pub fn private_copy(&self) -> bool {
         self.clearances == ClearanceLayout::Private && !self.rolled()
     }
+    /// Where the clearances of each (interface, roller) block sit, in strides R and T.
+    pub fn clearance_index(&self) -> ClearanceIndex {
+        ClearanceIndex::new(self.rollers as usize, self.threads as usize)
+    }
     /// Entries of the private clearance copy (a single dummy entry without one).
     pub fn private_clearances(&self) -> u32 {
         if self.private_copy() {
-            2 * self.rollers * self.threads
+            to_u32(self.clearance_index().len())
         } else {
             1
         }
     }
     /// (interface, roller) clearance blocks.
     pub fn blocks(&self) -> u32 {
-        2 * self.rollers
+        to_u32(self.clearance_index().blocks())
     }
-    /// The named trip counts `// #unroll` loops may use.
-    fn trip_counts(&self) -> [(&'static str, u32); 5] {
+    /// The named trip counts and unroll limits `// #unroll` loops may use.
+    fn trip_counts(&self) -> [(&'static str, u32); 7] {
         [
             ("R", self.rollers),
             ("T", self.threads),
-            ("NS", self.layout().len() as u32),
+            ("NS", to_u32(self.layout().len())),
             ("CL", self.private_clearances()),
             ("NB", self.blocks()),
+            UNROLL_LIMITS[0],
+            UNROLL_LIMITS[1],
         ]
     }
 }
@@ -137,14 +148,24 @@ pub fn kernel_source(shape: ShaderShape) -> String {
     expand_unroll(&raw_kernel_source(shape), &shape.trip_counts())
 }
 
-/// Thread loops are unrolled up to this trip count (`// #unroll 32` in the WGSL), roller loops
-/// up to [`UNROLL_ROLLERS_MAX`] (`// #unroll 8`); the loop budget of the runner must agree.
+/// Thread loops are unrolled up to this trip count (`// #unroll UNROLL_THREADS_MAX` in the
+/// WGSL), roller loops up to [`UNROLL_ROLLERS_MAX`] (`// #unroll UNROLL_ROLLERS_MAX`); the loop
+/// budget of the runner (src/gpu/budget.rs) reads the same constants.
 pub const UNROLL_THREADS_MAX: u32 = 32;
 /// See [`UNROLL_THREADS_MAX`].
 pub const UNROLL_ROLLERS_MAX: u32 = 8;
+/// The limits a `// #unroll` marker of the shader files names, by the names the markers use.
+pub const UNROLL_LIMITS: [(&str, u32); 2] = [
+    ("UNROLL_THREADS_MAX", UNROLL_THREADS_MAX),
+    ("UNROLL_ROLLERS_MAX", UNROLL_ROLLERS_MAX),
+];
+
+fn to_u32(v: usize) -> u32 {
+    u32::try_from(v).expect("fits u32")
+}
 
 /// Expands each loop preceded by a line `// #unroll` (or `// #unroll M`, only when the trip
-/// count is at most M): the loop must read
+/// count is at most M, a literal or one of `consts`): the loop must read
 /// `for (var X = 0u; X < N; X++) {` with N a literal (`4u`) or one of `consts`, and is replaced
 /// by N blocks `{ let X = ku; body }`. Nested marked loops expand too. Unmarked loops stay.
 pub fn expand_unroll(src: &str, consts: &[(&str, u32)]) -> String {
@@ -162,7 +183,12 @@ fn expand_lines(lines: &[&str], consts: &[(&str, u32)], out: &mut String) {
             .strip_prefix("// #unroll")
             .filter(|r| r.is_empty() || r.starts_with(' '));
         if let (Some(limit), true) = (marker, i + 1 < lines.len()) {
-            let limit: u32 = limit.trim().parse().unwrap_or(u32::MAX);
+            let limit = match limit.trim() {
+                "" => u32::MAX,
+                l => {
+                    lookup(consts, l).unwrap_or_else(|| panic!("unknown `// #unroll` limit `{l}`"))
+                }
+            };
             let head = lines[i + 1].trim();
             let parsed = head
                 .strip_prefix("for (var ")
@@ -174,12 +200,8 @@ fn expand_lines(lines: &[&str], consts: &[(&str, u32)], out: &mut String) {
                     "`// #unroll` must precede `for (var X = 0u; X < N; X++) {{`, found `{head}`"
                 )
             });
-            let count = consts
-                .iter()
-                .find(|(name, _)| *name == n)
-                .map(|c| c.1)
-                .or_else(|| n.trim_end_matches('u').parse().ok())
-                .unwrap_or_else(|| panic!("unknown trip count `{n}` in `{head}`"));
+            let count =
+                lookup(consts, n).unwrap_or_else(|| panic!("unknown trip count `{n}` in `{head}`"));
             // The body runs to the brace that closes the loop.
             let mut depth = 1i32;
             let mut end = i + 2;
@@ -216,6 +238,15 @@ fn expand_lines(lines: &[&str], consts: &[(&str, u32)], out: &mut String) {
     }
 }
 
+/// The value of `n`: one of `consts`, else a u32 literal (`4u` or `4`).
+fn lookup(consts: &[(&str, u32)], n: &str) -> Option<u32> {
+    consts
+        .iter()
+        .find(|(name, _)| *name == n)
+        .map(|c| c.1)
+        .or_else(|| n.trim_end_matches('u').parse().ok())
+}
+
 /// The header and the WGSL files as written (loops not expanded; valid WGSL too), for the
 /// [`ClearanceLayout::Private`] variant.
 pub fn raw_shader_source(rollers: u32, threads: u32, workgroup: u32) -> String {
@@ -250,6 +281,12 @@ pub fn channel_const(c: Channel) -> String {
     format!("CH_{}", c.name().to_uppercase())
 }
 
+/// WGSL function that gives a probe channel's value at the step point (`probe_friction_force`):
+/// shaders/rk4.wgsl defines one per channel, and the header's `probe_value` calls them.
+pub fn channel_fn(c: Channel) -> String {
+    format!("probe_{}", c.name())
+}
+
 /// The generated header of one batch shape.
 pub fn header(shape: ShaderShape) -> String {
     let l = shape.layout();
@@ -259,8 +296,8 @@ pub fn header(shape: ShaderShape) -> String {
     };
     let mut s = format!(
         "// Generated by src/gpu/shader.rs for R = {}, T = {}, WG = {}, {} clearances, {:?}:\n\
-         // every constant and struct below is written from its Rust definition; the WGSL files\n\
-         // only use them.\n",
+         // every constant, struct and function below is written from its Rust definition; the\n\
+         // WGSL files only use them.\n",
         shape.rollers, shape.threads, shape.workgroup, shape.clearances, shape.features
     );
     s.push_str("\n// Batch shape and compiled maxima (src/model/params.rs).\n");
@@ -291,6 +328,17 @@ pub fn header(shape: ShaderShape) -> String {
         )
         .expect("write to String");
     }
+    let ci = shape.clearance_index();
+    s.push_str(
+        "// Clearance blocks [interface][roller][thread] (ClearanceIndex in src/model/layout.rs,\n\
+         // affine in (interface, roller)).\n",
+    );
+    u(&mut s, "CL_STRIDE_INTERFACE", ci.interface_stride());
+    u(&mut s, "CL_STRIDE_ROLLER", ci.roller_stride());
+    s.push_str(
+        "fn cl_base(iface: u32, i: u32) -> u32 { \
+         return iface * CL_STRIDE_INTERFACE + i * CL_STRIDE_ROLLER; }\n",
+    );
     s.push_str(
         "// Clearances from a private copy of CL entries (CL_PRIVATE), else from storage at every\n\
          // use (CL = 1, a dummy); clearance blocks.\n",
@@ -317,6 +365,21 @@ pub fn header(shape: ShaderShape) -> String {
         u(&mut s, &channel_const(c), bit);
     }
     u(&mut s, "N_CHANNELS", Channel::ALL.len());
+    s.push_str(
+        "// Channel c of the step point held in ys: probe_<channel> (shaders/rk4.wgsl) for each.\n\
+         fn probe_value(c: u32, p: Instance, x_n: f32, aux: Aux) -> f32 {\n    \
+         var v = 0.0;\n    switch c {\n",
+    );
+    for c in Channel::ALL {
+        writeln!(
+            s,
+            "        case {}: {{ v = {}(p, x_n, aux); }}",
+            channel_const(c),
+            channel_fn(c)
+        )
+        .expect("write to String");
+    }
+    s.push_str("        default: {}\n    }\n    return v;\n}\n");
     s.push_str("// eval_rhs: inputs after the NS states, outputs after the NS derivatives.\n");
     for e in EvalInput::ALL {
         u(&mut s, e.wgsl_name(), e.slot());
@@ -337,6 +400,10 @@ pub fn header(shape: ShaderShape) -> String {
         wgsl_f32(ENERGY_FLOOR as f32)
     )
     .expect("write to String");
+    s.push_str("// 2π as the CPU's drive computes it in f32 (src/gpu/layout.rs TWO_PI).\n");
+    writeln!(s, "const TWO_PI: f32 = {};", wgsl_f32(TWO_PI)).expect("write to String");
+    s.push_str("// Most negative f32: stands for -inf in running maxima (no infinite literals).\n");
+    writeln!(s, "const NEG_BIG: f32 = {};", wgsl_f32(NEG_BIG)).expect("write to String");
 
     s.push_str("\n// Structs that cross to the GPU (src/gpu/layout.rs).\n");
     for decl in [
@@ -345,6 +412,12 @@ pub fn header(shape: ShaderShape) -> String {
         GpuTracker::wgsl_decl(),
     ] {
         s.push_str(&decl);
+    }
+    s.push_str(
+        "// The model's Drive, Aux and FlankSum in f32 (src/model/rhs.rs, src/model/contact.rs).\n",
+    );
+    for m in MIRRORED_STRUCTS {
+        s.push_str(&m.wgsl_decl());
     }
     s
 }

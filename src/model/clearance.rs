@@ -1,6 +1,7 @@
 //! Per-thread effective clearances c_ij = b + S_d ξ_ij (docs/model.md §4, §10): drawn from the
 //! machining-error stream, or read from an engineer's measured thread data.
 
+use super::layout::ClearanceIndex;
 use super::params::Params;
 use crate::error::{PrsmError, Result};
 use rand::RngExt;
@@ -77,7 +78,7 @@ pub struct Clearances {
 impl Clearances {
     /// Index of (interface, roller, thread) in `values`.
     pub fn index(&self, k: Interface, roller: usize, thread: usize) -> usize {
-        ((k as usize) * self.rollers + roller) * self.threads + thread
+        ClearanceIndex::new(self.rollers, self.threads).entry(k as usize, roller, thread)
     }
 
     /// Clearance of one thread pair, m.

@@ -226,6 +226,59 @@ impl Layout {
     }
 }
 
+/// Where each (interface, roller) block of sorted clearances sits in a flat array laid out
+/// `[interface][roller][thread]`, interface 0 = SR, 1 = RN. The one definition of that index:
+/// `Clearances`, `Plant`, the right-hand side and the GPU packing use it, and the WGSL header
+/// gets its strides (`CL_STRIDE_INTERFACE`, `CL_STRIDE_ROLLER`, from which its `cl_base` is
+/// built) from it, which is exact because the index is affine in (interface, roller).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ClearanceIndex {
+    /// Rollers N (the roller stride of a GPU batch).
+    pub rollers: usize,
+    /// Threads per roller and interface n (the thread stride of a GPU batch).
+    pub threads: usize,
+}
+
+impl ClearanceIndex {
+    /// Interfaces per roller: screw–roller and roller–nut.
+    pub const INTERFACES: usize = 2;
+
+    /// The index of `rollers` rollers with `threads` threads each.
+    pub const fn new(rollers: usize, threads: usize) -> Self {
+        ClearanceIndex { rollers, threads }
+    }
+    /// Start of the block of roller `i` at interface `k`.
+    #[inline(always)]
+    pub const fn block(&self, k: usize, i: usize) -> usize {
+        (k * self.rollers + i) * self.threads
+    }
+    /// Index of thread `j` of roller `i` at interface `k`.
+    #[inline(always)]
+    pub const fn entry(&self, k: usize, i: usize, j: usize) -> usize {
+        self.block(k, i) + j
+    }
+    /// (interface, roller) blocks in all.
+    pub const fn blocks(&self) -> usize {
+        Self::INTERFACES * self.rollers
+    }
+    /// Entries in all.
+    pub const fn len(&self) -> usize {
+        self.blocks() * self.threads
+    }
+    /// True when there is no clearance (no roller or no thread).
+    pub const fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Distance between the blocks of one roller at consecutive interfaces.
+    pub const fn interface_stride(&self) -> usize {
+        self.block(1, 0) - self.block(0, 0)
+    }
+    /// Distance between the blocks of consecutive rollers at one interface.
+    pub const fn roller_stride(&self) -> usize {
+        self.block(0, 1) - self.block(0, 0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -250,5 +303,29 @@ mod tests {
         seen.dedup();
         assert_eq!(seen.len(), l.len());
         assert!(seen.iter().all(|&i| i < kl.len()));
+    }
+
+    /// The WGSL's `cl_base` is `iface * CL_STRIDE_INTERFACE + i * CL_STRIDE_ROLLER`: that is the
+    /// block index only while the index is affine in (interface, roller) with those strides, and
+    /// the blocks tile the array without gaps.
+    #[test]
+    fn clearance_blocks_are_affine_and_tile_the_array() {
+        for (r, t) in [(1, 1), (5, 20), (16, 64), (3, 7)] {
+            let c = ClearanceIndex::new(r, t);
+            let mut seen = vec![];
+            for k in 0..ClearanceIndex::INTERFACES {
+                for i in 0..r {
+                    assert_eq!(
+                        c.block(k, i),
+                        c.block(0, 0) + k * c.interface_stride() + i * c.roller_stride(),
+                        "block ({k}, {i}) of {c:?}"
+                    );
+                    seen.extend((0..t).map(|j| c.entry(k, i, j)));
+                }
+            }
+            seen.sort();
+            assert_eq!(seen, (0..c.len()).collect::<Vec<_>>(), "{c:?}");
+            assert_eq!(c.blocks() * t, c.len());
+        }
     }
 }

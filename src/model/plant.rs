@@ -3,7 +3,7 @@
 
 use super::clearance::Clearances;
 use super::derived::Derived;
-use super::layout::Layout;
+use super::layout::{ClearanceIndex, Layout};
 use super::params::Params;
 use super::real::Real;
 use crate::error::{PrsmError, Result};
@@ -114,6 +114,14 @@ impl<T> Deref for Plant<T> {
     }
 }
 
+impl<T> Plant<T> {
+    /// Where each roller's and interface's clearances sit in [`Plant::clearances`].
+    #[inline(always)]
+    pub fn clearance_index(&self) -> ClearanceIndex {
+        ClearanceIndex::new(self.layout.rollers, self.threads)
+    }
+}
+
 impl<T: Real> Plant<T> {
     /// Prepares `d` with the clearance table `c` (whose shape must match the model).
     pub fn new(p: &Params, d: &Derived, c: &Clearances) -> Result<Self> {
@@ -173,13 +181,13 @@ impl<T: Real> Plant<T> {
     /// Sorted clearances of roller `i` at interface `k` (0 = SR, 1 = RN).
     #[inline(always)]
     pub fn clearances_of(&self, k: usize, i: usize) -> &[T] {
-        let start = (k * self.layout.rollers + i) * self.threads;
+        let start = self.clearance_index().block(k, i);
         &self.clearances[start..start + self.threads]
     }
 
     /// Smallest clearance of roller `i` at interface `k`, m.
     #[inline(always)]
     pub fn min_clearance(&self, k: usize, i: usize) -> T {
-        self.clearances[(k * self.layout.rollers + i) * self.threads]
+        self.clearances[self.clearance_index().block(k, i)]
     }
 }

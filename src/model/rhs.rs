@@ -45,7 +45,7 @@ pub struct Aux<T> {
 /// for any [`Value`].
 #[inline(always)]
 fn block<T>(p: &Plant<T>, k: usize, i: usize) -> &[T] {
-    let start = (k * p.layout.rollers + i) * p.threads;
+    let start = p.clearance_index().block(k, i);
     &p.clearances[start..start + p.threads]
 }
 

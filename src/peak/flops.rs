@@ -7,6 +7,11 @@
 //! integer and index work, loads and stores count 0. The count is of the harmonic scenario
 //! with no interfering thread (every clearance ≥ 0, as the default model has), outside the
 //! metric window, with no probe sample due: the steps that make up nearly all of a run.
+//!
+//! The operation counts restate the WGSL by reading it (docs/performance.md lists each
+//! operation); the state entries they multiply come from [`Layout`].
+
+use crate::model::Layout;
 
 /// Flops of one flank of one thread in `interface_sum` (z-side, branch-free, evaluated for
 /// every thread whether it touches or not): δ = |z| − c (1), K δ √δ (3), the damped force
@@ -40,10 +45,10 @@ pub const PER_WINDOW_OBSERVATION: u64 = 18;
 /// Right-hand-side evaluations per RK4 step.
 pub const STAGES: u64 = 4;
 /// State entries that are not per roller (docs/model.md §3: φ, ω, x_S, v_S, v_N; then W, A and
-/// the three window integrals).
-pub const SHAFT_STATES: u64 = 10;
-/// State entries per roller (z_SR, z_RN, v_R, β).
-pub const ROLLER_STATES: u64 = 4;
+/// the three window integrals), from the state layout.
+pub const SHAFT_STATES: u64 = Layout::new(0).len() as u64;
+/// State entries per roller (z_SR, z_RN, v_R, β), from the state layout.
+pub const ROLLER_STATES: u64 = (Layout::new(1).len() - Layout::new(0).len()) as u64;
 
 /// The count of one RK4 step, by part.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -97,6 +102,20 @@ pub fn flops_per_step(rollers: u64, threads: u64) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The integrator's share is per state entry: for every roller count it must cover exactly
+    /// the kernel's NS = `Layout::new(R).len()` entries.
+    #[test]
+    fn the_integrator_counts_every_state_entry() {
+        for r in [1, 5, 16] {
+            let per_entry = STAGES * PER_STATE_PER_STAGE + PER_STATE_UPDATE;
+            assert_eq!(
+                StepFlops::new(r, 20).integrator,
+                Layout::new(r as usize).len() as u64 * per_entry,
+                "R = {r}"
+            );
+        }
+    }
 
     #[test]
     fn default_model_count_is_the_documented_one() {
