@@ -136,6 +136,8 @@ pub fn run_case(
         wall_s: t0.elapsed().as_secs_f64(),
         validation,
         numerical_errors: numerical_errors(&dir)?,
+        numerical_target: m.numerical.as_ref().map(|n| n.target),
+        fewest_period_steps: fewest_period_steps(&dir, &spec)?,
         findings: analysis.findings,
         numbers: analysis.numbers,
         plots: analysis.plots,
@@ -174,6 +176,28 @@ fn numerical_errors(dir: &Path) -> Result<Vec<(String, f64, u64, u64)>> {
         o.3 += 1;
     }
     Ok(out)
+}
+
+/// The coarsest time resolution a harmonic run used, from its instances.csv: (load frequency,
+/// steps per load period) of the instance with the fewest steps per period (`None` for a speed
+/// run or a run without finite rows). The frequency is the `frequency` column where it is an
+/// axis, else the spec's.
+fn fewest_period_steps(dir: &Path, spec: &Spec) -> Result<Option<(f64, f64)>> {
+    let crate::scenario::Scenario::Harmonic(h) = spec.scenario() else {
+        return Ok(None);
+    };
+    let file = "instances.csv";
+    let t = crate::plot::Table::read(&dir.join(file))?;
+    let dc = table::col(&t, "dt", file)?;
+    let fc = t.column("frequency");
+    Ok(t.rows
+        .iter()
+        .map(|r| {
+            let f = fc.map_or(h.frequency, |c| table::num(r, c));
+            (f, 1.0 / (f * table::num(r, dc)))
+        })
+        .filter(|p| p.1.is_finite())
+        .min_by(|p, q| p.1.total_cmp(&q.1)))
 }
 
 /// Analyses the run directory `dir` of `case` (run from `spec`) and writes its plots there.

@@ -199,7 +199,11 @@ fn case_section(s: &mut String, r: &CaseReport) {
         let _ = writeln!(
             s,
             "\nNumerical error bars (the error check, docs/accuracy.md: each cell's first \
-             instance against half its step, refined until they agree within 0.5 %):\n"
+             instance against half its step, refined until they agree{}):\n",
+            r.numerical_target.map_or(String::new(), |t| format!(
+                " within {}",
+                crate::format::percent(t)
+            ))
         );
         let _ = writeln!(
             s,
@@ -276,13 +280,19 @@ fn case_section(s: &mut String, r: &CaseReport) {
             }
         }
         if !v.pass {
+            let resolution = r.fewest_period_steps.map_or(String::new(), |(f, n)| {
+                format!(
+                    ": the automatic step gives few steps per period at the highest \
+                     frequencies (as few as {n:.0} at {} Hz in `instances.csv`)",
+                    crate::format::number(f)
+                )
+            });
             let _ = writeln!(
                 s,
                 "\nA metric whose reference value is near zero (friction_overshoot, \
                  velocity_error) has a meaningless relative difference; the others are \
                  the backend's fixed step (and f32 on the GPU) against the adaptive f64 \
-                 reference: the automatic step gives few steps per period at the highest \
-                 frequencies (65 at 5 kHz), and the deepest-flank penetrations are peaks \
+                 reference{resolution}, and the deepest-flank penetrations are peaks \
                  sampled at the step points (see `instances.csv` for the instance named)."
             );
         }

@@ -164,6 +164,14 @@ pub struct CaseReport {
     /// marked sensitive, cells).
     #[serde(default, deserialize_with = "nan::errors")]
     pub numerical_errors: Vec<(String, f64, u64, u64)>,
+    /// The accuracy target the error check refined to (relative; the manifest's
+    /// `numerical.target`), `None` when the run had no error check or predates the field.
+    #[serde(default)]
+    pub numerical_target: Option<f64>,
+    /// (load frequency in Hz, steps per load period) of the instance with the fewest steps
+    /// per period, from instances.csv; `None` for a speed case or a report that predates it.
+    #[serde(default)]
+    pub fewest_period_steps: Option<(f64, f64)>,
     /// The seed's statements against ours.
     pub findings: Vec<Finding>,
     /// Our key numbers by name (for tests and scripts).

@@ -3,6 +3,7 @@
 //! (docs/model.md §8), which Adams approximates for this case.
 
 use crate::error::Result;
+use crate::format::number;
 use crate::model::Derived;
 use crate::plot::{label, series_from_probes, Figure, Legend, Series, Style, Table};
 use crate::reproduce::analysis::{pct, Analysis, Claim, Statement};
@@ -129,21 +130,22 @@ impl PaperCase for Adams {
             } else {
                 Verdict::Differs
             },
-            Some(
-                "the contacts' compliance lets the nut lag the rigid answer while the 16 kN load is \
-                 taken up at the start"
-                    .into(),
-            ),
+            Some(format!(
+                "the contacts' compliance lets the nut lag the rigid answer while the {} load is \
+                 taken up at the start",
+                kilonewtons(spec.speed.load)
+            )),
         );
-        a.notes.push(
+        a.notes.push(format!(
             "The seed compares its bond-graph model with an Adams multibody model; we compare with the \
              exact rigid-body answer v_N(t) = a·ω_in(t) (docs/model.md §8), which Adams approximates for this \
-             case. The ramp is the model's version (docs/model.md §8) of the Adams STEP function (smooth cubic, 10 ms). \
+             case. The ramp is the model's version (docs/model.md §8) of the Adams STEP function (smooth cubic, {}). \
              The preset starts at the static equilibrium under the load (`initial = \"equilibrium\"`): \
              a rigid model has no load take-up; from rest the nut first falls back onto the threads \
-             under the 16 kN, a transient of the contacts that has no rigid counterpart."
-                .into(),
-        );
+             under the {}, a transient of the contacts that has no rigid counterpart.",
+            milliseconds(spec.speed.ramp_time),
+            kilonewtons(spec.speed.load)
+        ));
         plots(dir, spec, &v, &rigid, &mut a)?;
         Ok(a)
     }
@@ -157,16 +159,20 @@ fn plots(
     rigid: &[(f64, f64)],
     a: &mut Analysis,
 ) -> Result<()> {
+    let start = 3.0 * spec.speed.ramp_time.max(0.01);
     for (file, caption, range) in [
         (
             "nut_velocity.svg",
-            "nut velocity against the rigid answer a·ω_in(t)",
+            "nut velocity against the rigid answer a·ω_in(t)".to_string(),
             None,
         ),
         (
             "nut_velocity_start.svg",
-            "the same, first 30 ms (the ramp and the load take-up)",
-            Some((0.0, 3.0 * spec.speed.ramp_time.max(0.01))),
+            format!(
+                "the same, first {} (the ramp and the load take-up)",
+                milliseconds(start)
+            ),
+            Some((0.0, start)),
         ),
     ] {
         let mut fig = Figure::new(
@@ -180,7 +186,17 @@ fn plots(
             Series::line("v_N (prsm)", v.to_vec()),
             Series::line("a·ω_in(t) (rigid)", rigid.to_vec()).styled(Style::Dashed),
         ];
-        a.plot(dir, file, caption, &fig)?;
+        a.plot(dir, file, &caption, &fig)?;
     }
     Ok(())
+}
+
+/// A force in N, written in kN as the seed states its loads.
+fn kilonewtons(f: f64) -> String {
+    format!("{} kN", number(f * 1e-3))
+}
+
+/// A time in s, written in ms.
+fn milliseconds(t: f64) -> String {
+    format!("{} ms", number(t * 1e3))
 }

@@ -33,7 +33,7 @@ const SEED: SpeedCase = SpeedCase {
     ],
     steady: "steady-state friction remains unchanged",
     oscillation: "higher slide-roll ratios amplify the initial oscillations",
-    title: "Friction force against slide-roll ratio (62.8 rad/s, b = 0.02 mm, 1600 N)",
+    title: "Friction force against slide-roll ratio",
 };
 
 impl PaperCase for Fig10 {
@@ -63,7 +63,7 @@ impl PaperCase for Fig10 {
         SEED.claims()
     }
 
-    fn analyse(&self, dir: &Path, _spec: &Spec) -> Result<Analysis> {
-        speed::analyse(dir, &SEED)
+    fn analyse(&self, dir: &Path, spec: &Spec) -> Result<Analysis> {
+        speed::analyse(dir, spec, &SEED)
     }
 }

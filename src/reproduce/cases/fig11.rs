@@ -4,7 +4,9 @@
 use crate::error::Result;
 use crate::format::number;
 use crate::plot::{label, series_from_dir, statistics_of, Figure, Legend, Series, Style, Table};
-use crate::reproduce::analysis::{mm, percent_verdict, Analysis, Claim, StatedChange, Statement};
+use crate::reproduce::analysis::{
+    mm, percent_verdict, um, Analysis, Claim, StatedChange, Statement,
+};
 use crate::reproduce::case::PaperCase;
 use crate::reproduce::preset::{range, set, set_axis};
 use crate::reproduce::report::Verdict;
@@ -104,15 +106,15 @@ impl PaperCase for Fig11 {
         v
     }
 
-    fn analyse(&self, dir: &Path, _spec: &Spec) -> Result<Analysis> {
+    fn analyse(&self, dir: &Path, spec: &Spec) -> Result<Analysis> {
         let mut a = Analysis::default();
         let t = statistics_of(dir, "dyn_stiffness")?
             .ok_or_else(|| missing(dir, "summary.csv", "has no dyn_stiffness rows"))?;
         let cs = curves(&t, "clearance", "frequency", "summary.csv")?;
         let low = against_clearance(&cs, &mut a);
         let tps = turning_points(dir)?;
-        shape(&cs, &low, &tps, &mut a);
-        shifts(&tps, &mut a);
+        shape(&cs, &low, &tps, torsional_mode(spec), &mut a);
+        shifts(&tps, spec.harmonic.load_amplitude, &mut a);
         let excl = {
             let (nc, ec) = (
                 col(&t, "n", "summary.csv")?,
@@ -157,9 +159,26 @@ impl PaperCase for Fig11 {
                 list(&at(&cs, nf.saturating_sub(1)))
             ));
         }
-        plot(dir, &cs, &tps, &mut a)?;
+        plot(dir, spec, &cs, &tps, &mut a)?;
         Ok(a)
     }
+}
+
+/// The undamped screw-torsion mode about the static equilibrium of the spec's base instance
+/// under its load, Hz (as `prsm info --modes` lists it); `None` when the equilibrium or the
+/// modes cannot be computed, so the text leaves the figure out rather than guess it.
+fn torsional_mode(spec: &Spec) -> Option<f64> {
+    let plant = spec.instance(0).ok()?.plant::<f64>().ok()?;
+    let (_, modes) = crate::modes::modes(&plant, spec.scenario().load_scale()).ok()?;
+    modes
+        .iter()
+        .find(|m| m.body == crate::modes::Body::ScrewTorsion)
+        .map(|m| m.frequency)
+}
+
+/// A force in N, written in kN as the seed states its loads.
+fn kilonewtons(f: f64) -> String {
+    format!("{} kN", number(f * 1e-3))
 }
 
 /// Mean K_d of every curve at frequency index `i` (NaN where a curve has no such point).
@@ -279,7 +298,13 @@ fn turning_points(dir: &Path) -> Result<Vec<TurningPoint>> {
 }
 
 /// The shape of the curve of the smallest clearance and the kind of every turning point.
-fn shape(cs: &[Curve], low: &[f64], tps: &[TurningPoint], a: &mut Analysis) {
+fn shape(
+    cs: &[Curve],
+    low: &[f64],
+    tps: &[TurningPoint],
+    torsion_hz: Option<f64>,
+    a: &mut Analysis,
+) {
     let nf = cs.first().map_or(0, |c| c.points.len());
     let high = at(cs, nf.saturating_sub(1));
     let (f_lo, f_hi) = (lowest_f(cs), highest_f(cs));
@@ -338,19 +363,22 @@ fn shape(cs: &[Curve], low: &[f64], tps: &[TurningPoint], a: &mut Analysis) {
         } else {
             Verdict::Differs
         },
-        Some(
+        Some(format!(
             "K_d = F₀/x_amp of a lightly damped chain (docs/model.md §9): quasi-static below the \
-             screw's torsional mode (≈2.4 kHz, docs/model.md §11), a resonance dip where x_amp peaks, \
+             screw's torsional mode ({}docs/model.md §11), a resonance dip where x_amp peaks, \
              inertia-dominated (rising) above; the extremum docs/model.md §9 asks for is therefore a \
              minimum; the seed gives no damping, nut mass or amplitude definition that would turn \
-             the dip into a peak"
-                .into(),
-        ),
+             the dip into a peak",
+            torsion_hz.map_or(String::new(), |f| format!(
+                "≈{} kHz undamped at the base instance's equilibrium, ",
+                crate::format::sig(f * 1e-3, 2)
+            ))
+        )),
     );
 }
 
 /// How far the turning point moves between the clearances of [`SHIFTS`].
-fn shifts(tps: &[TurningPoint], a: &mut Analysis) {
+fn shifts(tps: &[TurningPoint], load: f64, a: &mut Analysis) {
     let tp_at = |b: f64| {
         tps.iter()
             .find(|t| (t.clearance - b).abs() <= 1e-9 * b.abs().max(1e-12) && !t.kind.is_empty())
@@ -369,13 +397,13 @@ fn shifts(tps: &[TurningPoint], a: &mut Analysis) {
                     &claim,
                     format!("{:+.1} % ({f0:.0} Hz → {f1:.0} Hz)", 100.0 * shift),
                     percent_verdict(shift, stated.percent),
-                    Some(
+                    Some(format!(
                         "our turning point is the resonance dip, set by the torsional mode and \
                          hardly by the clearance (the clearance changes the contact stiffness \
-                         seen at 16 kN only a little), so it barely moves; the seed's peak is a \
-                         different feature"
-                            .into(),
-                    ),
+                         seen at {} only a little), so it barely moves; the seed's peak is a \
+                         different feature",
+                        kilonewtons(load)
+                    )),
                 );
             }
             _ => a.find(
@@ -398,7 +426,13 @@ fn shifts(tps: &[TurningPoint], a: &mut Analysis) {
 /// The mean K_d curves with their bands and the turning points, for the seed's peak-based K_d
 /// and for the first-harmonic one, each with the frequencies the error check found sensitive
 /// shaded.
-fn plot(dir: &Path, cs: &[Curve], tps: &[TurningPoint], a: &mut Analysis) -> Result<()> {
+fn plot(
+    dir: &Path,
+    spec: &Spec,
+    cs: &[Curve],
+    tps: &[TurningPoint],
+    a: &mut Analysis,
+) -> Result<()> {
     for (metric, file, what) in [
         (
             "dyn_stiffness",
@@ -415,7 +449,11 @@ fn plot(dir: &Path, cs: &[Curve], tps: &[TurningPoint], a: &mut Analysis) -> Res
             continue;
         };
         let mut fig = Figure::new(
-            format!("Dynamic stiffness ({what}), S_d = 0.44 µm, 16 kN (mean, band p05–p95)"),
+            format!(
+                "Dynamic stiffness ({what}), S_d = {}, {} (mean, band p05–p95)",
+                um(spec.model.error_sd),
+                kilonewtons(spec.harmonic.load_amplitude)
+            ),
             label("frequency"),
             label(metric),
         );
@@ -478,8 +516,9 @@ fn plot(dir: &Path, cs: &[Curve], tps: &[TurningPoint], a: &mut Analysis) -> Res
         }
         a.notes.push(format!(
             "{metric}: the error check found {} frequency span(s) sensitive (its metric still moved \
-             by more than 0.5 % between halvings of the step in some cell there; shaded in {file})",
-            sensitive.len()
+             by more than {} between halvings of the step in some cell there; shaded in {file})",
+            sensitive.len(),
+            crate::format::percent(crate::accuracy::ACCURACY_TARGET)
         ));
         a.plot(
             dir,

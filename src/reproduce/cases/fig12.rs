@@ -2,8 +2,9 @@
 //! against the load, for three error sizes S_d (IT5, IT6, IT7).
 
 use crate::error::Result;
+use crate::format::number;
 use crate::plot::{label, series_from_dir, statistics_of, Figure, Series, Style};
-use crate::reproduce::analysis::{pct, um, Analysis, Claim, Statement};
+use crate::reproduce::analysis::{mm, pct, um, Analysis, Claim, Statement};
 use crate::reproduce::case::PaperCase;
 use crate::reproduce::preset::{floats, set, set_axis};
 use crate::reproduce::report::Verdict;
@@ -34,18 +35,18 @@ const AGAINST_LOAD: Statement = Statement {
     seed: "shrinks with load (more pronounced at lower loads)",
 };
 
-/// The seed on IT7 at the lightest load.
+/// The seed on IT7 at the lightest load (the claim names [`IT7_SD`]: see [`it7_claim`]).
 const IT7_LIGHT: Statement = Statement {
-    claim: "IT7 (S_d = 1.1 µm) at light load",
+    claim: "at light load",
     seed: "deformation increased by over 20 %",
 };
 
 /// The seed's "over 20 %": the excess ratio − 1 at the lightest load.
 const IT7_LIGHT_EXCESS: f64 = 0.2;
 
-/// The seed on IT7 at the heaviest load.
+/// The seed on IT7 at the heaviest load (the claim names [`IT7_SD`]: see [`it7_claim`]).
 const IT7_HEAVY: Statement = Statement {
-    claim: "IT7 (S_d = 1.1 µm) at heavy load",
+    claim: "at heavy load",
     seed: "below 5 %",
 };
 
@@ -57,6 +58,14 @@ const IT7_SD: f64 = 1.1e-6;
 
 /// Matching S_d values read back from the CSV, m (far below the IT grades' spacing).
 const SD_MATCH: f64 = 1e-12;
+
+/// An IT7 statement with the grade's S_d written from [`IT7_SD`].
+fn it7_claim(s: Statement) -> Claim {
+    Claim {
+        claim: format!("IT7 (S_d = {}) {}", um(IT7_SD), s.claim),
+        seed: s.seed.into(),
+    }
+}
 
 impl PaperCase for Fig12 {
     fn name(&self) -> &'static str {
@@ -84,13 +93,15 @@ impl PaperCase for Fig12 {
     }
 
     fn claims(&self) -> Vec<Claim> {
-        [ABOVE_ONE, AGAINST_SD, AGAINST_LOAD, IT7_LIGHT, IT7_HEAVY]
+        let mut v: Vec<Claim> = [ABOVE_ONE, AGAINST_SD, AGAINST_LOAD]
             .into_iter()
             .map(Claim::from)
-            .collect()
+            .collect();
+        v.extend([IT7_LIGHT, IT7_HEAVY].map(it7_claim));
+        v
     }
 
-    fn analyse(&self, dir: &Path, _spec: &Spec) -> Result<Analysis> {
+    fn analyse(&self, dir: &Path, spec: &Spec) -> Result<Analysis> {
         let mut a = Analysis::default();
         let file = "error_ratio.csv";
         let t = statistics_of(dir, "delta_max_ratio")?
@@ -128,13 +139,14 @@ impl PaperCase for Fig12 {
             .map_or(vec![], |c| c.points.iter().map(|p| p.0).collect());
         trends(&cs, loads.len(), &mut a);
         it7(dir, &cs, &mut a)?;
-        a.notes.push(
+        a.notes.push(format!(
             "Each error draw k is paired with the error-free run at the same load (common random \
              numbers, docs/model.md §10); the seed gives no frequency or clearance for this figure, the \
-             preset uses 100 Hz (far below the resonances) and b = 0.02 mm."
-                .into(),
-        );
-        plot(dir, &loads, &mut a)?;
+             preset uses {} Hz (far below the resonances) and b = {}.",
+            number(spec.harmonic.frequency),
+            mm(spec.model.clearance)
+        ));
+        plot(dir, spec, &loads, &mut a)?;
         Ok(a)
     }
 }
@@ -235,23 +247,24 @@ fn it7(dir: &Path, cs: &[Curve], a: &mut Analysis) -> Result<()> {
              that flank's clearance is short by the most negative of the thread errors (about 2 S_d \
              for normal draws over a roller's threads) at every load. At {:.0} N the error-free \
              δ_max is {:.2} µm and the errors add {:.2} µm = {:.1} S_d, so the ratio stays well \
-             above 1.05; the seed does not say how its deformation is taken (a load-weighted mean \
+             above {}; the seed does not say how its deformation is taken (a load-weighted mean \
              over threads would shrink the excess with load)",
             h.0,
             base * 1e6,
             ex * 1e6,
-            ex / IT7_SD
+            ex / IT7_SD,
+            1.0 + IT7_HEAVY_EXCESS
         ),
         None => "δ_max is the deepest single flank (docs/model.md §9), which carries the extreme of \
                  the thread errors at every load"
             .into(),
     };
-    let missing = || "S_d = 1.1 µm not in this run".to_string();
+    let missing = || format!("S_d = {} not in this run", um(IT7_SD));
     match light {
         Some(p) => {
             a.numbers.insert("it7_light_excess".into(), p.1 - 1.0);
             a.find(
-                &IT7_LIGHT.into(),
+                &it7_claim(IT7_LIGHT),
                 format!("+{} at {:.0} N", pct(p.1 - 1.0), p.0),
                 if p.1 - 1.0 > IT7_LIGHT_EXCESS {
                     Verdict::Agrees
@@ -263,13 +276,13 @@ fn it7(dir: &Path, cs: &[Curve], a: &mut Analysis) -> Result<()> {
                 Some(why_heavy.clone()),
             )
         }
-        None => a.find(&IT7_LIGHT.into(), missing(), Verdict::Unavailable, None),
+        None => a.find(&it7_claim(IT7_LIGHT), missing(), Verdict::Unavailable, None),
     }
     match heavy {
         Some(p) => {
             a.numbers.insert("it7_heavy_excess".into(), p.1 - 1.0);
             a.find(
-                &IT7_HEAVY.into(),
+                &it7_claim(IT7_HEAVY),
                 format!("+{} at {:.0} N", pct(p.1 - 1.0), p.0),
                 if p.1 - 1.0 < IT7_HEAVY_EXCESS {
                     Verdict::Agrees
@@ -281,15 +294,19 @@ fn it7(dir: &Path, cs: &[Curve], a: &mut Analysis) -> Result<()> {
                 Some(why_heavy),
             )
         }
-        None => a.find(&IT7_HEAVY.into(), missing(), Verdict::Unavailable, None),
+        None => a.find(&it7_claim(IT7_HEAVY), missing(), Verdict::Unavailable, None),
     }
     Ok(())
 }
 
 /// The mean paired ratio per S_d with its band, and the line ratio = 1 across the loads.
-fn plot(dir: &Path, loads: &[f64], a: &mut Analysis) -> Result<()> {
+fn plot(dir: &Path, spec: &Spec, loads: &[f64], a: &mut Analysis) -> Result<()> {
     let mut fig = Figure::new(
-        "Deformation ratio δ_e,max/δ_max (b = 0.02 mm, 100 Hz; mean, band p05–p95)",
+        format!(
+            "Deformation ratio δ_e,max/δ_max (b = {}, {} Hz; mean, band p05–p95)",
+            mm(spec.model.clearance),
+            number(spec.harmonic.frequency)
+        ),
         label("load_amplitude"),
         "delta_max_ratio [-]",
     );

@@ -33,7 +33,7 @@ const SEED: SpeedCase = SpeedCase {
     ],
     steady: "steady friction forces converge to similar values",
     oscillation: "higher screw speeds: increased initial oscillations",
-    title: "Friction force after a speed step (b = 0.02 mm, 1600 N)",
+    title: "Friction force after a speed step",
 };
 
 impl PaperCase for Fig9 {
@@ -62,7 +62,7 @@ impl PaperCase for Fig9 {
         SEED.claims()
     }
 
-    fn analyse(&self, dir: &Path, _spec: &Spec) -> Result<Analysis> {
-        speed::analyse(dir, &SEED)
+    fn analyse(&self, dir: &Path, spec: &Spec) -> Result<Analysis> {
+        speed::analyse(dir, spec, &SEED)
     }
 }

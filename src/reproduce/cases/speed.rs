@@ -2,10 +2,13 @@
 //! (the screw speed, the slide-roll ratio). Each figure's file holds its [`SpeedCase`] table.
 
 use crate::error::Result;
+use crate::format::percent;
+use crate::observe::RESPONSE_BAND;
 use crate::plot::{label, series_from_dir, series_from_probes, Figure, Legend, Table};
-use crate::reproduce::analysis::{pct, percent_verdict, Analysis, Claim, StatedChange};
+use crate::reproduce::analysis::{mm, pct, percent_verdict, Analysis, Claim, StatedChange};
 use crate::reproduce::report::Verdict;
 use crate::reproduce::table::{col, num};
+use crate::spec::Spec;
 use std::path::Path;
 
 /// What a speed case compares: the swept axis and the seed's statements about it.
@@ -23,7 +26,7 @@ pub struct SpeedCase {
     pub steady: &'static str,
     /// The seed on the early oscillation.
     pub oscillation: &'static str,
-    /// Plot title.
+    /// Plot title, before the operating point that [`SpeedCase::title`] appends from the spec.
     pub title: &'static str,
 }
 
@@ -37,7 +40,26 @@ const OSCILLATION_CLAIM: &str =
 /// "Similar" / "unchanged" steady friction, read as: spread within 5 % of the mean.
 const STEADY_SPREAD: f64 = 0.05;
 
+/// The start plot's span, s: the contact take-up of the first milliseconds.
+const START_WINDOW: f64 = 0.01;
+
+/// An overshoot of F_L above F_ss up to this fraction is sampling noise around the settled
+/// value, not a response that overshoots (the settled runs sit at a few 1e-4).
+const OVERSHOOT_NEGLIGIBLE: f64 = 1e-3;
+
 impl SpeedCase {
+    /// The plot title with the operating point the spec fixes (the swept axis left out), so
+    /// the figure states what was run rather than what the preset was once written for.
+    fn title(&self, spec: &Spec) -> String {
+        let mut point = Vec::new();
+        if self.axis != "omega" {
+            point.push(format!("{} rad/s", spec.speed.omega));
+        }
+        point.push(format!("b = {}", mm(spec.model.clearance)));
+        point.push(format!("{} N", spec.speed.load));
+        format!("{} ({})", self.title, point.join(", "))
+    }
+
     /// The claim on the fall `c` of the response time.
     fn fall_claim(&self, c: &StatedChange) -> Claim {
         Claim {
@@ -101,10 +123,13 @@ struct Response {
     f_ss: f64,
     /// [`initial_oscillation`] of its friction probe.
     oscillation: f64,
+    /// `friction_overshoot` of instances.csv: max F_L / F_ss − 1.
+    overshoot: f64,
 }
 
-/// Analyses the run directory `dir` of the speed case `c` and writes its plots there.
-pub fn analyse(dir: &Path, c: &SpeedCase) -> Result<Analysis> {
+/// Analyses the run directory `dir` of the speed case `c` (run from `spec`) and writes its
+/// plots there.
+pub fn analyse(dir: &Path, spec: &Spec, c: &SpeedCase) -> Result<Analysis> {
     let mut a = Analysis::default();
     let file = "instances.csv";
     let inst = Table::read(&dir.join(file))?;
@@ -113,6 +138,7 @@ pub fn analyse(dir: &Path, c: &SpeedCase) -> Result<Analysis> {
         col(&inst, "response_time", file)?,
         col(&inst, "friction_ss", file)?,
     );
+    let oc = col(&inst, "friction_overshoot", file)?;
     let probes = Table::read(&dir.join("probes.csv"))?;
     let series = series_from_probes(&probes, "friction_force")?;
     let mut rows: Vec<Response> = inst
@@ -130,6 +156,7 @@ pub fn analyse(dir: &Path, c: &SpeedCase) -> Result<Analysis> {
                 t_r,
                 f_ss,
                 oscillation,
+                overshoot: num(r, oc),
             }
         })
         .collect();
@@ -140,6 +167,8 @@ pub fn analyse(dir: &Path, c: &SpeedCase) -> Result<Analysis> {
         a.numbers.insert(format!("friction_ss@{key}"), r.f_ss);
         a.numbers
             .insert(format!("initial_oscillation@{key}"), r.oscillation);
+        a.numbers
+            .insert(format!("friction_overshoot@{key}"), r.overshoot);
     }
     let at = |x: f64| {
         rows.iter()
@@ -180,9 +209,10 @@ pub fn analyse(dir: &Path, c: &SpeedCase) -> Result<Analysis> {
                 "the LuGre bristle state settles with the time constant g/(k0·|v_r|) ∝ 1/v_r \
                  (docs/model.md §5), and v_r ∝ {sym}, so t_r ∝ 1/{sym} would fall {}; ours follows that \
                  law; the seed defines neither its response-time criterion nor how its \
-                 slide-roll ratio enters v_r (we use v_r = s·(d_S/2)·ω_S and a ±5 % band)",
+                 slide-roll ratio enters v_r (we use v_r = s·(d_S/2)·ω_S and a ±{band} band)",
                 pct(law),
-                sym = c.symbol
+                sym = c.symbol,
+                band = percent(RESPONSE_BAND)
             )),
         );
     }
@@ -242,37 +272,92 @@ pub fn analyse(dir: &Path, c: &SpeedCase) -> Result<Analysis> {
     );
     a.notes.push(format!(
         "Response times t_r = {list} s at {} = {values} (the earliest time after which F_L stays \
-         within ±5 % of its mean over the last 20 % of the run, docs/model.md §9). The friction never \
-         overshoots its steady value here (friction_overshoot ≤ 0.1 % in instances.csv): the \
-         early oscillation is the dip of the rising F_L in the first milliseconds, while the \
-         threads take up their clearance.",
-        c.symbol
+         within ±{} of its mean over the last 20 % of the run, docs/model.md §9). {}",
+        c.symbol,
+        percent(RESPONSE_BAND),
+        overshoot_sentence(&rows, c.symbol)
     ));
-    plots(dir, c, &mut a)?;
+    plots(dir, spec, c, &mut a)?;
     Ok(a)
 }
 
+/// What `friction_overshoot` of instances.csv says about overshoot: none beyond
+/// [`OVERSHOOT_NEGLIGIBLE`], or which axis values overshoot and by how much.
+fn overshoot_sentence(rows: &[Response], symbol: &str) -> String {
+    let finite: Vec<&Response> = rows.iter().filter(|r| r.overshoot.is_finite()).collect();
+    let Some(largest) = finite
+        .iter()
+        .copied()
+        .max_by(|p, q| p.overshoot.total_cmp(&q.overshoot))
+    else {
+        return "The friction overshoot is not available: friction_overshoot has no finite value \
+                in instances.csv."
+            .into();
+    };
+    let take_up = "the early oscillation is the dip of the rising F_L in the first milliseconds, \
+                   while the threads take up their clearance";
+    let over: Vec<&Response> = finite
+        .iter()
+        .copied()
+        .filter(|r| r.overshoot > OVERSHOOT_NEGLIGIBLE)
+        .collect();
+    if over.is_empty() {
+        return format!(
+            "The friction never overshoots its steady value by more than {} here (largest \
+             friction_overshoot in instances.csv: {} at {symbol} = {}): {take_up}.",
+            percent(OVERSHOOT_NEGLIGIBLE),
+            percent(largest.overshoot),
+            largest.x
+        );
+    }
+    let at = over
+        .iter()
+        .map(|r| format!("{} at {symbol} = {}", percent(r.overshoot), r.x))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let rest = finite
+        .iter()
+        .filter(|r| r.overshoot <= OVERSHOOT_NEGLIGIBLE)
+        .map(|r| r.overshoot)
+        .fold(f64::NEG_INFINITY, f64::max);
+    format!(
+        "The friction overshoots its steady value by more than {} in {} of {} runs \
+         (friction_overshoot in instances.csv: {at}{}); apart from that, {take_up}.",
+        percent(OVERSHOOT_NEGLIGIBLE),
+        over.len(),
+        finite.len(),
+        if rest.is_finite() {
+            format!("; the others at most {}", percent(rest))
+        } else {
+            String::new()
+        }
+    )
+}
+
 /// The friction force of every instance, whole run and start.
-fn plots(dir: &Path, c: &SpeedCase, a: &mut Analysis) -> Result<()> {
+fn plots(dir: &Path, spec: &Spec, c: &SpeedCase, a: &mut Analysis) -> Result<()> {
     for (file, caption, range, legend) in [
         (
             "friction.svg",
-            "friction force F_L(t)",
+            "friction force F_L(t)".to_string(),
             None,
             Legend::LowerRight,
         ),
         (
             "friction_start.svg",
-            "the same, first 10 ms (contact take-up)",
-            Some((0.0, 0.01)),
+            format!(
+                "the same, first {} ms (contact take-up)",
+                crate::format::number(START_WINDOW * 1e3)
+            ),
+            Some((0.0, START_WINDOW)),
             Legend::UpperLeft,
         ),
     ] {
-        let mut fig = Figure::new(c.title, label("t"), label("friction_force"));
+        let mut fig = Figure::new(c.title(spec), label("t"), label("friction_force"));
         fig.x_range = range;
         fig.legend = legend;
         fig.series = series_from_dir(dir, "t", "friction_force", Some(c.axis), None)?;
-        a.plot(dir, file, caption, &fig)?;
+        a.plot(dir, file, &caption, &fig)?;
     }
     Ok(())
 }
