@@ -1,5 +1,5 @@
-//! Backend selection: `auto`, `gpu`, `cpu`, `cpu-simd`, `cpu-simd-f32` or `reference`, and
-//! which GPU adapter(s).
+//! Backend selection: `auto`, `gpu`, `cpu`, `cpu-f32`, `cpu-simd`, `cpu-simd-f32` or
+//! `reference`, and which GPU adapter(s).
 //!
 //! `auto`'s rule, deterministic (no timing): the `gpu` backend when a GPU engine can be built,
 //! else `cpu-simd`, the fastest CPU backend in f64 (its outcomes are bit for bit `cpu`'s). The
@@ -84,6 +84,8 @@ pub enum BackendKind {
     Gpu,
     /// The CPU RK4 (f64) across all cores.
     Cpu,
+    /// The CPU RK4 in f32, the GPU kernel's CPU twin: one instance (`prsm simulate`) only.
+    CpuF32,
     /// The CPU RK4 (f64) on SIMD lanes across all cores, bit for bit `cpu`'s outcomes.
     CpuSimd,
     /// The CPU RK4 in f32 on SIMD lanes across all cores.
@@ -94,14 +96,29 @@ pub enum BackendKind {
 
 impl BackendKind {
     /// Every backend, in the order the command line lists them.
-    pub const ALL: [BackendKind; 6] = [
+    pub const ALL: [BackendKind; 7] = [
         BackendKind::Auto,
         BackendKind::Gpu,
         BackendKind::Cpu,
+        BackendKind::CpuF32,
         BackendKind::CpuSimd,
         BackendKind::CpuSimdF32,
         BackendKind::Reference,
     ];
+
+    /// The backends that run one instance with its probe series (`prsm simulate`): the CPU
+    /// integrators, in the order its `--backend` lists them.
+    pub const ONE_INSTANCE: [BackendKind; 3] = [
+        BackendKind::Reference,
+        BackendKind::Cpu,
+        BackendKind::CpuF32,
+    ];
+
+    /// Whether [`open`] builds a batch engine for it (every backend but `cpu-f32`, whose
+    /// batch engine would report itself as `cpu` in manifests and resume commands).
+    pub fn runs_batches(self) -> bool {
+        self != BackendKind::CpuF32
+    }
 
     /// One line saying what the backend is (the command line's help text).
     pub fn summary(self) -> &'static str {
@@ -111,6 +128,7 @@ impl BackendKind {
             }
             BackendKind::Gpu => "the WGSL RK4 kernel (f32) through wgpu",
             BackendKind::Cpu => "the CPU RK4 (f64) across all cores",
+            BackendKind::CpuF32 => "the CPU RK4 (f32), the GPU kernel's CPU twin",
             BackendKind::CpuSimd => {
                 "the CPU RK4 (f64) on SIMD lanes across all cores, the same outcomes as `cpu`"
             }
@@ -125,6 +143,7 @@ impl BackendKind {
             BackendKind::Auto => "auto",
             BackendKind::Gpu => "gpu",
             BackendKind::Cpu => "cpu",
+            BackendKind::CpuF32 => "cpu-f32",
             BackendKind::CpuSimd => "cpu-simd",
             BackendKind::CpuSimdF32 => "cpu-simd-f32",
             BackendKind::Reference => "reference",
@@ -146,9 +165,10 @@ impl std::str::FromStr for BackendKind {
             .into_iter()
             .find(|k| k.name() == s)
             .ok_or_else(|| {
+                let names: Vec<&str> = BackendKind::ALL.iter().map(|k| k.name()).collect();
                 PrsmError::invalid(
                     "--backend",
-                    "must be auto, gpu, cpu, cpu-simd, cpu-simd-f32 or reference",
+                    format!("must be one of {}", names.join(", ")),
                     s,
                 )
             })
@@ -194,10 +214,20 @@ fn simd(precision: Precision) -> Box<dyn Engine> {
 
 /// Builds the engine for `kind`. `adapter` is `--adapter` (see [`AdapterChoice`]): an index
 /// of `prsm info --adapters`, `all`, or part of a name (case-insensitive); `WGPU_ADAPTER_NAME`
-/// when `None`. The cpu and reference backends ignore it.
+/// when `None`. The cpu and reference backends ignore it. `cpu-f32` is refused (a user error
+/// naming `cpu-simd-f32`, the batch backend in f32 on the CPU): see
+/// [`BackendKind::runs_batches`].
 pub fn open(kind: BackendKind, adapter: Option<&str>) -> Result<Selection> {
     let choice = AdapterChoice::parse(adapter);
     let engine: Box<dyn Engine> = match kind {
+        BackendKind::CpuF32 => {
+            return Err(PrsmError::invalid(
+                "--backend",
+                "runs one instance (`prsm simulate --backend cpu-f32`); for a batch in f32 on \
+                 the CPU use cpu-simd-f32",
+                kind,
+            ))
+        }
         BackendKind::Cpu => cpu(),
         BackendKind::CpuSimd => simd(Precision::F64),
         BackendKind::CpuSimdF32 => simd(Precision::F32),
@@ -265,6 +295,15 @@ mod tests {
             assert_eq!(s.engine.name(), name);
             assert!(s.fallback.is_none());
         }
+    }
+
+    #[test]
+    fn cpu_f32_is_refused_as_a_batch_backend_by_name() {
+        let e = open(BackendKind::CpuF32, None)
+            .err()
+            .expect("cpu-f32 has no batch engine");
+        assert!(e.is_user_error(), "{e}");
+        assert!(e.to_string().contains("cpu-simd-f32"), "{e}");
     }
 
     #[test]

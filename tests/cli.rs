@@ -419,3 +419,53 @@ fn info_modes_prints_equilibrium_and_frequencies() {
     let o = prsm(&["info", "--modes"]);
     assert!(o.status.success(), "{}", text(&o).1);
 }
+
+// ---------------------------------------------------------------------------------------------
+// One backend list: `simulate` and the batch commands name backends from the library's list
+// ---------------------------------------------------------------------------------------------
+
+/// `cpu-f32` is on the library's backend list for `simulate`; a batch command refuses it as bad
+/// input (exit code 2) with a message that names the backend to use instead, before any work.
+#[test]
+fn batch_commands_refuse_cpu_f32_naming_cpu_simd_f32() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    for args in [
+        vec![
+            "run",
+            "sweeps/rigid.toml",
+            "--backend",
+            "cpu-f32",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        vec!["validate", "sweeps/rigid.toml", "--backend", "cpu-f32"],
+    ] {
+        let o = prsm(&args);
+        let (_, err) = text(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("cpu-f32") && err.contains("cpu-simd-f32"),
+            "{args:?}: {err}"
+        );
+    }
+    assert!(!out.exists(), "a refused backend writes nothing");
+}
+
+/// `simulate --backend` lists exactly the one-instance integrators, and refuses a batch backend
+/// as clap refuses any value not on its list.
+#[test]
+fn simulate_lists_only_the_one_instance_backends() {
+    let (help, _) = text(&prsm(&["simulate", "--help"]));
+    for name in ["reference", "cpu", "cpu-f32"] {
+        assert!(
+            help.lines().any(|l| l
+                .trim_start_matches([' ', '-'])
+                .starts_with(&format!("{name}:"))),
+            "{name} missing from simulate --help:\n{help}"
+        );
+    }
+    assert!(!help.contains("cpu-simd"), "{help}");
+    let o = prsm(&["simulate", "sweeps/rigid.toml", "--backend", "gpu"]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -17,7 +17,8 @@
 //!
 //! The other tests: every code block is either run or of a language that says it is not
 //! (`sh`, `toml`, `text`, `yaml`); the README's command table lists exactly the options of each
-//! `prsm <command> --help`; `.ci/run` runs the README's test command.
+//! `prsm <command> --help`; `.ci/run` runs the README's test command; the README's Layout block
+//! names exactly the top-level modules of `src/`.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -361,5 +362,63 @@ fn ci_runs_the_readme_test_command() {
         ci.lines().any(|l| l.trim() == commands[0]),
         ".ci/run does not run the README's test command `{}`",
         commands[0]
+    );
+}
+
+/// The top-level modules of `src/`: each `NAME.rs` and each folder `NAME/`, as `NAME` (a module
+/// with both, `plot.rs` and `plot/`, once). The crate roots lib.rs and main.rs are not modules.
+fn src_modules() -> BTreeSet<String> {
+    std::fs::read_dir(Path::new(ROOT).join("src"))
+        .expect("src/ is readable")
+        .map(|e| e.expect("src/ entry"))
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.file_type().expect("file type").is_dir() {
+                Some(name)
+            } else {
+                name.strip_suffix(".rs").map(str::to_owned)
+            }
+        })
+        .filter(|m| m != "lib" && m != "main")
+        .collect()
+}
+
+/// Every `src/NAME` path the README's Layout block names, as `NAME` (`src/observe.rs` and
+/// `src/observe/` both give `observe`).
+fn layout_modules() -> BTreeSet<String> {
+    let readme = read(Path::new("README.md"));
+    let start = readme
+        .find("## Layout")
+        .expect("README has a Layout section");
+    let block = fences(&readme[start..])
+        .expect("well-formed fences")
+        .into_iter()
+        .next()
+        .expect("the Layout section has a code block");
+    block
+        .body
+        .split(|c: char| c.is_whitespace() || c == ',' || c == ';' || c == ':')
+        .filter_map(|w| w.strip_prefix("src/"))
+        .map(|w| {
+            w.split('/')
+                .next()
+                .unwrap_or_default()
+                .trim_end_matches(".rs")
+                .to_owned()
+        })
+        .filter(|m| !m.is_empty() && m != "lib" && m != "main")
+        .collect()
+}
+
+#[test]
+fn layout_names_exactly_the_top_level_modules_of_src() {
+    let (src, listed) = (src_modules(), layout_modules());
+    assert!(src.len() >= 20, "src/ has only {src:?}");
+    let unlisted: Vec<&String> = src.difference(&listed).collect();
+    let stale: Vec<&String> = listed.difference(&src).collect();
+    assert!(
+        unlisted.is_empty() && stale.is_empty(),
+        "README's Layout block and src/ disagree:\n  in src/, not in the Layout: {unlisted:?}\n  \
+         in the Layout, not in src/: {stale:?}"
     );
 }

@@ -1,5 +1,6 @@
 //! `prsm accuracy`: the convergence study behind the default step factor (docs/accuracy.md).
 
+use super::options::QuietOpt;
 use super::progress::Bar;
 use super::run::set_threads;
 use anyhow::Context;
@@ -25,15 +26,17 @@ pub struct Args {
     /// Worker threads [default: every core].
     #[arg(long)]
     threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    quiet: QuietOpt,
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
     set_threads(a.threads)?;
     let cases = study_cases(a.quick)?;
-    let bar = Bar::new(a.quiet, "{elapsed_precise} [{wide_bar}] {pos}/{len} runs");
+    let bar = Bar::new(
+        a.quiet.quiet,
+        "{elapsed_precise} [{wide_bar}] {pos}/{len} runs",
+    );
     let study = run_study(&cases, &bar)?;
     let md = study.markdown();
     print!("{md}");

@@ -5,6 +5,7 @@
 //! measured in the same run (docs/performance.md says how to read them).
 
 use super::backend::{select, BackendArg, BackendKind};
+use super::options::AdapterOpt;
 use prsm::batch::{Engine, Precision};
 use prsm::model::{Clearances, Params};
 use prsm::peak::{flops_per_step, CpuPeak};
@@ -29,10 +30,8 @@ pub struct Args {
     /// cpu-simd and cpu-simd-f32.
     #[arg(long = "backend", value_enum)]
     backends: Vec<BackendArg>,
-    /// GPU adapter: its number in `prsm info --adapters` or part of its name (default
-    /// `WGPU_ADAPTER_NAME`, else wgpu's choice).
-    #[arg(long)]
-    adapter: Option<String>,
+    #[command(flatten)]
+    adapter: AdapterOpt,
     /// Most instances the (slow) reference backend runs.
     #[arg(long, default_value_t = 4)]
     reference_instances: usize,
@@ -305,9 +304,9 @@ impl Peaks {
             gpu: None,
         };
         if kinds.contains(&PeakKind::Gpu) {
-            let ctxs = match prsm::backend::AdapterChoice::parse(a.adapter.as_deref()) {
+            let ctxs = match prsm::backend::AdapterChoice::parse(a.adapter.get()) {
                 prsm::backend::AdapterChoice::All => prsm::gpu::GpuContext::all()?,
-                _ => vec![prsm::gpu::GpuContext::new(a.adapter.as_deref())?],
+                _ => vec![prsm::gpu::GpuContext::new(a.adapter.get())?],
             };
             let mut adapters = Vec::new();
             for c in &ctxs {
@@ -370,7 +369,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     }
     let mut engines: Vec<Box<dyn Engine>> = Vec::new();
     if a.backends.is_empty() {
-        match select(BackendKind::Gpu, a.adapter.as_deref()) {
+        match select(BackendKind::Gpu, a.adapter.get()) {
             Ok(e) => engines.push(e),
             Err(e) => eprintln!("note: no gpu backend in this bench: {e}"),
         }
@@ -379,7 +378,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         engines.push(select(BackendKind::CpuSimdF32, None)?);
     } else {
         for &k in &a.backends {
-            engines.push(select(k, a.adapter.as_deref())?);
+            engines.push(select(k, a.adapter.get())?);
         }
     }
     let (workloads, workload_json) = workloads(&a)?;

@@ -1,5 +1,6 @@
 //! `prsm merge`: joins shard directories and recomputes the statistics.
 
+use super::options::QuietOpt;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -13,14 +14,13 @@ pub struct Args {
     /// Replace the run files in a non-empty --out (what prsm wrote there; other files stay).
     #[arg(long)]
     force: bool,
-    /// No progress bar and no closing summary (errors and warnings still print).
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    quiet: QuietOpt,
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
     let m = prsm::sweep::merge(&a.dirs, &a.out, a.force)?;
-    if !a.quiet {
+    if !a.quiet.quiet {
         eprintln!(
             "merged {} shards: {} instances into {}: {}",
             a.dirs.len(),

@@ -5,6 +5,7 @@ mod backend;
 mod bench;
 mod info;
 mod merge;
+mod options;
 mod plot;
 mod progress;
 mod report;
@@ -99,5 +100,19 @@ pub fn run(cli: Cli) -> anyhow::Result<i32> {
             print!("{}", prsm::model::bondgraph::dot(&params)?);
             Ok(0)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::CommandFactory;
+
+    /// clap's own consistency check of every command and option (duplicate names, defaults that
+    /// are not possible values, conflicting groups), which parsing alone reports only for the
+    /// command line at hand.
+    #[test]
+    fn the_command_line_passes_clap_debug_assert() {
+        Cli::command().debug_assert();
     }
 }

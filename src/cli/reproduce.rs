@@ -1,6 +1,6 @@
 //! `prsm reproduce`: the seed's cases from the presets into a results directory with its README.
 
-use super::backend::{select, BackendArg};
+use super::options::{EngineOpts, QuietOpt};
 use super::progress::Bar;
 use clap::builder::{PossibleValue, PossibleValuesParser};
 use prsm::progress::ProgressSink;
@@ -34,22 +34,16 @@ pub struct Args {
     /// (every case in about 3 s on a 2-core CPU with --backend cpu), not the paper's numbers.
     #[arg(long)]
     quick: bool,
-    /// Backend (auto: the GPU when an adapter exists, else the CPU RK4).
-    #[arg(long, value_enum, default_value = "auto")]
-    backend: BackendArg,
-    /// GPU adapter: its number in `prsm info --adapters`, part of its name, or `all` (spread the
-    /// run over every adapter).
-    #[arg(long)]
-    adapter: Option<String>,
+    #[command(flatten)]
+    engine: EngineOpts,
     /// Instances per case compared against the RKF45 reference [default: per case; 0: none].
     #[arg(long, value_name = "N")]
     validate: Option<u64>,
     /// Tolerance of the validation (relative difference).
     #[arg(long, default_value_t = DEFAULT_TOLERANCE)]
     tolerance: f64,
-    /// No progress bar and no closing summary (errors and warnings still print).
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    quiet: QuietOpt,
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
@@ -61,7 +55,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         vec![Case::from_name(&a.case)
             .ok_or_else(|| anyhow::anyhow!("no case named `{}`", a.case))?]
     };
-    let engine = select(a.backend, a.adapter.as_deref())?;
+    let engine = a.engine.select()?;
     let opts = Options {
         out: a.out.clone(),
         quick: a.quick,
@@ -70,7 +64,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     };
     let mut failed: Vec<(&str, Vec<String>)> = Vec::new();
     for case in cases {
-        if !a.quiet {
+        if !a.quiet.quiet {
             eprintln!(
                 "{}{}: {} on {}",
                 case.name(),
@@ -80,12 +74,12 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             );
         }
         let pb = Bar::new(
-            a.quiet,
+            a.quiet.quiet,
             "{elapsed_precise} [{wide_bar}] {pos}/{len} instances",
         );
         let r = run_case(case, &opts, engine.as_ref(), &pb)?;
         pb.finish();
-        if a.quiet {
+        if a.quiet.quiet {
             if let Some(v) = r.validation.as_ref().filter(|v| !v.pass) {
                 failed.push((case.name(), v.failures()));
             }
@@ -108,7 +102,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         }
     }
     let readme = write_readme(&a.out)?;
-    if !a.quiet {
+    if !a.quiet.quiet {
         println!("wrote {}", readme.display());
     }
     if failed.is_empty() {

@@ -1,6 +1,6 @@
 //! `prsm run`: a sweep into a run directory (instances.csv, summary.csv, manifest.json, …).
 
-use super::backend::{select, BackendArg};
+use super::options::{EngineOpts, QuietOpt};
 use super::progress::Bar;
 use super::UsageError;
 use prsm::progress::ProgressSink;
@@ -18,13 +18,8 @@ pub const EXIT_INTERRUPTED: i32 = 130;
 pub struct Args {
     /// Spec file (TOML), usually with a [sweep] section.
     spec: PathBuf,
-    /// Backend: gpu when an adapter exists (auto), the CPU RK4, or the RKF45 reference.
-    #[arg(long, value_enum, default_value = "auto")]
-    backend: BackendArg,
-    /// GPU adapter: its number in `prsm info --adapters`, part of its name, or `all` (spread the
-    /// run over every adapter).
-    #[arg(long)]
-    adapter: Option<String>,
+    #[command(flatten)]
+    engine: EngineOpts,
     /// Output directory [default: runs/<name>, or runs/<name>-shard-K-of-N for a shard].
     #[arg(long)]
     out: Option<PathBuf>,
@@ -49,9 +44,8 @@ pub struct Args {
     /// Tolerance of --validate (relative difference).
     #[arg(long, default_value_t = DEFAULT_TOLERANCE)]
     tolerance: f64,
-    /// No progress bar and no closing summary (errors and warnings still print).
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    quiet: QuietOpt,
     /// Runs per batch (the unit of flushing, resuming and stopping; a batch's error-check and
     /// refinement runs count, so it may commit fewer rows) [default: from the work].
     #[arg(long)]
@@ -194,7 +188,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             base.join(&spec.name)
         }
     });
-    let engine = select(a.backend, a.adapter.as_deref())?;
+    let engine = a.engine.select()?;
     let mut opts = RunOptions::new(&out);
     opts.shard = shard;
     opts.batch_size = a.batch_size;
@@ -242,20 +236,20 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         });
     }
     let pb = Bar::new(
-        a.quiet,
+        a.quiet.quiet,
         "{elapsed_precise} [{wide_bar}] {pos}/{len} instances · {msg} · ETA {eta}",
     );
     let total = prepared.opts.shard.len(prepared.plan.total);
     // A complete run resumed: say so instead of a summary of no work.
     let already_done = a.resume && total > 0 && prepared_done(&out) == Some(total);
     if already_done {
-        if !a.quiet {
+        if !a.quiet.quiet {
             eprintln!(
                 "nothing left to run: all {total} instances are in {}",
                 out.display()
             );
         }
-    } else if !a.quiet {
+    } else if !a.quiet.quiet {
         let shard = if prepared.opts.shard.count > 1 {
             format!(" ({total} in shard {})", prepared.opts.shard.label())
         } else {
@@ -294,7 +288,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         eprintln!("  {resume_cmd}");
         return Ok(EXIT_INTERRUPTED);
     }
-    if !a.quiet && !already_done {
+    if !a.quiet.quiet && !already_done {
         let counts: Vec<String> = m
             .status_counts
             .iter()
@@ -317,13 +311,13 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     }
     // The spec's [requirements] answered, and the page, from the files just written.
     if let Some(p) = prsm::analysis::write_yield_for_run(&out)? {
-        if !a.quiet {
+        if !a.quiet.quiet {
             eprintln!("wrote {}", p.display());
         }
     }
     if a.report {
         let p = prsm::report::write(&out)?;
-        if !a.quiet {
+        if !a.quiet.quiet {
             eprintln!("wrote {}", p.display());
         }
     }

@@ -1,28 +1,20 @@
 //! `prsm simulate`: one instance on the CPU RK4 or the reference path.
 
+use super::backend::{BackendKind, OneInstanceArg};
+use super::UsageError;
 use anyhow::Context;
 use prsm::observe::ProbeSeries;
 use prsm::simulate::{run_reference, run_rk4, Outcome};
 use prsm::spec::Spec;
 use std::path::{Path, PathBuf};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Backend {
-    /// Adaptive RKF45, f64.
-    Reference,
-    /// Fixed-step RK4, f64.
-    Cpu,
-    /// Fixed-step RK4, f32 (the GPU kernel's CPU twin).
-    CpuF32,
-}
-
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Spec file (TOML).
     spec: PathBuf,
-    /// Integrator.
+    /// Integrator (the CPU paths, which run one instance with its probe series).
     #[arg(long, value_enum, default_value = "reference")]
-    backend: Backend,
+    backend: OneInstanceArg,
     /// Machining-error draw index (docs/model.md §10).
     #[arg(long, default_value_t = 0)]
     draw: u64,
@@ -47,10 +39,20 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         inst.clearances.write_csv(path)?;
     }
     let started = std::time::Instant::now();
-    let out: Outcome = match a.backend {
-        Backend::Reference => run_reference(&inst)?,
-        Backend::Cpu => run_rk4::<f64>(&inst)?,
-        Backend::CpuF32 => run_rk4::<f32>(&inst)?,
+    let backend = a.backend.0;
+    let out: Outcome = match backend {
+        BackendKind::Reference => run_reference(&inst)?,
+        BackendKind::Cpu => run_rk4::<f64>(&inst)?,
+        BackendKind::CpuF32 => run_rk4::<f32>(&inst)?,
+        // Not among BackendKind::ONE_INSTANCE, so clap has refused it already.
+        other => {
+            let names: Vec<&str> = BackendKind::ONE_INSTANCE.iter().map(|k| k.name()).collect();
+            return Err(UsageError(format!(
+                "--backend {other}: `prsm simulate` runs on {}",
+                names.join(", ")
+            ))
+            .into());
+        }
     };
     let wall = started.elapsed().as_secs_f64();
     if let Some(path) = &a.probes {
@@ -63,7 +65,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         obj.insert("scenario".into(), inst.scenario.name().into());
         obj.insert(
             "backend".into(),
-            format!("{:?}", a.backend).to_lowercase().into(),
+            format!("{backend:?}").to_lowercase().into(),
         );
         obj.insert("status".into(), m.status.name().into());
         for (k, v) in m.values() {
@@ -81,7 +83,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             "{} ({}, {:?} backend, draw {})",
             spec.name,
             inst.scenario.name(),
-            a.backend,
+            backend,
             a.draw
         );
         println!("  {:<20} {}", "status", m.status.name());
@@ -93,7 +95,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             println!("  {k:<20} {}", prsm::format::metric(k, v, duration));
         }
         println!("  {:<20} {}", "evaluations", m.evaluations);
-        if a.backend == Backend::Reference {
+        if backend == BackendKind::Reference {
             println!("  {:<20} {}", "rejected", m.rejected);
         }
         println!("  {:<20} {} s", "wall time", prsm::format::sig(wall, 3));

@@ -1,6 +1,6 @@
 //! `prsm validate`: a sample of a sweep on a backend and on the reference, compared per metric.
 
-use super::backend::{select, BackendArg};
+use super::options::EngineOpts;
 use super::run::set_threads;
 use super::UsageError;
 use prsm::spec::Spec;
@@ -17,13 +17,8 @@ pub struct Args {
     /// Largest relative difference allowed; exit code 1 when any metric exceeds it.
     #[arg(long, default_value_t = DEFAULT_TOLERANCE)]
     tolerance: f64,
-    /// Backend to validate.
-    #[arg(long, value_enum, default_value = "auto")]
-    backend: BackendArg,
-    /// GPU adapter: its number in `prsm info --adapters`, part of its name, or `all` (spread the
-    /// run over every adapter).
-    #[arg(long)]
-    adapter: Option<String>,
+    #[command(flatten)]
+    engine: EngineOpts,
     /// Worker threads [default: every core].
     #[arg(long)]
     threads: Option<usize>,
@@ -41,7 +36,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let spec = Spec::from_file(&a.spec)?;
     let plan = Plan::new(&spec)?;
     plan.check()?;
-    let engine = select(a.backend, a.adapter.as_deref())?;
+    let engine = a.engine.select()?;
     let ids = spread_ids(Shard::default(), plan.total, a.sample);
     let report = validate(&plan, engine.as_ref(), &ids, a.tolerance)?;
     super::stats::print_out(&report.table());
