@@ -4,6 +4,8 @@
 //! a WGSL fixed-step RK4 on the GPU, the same RK4 on the CPU (generic over f32/f64), and an
 //! adaptive f64 RKF45 reference that validates both.
 
+#![warn(missing_docs)]
+
 pub mod accuracy;
 pub mod analysis;
 pub mod backend;
