@@ -299,3 +299,56 @@ fn case_section(s: &mut String, r: &CaseReport) {
     }
     let _ = writeln!(s);
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::reproduce::report::ValidationBrief;
+    use crate::reproduce::Case;
+
+    fn failed_report(fewest_period_steps: Option<(f64, f64)>) -> CaseReport {
+        CaseReport {
+            case: Case::from_name("fig11").expect("fig11 is registered"),
+            title: "t".into(),
+            quick: false,
+            prsm_version: "0".into(),
+            backend: "gpu".into(),
+            adapter: "a".into(),
+            instances: 1,
+            status_counts: Default::default(),
+            reruns: 0,
+            instance_steps: 1,
+            simulate_s: 1.0,
+            wall_s: 1.0,
+            validation: Some(ValidationBrief {
+                instances: vec![0],
+                tolerance: 0.01,
+                metrics: vec![("x_amp".into(), 1, 0.5, false)],
+                worst_instances: vec![Some(0)],
+                cells: vec![],
+                status_mismatches: 0,
+                pass: false,
+                backend_s: 1.0,
+                reference_s: 1.0,
+            }),
+            numerical_errors: vec![("x_amp".into(), 0.001, 0, 1)],
+            numerical_target: Some(0.005),
+            fewest_period_steps,
+            findings: vec![],
+            numbers: Default::default(),
+            plots: vec![],
+            notes: vec![],
+        }
+    }
+
+    /// The README once gave "65 at 5 kHz" whatever the run: at the step factor of the committed
+    /// run the fewest were 129. The figures now come from the report.
+    #[test]
+    fn a_failed_validation_gives_the_run_s_own_resolution_and_target() {
+        let md = readme(&[failed_report(Some((5000.0, 129.0)))]);
+        assert!(md.contains("as few as 129 at 5000 Hz"), "{md}");
+        assert!(md.contains("refined until they agree within 0.5 %"), "{md}");
+        let md = readme(&[failed_report(None)]);
+        assert!(!md.contains("as few as"), "{md}");
+    }
+}

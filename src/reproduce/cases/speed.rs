@@ -361,3 +361,43 @@ fn plots(dir: &Path, spec: &Spec, c: &SpeedCase, a: &mut Analysis) -> Result<()>
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(x: f64, overshoot: f64) -> Response {
+        Response {
+            x,
+            t_r: 0.01,
+            f_ss: 688.0,
+            oscillation: 0.1,
+            overshoot,
+        }
+    }
+
+    /// The sentence fig10 wrote while its s = 0.5 run overshot by 17 %: it said "never".
+    #[test]
+    fn an_overshoot_in_the_data_is_named_with_its_size() {
+        let rows = [run(0.1, -2.6e-4), run(0.3, 1.4e-4), run(0.5, 0.1728)];
+        let s = overshoot_sentence(&rows, "s");
+        assert!(!s.contains("never"), "{s}");
+        assert!(s.contains("1 of 3 runs"), "{s}");
+        assert!(s.contains("17.3 % at s = 0.5"), "{s}");
+        assert!(s.contains("the others at most 0.014 %"), "{s}");
+    }
+
+    #[test]
+    fn no_overshoot_says_so_with_the_largest_value() {
+        let rows = [run(12.5, 5.3e-4), run(62.8, 3.7e-4)];
+        let s = overshoot_sentence(&rows, "ω");
+        assert!(s.starts_with("The friction never overshoots"), "{s}");
+        assert!(s.contains("0.053 % at ω = 12.5"), "{s}");
+    }
+
+    #[test]
+    fn no_finite_overshoot_is_not_available() {
+        let s = overshoot_sentence(&[run(1.0, f64::NAN)], "s");
+        assert!(s.contains("not available"), "{s}");
+    }
+}
