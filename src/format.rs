@@ -66,8 +66,13 @@ fn trim(s: &str) -> String {
 
 pub use crate::metric::DisplayUnit;
 
-const fn du(unit: &'static str, factor: f64) -> DisplayUnit {
-    DisplayUnit { unit, factor }
+/// A display unit with its factor from the one unit table (`crate::unit`); a unit that is not
+/// a multiple there (`rad/s`, `kg/m³`) is shown as its SI value.
+fn du(unit: &'static str) -> DisplayUnit {
+    DisplayUnit {
+        unit,
+        factor: crate::unit::find(unit).map_or(1.0, |m| crate::unit::pow10(-m.exp10)),
+    }
 }
 
 /// The unit of every quantity a person reads, by its name (axis key, metric, probe channel,
@@ -78,18 +83,18 @@ pub fn display_unit(name: &str) -> Option<DisplayUnit> {
     }
     Some(match name {
         // Small lengths: clearance and its spread in mm and µm, deformations in µm.
-        "clearance" => du("mm", 1e3),
-        "error_sd" | "nut_displacement" => du("µm", 1e6),
-        "frequency" => du("Hz", 1.0),
-        "omega" | "screw_speed" => du("rad/s", 1.0),
-        "load" => du("N", 1.0),
-        "load_amplitude" => du("kN", 1e-3),
-        "friction_force" | "contact_force_sr" | "contact_force_rn" => du("N", 1.0),
-        "input_torque" => du("N·m", 1.0),
-        "nut_velocity" => du("mm/s", 1e3),
-        "t" | "ramp_time" | "duration" => du("s", 1.0),
+        "clearance" => du("mm"),
+        "error_sd" | "nut_displacement" => du("µm"),
+        "frequency" => du("Hz"),
+        "omega" | "screw_speed" => du("rad/s"),
+        "load" => du("N"),
+        "load_amplitude" => du("kN"),
+        "friction_force" | "contact_force_sr" | "contact_force_rn" => du("N"),
+        "input_torque" => du("N·m"),
+        "nut_velocity" => du("mm/s"),
+        "t" | "ramp_time" | "duration" => du("s"),
         "settle_cycles" | "measure_cycles" | "delta_max_ratio" | "slide_roll_ratio"
-        | "instance" | "draw" | "halvings" | "checked" => du("", 1.0),
+        | "instance" | "draw" | "halvings" | "checked" => du(""),
         other => return model_unit(other),
     })
 }
@@ -98,11 +103,11 @@ pub fn display_unit(name: &str) -> Option<DisplayUnit> {
 fn model_unit(key: &str) -> Option<DisplayUnit> {
     let p = PARAMS.iter().find(|p| p.key == key)?;
     Some(match p.unit {
-        "m" => du("mm", 1e3),
-        "-" => du("", 1.0),
-        "deg" => du("°", 1.0),
-        "kg/m^3" => du("kg/m³", 1.0),
-        u => du(u, 1.0),
+        "m" => du("mm"),
+        "-" => du(""),
+        "deg" => du("°"),
+        "kg/m^3" => du("kg/m³"),
+        u => du(u),
     })
 }
 

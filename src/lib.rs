@@ -34,5 +34,6 @@ pub mod spec;
 pub mod stats;
 pub mod suggest;
 pub mod sweep;
+pub mod unit;
 
 pub use error::{PrsmError, Result};

@@ -58,8 +58,12 @@ pub struct Metric {
     pub doc: &'static str,
 }
 
-const fn shown(unit: &'static str, factor: f64) -> DisplayUnit {
-    DisplayUnit { unit, factor }
+/// A display unit from the one unit table (`crate::unit`): its factor is the table's.
+const fn shown(unit: &'static str) -> DisplayUnit {
+    DisplayUnit {
+        unit,
+        factor: crate::unit::display_factor(unit),
+    }
 }
 
 /// Declares one scenario's metrics struct and its registry slice from one list.
@@ -106,29 +110,29 @@ metrics! {
     /// Harmonic metrics, over the measuring window.
     struct HarmonicMetrics, HARMONIC, HARMONIC_NAMES, Some(ScenarioKind::Harmonic);
     /// Nut displacement amplitude (max − min)/2 over the window, m.
-    x_amp: "m", shown("µm", 1e6), Relative,
+    x_amp: "m", shown("µm"), Relative,
         "x_amp = (max − min)/2 of x_N, tracked at every step point (peak-based, the seed's)";
     /// F_0 / x_amp, N/m.
-    dyn_stiffness: "N/m", shown("N/µm", 1e-6), Relative,
+    dyn_stiffness: "N/m", shown("N/µm"), Relative,
         "dynamic stiffness K_d = \\|F_0\\| / x_amp (peak-based, the seed's)";
     /// Largest SR flank penetration in the window, m.
-    delta_max_sr: "m", shown("µm", 1e6), Relative,
+    delta_max_sr: "m", shown("µm"), Relative,
         "δ_max,SR, largest screw–roller flank penetration max_i (\\|z_SR,i\\| − min_j c_ij) (§4)";
     /// Largest RN flank penetration in the window, m.
-    delta_max_rn: "m", shown("µm", 1e6), Relative,
+    delta_max_rn: "m", shown("µm"), Relative,
         "δ_max,RN, largest roller–nut flank penetration";
     /// The larger of the two, m.
-    delta_max: "m", shown("µm", 1e6), Relative,
+    delta_max: "m", shown("µm"), Relative,
         "δ_max = the larger of the two";
     /// First-harmonic amplitude |X1| of x_N over the window ([`crate::observe::FirstHarmonic`]), m.
-    x_amp_h1: "m", shown("µm", 1e6), Relative,
+    x_amp_h1: "m", shown("µm"), Relative,
         "\\|X1\\|, the first harmonic of x_N: X1 = (2/T_w) ∫ x_N(t) e^{−iωt} dt over the window (T_w its duration, whole periods, ω = 2πf)";
     /// First-harmonic dynamic stiffness |F_0| / |X1|, N/m.
-    dyn_stiffness_h1: "N/m", shown("N/µm", 1e-6), Relative,
+    dyn_stiffness_h1: "N/m", shown("N/µm"), Relative,
         "first-harmonic dynamic stiffness \\|K\\| = \\|F_0\\| / \\|X1\\|";
     /// Lag of the displacement behind the load, arg K of the complex dynamic stiffness, in
     /// (−180, 180], degrees.
-    phase_h1: "deg", shown("°", 1.0), Angle,
+    phase_h1: "deg", shown("°"), Angle,
         "arg K in (−180, 180]: the lag of the displacement behind the load";
 }
 
@@ -136,22 +140,22 @@ metrics! {
     /// Speed metrics, over the last 20 % of the run (the metric window).
     struct SpeedMetrics, SPEED, SPEED_NAMES, Some(ScenarioKind::Speed);
     /// Mean nut velocity over the last 20 % of the run, m/s.
-    nut_velocity_ss: "m/s", shown("mm/s", 1e3), Relative,
+    nut_velocity_ss: "m/s", shown("mm/s"), Relative,
         "v_ss, mean nut velocity (∫v_N dt / window length)";
     /// v_ss / v_kin − 1.
-    velocity_error: "-", shown("", 1.0), Deviation,
+    velocity_error: "-", shown(""), Deviation,
         "v_ss / v_kin − 1, with v_kin = a ω_0";
     /// Mean friction Σ F_L over the window, N.
-    friction_ss: "N", shown("N", 1.0), Relative,
+    friction_ss: "N", shown("N"), Relative,
         "F_ss, mean friction F_L = Σ_i F_L,i";
     /// Mean input torque over the window, N·m.
-    torque_ss: "N·m", shown("N·m", 1.0), Relative,
+    torque_ss: "N·m", shown("N·m"), Relative,
         "mean input torque T_S";
     /// Earliest time after which the friction stays within ±5 % of F_ss, s.
-    response_time: "s", shown("s", 1.0), Relative,
+    response_time: "s", shown("s"), Relative,
         "t_r, the earliest time after which F_L stays within ±5 % of F_ss (from the probe series)";
     /// max F_L / F_ss − 1.
-    friction_overshoot: "-", shown("", 1.0), Deviation,
+    friction_overshoot: "-", shown(""), Deviation,
         "max F_L / F_ss − 1 (maximum over the whole run)";
 }
 
@@ -162,7 +166,7 @@ pub const ALWAYS: &[Metric] = &[
         name: "energy_residual",
         scenario: None,
         unit: "-",
-        display: shown("", 1.0),
+        display: shown(""),
         compare: Compare::Relative,
         doc: "\\|E(T) − E(0) − W(T)\\| / max(A(T), 1e-12), the energy balance's closure (§7)",
     },
@@ -170,7 +174,7 @@ pub const ALWAYS: &[Metric] = &[
         name: "steps",
         scenario: None,
         unit: "-",
-        display: shown("", 1.0),
+        display: shown(""),
         compare: Compare::Relative,
         doc: "steps taken (accepted steps on the reference path)",
     },
@@ -178,7 +182,7 @@ pub const ALWAYS: &[Metric] = &[
         name: "dt",
         scenario: None,
         unit: "s",
-        display: shown("µs", 1e6),
+        display: shown("µs"),
         compare: Compare::Relative,
         doc: "the grid step",
     },

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 pub mod keys;
+pub mod plausible;
 
 /// Which scenario a spec runs (the `scenario` key).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]

@@ -54,9 +54,17 @@ pub struct InstanceBuilder {
     rtol: f64,
     probes: Vec<Channel>,
     probe_samples: u32,
+    allow_implausible: bool,
 }
 
 impl InstanceBuilder {
+    /// Lets inputs outside the plausibility bounds of `crate::scenario::plausible` through
+    /// (default: refused).
+    pub fn allow_implausible(mut self, allow: bool) -> Self {
+        self.allow_implausible = allow;
+        self
+    }
+
     /// The fixed-step choice of the RK4 paths (default: the automatic step).
     pub fn step(mut self, step: StepChoice) -> Self {
         self.step = step;
@@ -86,9 +94,13 @@ impl InstanceBuilder {
             rtol,
             probes,
             probe_samples,
+            allow_implausible,
         } = self;
         let derived = Derived::new(&params)?;
         scenario.validate()?;
+        if !allow_implausible {
+            crate::scenario::plausible::check(&params, &derived, &scenario)?;
+        }
         if clearances.rollers != derived.rollers || clearances.threads != derived.threads {
             return Err(PrsmError::Clearances {
                 path: "(clearances)".into(),
@@ -146,6 +158,7 @@ impl Instance {
             rtol: DEFAULT_RTOL,
             probes: vec![],
             probe_samples: DEFAULT_PROBE_SAMPLES,
+            allow_implausible: false,
         }
     }
 

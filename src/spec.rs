@@ -50,6 +50,11 @@ pub struct Spec {
     /// keeps its fingerprint.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub requirements: Vec<crate::analysis::Requirement>,
+    /// `allow_implausible = true`: inputs outside the plausibility bounds of
+    /// `crate::scenario::plausible` run anyway. Default false, and then left out of the
+    /// manifest, so a spec without it keeps its fingerprint.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub allow_implausible: bool,
     /// The raw `[sweep]` table, interpreted by the sweep module.
     #[serde(skip)]
     pub sweep: Option<Table>,
@@ -69,6 +74,7 @@ const TOP_KEYS: &[&str] = &[
     "output",
     "sweep",
     "requirements",
+    "allow_implausible",
 ];
 const SOLVER_KEYS: &[&str] = &["dt", "step_factor", "rtol", "error_check"];
 const OUTPUT_KEYS: &[&str] = &["probes", "probe_samples"];
@@ -82,6 +88,15 @@ fn number(section: &str, key: &str, v: &Value) -> Result<f64> {
             format!("must be a number, found {}", other.type_str()),
             other,
         )),
+    }
+}
+
+/// A dimensional value: a number in SI units, or a string with a unit of `si` (`"20 um"`),
+/// read by `crate::unit::parse_quantity`.
+fn quantity(section: &str, key: &str, v: &Value, si: &str) -> Result<f64> {
+    match v {
+        Value::String(s) => crate::unit::parse_quantity(&format!("{section}.{key}"), s, si),
+        other => number(section, key, other),
     }
 }
 
@@ -165,7 +180,7 @@ fn case_section<C>(section: &str, t: &Table, keys: &[CaseKey<C>], case: &mut C) 
             .find(|d| d.name == k)
             .expect("keys checked above");
         match key.field {
-            Field::Number(f) => *f(case) = number(section, k, v)?,
+            Field::Number(f) => *f(case) = quantity(section, k, v, key.unit)?,
             Field::Count(f) => *f(case) = integer(section, k, v, MAX_CYCLES as u64)? as u32,
             Field::Choice { options, set } => {
                 let given = string(section, k, v)?;
@@ -222,6 +237,7 @@ impl Spec {
             probes: vec![],
             probe_samples: DEFAULT_PROBE_SAMPLES,
             requirements: vec![],
+            allow_implausible: false,
             sweep: None,
             base_dir: PathBuf::new(),
         }
@@ -276,6 +292,15 @@ impl Spec {
                 " (the default name is the spec's file name without .toml; set `name = \"…\"` in the spec)",
             )?;
         }
+        if let Some(v) = root.get("allow_implausible") {
+            spec.allow_implausible = v.as_bool().ok_or_else(|| {
+                PrsmError::invalid(
+                    "allow_implausible",
+                    format!("must be true or false, found {}", v.type_str()),
+                    v,
+                )
+            })?;
+        }
         if let Some(v) = root.get("seed") {
             spec.seed = integer("spec", "seed", v, u64::MAX >> 1)?;
         }
@@ -286,14 +311,14 @@ impl Spec {
                     spec.clearances_file = Some(base_dir.join(string("model", k, v)?));
                     continue;
                 }
-                if !PARAMS.iter().any(|p| p.key == k) {
+                let Some(p) = PARAMS.iter().find(|p| p.key == k) else {
                     return Err(unknown_key(
                         "model",
                         k,
                         PARAMS.iter().map(|p| p.key).chain(["clearances_file"]),
                     ));
-                }
-                spec.model.set(k, number("model", k, v)?)?;
+                };
+                spec.model.set(k, quantity("model", k, v, p.unit)?)?;
             }
         }
         if let Some(v) = root.get("speed") {
@@ -414,6 +439,7 @@ impl Spec {
             .step(self.dt)
             .rtol(self.rtol)
             .probes(self.probes.clone(), self.probe_samples)
+            .allow_implausible(self.allow_implausible)
             .build()
     }
 }

@@ -162,6 +162,17 @@ impl AxisKey {
         }
     }
 
+    /// The key's SI unit (`-` or empty for a dimensionless number or a count).
+    pub fn unit(&self) -> &'static str {
+        match self.section {
+            Section::Model => PARAMS
+                .iter()
+                .find(|p| p.key == self.name)
+                .map_or("-", |p| p.unit),
+            Section::Speed | Section::Harmonic => case_keys::unit(self.name).unwrap_or(""),
+        }
+    }
+
     /// `section.key`.
     pub fn qualified(&self) -> String {
         format!("{}.{}", self.section.name(), self.name)
@@ -260,10 +271,12 @@ const RANGE_KEYS: &[&str] = &[
     "loguniform",
 ];
 
-fn num(key: &str, v: &Value) -> Result<f64> {
+/// An axis value: a number in SI units, or a string with a unit of `si` (`"20 um"`).
+fn num(key: &str, v: &Value, si: &str) -> Result<f64> {
     let x = match v {
         Value::Float(f) => *f,
         Value::Integer(i) => *i as f64,
+        Value::String(s) => crate::unit::parse_quantity(key, s, si)?,
         other => {
             return Err(PrsmError::invalid(
                 key,
@@ -278,9 +291,9 @@ fn num(key: &str, v: &Value) -> Result<f64> {
     Ok(x)
 }
 
-fn pair(key: &str, v: &Value) -> Result<(f64, f64)> {
+fn pair(key: &str, v: &Value, si: &str) -> Result<(f64, f64)> {
     match v.as_array().map(Vec::as_slice) {
-        Some([a, b]) => Ok((num(key, a)?, num(key, b)?)),
+        Some([a, b]) => Ok((num(key, a, si)?, num(key, b, si)?)),
         _ => Err(PrsmError::invalid(
             key,
             "must be a pair [a, b] of numbers",
@@ -297,6 +310,7 @@ pub fn parse_axis(
     random_allowed: bool,
 ) -> Result<Axis> {
     let key = resolve_key(scenario, raw)?;
+    let si = key.unit();
     let at = format!("sweep.axes.{raw}");
     let values = match v {
         Value::Array(items) => {
@@ -309,7 +323,7 @@ pub fn parse_axis(
             }
             let vals = items
                 .iter()
-                .map(|x| num(&at, x))
+                .map(|x| num(&at, x, si))
                 .collect::<Result<Vec<f64>>>()?;
             AxisValues::Grid(vals)
         }
@@ -347,7 +361,7 @@ pub fn parse_axis(
                     }
                 };
             let fk = format!("{at}.{form}");
-            let (a, b) = pair(&fk, &t[form])?;
+            let (a, b) = pair(&fk, &t[form], si)?;
             match form {
                 "log" | "linear" => {
                     let nk = format!("{at}.n");

@@ -493,6 +493,7 @@ impl Plan {
             .step(step)
             .rtol(self.base.rtol)
             .probes(self.base.probes.clone(), self.base.probe_samples)
+            .allow_implausible(self.base.allow_implausible)
             .build()
     }
 
