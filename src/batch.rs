@@ -185,6 +185,12 @@ pub trait Engine: Send + Sync {
         let _ = batch;
         Ok(())
     }
+    /// Checks the engine's own settings (environment overrides such as a GPU clearance
+    /// layout) before a run writes or deletes anything; a bad one is a user error. The default
+    /// has none.
+    fn check_settings(&self) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// The CPU RK4 backend.

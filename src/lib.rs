@@ -15,6 +15,7 @@ pub mod error;
 pub mod format;
 pub mod gpu;
 pub mod hash;
+pub mod input;
 pub mod metric;
 pub mod model;
 pub mod modes;

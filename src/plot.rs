@@ -191,12 +191,9 @@ pub fn write_svg(fig: &Figure, path: &Path) -> Result<()> {
     write_text(path, &svg)
 }
 
-/// Writes an SVG document to `path`; a failure is a [`PrsmError::Plot`] on that file.
+/// Writes an SVG document to `path`, whole or not at all.
 pub fn write_text(path: &Path, svg: &str) -> Result<()> {
-    std::fs::write(path, svg).map_err(|e| PrsmError::Plot {
-        path: path.display().to_string(),
-        source: Box::new(e),
-    })
+    crate::output::atomic::write(path, svg)
 }
 
 /// The error of drawing into the plot named `what`.

@@ -188,10 +188,7 @@ fn case_section<C>(section: &str, t: &Table, keys: &[CaseKey<C>], case: &mut C) 
 impl Spec {
     /// Reads and parses the spec at `path`.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| PrsmError::Io {
-            path: path.display().to_string(),
-            source: e,
-        })?;
+        let text = crate::input::read_text(path, crate::input::SPEC_MAX_BYTES, "spec file")?;
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())

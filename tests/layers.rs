@@ -5,7 +5,7 @@
 //! (`main.rs`, `cli/`) sits above everything and is not scanned. A module may use only those
 //! below it; bottom first (modules named together do not use each other):
 //!
-//! 1. `error`, `hash`, `progress`, `stats`; then `suggest`; then `model`;
+//! 1. `error`, `hash`, `progress`, `stats`; then `input` and `suggest`; then `model`;
 //! 2. `scenario`; then `metric` (the registry); then `format`, `modes`, `solver`; then `observe`; then `simulate`; then `batch`
 //!    (the [`Engine`] trait and the CPU engines);
 //! 3. `accuracy` (the small types of the error check: `ErrorCheck`, `compare`, `refine`),

@@ -19,21 +19,13 @@ pub(crate) fn write_csv_atomic(
     header: Vec<String>,
     rows: impl Iterator<Item = Vec<String>>,
 ) -> Result<()> {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out.csv".into());
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
-    let err = |e: csv::Error| PrsmError::csv(&tmp, e);
-    {
-        let mut w = csv::Writer::from_path(&tmp).map_err(err)?;
-        w.write_record(&header).map_err(err)?;
+    crate::output::atomic::write_csv(path, |w| {
+        w.write_record(&header)?;
         for r in rows {
-            w.write_record(&r).map_err(err)?;
+            w.write_record(&r)?;
         }
-        w.flush().map_err(|e| PrsmError::io(&tmp, e))?;
-    }
-    std::fs::rename(&tmp, path).map_err(|e| PrsmError::io(path, e))
+        Ok(())
+    })
 }
 
 use crate::output::Manifest;

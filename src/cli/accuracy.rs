@@ -31,6 +31,11 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
+    for (option, path) in [("--json", &a.json), ("--doc", &a.doc)] {
+        if let Some(p) = path {
+            prsm::output::guard::check_output(option, p)?;
+        }
+    }
     set_threads(a.threads)?;
     let cases = study_cases(a.quick)?;
     let bar = Bar::new(
@@ -41,8 +46,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let md = study.markdown();
     print!("{md}");
     if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&study)? + "\n")
-            .with_context(|| format!("writing {}", p.display()))?;
+        prsm::output::atomic::write(p, serde_json::to_string_pretty(&study)? + "\n")?;
     }
     if let Some(p) = &a.doc {
         let text =
@@ -55,9 +59,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             .into());
         };
         let out = format!("{}{DOC_BEGIN}\n{md}\n{}", &text[..b], &text[e..]);
-        let tmp = p.with_extension("md.partial");
-        std::fs::write(&tmp, out).with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, p).with_context(|| format!("writing {}", p.display()))?;
+        prsm::output::atomic::write(p, out)?;
     }
     Ok(0)
 }

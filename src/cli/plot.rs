@@ -57,6 +57,9 @@ fn pair(flag: &str, s: &str, what: &str) -> anyhow::Result<(String, String)> {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
+    if let Some(o) = &a.out {
+        prsm::output::guard::check_output("--out", o)?;
+    }
     if a.map || a.bode {
         return run_special(
             &a.dir,

@@ -30,13 +30,18 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
+    for (option, path) in [("--probes", &a.probes), ("--errors", &a.errors)] {
+        if let Some(p) = path {
+            prsm::output::guard::check_output(option, p)?;
+        }
+    }
     let spec = Spec::from_file(&a.spec)?;
     if spec.sweep.is_some() {
         eprintln!("note: [sweep] is ignored by `simulate`, which runs the base instance");
     }
     let inst = spec.instance(a.draw)?;
     if let Some(path) = &a.errors {
-        inst.clearances.write_csv(path)?;
+        prsm::output::atomic::write(path, inst.clearances.to_csv())?;
     }
     let started = std::time::Instant::now();
     let backend = a.backend.0;
@@ -104,17 +109,18 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
 }
 
 fn write_probes(path: &Path, p: &ProbeSeries) -> anyhow::Result<()> {
-    let mut w = csv::Writer::from_path(path)?;
-    w.write_record(["t", "channel", "value"])?;
-    for (k, t) in p.times.iter().enumerate() {
-        for (c, vals) in p.channels.iter().zip(&p.values) {
-            w.write_record([
-                format!("{t:e}"),
-                c.name().to_string(),
-                format!("{:e}", vals[k]),
-            ])?;
+    prsm::output::atomic::write_csv(path, |w| {
+        w.write_record(["t", "channel", "value"])?;
+        for (k, t) in p.times.iter().enumerate() {
+            for (c, vals) in p.channels.iter().zip(&p.values) {
+                w.write_record([
+                    format!("{t:e}"),
+                    c.name().to_string(),
+                    format!("{:e}", vals[k]),
+                ])?;
+            }
         }
-    }
-    w.flush()?;
+        Ok(())
+    })?;
     Ok(())
 }

@@ -38,6 +38,9 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
+    if let Some(o) = &a.out {
+        prsm::output::guard::check_output("--out", o)?;
+    }
     let m = Manifest::read(&a.dir)?;
     let axes = m.axis_names();
     for x in &a.metric {

@@ -28,6 +28,9 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
+    if let Some(p) = &a.json {
+        prsm::output::guard::check_output("--json", p)?;
+    }
     set_threads(a.threads)?;
     if a.sample == 0 {
         return Err(UsageError("--sample = 0: must be >= 1".into()).into());
@@ -41,7 +44,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let report = validate(&plan, engine.as_ref(), &ids, a.tolerance)?;
     super::stats::print_out(&report.table());
     if let Some(p) = &a.json {
-        std::fs::write(p, serde_json::to_string_pretty(&report)? + "\n")?;
+        prsm::output::atomic::write(p, serde_json::to_string_pretty(&report)? + "\n")?;
     }
     if report.pass {
         return Ok(0);

@@ -395,6 +395,9 @@ impl Engine for GpuEngine {
     fn name(&self) -> &'static str {
         "gpu"
     }
+    fn check_settings(&self) -> Result<()> {
+        self.clearance_layout().map(|_| ())
+    }
     fn describe(&self) -> String {
         let layout = match &self.clearances {
             Ok(l) => format!("{l} clearances"),

@@ -62,6 +62,9 @@ impl Engine for MultiGpuEngine {
     fn name(&self) -> &'static str {
         "gpu"
     }
+    fn check_settings(&self) -> Result<()> {
+        self.engines.iter().try_for_each(|e| e.check_settings())
+    }
     fn describe(&self) -> String {
         let list: Vec<String> = self
             .engines

@@ -109,29 +109,24 @@ impl Clearances {
         }
     }
 
-    /// Writes `interface,roller,thread,clearance` rows (roller and thread from 0).
-    pub fn write_csv(&self, path: &Path) -> Result<()> {
-        let io = |e: std::io::Error| PrsmError::Io {
-            path: path.display().to_string(),
-            source: e,
-        };
-        let mut w = csv::Writer::from_path(path).map_err(|e| io(e.into()))?;
-        w.write_record(["interface", "roller", "thread", "clearance"])
-            .map_err(|e| io(e.into()))?;
+    /// The CSV text of `interface,roller,thread,clearance` rows (roller and thread from 0), for
+    /// the caller to write whole (the model sits below the file writers).
+    pub fn to_csv(&self) -> String {
+        let mut out = String::from("interface,roller,thread,clearance\n");
         for k in Interface::ALL {
             for i in 0..self.rollers {
                 for j in 0..self.threads {
-                    w.write_record([
-                        k.name().to_string(),
-                        i.to_string(),
-                        j.to_string(),
-                        format!("{:e}", self.get(k, i, j)),
-                    ])
-                    .map_err(|e| io(e.into()))?;
+                    out += &format!("{},{i},{j},{:e}\n", k.name(), self.get(k, i, j));
                 }
             }
         }
-        w.flush().map_err(io)
+        out
+    }
+
+    /// Writes [`Clearances::to_csv`] to `path` in place; the binary writes through
+    /// `output::atomic` instead, so a file it leaves is whole or absent.
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        std::fs::write(path, self.to_csv()).map_err(|e| PrsmError::io(path, e))
     }
 
     /// Reads a file written by [`Clearances::write_csv`]; every (interface, roller, thread) of a
@@ -141,14 +136,26 @@ impl Clearances {
             path: path.display().to_string(),
             message,
         };
-        let mut r = csv::Reader::from_path(path).map_err(|e| bad(e.to_string()))?;
-        let headers = r.headers().map_err(|e| bad(e.to_string()))?.clone();
+        // Bounded, and never echoing the file's content: a path to a system file must not
+        // print its first line.
+        let text =
+            crate::input::read_text(path, crate::input::CLEARANCES_MAX_BYTES, "clearances file")
+                .map_err(|e| match e {
+                    PrsmError::Spec { message, .. } => bad(message),
+                    other => other,
+                })?;
+        let mut r = csv::ReaderBuilder::new()
+            .flexible(true)
+            .from_reader(text.as_bytes());
         let want = ["interface", "roller", "thread", "clearance"];
+        let headers = r
+            .headers()
+            .map_err(|_| bad("line 1: not CSV text".into()))?
+            .clone();
         if headers.iter().map(str::trim).ne(want.iter().copied()) {
             return Err(bad(format!(
-                "header must be `{}`, found `{}`",
-                want.join(","),
-                headers.iter().collect::<Vec<_>>().join(",")
+                "line 1: the header must be `{}`",
+                want.join(",")
             )));
         }
         let mut out = Clearances {
@@ -156,48 +163,60 @@ impl Clearances {
             threads,
             values: vec![f64::NAN; 2 * rollers * threads],
         };
-        for (line, rec) in r.records().enumerate() {
-            let row = line + 2;
-            let rec = rec.map_err(|e| bad(format!("row {row}: {e}")))?;
-            let k = Interface::parse(&rec[0]).ok_or_else(|| {
-                bad(format!(
-                    "row {row}: interface `{}` must be `sr` or `rn`",
-                    &rec[0]
-                ))
+        for (k, rec) in r.records().enumerate() {
+            let rec = rec.map_err(|e| {
+                let line = e.position().map_or(k as u64 + 2, |p| p.line());
+                bad(format!("line {line}: not CSV text"))
             })?;
+            let row = rec.position().map_or(k as u64 + 2, |p| p.line());
+            if rec.len() != want.len() {
+                return Err(bad(format!(
+                    "line {row}: has {} fields, the header {}",
+                    rec.len(),
+                    want.len()
+                )));
+            }
+            let field = |col: usize, rule: &str| {
+                bad(format!(
+                    "line {row}, column {} ({}): {rule}",
+                    col + 1,
+                    want[col]
+                ))
+            };
+            let k = Interface::parse(&rec[0]).ok_or_else(|| field(0, "must be `sr` or `rn`"))?;
             let i: usize = rec[1]
                 .trim()
                 .parse()
-                .map_err(|_| bad(format!("row {row}: roller `{}` is not an index", &rec[1])))?;
+                .map_err(|_| field(1, "roller is not an index"))?;
             let j: usize = rec[2]
                 .trim()
                 .parse()
-                .map_err(|_| bad(format!("row {row}: thread `{}` is not an index", &rec[2])))?;
-            let c: f64 = rec[3].trim().parse().map_err(|_| {
-                bad(format!(
-                    "row {row}: clearance `{}` is not a number",
-                    &rec[3]
-                ))
-            })?;
+                .map_err(|_| field(2, "thread is not an index"))?;
+            let c: f64 = rec[3]
+                .trim()
+                .parse()
+                .map_err(|_| field(3, "not a number"))?;
             if i >= rollers {
                 return Err(bad(format!(
-                    "row {row}: roller {i} out of range: the model has {rollers} rollers (0..={})",
+                    "line {row}: roller {i} out of range: the model has {rollers} rollers (0..={})",
                     rollers - 1
                 )));
             }
             if j >= threads {
                 return Err(bad(format!(
-                    "row {row}: thread {j} out of range: the model has {threads} threads (0..={})",
+                    "line {row}: thread {j} out of range: the model has {threads} threads (0..={})",
                     threads - 1
                 )));
             }
             if !c.is_finite() {
-                return Err(bad(format!("row {row}: clearance must be finite, got {c}")));
+                return Err(bad(format!(
+                    "line {row}: clearance must be finite, got {c}"
+                )));
             }
             let idx = out.index(k, i, j);
             if !out.values[idx].is_nan() {
                 return Err(bad(format!(
-                    "row {row}: ({}, {i}, {j}) appears twice",
+                    "line {row}: ({}, {i}, {j}) appears twice",
                     k.name()
                 )));
             }

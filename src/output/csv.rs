@@ -9,6 +9,7 @@ use crate::observe::ProbeSeries;
 use crate::simulate::Outcome;
 use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Seek, SeekFrom};
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::Path;
 
 /// Columns of `instances.csv` before the axes.
@@ -70,9 +71,11 @@ impl Appender {
     /// Opens `path` for appending; writes `header` when the file is new or empty, and commits
     /// it at once, so the file on disk is never left empty by a kill before the first rows.
     pub fn open(path: &Path, header: &[String]) -> Result<Self> {
+        // O_NOFOLLOW: a symlink planted at the name must not carry rows out of the directory.
         let file = OpenOptions::new()
             .create(true)
             .append(true)
+            .custom_flags(libc::O_NOFOLLOW)
             .open(path)
             .map_err(io_err(path))?;
         let empty = file.metadata().map_err(io_err(path))?.len() == 0;
@@ -198,6 +201,7 @@ fn truncate_after_kept(path: &Path, mut keep: impl FnMut(&str) -> Result<bool>) 
     let mut f = OpenOptions::new()
         .read(true)
         .write(true)
+        .custom_flags(libc::O_NOFOLLOW)
         .open(path)
         .map_err(io_err(path))?;
     let mut r = BufReader::new(&mut f);

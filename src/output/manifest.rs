@@ -208,20 +208,14 @@ impl Manifest {
         })
     }
 
-    /// Writes `dir/manifest.json` (through a temporary file and a rename, so it is never torn).
+    /// Writes `dir/manifest.json` whole or not at all ([`super::atomic`]), so it is never torn.
     pub fn write(&self, dir: &Path) -> Result<()> {
         let path = dir.join("manifest.json");
-        let tmp = dir.join(".manifest.json.tmp");
-        let io = |e| PrsmError::Io {
-            path: path.display().to_string(),
-            source: e,
-        };
         let text = serde_json::to_string_pretty(self).map_err(|e| PrsmError::Json {
             path: path.display().to_string(),
             source: e,
         })?;
-        std::fs::write(&tmp, text + "\n").map_err(io)?;
-        std::fs::rename(&tmp, &path).map_err(io)
+        super::atomic::write(&path, text + "\n")
     }
 }
 

@@ -1,6 +1,8 @@
 //! Output files of a run directory: CSV tables and the manifest.
 
+pub mod atomic;
 pub mod csv;
+pub mod guard;
 pub mod manifest;
 pub mod tables;
 

@@ -312,20 +312,19 @@ fn summary_fields(r: &SummaryRow) -> Vec<String> {
     f
 }
 
+/// Writes a table whole or not at all (a kill mid-write must not leave a table cut at a row
+/// boundary that plot and report would read as complete).
 fn write_csv(
     path: &Path,
     header: Vec<String>,
     rows: impl Iterator<Item = Vec<String>>,
 ) -> Result<()> {
-    let err = csv_err(path);
-    let mut w = csv::Writer::from_path(path).map_err(&err)?;
-    w.write_record(&header).map_err(&err)?;
-    for r in rows {
-        w.write_record(&r).map_err(&err)?;
-    }
-    w.flush().map_err(|e| PrsmError::Io {
-        path: path.display().to_string(),
-        source: e,
+    super::atomic::write_csv(path, |w| {
+        w.write_record(&header)?;
+        for r in rows {
+            w.write_record(&r)?;
+        }
+        Ok(())
     })
 }
 

@@ -7,7 +7,7 @@ mod html;
 mod plots;
 
 use crate::analysis::{self, requirement, yield_table};
-use crate::error::{PrsmError, Result};
+use crate::error::Result;
 use crate::format::{axis_label, cell, number, percent};
 use crate::output::Manifest;
 use crate::plot::Table;
@@ -36,13 +36,11 @@ pub fn render(dir: &Path) -> Result<String> {
     Ok(html::page(&format!("prsm report: {}", m.name), &body))
 }
 
-/// Writes DIR/report.html (through a temporary file and a rename); returns its path.
+/// Writes DIR/report.html whole or not at all; returns its path.
 pub fn write(dir: &Path) -> Result<PathBuf> {
     let page = render(dir)?;
     let path = dir.join(REPORT_FILE);
-    let tmp = dir.join(format!(".{REPORT_FILE}.tmp"));
-    std::fs::write(&tmp, page).map_err(|e| PrsmError::io(&tmp, e))?;
-    std::fs::rename(&tmp, &path).map_err(|e| PrsmError::io(&path, e))?;
+    crate::output::atomic::write(&path, page)?;
     Ok(path)
 }
 

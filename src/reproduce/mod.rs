@@ -27,7 +27,7 @@ pub use readme::{readme, reports_in};
 pub use report::{CaseReport, Finding, PlotRecord, ValidationBrief, Verdict};
 
 use crate::batch::Engine;
-use crate::error::{PrsmError, Result};
+use crate::error::Result;
 use crate::progress::ProgressSink;
 use crate::spec::Spec;
 use crate::sweep::{execute, prepare, Plan, RunOptions, DEFAULT_TOLERANCE};
@@ -60,13 +60,6 @@ impl Options {
     }
 }
 
-fn io(path: &Path, e: std::io::Error) -> PrsmError {
-    PrsmError::Io {
-        path: path.display().to_string(),
-        source: e,
-    }
-}
-
 /// Runs one case into `opts.out/<case>/` (replacing an earlier run there), analyses it, writes
 /// its plots and `report.json`. `progress` receives the run's progress.
 pub fn run_case(
@@ -91,7 +84,7 @@ pub fn run_case(
     let prepared = prepare(plan, ro, engine)?;
     let run = execute(prepared, engine, &AtomicBool::new(false), progress)?;
     let spec_path = dir.join("spec.toml");
-    std::fs::write(&spec_path, &text).map_err(|e| io(&spec_path, e))?;
+    crate::output::atomic::write(&spec_path, &text)?;
     let analysis = analyse(case, &dir, &spec)?;
     let m = &run.manifest;
     let validation = run.validation.as_ref().map(|v| ValidationBrief {
@@ -209,6 +202,6 @@ pub fn analyse(case: Case, dir: &Path, spec: &Spec) -> Result<Analysis> {
 pub fn write_readme(out: &Path) -> Result<PathBuf> {
     let reports = reports_in(out)?;
     let path = out.join("README.md");
-    std::fs::write(&path, readme(&reports)).map_err(|e| io(&path, e))?;
+    crate::output::atomic::write(&path, readme(&reports))?;
     Ok(path)
 }

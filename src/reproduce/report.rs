@@ -191,7 +191,7 @@ impl CaseReport {
             path: path.display().to_string(),
             source,
         })?;
-        std::fs::write(&path, text + "\n").map_err(|e| PrsmError::io(&path, e))
+        crate::output::atomic::write(&path, text + "\n")
     }
 
     /// Reads `dir/report.json`.

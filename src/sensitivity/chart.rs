@@ -92,79 +92,88 @@ fn draw(path: &Path, title: &str, names: &[String], m: &MetricResult, sobol: boo
         .filter(|v| v.is_finite())
         .fold(0.0f64, f64::min);
     let n = order.len();
-    let root = SVGBackend::new(path, (900, 540)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| err(Box::new(e)))?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 20))
-        .margin(12)
-        .x_label_area_size(40)
-        .y_label_area_size(80)
-        .build_cartesian_2d(-0.5f64..n as f64 - 0.5, bottom * 1.05..top * 1.05)
-        .map_err(|e| err(Box::new(e)))?;
-    let label = |v: &f64| {
-        let i = v.round();
-        if (v - i).abs() < 1e-9 && i >= 0.0 && (i as usize) < n {
-            names[order[i as usize]].clone()
-        } else {
-            String::new()
-        }
-    };
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(n.max(1))
-        .x_label_formatter(&label)
-        .y_desc(if sobol {
-            "index"
-        } else {
-            "per unit probability"
-        })
-        .label_style(("sans-serif", 13))
-        .draw()
-        .map_err(|e| err(Box::new(e)))?;
-    let legend = if sobol {
-        ["S1", "ST"]
-    } else {
-        ["mu*", "sigma"]
-    };
-    for (s, color) in [FIRST, SECOND].into_iter().enumerate() {
-        let x0 = |i: usize| i as f64 - 0.38 + 0.38 * s as f64;
-        chart
-            .draw_series(
-                all.iter()
-                    .enumerate()
-                    .filter(|(_, b)| b[s].value.is_finite())
-                    .map(|(i, b)| {
-                        Rectangle::new(
-                            [(x0(i), 0.0), (x0(i) + 0.36, b[s].value)],
-                            color.mix(0.8).filled(),
-                        )
-                    }),
-            )
-            .map_err(|e| err(Box::new(e)))?
-            .label(legend[s])
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled()));
-        chart
-            .draw_series(
-                all.iter()
-                    .enumerate()
-                    .filter(|(_, b)| b[s].lo.is_finite() && b[s].hi.is_finite())
-                    .map(|(i, b)| {
-                        let x = x0(i) + 0.18;
-                        PathElement::new(vec![(x, b[s].lo), (x, b[s].hi)], BLACK.stroke_width(1))
-                    }),
-            )
+    // Rendered in memory, so the file on disk is written whole or not at all.
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, (900, 540)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(Box::new(e)))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(80)
+            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, bottom * 1.05..top * 1.05)
             .map_err(|e| err(Box::new(e)))?;
+        let label = |v: &f64| {
+            let i = v.round();
+            if (v - i).abs() < 1e-9 && i >= 0.0 && (i as usize) < n {
+                names[order[i as usize]].clone()
+            } else {
+                String::new()
+            }
+        };
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n.max(1))
+            .x_label_formatter(&label)
+            .y_desc(if sobol {
+                "index"
+            } else {
+                "per unit probability"
+            })
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| err(Box::new(e)))?;
+        let legend = if sobol {
+            ["S1", "ST"]
+        } else {
+            ["mu*", "sigma"]
+        };
+        for (s, color) in [FIRST, SECOND].into_iter().enumerate() {
+            let x0 = |i: usize| i as f64 - 0.38 + 0.38 * s as f64;
+            chart
+                .draw_series(
+                    all.iter()
+                        .enumerate()
+                        .filter(|(_, b)| b[s].value.is_finite())
+                        .map(|(i, b)| {
+                            Rectangle::new(
+                                [(x0(i), 0.0), (x0(i) + 0.36, b[s].value)],
+                                color.mix(0.8).filled(),
+                            )
+                        }),
+                )
+                .map_err(|e| err(Box::new(e)))?
+                .label(legend[s])
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 12, y + 5)], color.filled())
+                });
+            chart
+                .draw_series(
+                    all.iter()
+                        .enumerate()
+                        .filter(|(_, b)| b[s].lo.is_finite() && b[s].hi.is_finite())
+                        .map(|(i, b)| {
+                            let x = x0(i) + 0.18;
+                            PathElement::new(
+                                vec![(x, b[s].lo), (x, b[s].hi)],
+                                BLACK.stroke_width(1),
+                            )
+                        }),
+                )
+                .map_err(|e| err(Box::new(e)))?;
+        }
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.9))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(|e| err(Box::new(e)))?;
+        root.present().map_err(|e| err(Box::new(e)))?;
     }
-    chart
-        .configure_series_labels()
-        .border_style(BLACK)
-        .background_style(WHITE.mix(0.9))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| err(Box::new(e)))?;
-    root.present().map_err(|e| err(Box::new(e)))?;
-    Ok(())
+    crate::output::atomic::write(path, buf)
 }
 
 /// Writes one chart per cell and metric into `dir`; returns the file names.
@@ -190,10 +199,7 @@ pub fn write_all(a: &RunAnalysis, dir: &Path) -> Result<Vec<String>> {
             } else {
                 format!("{what} of {} at {}", m.metric, at.join(", "))
             };
-            // Through a temporary name, so a chart on disk is always whole.
-            let tmp = dir.join(format!(".{name}.tmp"));
-            draw(&tmp, &title, &a.design.factors, m, sobol)?;
-            std::fs::rename(&tmp, dir.join(&name)).map_err(|e| PrsmError::io(&tmp, e))?;
+            draw(&dir.join(&name), &title, &a.design.factors, m, sobol)?;
             out.push(name);
         }
     }

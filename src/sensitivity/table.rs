@@ -4,7 +4,7 @@
 use super::analysis::{FactorResult, MetricResult, RunAnalysis};
 use super::bootstrap::Interval;
 use super::design::Method;
-use crate::error::{PrsmError, Result};
+use crate::error::Result;
 use crate::output::csv::num;
 use std::path::Path;
 
@@ -81,21 +81,15 @@ fn counts(m: &MetricResult) -> [String; 3] {
     ]
 }
 
-/// Writes `rows` to `path` through a temporary file in the same directory and a rename.
+/// Writes `rows` to `path` whole or not at all.
 fn write_csv(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result<()> {
-    let name = path
-        .file_name()
-        .map_or_else(Default::default, |n| n.to_string_lossy().into_owned());
-    let tmp = path.with_file_name(format!(".{name}.tmp"));
-    let mut w = csv::Writer::from_path(&tmp).map_err(|e| PrsmError::csv(&tmp, e))?;
-    w.write_record(header)
-        .map_err(|e| PrsmError::csv(&tmp, e))?;
-    for r in rows {
-        w.write_record(r).map_err(|e| PrsmError::csv(&tmp, e))?;
-    }
-    w.flush().map_err(|e| PrsmError::io(&tmp, e))?;
-    drop(w);
-    std::fs::rename(&tmp, path).map_err(|e| PrsmError::io(path, e))
+    crate::output::atomic::write_csv(path, |w| {
+        w.write_record(header)?;
+        for r in rows {
+            w.write_record(r)?;
+        }
+        Ok(())
+    })
 }
 
 /// Writes `sensitivity.csv` (and `sensitivity_s2.csv` when there are pairs) into `dir`;

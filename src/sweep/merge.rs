@@ -4,10 +4,13 @@
 //! one its sweep writes, every row complete with the header's field count, its ids its own
 //! shard's, ascending, and as many rows as its manifest says. A damaged shard fails naming its
 //! file, the line and what is wrong. The merged files are then written into a staging directory
-//! inside `--out` ([`MERGE_STAGING`]) and moved into place at the end, so a merge that fails or
-//! is killed never leaves a merged file that passes for complete.
+//! inside `--out` ([`MERGE_STAGING`]), renamed [`MERGE_READY`] once complete, and moved into
+//! place at the end, so a merge that fails or is killed never leaves a merged file that passes
+//! for complete, and the old merged files stay until the new ones are whole. Killed before the
+//! rename, a rerun of the same command discards the staging directory and starts over; killed
+//! after it, the rerun finishes moving the files (see [`finish_swap`]).
 
-use super::rundir::{remove_run_files_but, MERGE_STAGING};
+use super::rundir::{is_run_file, MERGE_READY, MERGE_STAGING};
 use super::Shard;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::{instance_header, probe_header};
@@ -410,13 +413,23 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
             out.display(),
         ));
     }
-    if out.is_dir()
+    let staging = out.join(MERGE_STAGING);
+    let ready = out.join(MERGE_READY);
+    if ready.is_dir() {
+        if same_merge(&ready, out, dirs, &manifests[0]) {
+            // The command that built it passed every check (--force included): finish its move.
+            return finish_swap(out, &ready);
+        }
+        // Another merge's files: never moved, never to be.
+        std::fs::remove_dir_all(&ready).map_err(|e| io(&ready, e))?;
+    }
+    // A killed merge's staging directory is no file of the user's: it does not need --force.
+    let occupied = out.is_dir()
         && std::fs::read_dir(out)
             .map_err(|e| io(out, e))?
-            .next()
-            .is_some()
-        && !force
-    {
+            .filter_map(|e| e.ok())
+            .any(|e| e.file_name() != MERGE_STAGING);
+    if occupied && !force {
         return Err(user(
             "--out",
             "is not empty: add --force to replace its run files",
@@ -426,39 +439,99 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
     let with_probes = check_shards(dirs, &manifests)?;
     let created = first_missing_ancestor(out);
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
-    let staging = out.join(MERGE_STAGING);
     if staging.exists() {
         // Left by a merge that was killed: nothing in it was ever moved into place.
         std::fs::remove_dir_all(&staging).map_err(|e| io(&staging, e))?;
     }
     std::fs::create_dir(&staging).map_err(|e| io(&staging, e))?;
     let merged = write_merged(dirs, &manifests, with_probes, &staging);
-    let m = match merged {
-        Ok(m) => m,
-        Err(e) => {
-            // Best effort: the error at hand is the one to report.
-            let _ = std::fs::remove_dir_all(&staging);
-            if let Some(top) = created {
-                let _ = std::fs::remove_dir_all(top);
-            }
-            return Err(e);
+    if let Err(e) = merged {
+        // Best effort: the error at hand is the one to report.
+        let _ = std::fs::remove_dir_all(&staging);
+        if let Some(top) = created {
+            let _ = std::fs::remove_dir_all(top);
         }
-    };
-    if force {
-        remove_run_files_but(out, MERGE_STAGING)?;
+        return Err(e);
     }
-    // The manifest last: a merge killed while moving leaves no manifest claiming completeness.
-    let mut names = Vec::new();
-    for entry in std::fs::read_dir(&staging).map_err(|e| io(&staging, e))? {
-        let entry = entry.map_err(|e| io(&staging, e))?;
-        names.push(entry.file_name().to_string_lossy().into_owned());
+    fault("merge-built");
+    std::fs::rename(&staging, &ready).map_err(|e| io(&ready, e))?;
+    sync_dir(out)?;
+    finish_swap(out, &ready)
+}
+
+/// Test-only fault hook: aborts the process at `point` when `PRSM_TEST_FAULT` names it, so
+/// that tests can kill a merge at a chosen step without timing.
+fn fault(point: &str) {
+    if std::env::var("PRSM_TEST_FAULT").as_deref() == Ok(point) {
+        std::process::abort();
     }
-    names.sort_by_key(|n| (n == "manifest.json", n.clone()));
-    for name in &names {
-        let to = out.join(name);
-        std::fs::rename(staging.join(name), &to).map_err(|e| io(&to, e))?;
+}
+
+fn sync_dir(dir: &Path) -> Result<()> {
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .map_err(|e| io(dir, e))
+}
+
+/// The manifest of the files in `ready`: its own while the move is not finished, else the one
+/// already moved into `out`.
+fn ready_manifest(ready: &Path, out: &Path) -> Option<Manifest> {
+    Manifest::read(ready).or_else(|_| Manifest::read(out)).ok()
+}
+
+/// True when `ready` holds the merge of `dirs` (the sweep of `first`), the same command again.
+fn same_merge(ready: &Path, out: &Path, dirs: &[PathBuf], first: &Manifest) -> bool {
+    let given: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
+    ready_manifest(ready, out)
+        .is_some_and(|m| m.fingerprint == first.fingerprint && m.merged_from == given)
+}
+
+/// Moves the complete merged files of `ready` into `out`: the old manifest goes first (no
+/// manifest claims a mix of old and new files complete), then the old run files the new merge
+/// does not replace, then the new files, the manifest last. Every step can be repeated, so a
+/// merge killed anywhere in here is finished by running it again.
+fn finish_swap(out: &Path, ready: &Path) -> Result<Manifest> {
+    let m = ready_manifest(ready, out).ok_or_else(|| {
+        user(
+            "merge",
+            format!(
+                "{} holds no readable manifest.json: remove it and merge again",
+                ready.display()
+            ),
+            ready.display(),
+        )
+    })?;
+    if ready.join("manifest.json").exists() {
+        let old = out.join("manifest.json");
+        if old.exists() {
+            std::fs::remove_file(&old).map_err(|e| io(&old, e))?;
+        }
+        for entry in std::fs::read_dir(out).map_err(|e| io(out, e))? {
+            let entry = entry.map_err(|e| io(out, e))?;
+            let name = entry.file_name().to_string_lossy().into_owned();
+            let path = entry.path();
+            let kind = entry.file_type().map_err(|e| io(&path, e))?;
+            if kind.is_dir() || !is_run_file(&name) || m.outputs.contains(&name) {
+                continue;
+            }
+            std::fs::remove_file(&path).map_err(|e| io(&path, e))?;
+        }
+        let mut names: Vec<&String> = m.outputs.iter().collect();
+        names.sort_by_key(|n| (*n == "manifest.json", (*n).clone()));
+        for (k, name) in names.into_iter().enumerate() {
+            let from = ready.join(name);
+            if !from.exists() {
+                continue;
+            }
+            let to = out.join(name);
+            std::fs::rename(&from, &to).map_err(|e| io(&to, e))?;
+            if k == 0 {
+                fault("merge-swap");
+            }
+        }
+        sync_dir(out)?;
     }
-    std::fs::remove_dir(&staging).map_err(|e| io(&staging, e))?;
+    std::fs::remove_dir_all(ready).map_err(|e| io(ready, e))?;
     Ok(m)
 }
 

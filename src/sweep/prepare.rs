@@ -109,9 +109,11 @@ fn check_writable(dir: &Path) -> Result<()> {
     }
 }
 
-/// Checks everything a run needs before writing anything: every point's values, the memory
-/// estimate, the output directory (empty, or `--resume` of the same sweep, or `--force`).
+/// Checks everything a run needs before writing anything: the engine's settings, every
+/// point's values, the memory estimate, the output directory (empty, or `--resume` of the same
+/// sweep, or `--force`). `--force` deletes the previous run only after all of these passed.
 pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prepared> {
+    engine.check_settings()?;
     if opts.resume && opts.force {
         return Err(user(
             "--resume and --force",

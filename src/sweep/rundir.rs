@@ -34,11 +34,16 @@ pub const OUTPUT_FILES: &[&str] = &[
 ];
 
 /// Temporary files and directories prsm leaves only when it is killed: the manifest's
-/// temporary copy, and `prsm merge`'s staging directory.
-pub const TEMPORARY_FILES: &[&str] = &[".manifest.json.tmp", MERGE_STAGING];
+/// temporary copy of earlier versions, and `prsm merge`'s staging directories. The atomic
+/// writer's temporary files are recognised by their pattern (`output::atomic::temporary_of`).
+pub const TEMPORARY_FILES: &[&str] = &[".manifest.json.tmp", MERGE_STAGING, MERGE_READY];
 
 /// The directory inside `--out` where `prsm merge` writes before moving the files into place.
 pub const MERGE_STAGING: &str = ".prsm-merge.partial";
+
+/// [`MERGE_STAGING`] renamed once every merged file in it is complete: from then on the merge
+/// only moves files, and a rerun of a killed merge finishes that move instead of starting over.
+pub const MERGE_READY: &str = ".prsm-merge.ready";
 
 /// The metric of `error_ratio.csv` (a `--y` of `prsm plot`).
 const RATIO_COLUMN: &str = "delta_max_ratio";
@@ -62,6 +67,9 @@ fn is_column(name: &str) -> bool {
 pub fn is_run_file(name: &str) -> bool {
     if OUTPUT_FILES.contains(&name) || TEMPORARY_FILES.contains(&name) {
         return true;
+    }
+    if let Some(target) = crate::output::atomic::temporary_of(name) {
+        return is_run_file(target);
     }
     if let Some(by) = name
         .strip_prefix("summary_by_")
@@ -117,7 +125,7 @@ pub(super) fn remove_run_files_but(dir: &Path, keep: &str) -> Result<Vec<String>
         // A directory is prsm's only as the merge's staging one: never empty another.
         let done = if !kind.is_dir() {
             std::fs::remove_file(&path)
-        } else if name == MERGE_STAGING {
+        } else if name == MERGE_STAGING || name == MERGE_READY {
             std::fs::remove_dir_all(&path)
         } else {
             continue;

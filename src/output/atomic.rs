@@ -1,0 +1,150 @@
+//! Whole-or-absent files: every file prsm writes, other than the append-only `instances.csv`
+//! and `probes.csv`, goes through [`AtomicFile`].
+//!
+//! A reader (or a later command after a kill, a full disk or a power cut) sees either the old
+//! file or the new one, never a torn or empty one. The temporary file is created with
+//! `O_EXCL | O_NOFOLLOW`, so a symlink planted at its name cannot redirect the write, and the
+//! rename replaces a symlink planted at the final name instead of writing through it.
+
+use std::fs::{File, OpenOptions};
+use std::io::{self, Write};
+use std::os::unix::fs::OpenOptionsExt;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use crate::error::{PrsmError, Result};
+
+/// Distinguishes the temporary files of several writers in one process (threads writing plots).
+static SEQ: AtomicU64 = AtomicU64::new(0);
+
+/// A file being written under a temporary name beside `path`; [`AtomicFile::commit`] moves it
+/// into place. Dropped without a commit (an error on the way), the temporary file is removed,
+/// so a failure leaves neither a 0-byte nor a partial file behind.
+pub struct AtomicFile {
+    file: Option<File>,
+    tmp: PathBuf,
+    path: PathBuf,
+}
+
+impl AtomicFile {
+    /// Creates the temporary file beside `path` (in the same directory, so the rename cannot
+    /// cross filesystems).
+    pub fn create(path: &Path) -> Result<Self> {
+        let name = path
+            .file_name()
+            .ok_or_else(|| PrsmError::io(path, io::Error::other("not a file name")))?
+            .to_string_lossy()
+            .into_owned();
+        let pid = std::process::id();
+        // O_EXCL makes a leftover of a killed writer (or a planted entry) a name clash rather
+        // than a file we write into; a fresh sequence number steps over it.
+        for _ in 0..64 {
+            let seq = SEQ.fetch_add(1, Ordering::Relaxed);
+            let tmp = path.with_file_name(format!(".{name}.{pid}.{seq}.tmp"));
+            match OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .custom_flags(libc::O_NOFOLLOW)
+                .open(&tmp)
+            {
+                Ok(file) => {
+                    return Ok(AtomicFile {
+                        file: Some(file),
+                        tmp,
+                        path: path.to_path_buf(),
+                    })
+                }
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(PrsmError::io(path, e)),
+            }
+        }
+        Err(PrsmError::io(
+            path,
+            io::Error::other("no free temporary name beside it"),
+        ))
+    }
+
+    /// The final path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Syncs the data, renames it into place and syncs the directory, so the new name survives
+    /// a power cut as well as a kill.
+    pub fn commit(mut self) -> Result<()> {
+        let file = self.file.take().expect("commit runs once");
+        file.sync_all().map_err(|e| PrsmError::io(&self.path, e))?;
+        drop(file);
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| PrsmError::io(&self.path, e))?;
+        let dir = match self.path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        File::open(dir)
+            .and_then(|d| d.sync_all())
+            .map_err(|e| PrsmError::io(dir, e))
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.file.as_mut().expect("not committed").write(buf)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.file.as_mut().expect("not committed").flush()
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.file.take().is_some() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// The final name of a temporary file [`AtomicFile`] names `name` (`.NAME.PID.SEQ.tmp`), which
+/// only a killed writer leaves behind; `None` for any other name.
+pub fn temporary_of(name: &str) -> Option<&str> {
+    let rest = name.strip_prefix('.')?.strip_suffix(".tmp")?;
+    let (rest, seq) = rest.rsplit_once('.')?;
+    let (target, pid) = rest.rsplit_once('.')?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    (digits(seq) && digits(pid) && !target.is_empty()).then_some(target)
+}
+
+/// Writes `bytes` to `path` whole or not at all.
+pub fn write(path: &Path, bytes: impl AsRef<[u8]>) -> Result<()> {
+    let mut f = AtomicFile::create(path)?;
+    f.write_all(bytes.as_ref())
+        .map_err(|e| PrsmError::io(path, e))?;
+    f.commit()
+}
+
+/// Writes a CSV file whole or not at all: `fill` writes the records into the writer it is given.
+pub fn write_csv(
+    path: &Path,
+    fill: impl FnOnce(&mut csv::Writer<AtomicFile>) -> std::result::Result<(), csv::Error>,
+) -> Result<()> {
+    let mut w = csv::Writer::from_writer(AtomicFile::create(path)?);
+    fill(&mut w).map_err(|e| PrsmError::csv(path, e))?;
+    let f = w
+        .into_inner()
+        .map_err(|e| PrsmError::io(path, e.into_error()))?;
+    f.commit()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failed_write_leaves_nothing() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("a.csv");
+        let f = AtomicFile::create(&p).unwrap();
+        drop(f);
+        assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
+    }
+}
