@@ -140,6 +140,14 @@ mod tests {
     use super::*;
 
     #[test]
+    fn temporary_names_are_recognised_and_nothing_else() {
+        assert_eq!(temporary_of(".summary.csv.123.4.tmp"), Some("summary.csv"));
+        for other in ["summary.csv", ".summary.csv.tmp", ".x.1.y.tmp", "..1.2.tmp"] {
+            assert_eq!(temporary_of(other), None, "{other}");
+        }
+    }
+
+    #[test]
     fn failed_write_leaves_nothing() {
         let d = tempfile::tempdir().unwrap();
         let p = d.path().join("a.csv");

@@ -9,6 +9,7 @@ use crate::batch::{Engine, CPU_MAX_BATCH};
 use crate::error::{PrsmError, Result};
 use crate::metric::names as metric_names;
 use crate::output::manifest::{available_memory, Manifest, StepRecord};
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
 
 /// How to run.
@@ -96,7 +97,15 @@ fn check_writable(dir: &Path) -> Result<()> {
         ));
     }
     let probe = probe_dir.join(format!(".prsm-write-test-{}", std::process::id()));
-    match std::fs::File::create(&probe) {
+    // create_new with O_NOFOLLOW: a symlink planted at the probe's name must not create or
+    // truncate a file elsewhere. A leftover of a killed process with this pid goes first.
+    let _ = std::fs::remove_file(&probe);
+    let created = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(&probe);
+    match created {
         Ok(_) => {
             let _ = std::fs::remove_file(&probe);
             Ok(())
