@@ -516,9 +516,16 @@ fn finish_swap(out: &Path, ready: &Path) -> Result<Manifest> {
             }
             std::fs::remove_file(&path).map_err(|e| io(&path, e))?;
         }
-        let mut names: Vec<&String> = m.outputs.iter().collect();
-        names.sort_by_key(|n| (*n == "manifest.json", (*n).clone()));
-        for (k, name) in names.into_iter().enumerate() {
+        // The manifest's list, and whatever else the staging directory holds: nothing built
+        // is dropped with it.
+        let mut names: Vec<String> = m.outputs.clone();
+        for entry in std::fs::read_dir(ready).map_err(|e| io(ready, e))? {
+            let entry = entry.map_err(|e| io(ready, e))?;
+            names.push(entry.file_name().to_string_lossy().into_owned());
+        }
+        names.sort_by_key(|n| (n == "manifest.json", n.clone()));
+        names.dedup();
+        for (k, name) in names.iter().enumerate() {
             let from = ready.join(name);
             if !from.exists() {
                 continue;
