@@ -153,9 +153,26 @@ impl PrsmError {
         }
     }
 
+    /// True for a failure of the storage itself rather than of the path named: a full disk, a
+    /// quota, an I/O error of the device, a read-only filesystem (exit code 74, `EX_IOERR`,
+    /// in the CLI). A scheduler may retry such a job elsewhere; a bad path never succeeds on
+    /// retry, so a missing file, a refused permission or a directory where a file belongs
+    /// stay user errors (exit code 2). See docs/reliability.md.
+    pub fn is_io_failure(&self) -> bool {
+        match self {
+            PrsmError::Io { source, .. } => is_storage_failure(source),
+            PrsmError::Csv { source, .. } => match source.kind() {
+                csv::ErrorKind::Io(e) => is_storage_failure(e),
+                _ => false,
+            },
+            _ => false,
+        }
+    }
+
     /// True for errors caused by user input (exit code 2 in the CLI). File errors count: every
     /// path the library opens was named by the user (a spec, a clearances file, an output dir),
-    /// and so does a plot that cannot be drawn into the file named. Not counted: numerical
+    /// and so does a plot that cannot be drawn into the file named; unless the storage itself
+    /// failed ([`PrsmError::is_io_failure`], checked first by the CLI). Not counted: numerical
     /// failures, the GPU, a malformed data file that prsm wrote itself ([`PrsmError::Csv`],
     /// [`PrsmError::DataFile`]: see there) and a record that cannot be serialized (a bug).
     pub fn is_user_error(&self) -> bool {
@@ -173,5 +190,27 @@ impl PrsmError {
             | PrsmError::Json { .. }
             | PrsmError::DataFile { .. } => false,
         }
+    }
+}
+
+/// True when `e` is the storage failing (see [`PrsmError::is_io_failure`]) rather than the
+/// path being wrong.
+pub fn is_storage_failure(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind as K;
+    match e.kind() {
+        K::NotFound
+        | K::PermissionDenied
+        | K::AlreadyExists
+        | K::InvalidInput
+        | K::InvalidData
+        | K::IsADirectory
+        | K::NotADirectory
+        | K::DirectoryNotEmpty
+        | K::InvalidFilename
+        | K::BrokenPipe
+        | K::UnexpectedEof
+        | K::Unsupported => false,
+        // StorageFull, QuotaExceeded, ReadOnlyFilesystem, WriteZero, an EIO (Other/Uncategorized)…
+        _ => true,
     }
 }

@@ -12,12 +12,35 @@ fn main() {
         Ok(code) => std::process::exit(code),
         Err(e) => {
             eprintln!("error: {}", message(&e));
-            let user = e.chain().any(|c| {
-                c.downcast_ref::<prsm::PrsmError>()
-                    .is_some_and(|p| p.is_user_error())
-            }) || e.downcast_ref::<cli::UsageError>().is_some();
-            std::process::exit(if user { 2 } else { 1 });
+            std::process::exit(exit_code(&e));
         }
+    }
+}
+
+/// Exit code of a storage failure (a full disk, an I/O error): `EX_IOERR` of sysexits.h.
+const EXIT_IO: i32 = 74;
+
+/// The exit code of a failed command (docs/reliability.md): 74 when the storage failed, 2 for
+/// bad input, 1 for everything else (a numerical failure, a damaged run directory, the GPU).
+/// The storage is looked at first: a full disk under a path the user named is not the user's
+/// mistake, and a scheduler that reads 2 would not retry the job.
+fn exit_code(e: &anyhow::Error) -> i32 {
+    let prsm_errors = || {
+        e.chain()
+            .filter_map(|c| c.downcast_ref::<prsm::PrsmError>())
+    };
+    let io = prsm_errors().any(|p| p.is_io_failure())
+        || e.chain()
+            .filter_map(|c| c.downcast_ref::<std::io::Error>())
+            .any(prsm::error::is_storage_failure);
+    if io {
+        EXIT_IO
+    } else if prsm_errors().any(|p| p.is_user_error())
+        || e.downcast_ref::<cli::UsageError>().is_some()
+    {
+        2
+    } else {
+        1
     }
 }
 

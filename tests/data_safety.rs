@@ -221,3 +221,42 @@ fn force_removes_every_file_prsm_wrote_and_nothing_else() {
     ok(&prsm(d, &["merge", "s0", "s1", "--out", "r", "--force"]));
     assert_eq!(entries(&d.join("r")), expected, "merge --force");
 }
+
+/// `--threads 100000` started that many OS threads before any work (issue 22, item 11): every
+/// command taking it refuses a count above the cap, naming the cap, before it starts anything.
+#[test]
+fn threads_above_the_cap_are_refused_naming_the_cap() {
+    let (dir, _) = setup(SPEC);
+    let o = run_cpu(dir.path(), "r", &["--threads", "100000"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--threads = 100000") && err.contains("between 1 and 1024"),
+        "the message names the value and the cap: {err}"
+    );
+    assert!(!dir.path().join("r").exists(), "nothing is written");
+    ok(&run_cpu(dir.path(), "r", &["--threads", "2"]));
+}
+
+/// A full disk exited 2, the code for bad input, which tells a scheduler that the job itself
+/// is wrong (issue 22, item 11). Writing to /dev/full fails with ENOSPC: exit 74 (EX_IOERR),
+/// while a path that cannot exist stays a user error (2).
+#[test]
+fn a_full_disk_exits_74_and_a_bad_path_exits_2() {
+    let (dir, _) = setup(SPEC);
+    let o = prsm(
+        dir.path(),
+        &["simulate", "spec.toml", "--probes", "/dev/full"],
+    );
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(74), "{err}");
+    assert!(
+        err.contains("/dev/full"),
+        "the message names the file: {err}"
+    );
+    let o = prsm(
+        dir.path(),
+        &["simulate", "spec.toml", "--probes", "no/such/dir/p.csv"],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+}

@@ -104,17 +104,20 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
 }
 
 fn write_probes(path: &Path, p: &ProbeSeries) -> anyhow::Result<()> {
-    let mut w = csv::Writer::from_path(path)?;
-    w.write_record(["t", "channel", "value"])?;
+    // Through PrsmError, so that a full disk exits 74 and a bad path 2 (docs/reliability.md).
+    let err = |e: csv::Error| prsm::PrsmError::csv(path, e);
+    let mut w = csv::Writer::from_path(path).map_err(err)?;
+    w.write_record(["t", "channel", "value"]).map_err(err)?;
     for (k, t) in p.times.iter().enumerate() {
         for (c, vals) in p.channels.iter().zip(&p.values) {
             w.write_record([
                 format!("{t:e}"),
                 c.name().to_string(),
                 format!("{:e}", vals[k]),
-            ])?;
+            ])
+            .map_err(err)?;
         }
     }
-    w.flush()?;
+    w.flush().map_err(|e| prsm::PrsmError::io(path, e))?;
     Ok(())
 }
