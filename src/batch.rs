@@ -272,7 +272,8 @@ pub fn failure_status(e: &PrsmError) -> Option<Status> {
         | PrsmError::Csv { .. }
         | PrsmError::Json { .. }
         | PrsmError::Plot { .. }
-        | PrsmError::DataFile { .. } => None,
+        | PrsmError::DataFile { .. }
+        | PrsmError::Locked { .. } => None,
     }
 }
 

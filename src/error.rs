@@ -112,6 +112,17 @@ pub enum PrsmError {
         /// What is wrong (the missing column; the line and what is wrong with it).
         message: String,
     },
+    /// Another prsm command holds the run directory's lock (src/output/lock.rs): one writer
+    /// at a time. A user error (exit code 2): run the command again once the holder is done.
+    #[error("{dir} is in use by {holder}; waited {waited_s} s (set PRSM_LOCK_WAIT to wait longer), run this command again once it has ended")]
+    Locked {
+        /// The run directory.
+        dir: String,
+        /// Who holds it: pid, command and start time, as the holder wrote them.
+        holder: String,
+        /// How long this command waited, s.
+        waited_s: f64,
+    },
 }
 
 /// Result alias used across the library.
@@ -181,7 +192,8 @@ impl PrsmError {
             | PrsmError::Spec { .. }
             | PrsmError::Clearances { .. }
             | PrsmError::Io { .. }
-            | PrsmError::Plot { .. } => true,
+            | PrsmError::Plot { .. }
+            | PrsmError::Locked { .. } => true,
             PrsmError::StepUnderflow { .. }
             | PrsmError::StepLimit { .. }
             | PrsmError::NonFinite { .. }

@@ -179,3 +179,70 @@ fn resume_scan_accepts_an_empty_torn_or_header_only_file() {
         );
     }
 }
+
+/// `prsm run --resume` into `out` on one thread with batches of [`BATCH`], waiting `wait`
+/// seconds for the directory's lock.
+fn resume_cmd(d: &Path, out: &str, wait: &str) -> Command {
+    let mut c = Command::new(BIN);
+    c.args(["run", "spec.toml", "--backend", "cpu", "--quiet"])
+        .args([
+            "--threads",
+            "1",
+            "--batch-size",
+            BATCH,
+            "--out",
+            out,
+            "--resume",
+        ])
+        .env("PRSM_LOCK_WAIT", wait)
+        .current_dir(d);
+    c
+}
+
+/// Two `prsm run --resume` at once both exited 0 and appended every instance twice: 400 rows
+/// for 200 ids under a manifest saying `complete 200`, and n = 20 per cell in summary.csv
+/// (issue 22, item 1). Now the directory's lock lets one writer in: a second resume that may
+/// not wait exits 2 naming the holder's pid, one that may wait runs after it (and finds
+/// nothing left), and the files are those of an uninterrupted run.
+#[test]
+fn two_concurrent_resumes_cannot_both_proceed() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "full", &["--batch-size", BATCH]));
+    let full = csv_files(&d.join("full"));
+    let o = run_cpu(d, "r", &["--batch-size", BATCH, "--max-batches", "1"]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+
+    let mut first = resume_cmd(d, "r", "0")
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("prsm starts");
+    let holder = format!("pid {}", first.id());
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(d.join("r/.lock")).is_ok_and(|s| s.contains(&holder)) {
+        assert!(
+            t0.elapsed() < PATIENCE,
+            "the first resume never took the lock"
+        );
+        assert!(
+            first.try_wait().unwrap().is_none(),
+            "the first resume ended early"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let second = resume_cmd(d, "r", "0").output().unwrap();
+    let err = text(&second.stderr);
+    assert_eq!(second.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("r is in use by") && err.contains(&holder) && err.contains("--resume"),
+        "the message names the directory and the holder: {err}"
+    );
+    assert!(
+        first.try_wait().unwrap().is_none(),
+        "the second resume was refused while the first ran"
+    );
+    let patient = resume_cmd(d, "r", "60").output().unwrap();
+    ok(&patient);
+    assert!(first.wait().unwrap().success());
+    assert_same_csv_files(&d.join("r"), "r", &full);
+}

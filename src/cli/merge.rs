@@ -1,6 +1,7 @@
 //! `prsm merge`: joins shard directories and recomputes the statistics.
 
 use super::options::QuietOpt;
+use prsm::output::lock::Access;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -19,7 +20,24 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
-    let m = prsm::sweep::merge(&a.dirs, &a.out, a.force)?;
+    let lock = super::lock::OutputLock::take(&a.out, std::time::Duration::ZERO)?;
+    // The shards are read whole: none may be written meanwhile (--out is refused as a shard
+    // by the merge itself, so it is not locked twice here).
+    let out = a.out.canonicalize().ok();
+    let mut shards = Vec::new();
+    for d in &a.dirs {
+        if d.canonicalize().ok() != out {
+            shards.push(super::lock::existing(d, Access::Read)?);
+        }
+    }
+    let m = match prsm::sweep::merge(&a.dirs, &a.out, a.force) {
+        Ok(m) => m,
+        Err(e) => {
+            drop(shards);
+            lock.abandon();
+            return Err(e.into());
+        }
+    };
     if !a.quiet.quiet {
         eprintln!(
             "merged {} shards: {} instances into {}: {}",

@@ -4,6 +4,7 @@ mod accuracy;
 mod backend;
 mod bench;
 mod info;
+mod lock;
 mod merge;
 mod options;
 mod plot;

@@ -1,6 +1,7 @@
 //! `prsm plot`: SVG plots from a run directory.
 
 use super::UsageError;
+use prsm::output::lock::Access;
 use prsm::plot::bode::{bode_from_dir, render_bode};
 use prsm::plot::map::{map_from_dir, render_map};
 use prsm::plot::{label, pooled_axes, series_from_dir, write_svg, write_text, Figure, Legend};
@@ -57,6 +58,13 @@ fn pair(flag: &str, s: &str, what: &str) -> anyhow::Result<(String, String)> {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
+    // A plot into the run directory (the default) writes there; one elsewhere only reads it.
+    let inside = a.out.as_deref().is_none_or(|o| {
+        let parent = o.parent().filter(|p| !p.as_os_str().is_empty());
+        parent.map_or(Path::new("."), |p| p).canonicalize().ok() == a.dir.canonicalize().ok()
+    });
+    let access = if inside { Access::Write } else { Access::Read };
+    let _lock = super::lock::existing(&a.dir, access)?;
     if a.map || a.bode {
         return run_special(
             &a.dir,

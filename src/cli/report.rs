@@ -9,6 +9,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
+    let _lock = super::lock::existing(&a.dir, prsm::output::lock::Access::Write)?;
     let path = prsm::report::write(&a.dir)?;
     println!("wrote {}", path.display());
     Ok(0)

@@ -205,7 +205,21 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     opts.max_batches = a.max_batches;
     opts.validate = a.validate;
     opts.tolerance = a.tolerance;
-    let prepared = prepare(plan, opts, engine.as_ref())?;
+    // Held to the end, past the yield and the report written after the run. A resume waits:
+    // the run it continues may still be dying (a Slurm requeue).
+    let wait = if a.resume {
+        prsm::output::lock::RESUME_LOCK_WAIT
+    } else {
+        std::time::Duration::ZERO
+    };
+    let lock = super::lock::OutputLock::take(&out, wait)?;
+    let prepared = match prepare(plan, opts, engine.as_ref()) {
+        Ok(p) => p,
+        Err(e) => {
+            lock.abandon();
+            return Err(e.into());
+        }
+    };
 
     let mut resume_cmd = format!(
         "prsm run {} --out {} --resume --backend {}",

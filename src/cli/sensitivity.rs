@@ -27,6 +27,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         second_order: a.second_order,
         resamples: a.resamples,
     };
+    let _lock = super::lock::existing(&a.dir, prsm::output::lock::Access::Write)?;
     let r = analysis::analyze_run(&a.dir, &opts)?;
     if r.state != "complete" {
         println!(

@@ -38,6 +38,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
+    let _lock = super::lock::existing(&a.dir, prsm::output::lock::Access::Write)?;
     let m = Manifest::read(&a.dir)?;
     let axes = m.axis_names();
     for x in &a.metric {

@@ -1,6 +1,7 @@
 //! Output files of a run directory: CSV tables and the manifest.
 
 pub mod csv;
+pub mod lock;
 pub mod manifest;
 pub mod tables;
 

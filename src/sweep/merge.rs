@@ -11,6 +11,7 @@ use super::rundir::{remove_run_files_but, MERGE_STAGING};
 use super::Shard;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::{instance_header, probe_header};
+use crate::output::lock::LOCK_FILE;
 use crate::output::manifest::Manifest;
 use crate::output::tables;
 use std::cmp::Reverse;
@@ -413,8 +414,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
     if out.is_dir()
         && std::fs::read_dir(out)
             .map_err(|e| io(out, e))?
-            .next()
-            .is_some()
+            .any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE))
         && !force
     {
         return Err(user(

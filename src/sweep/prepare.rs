@@ -8,6 +8,7 @@ use super::shard::Shard;
 use crate::batch::{Engine, CPU_MAX_BATCH};
 use crate::error::{PrsmError, Result};
 use crate::metric::names as metric_names;
+use crate::output::lock::LOCK_FILE;
 use crate::output::manifest::{available_memory, Manifest, StepRecord};
 use std::path::{Path, PathBuf};
 
@@ -161,8 +162,7 @@ pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prep
     let non_empty = out.is_dir()
         && std::fs::read_dir(out)
             .map_err(|e| PrsmError::io(out, e))?
-            .next()
-            .is_some();
+            .any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE));
     let mut manifest = manifest_for(&plan, metric_names(plan.base.scenario))?;
     if non_empty {
         if opts.resume {
