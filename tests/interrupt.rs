@@ -246,3 +246,95 @@ fn two_concurrent_resumes_cannot_both_proceed() {
     assert!(first.wait().unwrap().success());
     assert_same_csv_files(&d.join("r"), "r", &full);
 }
+
+/// Rows of the CSV file `path` after its header, as (id, fields).
+fn rows_of(path: &Path) -> Vec<(u64, Vec<String>)> {
+    text(&read(path))
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<String> = l.split(',').map(str::to_owned).collect();
+            (f[0].parse().unwrap(), f)
+        })
+        .collect()
+}
+
+/// A manifest's number at `timings.<key>`.
+fn timing(dir: &Path, key: &str) -> u64 {
+    let m: serde_json::Value = serde_json::from_slice(&read(dir.join("manifest.json"))).unwrap();
+    m["timings"][key].as_u64().unwrap()
+}
+
+/// Rows were released to instances.csv only as a complete prefix of ids, so a Ctrl-C lost
+/// every finished instance past the first gap: "interrupted after 0 of 576 instances" with
+/// hundreds finished (issue 22, item 0). With `error_check = "all"` every instance is refined
+/// on its own and ladders end at different rounds, so instances finish out of order. They are
+/// now held in pending.csv; the message counts them; `--resume` does not run them again (its
+/// reported instance-steps lack exactly theirs, and it makes fewer runs than a resume that
+/// lost them) and ends with files byte-identical to an uninterrupted run's.
+#[test]
+fn instances_finished_out_of_order_survive_an_interrupt_and_are_not_run_again() {
+    let spec = SPEC.replace("[harmonic]", "[solver]\nerror_check = \"all\"\n[harmonic]");
+    let (dir, _) = setup(&spec);
+    let d = dir.path();
+    ok(&run_cpu(d, "full", &["--batch-size", BATCH]));
+    let full = csv_files(&d.join("full"));
+    let o = run_cpu(d, "r", &["--batch-size", BATCH, "--max-batches", "2"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    let r = d.join("r");
+    let written: Vec<u64> = rows_of(&r.join("instances.csv"))
+        .iter()
+        .map(|x| x.0)
+        .collect();
+    let header = text(&read(r.join("instances.csv")));
+    let steps_col = header
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "steps")
+        .unwrap();
+    let held: Vec<(u64, Vec<String>)> = rows_of(&r.join("pending.csv"))
+        .into_iter()
+        .filter(|x| !written.contains(&x.0))
+        .collect();
+    assert!(!held.is_empty(), "instances finished out of order: {err}");
+    let (k, j) = (written.len(), held.len());
+    assert!(
+        err.contains(&format!(
+            "interrupted after {} of 400 instances: {k} in instances.csv, {j} held in pending.csv",
+            k + j
+        )),
+        "the message counts what was kept: {err}"
+    );
+    // The same directory without its side file: what the run kept before this change.
+    let lost = d.join("lost");
+    std::fs::create_dir(&lost).unwrap();
+    for (name, bytes) in csv_files(&r) {
+        if !name.starts_with("pending") {
+            std::fs::write(lost.join(&name), bytes).unwrap();
+        }
+    }
+    std::fs::copy(r.join("manifest.json"), lost.join("manifest.json")).unwrap();
+
+    ok(&run_cpu(d, "r", &["--resume", "--batch-size", BATCH]));
+    assert_same_csv_files(&r, "r", &full);
+    ok(&run_cpu(d, "lost", &["--resume", "--batch-size", BATCH]));
+    assert_same_csv_files(&lost, "lost", &full);
+    let held_steps: u64 = held
+        .iter()
+        .map(|x| x.1[steps_col].parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(
+        timing(&r, "instance_steps") + held_steps,
+        timing(&lost, "instance_steps"),
+        "the resume reported every instance but the held ones as run"
+    );
+    assert!(
+        timing(&r, "runs") + j as u64 <= timing(&lost, "runs"),
+        "each held instance saved at least one run: {} against {}",
+        timing(&r, "runs"),
+        timing(&lost, "runs")
+    );
+}

@@ -302,9 +302,11 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let m = &report.manifest;
     if report.interrupted {
         eprintln!(
-            "interrupted after {} of {} instances (all written to {}); resume with:",
-            m.completed,
+            "interrupted after {} of {} instances: {} in instances.csv, {} held in pending.csv (in {}); resume with:",
+            m.completed + m.pending,
             m.shard_instances,
+            m.completed,
+            m.pending,
             out.display()
         );
         eprintln!("  {resume_cmd}");

@@ -298,3 +298,77 @@ pub fn truncate_probes(path: &Path, last_id: Option<u64>) -> Result<()> {
     })?;
     Ok(())
 }
+
+/// The rows of a side file (`pending.csv`, `pending_probes.csv`: rows committed out of id
+/// order, see src/sweep/runner.rs) whose id (first field) `want` accepts, as (id, line without
+/// its line end), in file order. Only a torn tail can be wrong in an append-only file: the file
+/// is truncated after its last complete row with `header`'s field count, so that appends
+/// continue on a line of their own. A file whose header is another one is an error (a foreign
+/// file is not silently dropped).
+pub fn read_pending(
+    path: &Path,
+    header: &[String],
+    mut want: impl FnMut(u64) -> bool,
+) -> Result<Vec<(u64, String)>> {
+    if !path.exists() {
+        return Ok(vec![]);
+    }
+    let head = header.join(",");
+    // The header first, so that a foreign file is refused before anything is truncated.
+    let mut top = String::new();
+    BufReader::new(File::open(path).map_err(io_err(path))?)
+        .read_line(&mut top)
+        .map_err(io_err(path))?;
+    let top = top.trim_end_matches(['\n', '\r']);
+    if !top.is_empty() && top != head {
+        return Err(PrsmError::invalid(
+            "--resume",
+            format!(
+                "{} has another header than this sweep writes; use --force to start over",
+                path.display()
+            ),
+            top,
+        ));
+    }
+    let mut first = true;
+    let mut rows = Vec::new();
+    truncate_after_kept(path, |text| {
+        if std::mem::take(&mut first) {
+            return Ok(true);
+        }
+        let fields = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .from_reader(text.as_bytes())
+            .records()
+            .next()
+            .and_then(|r| r.ok());
+        let Some(rec) = fields.filter(|r| r.len() == header.len()) else {
+            return Ok(false);
+        };
+        let Ok(id) = rec[0].parse::<u64>() else {
+            return Ok(false);
+        };
+        if want(id) {
+            rows.push((id, text.to_string()));
+        }
+        Ok(true)
+    })?;
+    Ok(rows)
+}
+
+impl Appender {
+    /// Writes one row given as a line of CSV text as this appender writes them (a row read
+    /// back from a side file): parsed and written again, so its bytes are those of the
+    /// original row.
+    pub fn line(&mut self, text: &str) -> Result<()> {
+        let rec = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .from_reader(text.as_bytes())
+            .records()
+            .next()
+            .transpose()
+            .map_err(csv_err(&self.path))?
+            .unwrap_or_default();
+        self.row(&rec)
+    }
+}

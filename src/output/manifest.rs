@@ -143,8 +143,12 @@ pub struct Manifest {
     pub shard: ShardRecord,
     /// Instances of this shard.
     pub shard_instances: u64,
-    /// Instances finished and written.
+    /// Instances finished and written to `instances.csv` (a prefix of the shard's ids).
     pub completed: u64,
+    /// Instances finished beyond that prefix, held in `pending.csv` until it reaches them
+    /// (src/sweep/runner.rs); 0 once the run is complete, and then not written.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub pending: u64,
     /// `running`, `interrupted` or `complete`.
     pub state: String,
     /// Backend name.
@@ -256,4 +260,8 @@ pub fn available_memory() -> Option<u64> {
         .parse()
         .ok()?;
     Some(kib * 1024)
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }

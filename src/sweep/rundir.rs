@@ -24,6 +24,8 @@ pub const OUTPUT_FILES: &[&str] = &[
     "turning_points.csv",
     "error_ratio.csv",
     "probes.csv",
+    "pending.csv",
+    "pending_probes.csv",
     "manifest.json",
     "yield.csv",
     "tolerance.csv",

@@ -3,10 +3,15 @@
 //! Instances are built from their ids a window at a time (never the whole sweep) and run
 //! through the stream of src/sweep/schedule/, which also runs each cell's error check and the
 //! refinement of flagged instances (docs/model.md §11) in the same batches. After every batch
-//! the instances that complete the prefix are appended to `instances.csv` (and `probes.csv`),
-//! which is flushed and synced (the header as soon as the file is created, the probes of a
-//! batch before its rows): a run killed at any point loses at most the work in flight, and
-//! `--resume` continues after the last complete row.
+//! the instances that complete the prefix of ids are appended to `instances.csv` (and
+//! `probes.csv`), which is flushed and synced (the header as soon as the file is created, the
+//! probes of a batch before its rows), so that `instances.csv` is in id order, the same bytes
+//! whatever the timing. Instances that finished beyond the prefix (a cell's check or a
+//! refinement still running before them) are committed the same way to `pending.csv` (and
+//! `pending_probes.csv`), and moved into `instances.csv` when the prefix reaches them: a run
+//! killed at any point loses at most the work in flight, and `--resume` continues after the
+//! last complete row of `instances.csv` without running again what `pending.csv` holds. Both
+//! side files are removed when the run completes.
 //!
 //! Batches are cut by [`BatchClock`]: a fixed count (the CPU engines, `--batch-size`), or on a
 //! device engine about 1–2 s of work each (and at least what fills its lanes), from every
@@ -22,6 +27,7 @@ use super::schedule::{Ids, Stream};
 use crate::batch::Engine;
 use crate::error::{PrsmError, Result};
 use crate::metric::names as metric_names;
+use crate::output::csv::read_pending;
 use crate::output::csv::{
     instance_header, instance_row, probe_header, scan_and_truncate, truncate_probes, write_probes,
     Appender, StepRecord,
@@ -29,6 +35,8 @@ use crate::output::csv::{
 use crate::output::manifest::{peak_rss_kib, Manifest};
 use crate::output::tables;
 use crate::progress::ProgressSink;
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
@@ -48,6 +56,78 @@ fn step_record(f: &Finished) -> StepRecord<'_> {
     StepRecord {
         halvings: f.halvings,
         error: f.error.as_ref(),
+    }
+}
+
+/// The side file of rows finished ahead of the prefix (module docs).
+pub const PENDING: &str = "pending.csv";
+/// The probe rows of the instances in [`PENDING`].
+pub const PENDING_PROBES: &str = "pending_probes.csv";
+
+/// An append-only file opened on its first row.
+struct Lazy<'a> {
+    path: std::path::PathBuf,
+    header: &'a [String],
+    w: Option<Appender>,
+}
+
+impl<'a> Lazy<'a> {
+    fn new(path: std::path::PathBuf, header: &'a [String]) -> Self {
+        Lazy {
+            path,
+            header,
+            w: None,
+        }
+    }
+    fn get(&mut self) -> Result<&mut Appender> {
+        if self.w.is_none() {
+            self.w = Some(Appender::open(&self.path, self.header)?);
+        }
+        Ok(self.w.as_mut().expect("opened above"))
+    }
+    fn commit(&mut self) -> Result<()> {
+        self.w.as_mut().map_or(Ok(()), Appender::commit)
+    }
+}
+
+/// What an earlier process committed to the side files beyond `last_id`: each held id's row
+/// and probe rows.
+struct Held {
+    rows: BTreeMap<u64, String>,
+    probes: BTreeMap<u64, Vec<String>>,
+}
+
+fn read_held(
+    out: &Path,
+    header: &[String],
+    shard: super::Shard,
+    last_id: Option<u64>,
+    want_probes: bool,
+) -> Result<Held> {
+    let beyond = |id: u64| shard.contains(id) && last_id.is_none_or(|l| id > l);
+    let rows: BTreeMap<u64, String> = read_pending(&out.join(PENDING), header, beyond)?
+        .into_iter()
+        .collect();
+    let mut probes: BTreeMap<u64, Vec<String>> = BTreeMap::new();
+    if want_probes {
+        for (id, line) in read_pending(&out.join(PENDING_PROBES), &probe_header(), |id| {
+            rows.contains_key(&id)
+        })? {
+            probes.entry(id).or_default().push(line);
+        }
+    }
+    Ok(Held { rows, probes })
+}
+
+/// Adds a row's status and its `checked` flag to the manifest's counts.
+fn count_row(manifest: &mut Manifest, header: &[String], line: &str) {
+    let fields: Vec<&str> = line.split(',').collect();
+    let col = |name: &str| header.iter().position(|h| h == name);
+    if let Some(st) = col("status").and_then(|c| fields.get(c)) {
+        *manifest.status_counts.entry(st.to_string()).or_default() += 1;
+    }
+    if col("checked").and_then(|c| fields.get(c)) == Some(&"1") {
+        manifest.reruns += 1;
     }
 }
 
@@ -112,6 +192,21 @@ pub fn execute(
         manifest.status_counts = scan.status_counts;
         manifest.reruns = scan.reruns;
     }
+    let mut held = if opts.resume {
+        let last = done.checked_sub(1).map(|p| shard.id(p));
+        read_held(out, &header, shard, last, want_probes)?
+    } else {
+        Held {
+            rows: BTreeMap::new(),
+            probes: BTreeMap::new(),
+        }
+    };
+    // The ids in the side files beyond the prefix: what an interrupt keeps there.
+    let mut pending_ids: BTreeSet<u64> = held.rows.keys().copied().collect();
+    let held_pos: BTreeSet<u64> = pending_ids
+        .iter()
+        .map(|&id| (id - shard.id(0)) / shard.count)
+        .collect();
     if let Some(prev) = &previous {
         manifest.timings.earlier_wall_s = prev.timings.earlier_wall_s + prev.timings.wall_s;
     }
@@ -130,8 +225,11 @@ pub fn execute(
     } else {
         None
     };
-    progress.start(n_shard, done);
-    progress.committed(done);
+    let mut pending = Lazy::new(out.join(PENDING), &header);
+    let probe_header = probe_header();
+    let mut pending_probes = Lazy::new(out.join(PENDING_PROBES), &probe_header);
+    progress.start(n_shard, done + held_pos.len() as u64);
+    progress.committed(done + pending_ids.len() as u64);
     progress.message("– instance-steps/s");
     let sim_start = Instant::now();
     let mut steps_run: u64 = 0;
@@ -139,7 +237,8 @@ pub fn execute(
     let mut batches: u64 = 0;
     let mut interrupted = false;
     let mut clock = BatchClock::new(batching);
-    let mut stream = Stream::new(&plan, engine, Ids::Shard(shard), done, n_shard);
+    let mut stream =
+        Stream::new(&plan, engine, Ids::Shard(shard), done, n_shard).holding(held_pos.clone());
     // The instances --validate compares, kept as they are written.
     let sample: Vec<u64> = opts.validate.map_or(vec![], |n| {
         super::validate::spread_ids(shard, plan.total, n)
@@ -162,17 +261,70 @@ pub fn execute(
         engine_steps += round.steps;
         runs += round.runs as u64;
         let fin = round.finished;
-        let end = done + fin.len() as u64;
+        let end = done + round.handed;
+        // Ahead of the prefix: into the side files, probes first as below.
+        if !round.ahead.is_empty() {
+            if want_probes {
+                let w = pending_probes.get()?;
+                for f in &round.ahead {
+                    write_probes(w, f.id, &f.outcome.probes)?;
+                }
+                pending_probes.commit()?;
+            }
+            let w = pending.get()?;
+            for f in &round.ahead {
+                let loc = plan.locate(f.id);
+                w.row(instance_row(
+                    f.id,
+                    loc.draw,
+                    &plan.values(f.id),
+                    &f.outcome,
+                    step_record(f),
+                    metrics,
+                ))?;
+                pending_ids.insert(f.id);
+            }
+            pending.commit()?;
+        }
+        // The prefix in id order: the instances run, and those held from an earlier process.
+        let mut ran = fin.iter();
+        let order: Vec<Result<&Finished, u64>> = (done..end)
+            .map(|pos| {
+                if held_pos.contains(&pos) {
+                    Err(shard.id(pos))
+                } else {
+                    Ok(ran.next().expect("the stream hands out every position run"))
+                }
+            })
+            .collect();
         // The batch's probes are on disk before any of its rows: a row that survives a kill
         // always has all its probe rows.
         if let Some(w) = probes.as_mut() {
-            for f in &fin {
-                write_probes(w, f.id, &f.outcome.probes)?;
+            for item in &order {
+                match item {
+                    Ok(f) => write_probes(w, f.id, &f.outcome.probes)?,
+                    Err(id) => {
+                        for line in held.probes.remove(id).unwrap_or_default() {
+                            w.line(&line)?;
+                        }
+                    }
+                }
             }
             w.commit()?;
         }
         let batch_s = t0.elapsed().as_secs_f64();
-        for f in &fin {
+        for item in &order {
+            let f = match item {
+                Ok(f) => *f,
+                Err(id) => {
+                    let line = held.rows.remove(id).expect("a held position has its row");
+                    rows.line(&line)?;
+                    count_row(&mut manifest, &header, &line);
+                    pending_ids.remove(id);
+                    continue;
+                }
+            };
+            pending_ids.remove(&f.id);
             if sample.binary_search(&f.id).is_ok() {
                 sampled.push(f.clone());
                 sampled_s += batch_s / fin.len() as f64;
@@ -195,13 +347,16 @@ pub fn execute(
         }
         rows.commit()?;
         done = end;
-        progress.committed(done);
+        progress.committed(done + pending_ids.len() as u64);
         batches += 1;
         let rate = steps_run as f64 / sim_start.elapsed().as_secs_f64().max(1e-9);
         progress.message(&format!("{rate:.3e} instance-steps/s"));
     }
     drop(rows);
     drop(probes);
+    drop(pending);
+    drop(pending_probes);
+    manifest.pending = pending_ids.len() as u64;
     let simulate_s = sim_start.elapsed().as_secs_f64();
     manifest.peak_rss_simulation_kib = peak_rss_kib();
     manifest.completed = done;
@@ -217,7 +372,22 @@ pub fn execute(
     let mut validation = None;
     if interrupted {
         manifest.state = "interrupted".into();
+        for name in [PENDING, PENDING_PROBES] {
+            if out.join(name).exists() {
+                manifest.outputs.push(name.into());
+            }
+        }
     } else {
+        // Every row is in instances.csv now: the side files hold nothing more.
+        for name in [PENDING, PENDING_PROBES] {
+            let path = out.join(name);
+            match std::fs::remove_file(&path) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(PrsmError::io(&path, e))
+                }
+                _ => {}
+            }
+        }
         progress.finish();
         let t0 = Instant::now();
         let tables = tables::compute(

@@ -131,6 +131,10 @@ impl Stream<'_> {
     pub(super) fn build_ahead(&mut self, speculate: bool) -> Result<bool> {
         let mut poss = Vec::new();
         while self.next < self.end && poss.len() < BUILD_WINDOW {
+            if self.held.contains(&self.next) {
+                self.next += 1;
+                continue;
+            }
             if !self.buildable(self.next, speculate) {
                 break;
             }

@@ -11,10 +11,13 @@
 //! 3. first runs, in instance order, of the instances whose cell's step is known, until the
 //!    batch is full ([`BatchClock`]): the engine sorts a batch by length itself.
 //!
-//! Finished instances are handed out in instance order only: [`Stream::round`] returns the
-//! instances that completed the prefix, which the runner appends and commits. A result
-//! depends only on its instance and its ladder, never on which batch ran it, so the rows are
-//! those of any other schedule, byte for byte.
+//! Finished instances are handed out in instance order: [`Stream::round`] returns the
+//! instances that completed the prefix, which the runner appends to `instances.csv`, and
+//! apart from them those that finished ahead of the prefix ([`Round::ahead`]), which it
+//! commits to `pending.csv` so that an interrupt loses none of them. Positions held from an
+//! earlier process ([`Stream::holding`]) are never run: they complete the prefix as soon as
+//! it reaches them. A result depends only on its instance and its ladder, never on which
+//! batch ran it, so the rows are those of any other schedule, byte for byte.
 
 mod admit;
 pub mod check;
@@ -31,7 +34,7 @@ use crate::batch::{BatchRun, Engine, Progress};
 use crate::error::Result;
 use crate::simulate::{Instance, Outcome};
 use check::CellStep;
-use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 /// Instances built ahead at once (in parallel) while a batch is being filled.
@@ -115,8 +118,12 @@ enum Upcoming {
 /// What one round did.
 #[derive(Debug)]
 pub struct Round {
-    /// The instances that completed the prefix, in position order.
+    /// The instances that completed the prefix, in position order (held positions left out).
     pub finished: Vec<Finished>,
+    /// Positions the prefix advanced by: `finished` and the held positions among them.
+    pub handed: u64,
+    /// Instances finished beyond the prefix and not reported before, in position order.
+    pub ahead: Vec<Finished>,
     /// Runs in the round's batch.
     pub runs: usize,
     /// Predicted instance-steps of the batch.
@@ -155,6 +162,10 @@ pub struct Stream<'a> {
     pub speculative_reruns: u64,
     /// The per-cell check runs (`error_check = "cell"` on a fixed-step engine).
     cell_check: bool,
+    /// Positions finished by an earlier process (`pending.csv`): never built nor run.
+    held: BTreeSet<u64>,
+    /// Positions in `finished` already reported in [`Round::ahead`].
+    reported: BTreeSet<u64>,
 }
 
 impl<'a> Stream<'a> {
@@ -179,7 +190,16 @@ impl<'a> Stream<'a> {
             awaiting_check: Vec::new(),
             speculative_reruns: 0,
             cell_check: plan.base.error_check == ErrorCheck::Cell && engine.fixed_step(),
+            held: BTreeSet::new(),
+            reported: BTreeSet::new(),
         }
+    }
+
+    /// The stream with positions `held` (at or after its start) taken as finished elsewhere:
+    /// they are not run, and the prefix passes them (counted in [`Round::handed`]).
+    pub fn holding(mut self, held: BTreeSet<u64>) -> Self {
+        self.held = held;
+        self
     }
 
     /// Every position is handed out.
@@ -304,10 +324,29 @@ impl<'a> Stream<'a> {
             self.unpark()?;
         }
         let mut out = Vec::new();
-        while let Some(f) = self.finished.remove(&self.commit) {
-            out.push(f);
+        let start = self.commit;
+        loop {
+            if let Some(f) = self.finished.remove(&self.commit) {
+                self.reported.remove(&self.commit);
+                out.push(f);
+            } else if !self.held.remove(&self.commit) {
+                break;
+            }
             self.commit += 1;
         }
+        let ahead: Vec<Finished> = self
+            .finished
+            .iter()
+            .filter(|(pos, _)| !self.reported.contains(pos))
+            .map(|(_, f)| f.clone())
+            .collect();
+        self.reported.extend(
+            self.finished
+                .keys()
+                .copied()
+                .filter(|p| !self.reported.contains(p))
+                .collect::<Vec<_>>(),
+        );
         if let (Ids::Shard(_), false) = (self.ids, self.is_done()) {
             // Cells behind the first instance not handed out are never met again.
             let c = self.cell_of(self.commit);
@@ -315,6 +354,8 @@ impl<'a> Stream<'a> {
         }
         Ok(Some(Round {
             finished: out,
+            handed: self.commit - start,
+            ahead,
             runs,
             predicted_steps: work,
             steps,
