@@ -241,7 +241,8 @@ fn two_concurrent_resumes_cannot_both_proceed() {
         first.try_wait().unwrap().is_none(),
         "the second resume was refused while the first ran"
     );
-    let patient = resume_cmd(d, "r", "60").output().unwrap();
+    // Longer than any first resume takes even on a loaded machine.
+    let patient = resume_cmd(d, "r", "600").output().unwrap();
     ok(&patient);
     assert!(first.wait().unwrap().success());
     assert_same_csv_files(&d.join("r"), "r", &full);
