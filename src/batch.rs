@@ -278,7 +278,8 @@ pub fn failure_status(e: &PrsmError) -> Option<Status> {
         | PrsmError::Csv { .. }
         | PrsmError::Json { .. }
         | PrsmError::Plot { .. }
-        | PrsmError::DataFile { .. } => None,
+        | PrsmError::DataFile { .. }
+        | PrsmError::Locked { .. } => None,
     }
 }
 

@@ -179,3 +179,163 @@ fn resume_scan_accepts_an_empty_torn_or_header_only_file() {
         );
     }
 }
+
+/// `prsm run --resume` into `out` on one thread with batches of [`BATCH`], waiting `wait`
+/// seconds for the directory's lock.
+fn resume_cmd(d: &Path, out: &str, wait: &str) -> Command {
+    let mut c = Command::new(BIN);
+    c.args(["run", "spec.toml", "--backend", "cpu", "--quiet"])
+        .args([
+            "--threads",
+            "1",
+            "--batch-size",
+            BATCH,
+            "--out",
+            out,
+            "--resume",
+        ])
+        .env("PRSM_LOCK_WAIT", wait)
+        .current_dir(d);
+    c
+}
+
+/// Two `prsm run --resume` at once both exited 0 and appended every instance twice: 400 rows
+/// for 200 ids under a manifest saying `complete 200`, and n = 20 per cell in summary.csv
+/// (issue 22, item 1). Now the directory's lock lets one writer in: a second resume that may
+/// not wait exits 2 naming the holder's pid, one that may wait runs after it (and finds
+/// nothing left), and the files are those of an uninterrupted run.
+#[test]
+fn two_concurrent_resumes_cannot_both_proceed() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "full", &["--batch-size", BATCH]));
+    let full = csv_files(&d.join("full"));
+    let o = run_cpu(d, "r", &["--batch-size", BATCH, "--max-batches", "1"]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+
+    let mut first = resume_cmd(d, "r", "0")
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("prsm starts");
+    let holder = format!("pid {}", first.id());
+    let t0 = Instant::now();
+    while !std::fs::read_to_string(d.join("r/.lock")).is_ok_and(|s| s.contains(&holder)) {
+        assert!(
+            t0.elapsed() < PATIENCE,
+            "the first resume never took the lock"
+        );
+        assert!(
+            first.try_wait().unwrap().is_none(),
+            "the first resume ended early"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let second = resume_cmd(d, "r", "0").output().unwrap();
+    let err = text(&second.stderr);
+    assert_eq!(second.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("r is in use by") && err.contains(&holder) && err.contains("--resume"),
+        "the message names the directory and the holder: {err}"
+    );
+    assert!(
+        first.try_wait().unwrap().is_none(),
+        "the second resume was refused while the first ran"
+    );
+    // Longer than any first resume takes even on a loaded machine.
+    let patient = resume_cmd(d, "r", "600").output().unwrap();
+    ok(&patient);
+    assert!(first.wait().unwrap().success());
+    assert_same_csv_files(&d.join("r"), "r", &full);
+}
+
+/// Rows of the CSV file `path` after its header, as (id, fields).
+fn rows_of(path: &Path) -> Vec<(u64, Vec<String>)> {
+    text(&read(path))
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let f: Vec<String> = l.split(',').map(str::to_owned).collect();
+            (f[0].parse().unwrap(), f)
+        })
+        .collect()
+}
+
+/// A manifest's number at `timings.<key>`.
+fn timing(dir: &Path, key: &str) -> u64 {
+    let m: serde_json::Value = serde_json::from_slice(&read(dir.join("manifest.json"))).unwrap();
+    m["timings"][key].as_u64().unwrap()
+}
+
+/// Rows were released to instances.csv only as a complete prefix of ids, so a Ctrl-C lost
+/// every finished instance past the first gap: "interrupted after 0 of 576 instances" with
+/// hundreds finished (issue 22, item 0). With `error_check = "all"` every instance is refined
+/// on its own and ladders end at different rounds, so instances finish out of order. They are
+/// now held in pending.csv; the message counts them; `--resume` does not run them again (its
+/// reported instance-steps lack exactly theirs, and it makes fewer runs than a resume that
+/// lost them) and ends with files byte-identical to an uninterrupted run's.
+#[test]
+fn instances_finished_out_of_order_survive_an_interrupt_and_are_not_run_again() {
+    let spec = SPEC.replace("[harmonic]", "[solver]\nerror_check = \"all\"\n[harmonic]");
+    let (dir, _) = setup(&spec);
+    let d = dir.path();
+    ok(&run_cpu(d, "full", &["--batch-size", BATCH]));
+    let full = csv_files(&d.join("full"));
+    let o = run_cpu(d, "r", &["--batch-size", BATCH, "--max-batches", "2"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    let r = d.join("r");
+    let written: Vec<u64> = rows_of(&r.join("instances.csv"))
+        .iter()
+        .map(|x| x.0)
+        .collect();
+    let header = text(&read(r.join("instances.csv")));
+    let steps_col = header
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "steps")
+        .unwrap();
+    let held: Vec<(u64, Vec<String>)> = rows_of(&r.join("pending.csv"))
+        .into_iter()
+        .filter(|x| !written.contains(&x.0))
+        .collect();
+    assert!(!held.is_empty(), "instances finished out of order: {err}");
+    let (k, j) = (written.len(), held.len());
+    assert!(
+        err.contains(&format!(
+            "interrupted after {} of 400 instances: {k} in instances.csv, {j} held in pending.csv",
+            k + j
+        )),
+        "the message counts what was kept: {err}"
+    );
+    // The same directory without its side file: what the run kept before this change.
+    let lost = d.join("lost");
+    std::fs::create_dir(&lost).unwrap();
+    for (name, bytes) in csv_files(&r) {
+        if !name.starts_with("pending") {
+            std::fs::write(lost.join(&name), bytes).unwrap();
+        }
+    }
+    std::fs::copy(r.join("manifest.json"), lost.join("manifest.json")).unwrap();
+
+    ok(&run_cpu(d, "r", &["--resume", "--batch-size", BATCH]));
+    assert_same_csv_files(&r, "r", &full);
+    ok(&run_cpu(d, "lost", &["--resume", "--batch-size", BATCH]));
+    assert_same_csv_files(&lost, "lost", &full);
+    let held_steps: u64 = held
+        .iter()
+        .map(|x| x.1[steps_col].parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(
+        timing(&r, "instance_steps") + held_steps,
+        timing(&lost, "instance_steps"),
+        "the resume reported every instance but the held ones as run"
+    );
+    assert!(
+        timing(&r, "runs") + j as u64 <= timing(&lost, "runs"),
+        "each held instance saved at least one run: {} against {}",
+        timing(&r, "runs"),
+        timing(&lost, "runs")
+    );
+}

@@ -109,11 +109,19 @@ fn prepared_done(out: &std::path::Path) -> Option<u64> {
         .map(|m| m.completed)
 }
 
+/// The most worker threads `--threads` takes. Each thread is an OS thread with its own stack,
+/// started at once: 100 000 of them exhaust memory and the process table long before any work,
+/// and no machine prsm runs on has more than a few hundred cores to keep them busy.
+pub const MAX_THREADS: usize = 1024;
+
 /// Sets the worker thread count, once per process.
 pub fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
     if let Some(n) = threads {
-        if n == 0 {
-            return Err(UsageError("--threads must be >= 1".into()).into());
+        if n == 0 || n > MAX_THREADS {
+            return Err(UsageError(format!(
+                "--threads = {n}: must be between 1 and {MAX_THREADS}"
+            ))
+            .into());
         }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -197,7 +205,21 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     opts.max_batches = a.max_batches;
     opts.validate = a.validate;
     opts.tolerance = a.tolerance;
-    let prepared = prepare(plan, opts, engine.as_ref())?;
+    // Held to the end, past the yield and the report written after the run. A resume waits:
+    // the run it continues may still be dying (a Slurm requeue).
+    let wait = if a.resume {
+        prsm::output::lock::RESUME_LOCK_WAIT
+    } else {
+        std::time::Duration::ZERO
+    };
+    let lock = super::lock::OutputLock::take(&out, wait)?;
+    let prepared = match prepare(plan, opts, engine.as_ref()) {
+        Ok(p) => p,
+        Err(e) => {
+            lock.abandon();
+            return Err(e.into());
+        }
+    };
 
     let mut resume_cmd = format!(
         "prsm run {} --out {} --resume --backend {}",
@@ -280,9 +302,11 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     let m = &report.manifest;
     if report.interrupted {
         eprintln!(
-            "interrupted after {} of {} instances (all written to {}); resume with:",
-            m.completed,
+            "interrupted after {} of {} instances: {} in instances.csv, {} held in pending.csv (in {}); resume with:",
+            m.completed + m.pending,
             m.shard_instances,
+            m.completed,
+            m.pending,
             out.display()
         );
         eprintln!("  {resume_cmd}");

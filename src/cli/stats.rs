@@ -41,6 +41,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     if let Some(o) = &a.out {
         prsm::output::guard::check_output("--out", o)?;
     }
+    let _lock = super::lock::existing(&a.dir, prsm::output::lock::Access::Write)?;
     let m = Manifest::read(&a.dir)?;
     let axes = m.axis_names();
     for x in &a.metric {

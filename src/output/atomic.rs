@@ -22,14 +22,40 @@ static SEQ: AtomicU64 = AtomicU64::new(0);
 /// so a failure leaves neither a 0-byte nor a partial file behind.
 pub struct AtomicFile {
     file: Option<File>,
-    tmp: PathBuf,
+    /// `None` when `path` is a stream (a character device or a FIFO) written in place.
+    tmp: Option<PathBuf>,
     path: PathBuf,
 }
 
 impl AtomicFile {
     /// Creates the temporary file beside `path` (in the same directory, so the rename cannot
     /// cross filesystems).
+    ///
+    /// A `path` that is a character device or a FIFO (`/dev/null`, `/dev/stdout`, a pipe) is a
+    /// stream, not a file: it is written in place, since a rename would replace the device node
+    /// itself. Any other non-regular file (a directory, a block device, a socket) is refused.
     pub fn create(path: &Path) -> Result<Self> {
+        use std::os::unix::fs::FileTypeExt;
+        if let Ok(meta) = std::fs::metadata(path) {
+            let t = meta.file_type();
+            if t.is_char_device() || t.is_fifo() {
+                let file = OpenOptions::new()
+                    .write(true)
+                    .open(path)
+                    .map_err(|e| PrsmError::io(path, e))?;
+                return Ok(AtomicFile {
+                    file: Some(file),
+                    tmp: None,
+                    path: path.to_path_buf(),
+                });
+            }
+            if !t.is_file() {
+                return Err(PrsmError::io(
+                    path,
+                    io::Error::other("not a regular file, a character device or a FIFO"),
+                ));
+            }
+        }
         let name = path
             .file_name()
             .ok_or_else(|| PrsmError::io(path, io::Error::other("not a file name")))?
@@ -50,7 +76,7 @@ impl AtomicFile {
                 Ok(file) => {
                     return Ok(AtomicFile {
                         file: Some(file),
-                        tmp,
+                        tmp: Some(tmp),
                         path: path.to_path_buf(),
                     })
                 }
@@ -72,10 +98,14 @@ impl AtomicFile {
     /// Syncs the data, renames it into place and syncs the directory, so the new name survives
     /// a power cut as well as a kill.
     pub fn commit(mut self) -> Result<()> {
-        let file = self.file.take().expect("commit runs once");
+        let mut file = self.file.take().expect("commit runs once");
+        let Some(tmp) = self.tmp.take() else {
+            // A stream: its writes have gone out; there is nothing to sync or rename.
+            return file.flush().map_err(|e| PrsmError::io(&self.path, e));
+        };
         file.sync_all().map_err(|e| PrsmError::io(&self.path, e))?;
         drop(file);
-        std::fs::rename(&self.tmp, &self.path).map_err(|e| PrsmError::io(&self.path, e))?;
+        std::fs::rename(&tmp, &self.path).map_err(|e| PrsmError::io(&self.path, e))?;
         let dir = match self.path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
@@ -98,8 +128,8 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.file.take().is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
+        if let (Some(_), Some(tmp)) = (self.file.take(), &self.tmp) {
+            let _ = std::fs::remove_file(tmp);
         }
     }
 }

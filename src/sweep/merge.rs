@@ -14,6 +14,7 @@ use super::rundir::{is_run_file, MERGE_READY, MERGE_STAGING};
 use super::Shard;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::{instance_header, probe_header};
+use crate::output::lock::LOCK_FILE;
 use crate::output::manifest::Manifest;
 use crate::output::tables;
 use std::cmp::Reverse;
@@ -427,8 +428,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
     let occupied = out.is_dir()
         && std::fs::read_dir(out)
             .map_err(|e| io(out, e))?
-            .filter_map(|e| e.ok())
-            .any(|e| e.file_name() != MERGE_STAGING);
+            .any(|e| {
+                e.map_or(true, |e| {
+                    e.file_name() != MERGE_STAGING && e.file_name() != LOCK_FILE
+                })
+            });
     if occupied && !force {
         return Err(user(
             "--out",
