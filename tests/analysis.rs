@@ -213,3 +213,183 @@ error_sd = { uniform = [0.0, 1.1e-6] }
     let hi: f64 = row[col("wilson95_hi")].parse().unwrap();
     assert!(lo < 0.5 && 0.5 < hi, "{lo} {hi}");
 }
+
+#[test]
+fn tolerance_with_too_few_draws_says_the_draws_cap_the_bound() {
+    // 4 draws that all pass cap the Wilson lower bound at 51 %: a 95 % target is out of reach
+    // at any tolerance, and the answer must say so instead of "even the smallest value fails".
+    let (dir, spec) = setup(
+        r#"
+name = "few"
+scenario = "harmonic"
+[model]
+threads = 4
+rollers = 2
+[harmonic]
+settle_cycles = 2
+measure_cycles = 1
+frequency = 500.0
+[sweep]
+mode = "grid"
+draws = 4
+[sweep.axes]
+error_sd = [0.44e-6, 0.73e-6]
+"#,
+    );
+    let out = dir.path().join("run");
+    let out_s = out.to_str().unwrap();
+    ok(&prsm(
+        dir.path(),
+        &[
+            "run",
+            spec.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out_s,
+            "--quiet",
+        ],
+    ));
+    let o = prsm(
+        dir.path(),
+        &[
+            "stats",
+            out_s,
+            "--require",
+            "delta_max<=1",
+            "--target",
+            "0.95",
+        ],
+    );
+    ok(&o);
+    let s = text(&o.stdout);
+    assert!(
+        s.contains("undecided: 4 instances per cell cap the 95 % lower bound at 51")
+            && s.contains("73 per cell could"),
+        "{s}"
+    );
+    assert!(!s.contains("fails"), "{s}");
+}
+
+/// A near-inert random axis (roller length varied by one part in 10⁹) and a fixed S_d: any
+/// spread of δ_max across the samples comes from their machining-error patterns.
+const INERT_LHS: &str = r#"
+name = "inert"
+scenario = "harmonic"
+seed = 11
+[model]
+threads = 4
+rollers = 2
+error_sd = 1.1e-6
+[harmonic]
+settle_cycles = 2
+measure_cycles = 1
+frequency = 500.0
+[sweep]
+mode = "lhs"
+samples = 24
+[sweep.axes]
+roller_length = { uniform = [0.045, 0.045000000045] }
+"#;
+
+/// The same point run for 24 draws.
+const ONE_POINT_DRAWS: &str = r#"
+name = "draws"
+scenario = "harmonic"
+seed = 11
+[model]
+threads = 4
+rollers = 2
+error_sd = 1.1e-6
+[harmonic]
+settle_cycles = 2
+measure_cycles = 1
+frequency = 500.0
+[sweep]
+mode = "grid"
+draws = 24
+"#;
+
+fn run_column(spec: &str, column: &str) -> (tempfile::TempDir, Vec<f64>) {
+    let (dir, path) = setup(spec);
+    let out = dir.path().join("run");
+    ok(&prsm(
+        dir.path(),
+        &[
+            "run",
+            path.to_str().unwrap(),
+            "--backend",
+            "cpu",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ],
+    ));
+    let t = prsm::plot::Table::read(&out.join("instances.csv")).unwrap();
+    let c = t.column(column).unwrap();
+    let v = t.rows.iter().map(|r| r[c].parse().unwrap()).collect();
+    (dir, v)
+}
+
+fn sd(v: &[f64]) -> f64 {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+}
+
+/// Two estimates of one spread from 24 values each: their ratio stays within 2 (the issue's
+/// bound; a 24-value standard deviation is within about ±30 % at 95 %).
+const SPREAD_RATIO: f64 = 2.0;
+
+#[test]
+fn lhs_samples_reused_one_error_pattern_so_delta_max_did_not_spread() {
+    let (_d1, samples) = run_column(INERT_LHS, "delta_max");
+    let (_d2, draws) = run_column(ONE_POINT_DRAWS, "delta_max");
+    let (a, b) = (sd(&samples), sd(&draws));
+    assert!(b > 0.0, "the draws of one point spread: {draws:?}");
+    assert!(
+        a / b < SPREAD_RATIO && b / a < SPREAD_RATIO,
+        "spread across samples {a:e}, across draws {b:e}"
+    );
+}
+
+#[test]
+fn simulate_draw_reproduces_a_sampled_instance() {
+    let (dir, delta) = run_column(INERT_LHS, "delta_max");
+    let t = prsm::plot::Table::read(&dir.path().join("run/instances.csv")).unwrap();
+    let col = |n: &str| t.column(n).unwrap();
+    for k in [5usize, 17] {
+        let row = &t.rows[k];
+        let draw = &row[col("draw")];
+        assert_eq!(
+            draw,
+            &k.to_string(),
+            "the draw column names the sample's pattern"
+        );
+        // The instance's own values as a one-instance spec, run with its draw.
+        let one = INERT_LHS.split("[sweep]").next().unwrap().replace(
+            "[model]\n",
+            &format!("[model]\nroller_length = {}\n", row[col("roller_length")]),
+        );
+        let spec = dir.path().join(format!("one{k}.toml"));
+        std::fs::write(&spec, one).unwrap();
+        let o = prsm(
+            dir.path(),
+            &[
+                "simulate",
+                spec.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--draw",
+                draw,
+                "--json",
+            ],
+        );
+        ok(&o);
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(
+            j["delta_max"].as_f64().unwrap(),
+            delta[k],
+            "instance {k}, draw {draw}"
+        );
+    }
+}

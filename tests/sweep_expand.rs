@@ -338,3 +338,119 @@ fn turning_point_of_a_parabola_in_log_f() {
     let (x, y) = parabola_vertex([0.0, 1.0, 2.0], [1.0, 0.0, 1.0]).unwrap();
     assert_eq!((x, y), (1.0, 0.0));
 }
+
+/// A monte-carlo spec without `draws`.
+const MC_PER_SAMPLE: &str = r#"
+scenario = "harmonic"
+[model]
+error_sd = 1e-6
+[sweep]
+mode = "monte-carlo"
+samples = 20
+[sweep.axes]
+load_amplitude = [8000.0, 16000.0]
+clearance = { uniform = [1e-5, 3e-5] }
+"#;
+
+#[test]
+fn monte_carlo_without_draws_reused_one_error_pattern_for_every_sample() {
+    let p = plan(MC_PER_SAMPLE);
+    // Ids stay (cell · samples + sample): one instance per sample.
+    assert_eq!((p.total, p.draws), (2 * 20, 1));
+    assert!(p.pattern_per_sample());
+    for id in 0..p.total {
+        let l = p.locate(id);
+        assert_eq!(l.draw, l.sample, "instance {id}");
+        assert_eq!(p.point_key(id), id);
+    }
+    // The same sample in another cell has the same pattern (common random numbers).
+    let xi = |id: u64| {
+        let inst = p.instance(id).unwrap();
+        let (b, sd) = (inst.params.clearance, inst.params.error_sd);
+        inst.clearances
+            .values
+            .iter()
+            .map(|c| (c - b) / sd)
+            .collect::<Vec<f64>>()
+    };
+    // Recovering ξ = (c − b)/S_d in f64: a few ulps of b/S_d ≈ 30.
+    const XI_TOL: f64 = 1e-12 * 100.0;
+    let (a, b) = (xi(3), xi(20 + 3));
+    assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() < XI_TOL));
+    assert_ne!(xi(3), xi(4), "two samples, two patterns");
+    assert!(p.notices().is_empty(), "{:?}", p.notices());
+    // lhs likewise.
+    let l = plan(&MC_PER_SAMPLE.replace("monte-carlo", "lhs"));
+    assert_eq!(l.locate(7).draw, 7);
+}
+
+#[test]
+fn explicit_draws_keep_their_meaning_and_one_pattern_gets_a_notice() {
+    let three = plan(&MC_PER_SAMPLE.replace("samples = 20", "samples = 20\ndraws = 3"));
+    assert!(!three.pattern_per_sample());
+    assert_eq!(three.total, 2 * 20 * 3);
+    let l = three.locate(3 * 5 + 2);
+    assert_eq!((l.sample, l.draw), (5, 2));
+    assert!(three.notices().is_empty());
+    let one = plan(&MC_PER_SAMPLE.replace("samples = 20", "samples = 20\ndraws = 1"));
+    assert!((0..one.total).all(|id| one.locate(id).draw == 0));
+    assert_eq!(one.notices().len(), 1);
+    assert!(
+        one.notices()[0].contains("same machining-error pattern")
+            && one.notices()[0].contains("leave `draws` out"),
+        "{:?}",
+        one.notices()
+    );
+    // Without machining errors there is nothing to notice.
+    let none = plan(
+        &MC_PER_SAMPLE
+            .replace("error_sd = 1e-6", "error_sd = 0.0")
+            .replace("samples = 20", "samples = 20\ndraws = 1"),
+    );
+    assert!(none.notices().is_empty());
+}
+
+#[test]
+fn sobol_with_error_sd_names_the_error_pattern_choice() {
+    let spec = |extra: &str| {
+        format!(
+            r#"
+scenario = "harmonic"
+[model]
+error_sd = 1e-6
+[sweep]
+mode = "sobol"
+samples = 8
+{extra}
+[sweep.axes]
+clearance = {{ uniform = [1e-5, 3e-5] }}
+load_amplitude = {{ uniform = [8000.0, 16000.0] }}
+"#
+        )
+    };
+    let silent = plan(&spec(""));
+    assert_eq!(silent.notices().len(), 1, "{:?}", silent.notices());
+    let n = &silent.notices()[0];
+    assert!(
+        n.contains("error_pattern = true") && n.contains("error_pattern = false"),
+        "{n}"
+    );
+    // The default stays one fixed pattern: ids and factor count unchanged.
+    let fixed = plan(&spec("error_pattern = false"));
+    assert!(fixed.notices().is_empty());
+    assert_eq!(silent.total, fixed.total);
+    assert_eq!(silent.design.as_ref().unwrap().factors.len(), 2);
+    assert!((0..silent.total).all(|id| silent.locate(id).draw == 0));
+    // The pattern as a factor: one more factor, and the draws vary.
+    let factor = plan(&spec("error_pattern = true"));
+    assert!(factor.notices().is_empty());
+    assert_eq!(factor.design.as_ref().unwrap().factors.len(), 3);
+    assert!((0..factor.total).any(|id| factor.locate(id).draw != 0));
+    // Morris too.
+    let morris = plan(
+        &spec("")
+            .replace("mode = \"sobol\"", "mode = \"morris\"")
+            .replace("samples = 8", "trajectories = 4"),
+    );
+    assert_eq!(morris.notices().len(), 1);
+}

@@ -7,7 +7,7 @@ pub mod tolerance;
 pub mod yield_table;
 
 pub use requirement::{Comparison, Requirement};
-pub use tolerance::{iso286_grade, Allowance, ToleranceRow};
+pub use tolerance::{iso286_grade, Allowance, ToleranceRow, TooFew};
 pub use yield_table::{wilson, Interval, YieldRow};
 
 use crate::error::{PrsmError, Result};

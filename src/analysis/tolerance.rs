@@ -7,7 +7,7 @@
 //! bound is interpolated linearly between them. So every grid value below the answer meets the
 //! target (a yield that recovers at a larger tolerance, through noise, does not extend it).
 
-use super::yield_table::{Interval, YieldRow};
+use super::yield_table::{best_lower_bound, fewest_instances_for, Interval, YieldRow, Z95};
 use crate::error::Result;
 use crate::output::csv::num;
 use std::path::Path;
@@ -116,6 +116,35 @@ pub struct ToleranceRow {
     pub allowance: Allowance,
     /// ISO 286 grade that fits, when the tolerance axis is error_sd and one does.
     pub grade: Option<&'static str>,
+    /// Set when the cells of this curve hold too few instances for any yield, even every one
+    /// passing, to show the target at 95 % confidence: the answer then says nothing about
+    /// the tolerance.
+    pub too_few: Option<TooFew>,
+}
+
+/// Too few instances per cell to show a target yield: the bound caps below it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TooFew {
+    /// Fewest instances in a cell of the curve.
+    pub n: u64,
+    /// The highest Wilson 95 % lower bound `n` instances give (every one passing).
+    pub best: f64,
+    /// The fewest instances per cell that could show the target (`None` for a target of 1).
+    pub needed: Option<u64>,
+}
+
+impl TooFew {
+    /// `Some` when `n` instances cannot show `target` at 95 %.
+    pub fn check(n: u64, target: f64) -> Option<TooFew> {
+        let best = best_lower_bound(n, Z95);
+        // n = 0 (an empty cell) gives NaN: it shows nothing either.
+        let best = if best.is_nan() { 0.0 } else { best };
+        (best < target).then(|| TooFew {
+            n,
+            best,
+            needed: fewest_instances_for(target, Z95),
+        })
+    }
 }
 
 /// The tolerance answers from `rows` (yield rows grouped by `by`, the answering rows of
@@ -133,11 +162,15 @@ pub fn allocate(by: &[String], rows: &[&YieldRow], axis: &str, target: f64) -> V
             .iter_mut()
             .find(|g| g.key == key && g.requirement == r.requirement)
         {
-            Some(g) => g.points.push((t, lo)),
+            Some(g) => {
+                g.points.push((t, lo));
+                g.fewest = g.fewest.min(r.n);
+            }
             None => groups.push(Curve {
                 key,
                 requirement: r.requirement.clone(),
                 points: vec![(t, lo)],
+                fewest: r.n,
             }),
         }
     }
@@ -155,6 +188,7 @@ pub fn allocate(by: &[String], rows: &[&YieldRow], axis: &str, target: f64) -> V
                 requirement: c.requirement,
                 allowance,
                 grade,
+                too_few: TooFew::check(c.fewest, target),
             })
         })
         .collect()
@@ -166,6 +200,8 @@ struct Curve {
     requirement: String,
     /// (tolerance, Wilson lower bound).
     points: Vec<(f64, f64)>,
+    /// Fewest instances in any of its cells.
+    fewest: u64,
 }
 
 fn lower(i: &Interval) -> f64 {

@@ -67,6 +67,33 @@ pub fn wilson(passes: u64, n: u64, z: f64) -> Interval {
     }
 }
 
+/// The highest Wilson lower bound `n` instances can give at quantile `z`, reached when every
+/// one passes: n/(n + z²) (NaN for n = 0).
+pub fn best_lower_bound(n: u64, z: f64) -> f64 {
+    wilson(n, n, z).lo
+}
+
+/// The fewest instances whose Wilson lower bound at quantile `z` can reach `target` when every
+/// one passes (the smallest n with n/(n + z²) ≥ target); `None` for a target of 1 or more,
+/// which no finite count shows.
+pub fn fewest_instances_for(target: f64, z: f64) -> Option<u64> {
+    if target >= 1.0 || target.is_nan() {
+        return None;
+    }
+    if target <= 0.0 {
+        return Some(1);
+    }
+    // n ≥ target·z²/(1 − target); the ceiling, then a step either way against rounding.
+    let mut n = (target * z * z / (1.0 - target)).ceil().max(1.0) as u64;
+    while n > 1 && best_lower_bound(n - 1, z) >= target {
+        n -= 1;
+    }
+    while best_lower_bound(n, z) < target {
+        n += 1;
+    }
+    Some(n)
+}
+
 /// The worst instance of a cell for one requirement (or all of them).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Worst {
@@ -295,6 +322,15 @@ pub fn write(path: &Path, by: &[String], rows: &[YieldRow]) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn four_draws_cannot_show_a_95_percent_yield() {
+        // docs/analysis.md: 4 draws cap the bound at 51 %, 73 are the fewest that show 95 %.
+        assert!((best_lower_bound(4, Z95) - 0.510).abs() < 1e-3);
+        assert_eq!(fewest_instances_for(0.95, Z95), Some(73));
+        assert!(best_lower_bound(72, Z95) < 0.95 && best_lower_bound(73, Z95) >= 0.95);
+        assert_eq!(fewest_instances_for(1.0, Z95), None);
+    }
 
     #[test]
     fn wilson_is_empty_for_no_instances() {

@@ -176,6 +176,10 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     }
     let spec = Spec::from_file(&a.spec)?;
     let plan = Plan::new(&spec)?;
+    plan.notices()
+        .iter()
+        .filter(|_| !a.quiet.quiet)
+        .for_each(|n| eprintln!("notice: {n}"));
     let shard = shard_of(a.shard.as_deref(), a.shard_count)?;
     let out = a.out.clone().unwrap_or_else(|| {
         let base = PathBuf::from("runs");

@@ -298,9 +298,34 @@ fn print_tolerance(
     print_table(o, &h, &body);
 }
 
-/// An answer in words: `≤ 0.62 µm (IT6)`, `≥ 1.1 µm (every grid value meets)`, `none (even 0.44 µm fails)`.
+/// An answer in words: `≤ 0.62 µm (IT6)`, `≥ 1.1 µm (every grid value meets)`, `none (even 0.44 µm fails)`;
+/// when the cells hold too few instances for the bound to reach the target, that reason instead
+/// of a tolerance that would blame the grid.
 pub fn tolerance_text(axis: &str, r: &ToleranceRow) -> String {
+    let too_few = r.too_few.map(|t| {
+        let could = t
+            .needed
+            .map_or("no finite number can show it".to_string(), |k| {
+                format!("{k} per cell could show it")
+            });
+        format!(
+            "{} instances per cell cap the 95 % lower bound at {}; {could}",
+            t.n,
+            percent(t.best)
+        )
+    });
+    if let (Some(why), Allowance::NoneMeets { .. }) = (&too_few, r.allowance) {
+        return format!("undecided: {why}");
+    }
     let grade = r.grade.map_or(String::new(), |g| format!(" ({g})"));
+    let answer = answer_text(axis, r, &grade);
+    match too_few {
+        Some(why) => format!("{answer}; {why}"),
+        None => answer,
+    }
+}
+
+fn answer_text(axis: &str, r: &ToleranceRow, grade: &str) -> String {
     match r.allowance {
         Allowance::Interpolated { value, .. } => format!("≤ {}{grade}", quantity(axis, value)),
         Allowance::AllMeet { largest } => {

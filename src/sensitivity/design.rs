@@ -331,6 +331,17 @@ fn count(table: &toml::Table, key: &str) -> Result<Option<u64>> {
     }
 }
 
+/// For a sobol or morris `[sweep]` whose model draws machining errors but that does not say
+/// `error_pattern`: a notice naming the two choices. The default (one fixed pattern) stays, so
+/// the ids and factor counts of existing runs do not move; other modes get `None`.
+pub fn pattern_notice(table: &toml::Table, mode: &str) -> Option<String> {
+    (matches!(mode, "sobol" | "morris") && !table.contains_key(ERROR_PATTERN)).then(|| {
+        format!(
+            "sweep.error_pattern is not set: every row of this {mode} design uses one fixed machining-error pattern (draw 0), so the indices hold for that one mechanism; set error_pattern = true to make the pattern a factor of the design, or error_pattern = false to keep the fixed pattern (and this notice quiet)"
+        )
+    })
+}
+
 /// The design a `[sweep]` table asks for, over the random axes `random_axes` (in axis order):
 /// `None` for modes other than `sobol` and `morris`, which may not use the sensitivity keys.
 /// The factors are the random axes, then `error_pattern` and `dummy` when switched on.

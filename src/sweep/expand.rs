@@ -7,7 +7,9 @@
 //! axis varying fastest; monte-carlo and lhs add `samples` points per cell (sobol and morris the
 //! rows of their design, [`crate::sensitivity::design`]); each point is run for `draws`
 //! machining-error draws (always 1 in sobol and morris, whose draw is the design's
-//! `error_pattern` factor when it has one, else 0):
+//! `error_pattern` factor when it has one, else 0). A monte-carlo or lhs spec that does not
+//! give `draws` runs each sample once with its own pattern, draw = sample, so the error pattern
+//! is sampled with the random axes instead of one pattern serving every sample:
 //!
 //! ```text
 //! id   = (cell · samples + sample) · draws + draw
@@ -17,7 +19,8 @@
 //! A random axis's value at `sample` depends only on (seed, axis key, sample), so it is the same in
 //! every cell (common random numbers across the grid axes too). The draw fixes ξ through
 //! [`crate::model::Clearances::drawn`], which depends only on (seed, draw, interface, roller,
-//! thread): the same draw is the same error pattern at every other axis value.
+//! thread): the same draw is the same error pattern at every other axis value. With a pattern
+//! per sample, sample s is draw s in every cell: the grid cells still share their patterns.
 
 use super::axes::{parse_axis, resolve_key, Axis, AxisValues, Settings};
 use super::sampling::{axis_key, uniform, Permutation};
@@ -132,6 +135,10 @@ pub struct Plan {
     columns: Vec<Option<usize>>,
     /// Design column of the `error_pattern` factor.
     pattern: Option<usize>,
+    /// Monte-carlo or lhs without `draws`: sample s uses machining-error draw s.
+    pattern_per_sample: bool,
+    /// What a user should know about this spec's choices before it runs.
+    notices: Vec<String>,
     /// The measured clearances, read once, when the spec gives `clearances_file`.
     measured: Option<Clearances>,
 }
@@ -184,6 +191,7 @@ impl Plan {
                 ))
             }
         };
+        let draws_given = table.contains_key("draws");
         let draws = table
             .get("draws")
             .map(|v| positive_integer("sweep.draws", v))
@@ -358,6 +366,20 @@ impl Plan {
             }
             None => None,
         };
+        let random = matches!(mode, Mode::MonteCarlo | Mode::Lhs);
+        let pattern_per_sample = random && !draws_given && measured.is_none();
+        let errors_drawn = measured.is_none()
+            && (base.model.error_sd > 0.0 || axes.iter().any(|a| a.key.name == "error_sd"));
+        let mut notices = Vec::new();
+        if random && draws_given && draws == 1 && errors_drawn && samples > 1 {
+            notices.push(format!(
+                "sweep.draws = 1: every one of the {samples} samples of this {} run uses the same machining-error pattern (draw 0), so error_sd only scales that one pattern and yields and tolerances come out as for one mechanism, not a population; leave `draws` out for a pattern per sample",
+                mode.name()
+            ));
+        }
+        if errors_drawn {
+            notices.extend(design::pattern_notice(&table, mode.name()));
+        }
         let keys = axes
             .iter()
             .map(|a| axis_key(base.seed, a.key.name))
@@ -382,9 +404,23 @@ impl Plan {
             perms,
             columns,
             pattern,
+            pattern_per_sample,
+            notices,
             design,
             measured,
         })
+    }
+
+    /// Notices about the spec's choices that change what its answers mean (one pattern for
+    /// every sample, a sensitivity design silent about the error pattern), for the terminal.
+    pub fn notices(&self) -> &[String] {
+        &self.notices
+    }
+
+    /// Whether each monte-carlo or lhs sample has its own machining-error pattern (draw =
+    /// sample; `draws` not given).
+    pub fn pattern_per_sample(&self) -> bool {
+        self.pattern_per_sample
     }
 
     /// Where instance `id` sits.
@@ -393,6 +429,7 @@ impl Plan {
         let sample = point % self.samples;
         let draw = match (&self.design, self.pattern) {
             (Some(d), Some(c)) => Design::pattern_draw(d.unit(sample)[c]),
+            _ if self.pattern_per_sample => sample,
             _ => id % self.draws,
         };
         Location {
@@ -403,8 +440,9 @@ impl Plan {
     }
 
     /// The id of draw 0 of instance `id`'s point: two ids with the same key differ in their
-    /// draw only. It is `id − draw` for grid, monte-carlo and lhs, and `id` itself for sobol and
-    /// morris, whose draw is a design factor rather than the id's last digit (so keying the
+    /// draw only. It is `id − draw` for grid, and for monte-carlo and lhs with `draws`; `id`
+    /// itself for monte-carlo and lhs with a pattern per sample (one instance per point), and for
+    /// sobol and morris, whose draw is a design factor rather than the id's last digit (so keying the
     /// draw-free copies of [`super::batch`] on it stays right in every mode).
     pub fn point_key(&self, id: u64) -> u64 {
         id - id % self.draws
