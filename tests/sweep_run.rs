@@ -498,3 +498,98 @@ frequency = [300.0, 600.0]
         "each errored draw is its own pattern"
     );
 }
+
+/// The issue's probe study: 100 instances × 8 channels × 65,536 samples (about 3.5 GB of
+/// probes.csv by the estimate).
+const PROBE_STUDY: &str = r#"
+name = "probes"
+scenario = "harmonic"
+[harmonic]
+settle_cycles = 1
+measure_cycles = 1
+[output]
+probes = ["nut_displacement", "nut_velocity", "friction_force", "screw_speed", "input_torque", "contact_force_sr", "contact_force_rn", "energy_residual"]
+probe_samples = 65536
+[sweep]
+draws = 100
+"#;
+
+#[test]
+fn probe_output_past_its_limit_was_written_without_asking() {
+    // Refused before anything is written, naming the estimate and the limit.
+    bad(PROBE_STUDY, &[], "output.probes");
+    let (dir, _) = setup(PROBE_STUDY);
+    let o = run_cpu(dir.path(), "r", &[]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("above the limit of 2.00 GiB") && err.contains("--probe-limit"),
+        "{err}"
+    );
+    // A shard of a tenth fits under the limit: only the instances run count.
+    let o = run_cpu(dir.path(), "s", &["--shard", "0/10", "--max-batches", "0"]);
+    assert_ne!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    // A limit below a small run's probes refuses it; raising it lets it run.
+    let small = PROBE_STUDY
+        .replace("probe_samples = 65536", "probe_samples = 200")
+        .replace("draws = 100", "draws = 4");
+    let (dir, _) = setup(&small);
+    let o = run_cpu(dir.path(), "r", &["--probe-limit", "0.00001"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    ok(&run_cpu(dir.path(), "r", &["--probe-limit", "1"]));
+    let o = run_cpu(dir.path(), "x", &["--probe-limit", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("--probe-limit 0"),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn a_shard_of_a_huge_sweep_was_refused_for_the_memory_of_the_whole() {
+    // 1e9 instances, of which this shard runs 10: the estimate is the shard's.
+    let (dir, _) = setup(&format!(
+        "{OK_HEAD}[model]\nthreads = 2\nrollers = 1\n[sweep]\ndraws = 1000000000\n"
+    ));
+    let o = run_cpu(dir.path(), "r", &["--shard", "0/100000000"]);
+    ok(&o);
+    let m: serde_json::Value =
+        serde_json::from_slice(&read(dir.path().join("r/manifest.json"))).unwrap();
+    let est = m["memory_estimate_bytes"].as_u64().unwrap();
+    assert!(est < 1 << 30, "a 10-instance shard estimated {est} bytes");
+    assert_eq!(m["completed"].as_u64(), Some(10));
+}
+
+#[test]
+fn error_free_copies_with_probes_overran_the_batch_so_ctrl_c_waited() {
+    // S_d = 0: every draw copies the first run's outcome. The copies, with their probe rows,
+    // count toward the batch, so two batches of 2 commit at most 4 instances, not all 20.
+    let (dir, _) = setup(&format!(
+        "{OK_HEAD}[model]\nthreads = 2\nrollers = 1\n[output]\nprobes = [\"nut_displacement\"]\nprobe_samples = 3\n[sweep]\ndraws = 20\n"
+    ));
+    let o = run_cpu(
+        dir.path(),
+        "r",
+        &["--batch-size", "2", "--max-batches", "2"],
+    );
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+    let rows = text(&read(dir.path().join("r/instances.csv")))
+        .lines()
+        .count();
+    assert!((1 + 1..=1 + 4).contains(&rows), "{rows} lines");
+    // And the resumed run equals one uninterrupted.
+    ok(&run_cpu(
+        dir.path(),
+        "r",
+        &["--batch-size", "2", "--resume"],
+    ));
+    ok(&run_cpu(dir.path(), "whole", &[]));
+    for f in ["instances.csv", "probes.csv"] {
+        assert_eq!(
+            read(dir.path().join("r").join(f)),
+            read(dir.path().join("whole").join(f)),
+            "{f}"
+        );
+    }
+}

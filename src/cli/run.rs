@@ -56,6 +56,10 @@ pub struct Args {
     /// Write DIR/report.html at the end (as `prsm report DIR`).
     #[arg(long)]
     report: bool,
+    /// Most probes.csv this run (or shard) may write, GiB; a run whose estimate exceeds it is
+    /// refused before it starts [default: 2].
+    #[arg(long, value_name = "GIB")]
+    probe_limit: Option<f64>,
     /// Test knob: stop as if interrupted after this many batches.
     #[arg(long, hide = true)]
     max_batches: Option<u64>,
@@ -201,6 +205,16 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     opts.max_batches = a.max_batches;
     opts.validate = a.validate;
     opts.tolerance = a.tolerance;
+    if let Some(g) = a.probe_limit {
+        if !(g.is_finite() && g > 0.0) {
+            return Err(UsageError(format!(
+                "--probe-limit {g}: must be a size in GiB above 0 (default {})",
+                prsm::sweep::budget::PROBE_OUTPUT_LIMIT >> 30
+            ))
+            .into());
+        }
+        opts.probe_limit = (g * (1u64 << 30) as f64) as u64;
+    }
     let prepared = prepare(plan, opts, engine.as_ref())?;
 
     let mut resume_cmd = format!(

@@ -1,7 +1,10 @@
 //! Preparing a run: every check made before anything is written (the points, the memory
 //! estimate, the output directory), and the manifest the run starts from.
 
-use super::budget::{batching, gib, memory_estimate, Batching};
+use super::budget::{
+    batching, gib, memory_estimate, probe_batch_cap, probe_bytes_per_instance,
+    probe_output_estimate, Batching, PROBE_OUTPUT_LIMIT,
+};
 use super::expand::{Plan, PlanCheck};
 use super::record::manifest_for;
 use super::shard::Shard;
@@ -30,6 +33,8 @@ pub struct RunOptions {
     pub validate: Option<u64>,
     /// Tolerance of that validation (relative difference).
     pub tolerance: f64,
+    /// Most probes.csv the run may write, bytes ([`PROBE_OUTPUT_LIMIT`] unless raised).
+    pub probe_limit: u64,
 }
 
 impl RunOptions {
@@ -44,6 +49,7 @@ impl RunOptions {
             max_batches: None,
             validate: None,
             tolerance: super::validate::DEFAULT_TOLERANCE,
+            probe_limit: PROBE_OUTPUT_LIMIT,
         }
     }
 }
@@ -119,28 +125,57 @@ pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prep
             "both given",
         ));
     }
-    // The estimate first: a sweep too large must fail before the pass over its points.
+    // The estimates first: a sweep too large must fail before the pass over its points. They
+    // count the instances this run holds: its shard's.
+    let instances = opts.shard.len(plan.total);
     let guess = memory_estimate(
         &plan,
         opts.batch_size
             .unwrap_or(CPU_MAX_BATCH)
-            .min(plan.total.max(1) as usize),
+            .min(instances.max(1) as usize)
+            .min(probe_batch_cap(&plan) as usize),
+        instances,
     );
     if let Some(avail) = available_memory() {
         if guess > avail {
+            let of = if instances < plan.total {
+                format!(
+                    " (shard {} of a {}-instance sweep)",
+                    opts.shard.label(),
+                    plan.total
+                )
+            } else {
+                String::new()
+            };
             return Err(user(
                 "sweep",
                 format!(
-                    "is too large for memory: {} instances need an estimated {} (statistics keep 16 bytes per \
-                     instance and metric), {} are available; reduce samples, draws or axis points, or split it \
-                     with --shard",
-                    plan.total,
+                    "is too large for memory: {instances} instances{of} need an estimated {} (statistics keep \
+                     16 bytes per instance and metric, a batch its probe series), {} are available; reduce \
+                     samples, draws, axis points or probe_samples, or split it with --shard",
                     gib(guess),
                     gib(avail)
                 ),
-                plan.total,
+                instances,
             ));
         }
+    }
+    let probe_bytes = probe_output_estimate(&plan, instances);
+    if probe_bytes > opts.probe_limit {
+        return Err(user(
+            "output.probes",
+            format!(
+                "would write an estimated {} of probes.csv ({instances} instances × {} channels × {} samples, \
+                 {:.1} MiB per instance), above the limit of {}; reduce probe_samples, the probes or the instances, \
+                 split the run with --shard, or raise the limit with --probe-limit GIB",
+                gib(probe_bytes),
+                plan.base.probes.len(),
+                plan.base.probe_samples,
+                probe_bytes_per_instance(&plan) as f64 / (1u64 << 20) as f64,
+                gib(opts.probe_limit)
+            ),
+            gib(probe_bytes),
+        ));
     }
     let check = plan.check()?;
     if opts.batch_size == Some(0) {
@@ -148,7 +183,7 @@ pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prep
     }
     let batching = batching(&plan, &check, engine, opts.batch_size);
     let batch_size = batching.max_instances();
-    let memory_estimate = memory_estimate(&plan, batch_size);
+    let memory_estimate = memory_estimate(&plan, batch_size, instances);
     let out = &opts.out;
     let mut previous = None;
     if out.exists() && !out.is_dir() {

@@ -210,8 +210,13 @@ impl<'a> Stream<'a> {
         let mut first_runs = 0u64;
         // Speculative first runs fill the lanes a batch of checks alone would leave idle.
         let fill = clock.lanes_to_fill();
+        // With probes, copies and finished instances count toward the batch too: their probe
+        // rows are written with the round's, and the batch's probe text is what keeps a Ctrl-C
+        // prompt (crate::sweep::budget::PROBE_BATCH_BYTES).
+        let count_released = !self.plan.base.probes.is_empty();
+        let mut released = 0usize;
         loop {
-            if clock.full(jobs.len(), work) {
+            if clock.full(jobs.len() + released, work) {
                 break;
             }
             let speculate = jobs.len() < fill;
@@ -246,6 +251,7 @@ impl<'a> Stream<'a> {
                 Upcoming::Check { .. } => unreachable!("resolved above"),
                 Upcoming::Done { pos, finished } => {
                     self.finished.insert(pos, *finished);
+                    released += usize::from(count_released);
                     progress(1);
                 }
                 Upcoming::Run {
@@ -258,6 +264,7 @@ impl<'a> Stream<'a> {
                         let key = (self.plan.point_key(self.ids.id(pos)), halvings);
                         if let Some(&src) = self.sources.get(&key) {
                             self.copies.entry(src).or_default().push(pos);
+                            released += usize::from(count_released);
                             progress(1);
                             continue;
                         }
