@@ -15,7 +15,8 @@ pub struct Args {
     /// Integrator (the CPU paths, which run one instance with its probe series).
     #[arg(long, value_enum, default_value = "reference")]
     backend: OneInstanceArg,
-    /// Machining-error draw index (docs/model.md §10).
+    /// Machining-error draw index (docs/model.md §10): an instance's `draw` column, which with
+    /// its values reproduces it.
     #[arg(long, default_value_t = 0)]
     draw: u64,
     /// Write the probe series (long format: t, channel, value) to this CSV.
