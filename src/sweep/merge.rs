@@ -426,13 +426,11 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
     }
     // A killed merge's staging directory is no file of the user's: it does not need --force.
     let occupied = out.is_dir()
-        && std::fs::read_dir(out)
-            .map_err(|e| io(out, e))?
-            .any(|e| {
-                e.map_or(true, |e| {
-                    e.file_name() != MERGE_STAGING && e.file_name() != LOCK_FILE
-                })
-            });
+        && std::fs::read_dir(out).map_err(|e| io(out, e))?.any(|e| {
+            e.map_or(true, |e| {
+                e.file_name() != MERGE_STAGING && e.file_name() != LOCK_FILE
+            })
+        });
     if occupied && !force {
         return Err(user(
             "--out",
