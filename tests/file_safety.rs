@@ -387,7 +387,9 @@ fn a_killed_merge_is_finished_by_running_the_same_command_again() {
             if let Some(old) = &old {
                 let now: Vec<_> = snapshot(&dir_out)
                     .into_iter()
-                    .filter(|(n, _)| !n.starts_with(".prsm-merge"))
+                    // The killed merge's staging and its lock file (which holds nothing once
+                    // its process is gone) are no run files.
+                    .filter(|(n, _)| !n.starts_with(".prsm-merge") && n != ".lock")
                     .collect();
                 assert!(&now == old, "{out}: the old run changed before the swap");
             }

@@ -280,7 +280,10 @@ fn instances_finished_out_of_order_survive_an_interrupt_and_are_not_run_again() 
     let d = dir.path();
     ok(&run_cpu(d, "full", &["--batch-size", BATCH]));
     let full = csv_files(&d.join("full"));
-    let o = run_cpu(d, "r", &["--batch-size", BATCH, "--max-batches", "2"]);
+    // Batches are cut deterministically; with probes on, the error-free copies count toward a
+    // batch (the probe budget), and the sixth batch is the first to finish instances beyond the
+    // prefix (43 of them), which is what this test needs.
+    let o = run_cpu(d, "r", &["--batch-size", BATCH, "--max-batches", "6"]);
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{err}");
     let r = d.join("r");
