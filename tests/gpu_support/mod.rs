@@ -138,14 +138,15 @@ pub fn random_case(rng: &mut ChaCha8Rng, case: u64) -> (Instance, Vec<f64>, Driv
     p.slide_roll_ratio = Some(u(rng, 0.1, 0.5));
     p.roller_length = u(rng, 0.02, 0.06);
     let c = Clearances::drawn(&p, 11, case);
-    let inst = Instance::new(
-        p.clone(),
-        c,
-        Scenario::Harmonic(HarmonicCase::default()),
-        StepChoice::AUTO,
-        1e-8,
-    )
-    .expect("valid random params");
+    // Random parameters need not make a plausible mechanism (one roller with one thread at
+    // 16 kN would deflect its flank by half a millimetre): what this checks is the parity of the
+    // right-hand side, for any valid parameters.
+    let inst = Instance::builder(p.clone(), c, Scenario::Harmonic(HarmonicCase::default()))
+        .step(StepChoice::AUTO)
+        .rtol(1e-8)
+        .allow_implausible(true)
+        .build()
+        .expect("valid random params");
     let l = Layout::new(p.rollers as usize);
     let f = |v: f64| v as f32 as f64;
     let mut y = vec![0.0; l.len()];
