@@ -13,11 +13,14 @@ const BIN: &str = env!("CARGO_BIN_EXE_prsm");
 const GROWTH_MARGIN_KIB: u64 = 8 * 1024;
 
 /// Tiny instances: one roller, two threads, a 100 kHz load measured over one period of 4 steps.
+/// That load is faster than the model's fastest mode, a deliberate extreme (only memory is
+/// measured here), so the spec opts out of the plausibility bounds.
 fn spec(samples: u64) -> String {
     format!(
         r#"
 name = "mc"
 scenario = "harmonic"
+allow_implausible = true
 [model]
 threads = 2
 rollers = 1
