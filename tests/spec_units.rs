@@ -160,3 +160,17 @@ fn every_shipped_preset_is_plausible() {
     }
     assert!(checked >= 10, "only {checked} presets found");
 }
+
+#[test]
+fn an_implausible_sweep_point_is_refused_before_any_work() {
+    // The check the presets pass above is the one that refuses this axis value.
+    let spec = parse(
+        "scenario = \"harmonic\"\n[sweep]\nmode = \"grid\"\n[sweep.axes]\nclearance = [2e-5, 20.0]\n",
+    )
+    .unwrap();
+    let e = Plan::new(&spec).unwrap().check().unwrap_err().to_string();
+    assert!(
+        e.contains("did you mean 20e-6 (20 µm)?") && e.contains("sweep point 1"),
+        "{e}"
+    );
+}

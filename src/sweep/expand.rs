@@ -26,7 +26,7 @@ use super::axes::{parse_axis, resolve_key, Axis, AxisValues, Settings};
 use super::sampling::{axis_key, uniform, Permutation};
 use crate::error::{PrsmError, Result};
 use crate::model::params::unknown_key;
-use crate::model::{Clearances, Derived};
+use crate::model::Clearances;
 use crate::scenario::ScenarioKind;
 use crate::scenario::{Scenario, StepChoice};
 use crate::sensitivity::design::{self, Design, ERROR_PATTERN};
@@ -34,6 +34,9 @@ use crate::simulate::Instance;
 use crate::spec::Spec;
 use serde::Serialize;
 use toml::Value;
+
+mod points;
+pub use points::PlanCheck;
 
 /// How a sweep spans its space.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -90,19 +93,6 @@ pub struct Location {
     pub sample: u64,
     /// Machining-error draw.
     pub draw: u64,
-}
-
-/// What a pass over every point found: the work and the step range.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct PlanCheck {
-    /// Σ steps over every instance (draws included).
-    pub instance_steps: u64,
-    /// Smallest and largest step of any point, s.
-    pub dt_min: f64,
-    /// Largest step, s.
-    pub dt_max: f64,
-    /// Most steps of any instance.
-    pub steps_max: u64,
 }
 
 /// An expanded sweep: enough to build any instance from its id.
@@ -533,79 +523,6 @@ impl Plan {
             .probes(self.base.probes.clone(), self.base.probe_samples)
             .allow_implausible(self.base.allow_implausible)
             .build()
-    }
-
-    /// Checks every point before any work starts (values out of range, too many steps), and
-    /// totals the work. The first bad point is reported with its axis values.
-    pub fn check(&self) -> Result<PlanCheck> {
-        let mut out = PlanCheck {
-            instance_steps: 0,
-            dt_min: f64::INFINITY,
-            dt_max: 0.0,
-            steps_max: 0,
-        };
-        for cell in 0..self.cells {
-            for sample in 0..self.samples {
-                let values = self.point_values(cell, sample);
-                let grid = self.settings(&values).and_then(|s| {
-                    s.model.validate()?;
-                    if self.pattern.is_some() && s.model.error_sd == 0.0 {
-                        // Every pattern would be the same instance: the factor could not act.
-                        return Err(PrsmError::invalid(
-                            "model.error_sd",
-                            "must be > 0 at every point of a design with error_pattern = true",
-                            0.0,
-                        ));
-                    }
-                    let sc = self.scenario(&s);
-                    sc.validate()?;
-                    sc.grid(&Derived::new(&s.model)?, self.base.dt)
-                });
-                let grid = grid.map_err(|e| self.point_error(cell, sample, &values, e))?;
-                out.instance_steps = out
-                    .instance_steps
-                    .saturating_add(grid.steps.saturating_mul(self.draws));
-                out.dt_min = out.dt_min.min(grid.dt);
-                out.dt_max = out.dt_max.max(grid.dt);
-                out.steps_max = out.steps_max.max(grid.steps);
-            }
-        }
-        Ok(out)
-    }
-
-    fn point_error(&self, cell: u64, sample: u64, values: &[f64], e: PrsmError) -> PrsmError {
-        let at: Vec<String> = self
-            .axes
-            .iter()
-            .zip(values)
-            .map(|(a, v)| format!("{} = {v:e}", a.key.name))
-            .collect();
-        let random: Vec<&str> = self
-            .axes
-            .iter()
-            .filter(|a| !a.is_grid())
-            .map(|a| a.key.name)
-            .collect();
-        let hint = if random.is_empty() {
-            String::new()
-        } else {
-            format!(
-                " (random axes: {}; a distribution must stay inside the key's valid range)",
-                random.join(", ")
-            )
-        };
-        match e {
-            PrsmError::InvalidParameter { param, rule, value } => PrsmError::InvalidParameter {
-                param,
-                rule: format!(
-                    "{rule}; at sweep point {} ({}){hint}",
-                    cell * self.samples + sample,
-                    at.join(", ")
-                ),
-                value,
-            },
-            other => other,
-        }
     }
 
     /// Axis keys (CSV column names), in axis order.

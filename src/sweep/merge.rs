@@ -8,9 +8,10 @@
 //! place at the end, so a merge that fails or is killed never leaves a merged file that passes
 //! for complete, and the old merged files stay until the new ones are whole. Killed before the
 //! rename, a rerun of the same command discards the staging directory and starts over; killed
-//! after it, the rerun finishes moving the files (see [`finish_swap`]).
+//! after it, the rerun finishes moving the files (`super::staging`).
 
-use super::rundir::{is_run_file, MERGE_READY, MERGE_STAGING};
+use super::rundir::{MERGE_READY, MERGE_STAGING};
+use super::staging::{fault, finish_swap, same_merge, sync_dir};
 use super::Shard;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::{instance_header, probe_header};
@@ -28,11 +29,11 @@ use std::path::{Path, PathBuf};
 const REPAIR: &str = "the shard is damaged: repair it with `prsm run <its spec> --out <its \
                       directory> --resume`, then merge again";
 
-fn io(path: &Path, e: std::io::Error) -> PrsmError {
+pub(super) fn io(path: &Path, e: std::io::Error) -> PrsmError {
     PrsmError::io(path, e)
 }
 
-fn user(param: &str, rule: impl Into<String>, value: impl ToString) -> PrsmError {
+pub(super) fn user(param: &str, rule: impl Into<String>, value: impl ToString) -> PrsmError {
     PrsmError::invalid(param, rule, value)
 }
 
@@ -459,89 +460,6 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
     std::fs::rename(&staging, &ready).map_err(|e| io(&ready, e))?;
     sync_dir(out)?;
     finish_swap(out, &ready)
-}
-
-/// Test-only fault hook: aborts the process at `point` when `PRSM_TEST_FAULT` names it, so
-/// that tests can kill a merge at a chosen step without timing.
-fn fault(point: &str) {
-    if std::env::var("PRSM_TEST_FAULT").as_deref() == Ok(point) {
-        std::process::abort();
-    }
-}
-
-fn sync_dir(dir: &Path) -> Result<()> {
-    File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(|e| io(dir, e))
-}
-
-/// The manifest of the files in `ready`: its own while the move is not finished, else the one
-/// already moved into `out`.
-fn ready_manifest(ready: &Path, out: &Path) -> Option<Manifest> {
-    Manifest::read(ready).or_else(|_| Manifest::read(out)).ok()
-}
-
-/// True when `ready` holds the merge of `dirs` (the sweep of `first`), the same command again.
-fn same_merge(ready: &Path, out: &Path, dirs: &[PathBuf], first: &Manifest) -> bool {
-    let given: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
-    ready_manifest(ready, out)
-        .is_some_and(|m| m.fingerprint == first.fingerprint && m.merged_from == given)
-}
-
-/// Moves the complete merged files of `ready` into `out`: the old manifest goes first (no
-/// manifest claims a mix of old and new files complete), then the old run files the new merge
-/// does not replace, then the new files, the manifest last. Every step can be repeated, so a
-/// merge killed anywhere in here is finished by running it again.
-fn finish_swap(out: &Path, ready: &Path) -> Result<Manifest> {
-    let m = ready_manifest(ready, out).ok_or_else(|| {
-        user(
-            "merge",
-            format!(
-                "{} holds no readable manifest.json: remove it and merge again",
-                ready.display()
-            ),
-            ready.display(),
-        )
-    })?;
-    if ready.join("manifest.json").exists() {
-        let old = out.join("manifest.json");
-        if old.exists() {
-            std::fs::remove_file(&old).map_err(|e| io(&old, e))?;
-        }
-        for entry in std::fs::read_dir(out).map_err(|e| io(out, e))? {
-            let entry = entry.map_err(|e| io(out, e))?;
-            let name = entry.file_name().to_string_lossy().into_owned();
-            let path = entry.path();
-            let kind = entry.file_type().map_err(|e| io(&path, e))?;
-            if kind.is_dir() || !is_run_file(&name) || m.outputs.contains(&name) {
-                continue;
-            }
-            std::fs::remove_file(&path).map_err(|e| io(&path, e))?;
-        }
-        // The manifest's list, and whatever else the staging directory holds: nothing built
-        // is dropped with it.
-        let mut names: Vec<String> = m.outputs.clone();
-        for entry in std::fs::read_dir(ready).map_err(|e| io(ready, e))? {
-            let entry = entry.map_err(|e| io(ready, e))?;
-            names.push(entry.file_name().to_string_lossy().into_owned());
-        }
-        names.sort_by_key(|n| (n == "manifest.json", n.clone()));
-        names.dedup();
-        for (k, name) in names.iter().enumerate() {
-            let from = ready.join(name);
-            if !from.exists() {
-                continue;
-            }
-            let to = out.join(name);
-            std::fs::rename(&from, &to).map_err(|e| io(&to, e))?;
-            if k == 0 {
-                fault("merge-swap");
-            }
-        }
-        sync_dir(out)?;
-    }
-    std::fs::remove_dir_all(ready).map_err(|e| io(ready, e))?;
-    Ok(m)
 }
 
 /// The outermost directory of `path` that does not exist yet (what `create_dir_all` creates,

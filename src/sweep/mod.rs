@@ -47,6 +47,7 @@ pub mod runner;
 pub mod sampling;
 pub mod schedule;
 pub mod shard;
+mod staging;
 pub mod validate;
 pub mod workload;
 

@@ -21,6 +21,7 @@
 //! it on disk.
 
 use super::budget::BatchClock;
+use super::expand::Plan;
 use super::prepare::Prepared;
 use super::schedule::Finished;
 use super::schedule::{Ids, Stream};
@@ -52,6 +53,19 @@ pub struct RunReport {
 }
 
 /// The `halvings`, `checked` and error columns of a finished instance.
+/// The `instances.csv` row of a finished instance (the same in `pending.csv`).
+fn row_of(plan: &Plan, f: &Finished, metrics: &[&str]) -> Vec<String> {
+    let draw = plan.locate(f.id).draw;
+    instance_row(
+        f.id,
+        draw,
+        &plan.values(f.id),
+        &f.outcome,
+        step_record(f),
+        metrics,
+    )
+}
+
 fn step_record(f: &Finished) -> StepRecord<'_> {
     StepRecord {
         halvings: f.halvings,
@@ -273,15 +287,7 @@ pub fn execute(
             }
             let w = pending.get()?;
             for f in &round.ahead {
-                let loc = plan.locate(f.id);
-                w.row(instance_row(
-                    f.id,
-                    loc.draw,
-                    &plan.values(f.id),
-                    &f.outcome,
-                    step_record(f),
-                    metrics,
-                ))?;
+                w.row(row_of(&plan, f, metrics))?;
                 pending_ids.insert(f.id);
             }
             pending.commit()?;
@@ -329,15 +335,7 @@ pub fn execute(
                 sampled.push(f.clone());
                 sampled_s += batch_s / fin.len() as f64;
             }
-            let loc = plan.locate(f.id);
-            rows.row(instance_row(
-                f.id,
-                loc.draw,
-                &plan.values(f.id),
-                &f.outcome,
-                step_record(f),
-                metrics,
-            ))?;
+            rows.row(row_of(&plan, f, metrics))?;
             steps_run += f.outcome.metrics.steps;
             *manifest
                 .status_counts
