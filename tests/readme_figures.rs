@@ -10,8 +10,7 @@
 //!
 //! Not checkable from `results/`, and so not checked: the machine's CPU model (lscpu) and the
 //! timings of earlier binaries (commit 51c31bc's 120.2 s and the 27.3 s before the converged
-//! step), measured in the session that wrote `results/` and kept nowhere in it; the 2.4× that
-//! compares the first with the committed total is checked.
+//! step), measured in an earlier session on another machine and kept nowhere in `results/`.
 
 use prsm::reproduce::{CaseReport, Verdict, CASES};
 use serde_json::Value;
@@ -20,10 +19,6 @@ use std::path::{Path, PathBuf};
 
 /// The repository root.
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-/// The README's wall time of commit 51c31bc's binary for the same command, s: a measurement
-/// of the session that wrote `results/`, which `results/` does not keep (see the module doc).
-const EARLIER_WALL_S: f64 = 120.2;
 
 fn results() -> PathBuf {
     Path::new(ROOT).join("results")
@@ -147,11 +142,6 @@ fn the_reproduce_table_is_the_committed_run() {
         total += r.wall_s;
     }
     rows.push(format!("| all | | | {total:.1} s | |"));
-    rows.push(format!(
-        "took {EARLIER_WALL_S:.1} s in the same session, with byte-identical CSV files; \
-         docs/performance.md says where the {:.1}× came from",
-        EARLIER_WALL_S / ((10.0 * total).round() / 10.0)
-    ));
     assert_holds("README's \"Reproducing the paper\" table", text, &rows);
 }
 
