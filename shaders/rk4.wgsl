@@ -57,32 +57,83 @@ fn kahan_add(acc: vec2<f32>, v: f32, one: f32) -> vec2<f32> {
     return vec2<f32>(s, (s * one - acc.x) - d);
 }
 
+// Starts a load period at the step point held in ys (x_n its nut displacement): the CPU's
+// `start_period` (src/observe.rs).
+fn start_period(x_n: f32, aux: Aux) {
+    tr.x_start = x_n;
+    tr.v_start = ys[I_VN];
+    tr.x_min = x_n;
+    tr.x_max = x_n;
+    tr.pen_sr_period = aux.penetration_sr;
+    tr.pen_rn_period = aux.penetration_rn;
+    tr.h1_cos = 0.0;
+    tr.h1_cos_err = 0.0;
+    tr.h1_sin = 0.0;
+    tr.h1_sin_err = 0.0;
+}
+
+// Writes the record of the load period the trackers hold into slot `periods mod PERIOD_RING`
+// of the instance's ring, in the field order of `PeriodRecord` (src/observe/steady.rs), which
+// src/gpu/readback.rs decodes.
+fn write_period(p: Instance) {
+    let o = p.ring_offset + (tr.periods % PERIOD_RING) * PERIOD_FIELDS;
+    probes[o] = tr.x_start;
+    probes[o + 1u] = tr.v_start;
+    probes[o + 2u] = tr.h1_cos - tr.h1_cos_err;
+    probes[o + 3u] = tr.h1_sin - tr.h1_sin_err;
+    probes[o + 4u] = tr.x_min;
+    probes[o + 5u] = tr.x_max;
+    probes[o + 6u] = tr.pen_sr_period;
+    probes[o + 7u] = tr.pen_rn_period;
+    tr.periods += 1u;
+}
+
+// Adds w · (cos θ, sin θ) to the period's first-harmonic sums.
+fn add_harmonic(wc: f32, ws: f32) {
+    let c = kahan_add(vec2<f32>(tr.h1_cos, tr.h1_cos_err), wc, tr.one);
+    let s = kahan_add(vec2<f32>(tr.h1_sin, tr.h1_sin_err), ws, tr.one);
+    tr.h1_cos = c.x;
+    tr.h1_cos_err = c.y;
+    tr.h1_sin = s.x;
+    tr.h1_sin_err = s.y;
+}
+
 // Observer::observe at step point k (state in ys, its stage-1 aux in `aux`). `once` is false on
 // the extra pass that ends a chunk short of the run's end: the next dispatch observes the same
-// point again, which the extrema and the probe schedule absorb but a sum would count twice.
+// point again, which the extrema and the probe schedule absorb but a period's sums and records
+// would count twice.
 fn observe_point(p: Instance, k: u32, aux: Aux, inst: u32, once: bool) {
     tr.pen_sr_all = max(tr.pen_sr_all, aux.penetration_sr);
     tr.pen_rn_all = max(tr.pen_rn_all, aux.penetration_rn);
     tr.friction_max = max(tr.friction_max, aux.friction);
     let x_n = nut_displacement(p, theta_in(p, k));
-    if k >= p.window_start && k <= p.window_end {
+    if p.scenario == SCENARIO_HARMONIC && once {
+        // The load period's record (observe::steady::PeriodRecord): the trapezoid rule over its
+        // uniform step points, the phase from the integer step as drive_at's; the point between
+        // two periods ends one, with half its weight, and starts the next with the other half.
+        let m = p.period_steps;
+        let pos = k % m;
+        let theta = TWO_PI * f32(pos) / f32(m);
+        let edge = pos == 0u;
+        let wx = select(p.dt, 0.5 * p.dt, edge) * x_n;
+        let wc = wx * cos(theta);
+        let ws = wx * sin(theta);
+        if k == 0u {
+            start_period(x_n, aux);
+        }
         tr.x_min = min(tr.x_min, x_n);
         tr.x_max = max(tr.x_max, x_n);
-        tr.pen_sr_window = max(tr.pen_sr_window, aux.penetration_sr);
-        tr.pen_rn_window = max(tr.pen_rn_window, aux.penetration_rn);
-        if p.scenario == SCENARIO_HARMONIC && once {
-            // First harmonic (observe::FirstHarmonic): the trapezoid rule over the uniform step
-            // points, the phase from the integer step as drive_at's.
-            let m = p.period_steps;
-            let theta = TWO_PI * f32(k % m) / f32(m);
-            let edge = k == p.window_start || k == p.window_end;
-            let wx = select(p.dt, 0.5 * p.dt, edge) * x_n;
-            let c = kahan_add(vec2<f32>(tr.h1_cos, tr.h1_cos_err), wx * cos(theta), tr.one);
-            let s = kahan_add(vec2<f32>(tr.h1_sin, tr.h1_sin_err), wx * sin(theta), tr.one);
-            tr.h1_cos = c.x;
-            tr.h1_cos_err = c.y;
-            tr.h1_sin = s.x;
-            tr.h1_sin_err = s.y;
+        tr.pen_sr_period = max(tr.pen_sr_period, aux.penetration_sr);
+        tr.pen_rn_period = max(tr.pen_rn_period, aux.penetration_rn);
+        if k > 0u {
+            add_harmonic(wc, ws);
+        }
+        if edge && k > 0u {
+            write_period(p);
+            start_period(x_n, aux);
+        }
+        if edge {
+            add_harmonic(wc, ws);
         }
     }
     // A kernel for a batch without probes has no probe loop (on llvmpipe/lavapipe its body, the

@@ -312,6 +312,7 @@ fn failed_with(inst: &Instance, status: Status) -> Outcome {
         delta_obs_rn: f64::NAN,
         harmonic: matches!(inst.scenario, Scenario::Harmonic(_)).then_some(HarmonicMetrics::NAN),
         speed: matches!(inst.scenario, Scenario::Speed(_)).then_some(SpeedMetrics::NAN),
+        steady: None,
         evaluations: 0,
         rejected: 0,
     };

@@ -148,6 +148,23 @@ pub fn axis_label(name: &str) -> String {
     }
 }
 
+/// A metric's window error (`crate::observe::steady`) for the eye: a percentage, or degrees for
+/// an angle, and `over target` when it exceeds the target `tol` (relative).
+pub fn window_error(name: &str, e: f64, tol: f64) -> String {
+    let angle =
+        crate::metric::find(name).is_some_and(|m| m.compare == crate::metric::Compare::Angle);
+    let (text, target) = if angle {
+        (format!("{} °", sig(e, 2)), tol.to_degrees())
+    } else {
+        (percent(e), tol)
+    };
+    if e > target {
+        format!("{text}, over the target")
+    } else {
+        text
+    }
+}
+
 /// A relative difference or fraction as a percentage: `0.0123` → `1.23 %`.
 pub fn percent(v: f64) -> String {
     format!("{} %", sig(v * 100.0, 3))

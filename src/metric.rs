@@ -41,6 +41,18 @@ pub enum Compare {
     Angle,
 }
 
+/// How a harmonic metric depends on its measuring window, which says how its window error is
+/// measured (`crate::observe::steady`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Window {
+    /// A mean over the window: its error is the standard error of the block means.
+    Mean,
+    /// An extremum over the window: its error is the spread of the block extrema.
+    Extremum,
+    /// Not a window quantity (speed runs, and the metrics every run reports).
+    None,
+}
+
 /// One metric's declaration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Metric {
@@ -54,6 +66,8 @@ pub struct Metric {
     pub display: DisplayUnit,
     /// How two values of it are compared.
     pub compare: Compare,
+    /// How it depends on the measuring window of a harmonic run.
+    pub window: Window,
     /// What it is, as docs/model.md §9's table describes it (Markdown).
     pub doc: &'static str,
 }
@@ -71,7 +85,7 @@ macro_rules! metrics {
     (
         $(#[doc = $sdoc:literal])*
         struct $S:ident, $DECL:ident, $NAMES:ident, $scenario:expr;
-        $( $(#[doc = $fdoc:literal])* $f:ident: $unit:literal, $shown:expr, $cmp:ident, $doc:literal; )*
+        $( $(#[doc = $fdoc:literal])* $f:ident: $unit:literal, $shown:expr, $cmp:ident, $win:ident, $doc:literal; )*
     ) => {
         $(#[doc = $sdoc])*
         #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -97,6 +111,7 @@ macro_rules! metrics {
                 unit: $unit,
                 display: $shown,
                 compare: Compare::$cmp,
+                window: Window::$win,
                 doc: $doc,
             }, )*
         ];
@@ -110,29 +125,29 @@ metrics! {
     /// Harmonic metrics, over the measuring window.
     struct HarmonicMetrics, HARMONIC, HARMONIC_NAMES, Some(ScenarioKind::Harmonic);
     /// Nut displacement amplitude (max − min)/2 over the window, m.
-    x_amp: "m", shown("µm"), Relative,
+    x_amp: "m", shown("µm"), Relative, Extremum,
         "x_amp = (max − min)/2 of x_N, tracked at every step point (peak-based, the seed's)";
     /// F_0 / x_amp, N/m.
-    dyn_stiffness: "N/m", shown("N/µm"), Relative,
+    dyn_stiffness: "N/m", shown("N/µm"), Relative, Extremum,
         "dynamic stiffness K_d = \\|F_0\\| / x_amp (peak-based, the seed's)";
     /// Largest SR flank penetration in the window, m.
-    delta_max_sr: "m", shown("µm"), Relative,
+    delta_max_sr: "m", shown("µm"), Relative, Extremum,
         "δ_max,SR, largest screw–roller flank penetration max_i (\\|z_SR,i\\| − min_j c_ij) (§4)";
     /// Largest RN flank penetration in the window, m.
-    delta_max_rn: "m", shown("µm"), Relative,
+    delta_max_rn: "m", shown("µm"), Relative, Extremum,
         "δ_max,RN, largest roller–nut flank penetration";
     /// The larger of the two, m.
-    delta_max: "m", shown("µm"), Relative,
+    delta_max: "m", shown("µm"), Relative, Extremum,
         "δ_max = the larger of the two";
     /// First-harmonic amplitude |X1| of x_N over the window ([`crate::observe::FirstHarmonic`]), m.
-    x_amp_h1: "m", shown("µm"), Relative,
+    x_amp_h1: "m", shown("µm"), Relative, Mean,
         "\\|X1\\|, the first harmonic of x_N: X1 = (2/T_w) ∫ x_N(t) e^{−iωt} dt over the window (T_w its duration, whole periods, ω = 2πf)";
     /// First-harmonic dynamic stiffness |F_0| / |X1|, N/m.
-    dyn_stiffness_h1: "N/m", shown("N/µm"), Relative,
+    dyn_stiffness_h1: "N/m", shown("N/µm"), Relative, Mean,
         "first-harmonic dynamic stiffness \\|K\\| = \\|F_0\\| / \\|X1\\|";
     /// Lag of the displacement behind the load, arg K of the complex dynamic stiffness, in
     /// (−180, 180], degrees.
-    phase_h1: "deg", shown("°"), Angle,
+    phase_h1: "deg", shown("°"), Angle, Mean,
         "arg K in (−180, 180]: the lag of the displacement behind the load";
 }
 
@@ -140,22 +155,22 @@ metrics! {
     /// Speed metrics, over the last 20 % of the run (the metric window).
     struct SpeedMetrics, SPEED, SPEED_NAMES, Some(ScenarioKind::Speed);
     /// Mean nut velocity over the last 20 % of the run, m/s.
-    nut_velocity_ss: "m/s", shown("mm/s"), Relative,
+    nut_velocity_ss: "m/s", shown("mm/s"), Relative, None,
         "v_ss, mean nut velocity (∫v_N dt / window length)";
     /// v_ss / v_kin − 1.
-    velocity_error: "-", shown(""), Deviation,
+    velocity_error: "-", shown(""), Deviation, None,
         "v_ss / v_kin − 1, with v_kin = a ω_0";
     /// Mean friction Σ F_L over the window, N.
-    friction_ss: "N", shown("N"), Relative,
+    friction_ss: "N", shown("N"), Relative, None,
         "F_ss, mean friction F_L = Σ_i F_L,i";
     /// Mean input torque over the window, N·m.
-    torque_ss: "N·m", shown("N·m"), Relative,
+    torque_ss: "N·m", shown("N·m"), Relative, None,
         "mean input torque T_S";
     /// Earliest time after which the friction stays within ±5 % of F_ss, s.
-    response_time: "s", shown("s"), Relative,
+    response_time: "s", shown("s"), Relative, None,
         "t_r, the earliest time after which F_L stays within ±5 % of F_ss (from the probe series)";
     /// max F_L / F_ss − 1.
-    friction_overshoot: "-", shown(""), Deviation,
+    friction_overshoot: "-", shown(""), Deviation, None,
         "max F_L / F_ss − 1 (maximum over the whole run)";
 }
 
@@ -168,6 +183,7 @@ pub const ALWAYS: &[Metric] = &[
         unit: "-",
         display: shown(""),
         compare: Compare::Relative,
+        window: Window::None,
         doc: "\\|E(T) − E(0) − W(T)\\| / max(A(T), 1e-12), the energy balance's closure (§7)",
     },
     Metric {
@@ -176,6 +192,7 @@ pub const ALWAYS: &[Metric] = &[
         unit: "-",
         display: shown(""),
         compare: Compare::Relative,
+        window: Window::None,
         doc: "steps taken (accepted steps on the reference path)",
     },
     Metric {
@@ -184,6 +201,7 @@ pub const ALWAYS: &[Metric] = &[
         unit: "s",
         display: shown("µs"),
         compare: Compare::Relative,
+        window: Window::None,
         doc: "the grid step",
     },
 ];

@@ -8,8 +8,10 @@ use crate::scenario::{Grid, Scenario};
 use serde::Serialize;
 
 mod harmonic;
+pub mod steady;
 pub use harmonic::FirstHarmonic;
 use harmonic::HarmonicIntegral;
+use steady::{PeriodRecord, Steady, SteadyConfig, SteadyReport};
 
 /// A probe channel (a time series written at exact step indices).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -218,6 +220,8 @@ pub struct Metrics {
     pub harmonic: Option<HarmonicMetrics>,
     /// Speed metrics (speed runs).
     pub speed: Option<SpeedMetrics>,
+    /// Harmonic runs: the settling, the response class and the window errors.
+    pub steady: Option<SteadyReport>,
     /// RHS evaluations.
     pub evaluations: u64,
     /// Rejected steps (reference path).
@@ -261,14 +265,6 @@ pub struct RunEnd {
     pub steps: u64,
 }
 
-impl RunEnd {
-    /// RHS evaluations of a fixed-step RK4 run: four per step, plus the final point's, which
-    /// is evaluated unless the run stopped non-finite.
-    pub fn rk4_evaluations(&self) -> u64 {
-        4 * self.steps + u64::from(self.status != Status::Nonfinite)
-    }
-}
-
 /// Declares [`Trackers`] from one list of fields with their starting values, plus the
 /// (name, byte offset) table the GPU side flattens into the WGSL `Tracker` (src/gpu/layout.rs).
 macro_rules! trackers {
@@ -304,26 +300,30 @@ macro_rules! trackers {
 }
 
 trackers! {
-    /// Window minimum of x_N, m (+inf when no point was observed in the window).
+    /// Harmonic runs: x_N at the current load period's first point, m.
+    x_start = 0.0,
+    /// Harmonic runs: v_N there, m/s.
+    v_start = 0.0,
+    /// Harmonic runs: minimum of x_N over the current load period, m.
     x_min = f64::INFINITY,
-    /// Window maximum of x_N, m.
+    /// Harmonic runs: maximum of x_N over the current load period, m.
     x_max = f64::NEG_INFINITY,
-    /// Largest SR penetration in the window, m.
-    pen_sr_window = f64::NEG_INFINITY,
-    /// Largest RN penetration in the window, m.
-    pen_rn_window = f64::NEG_INFINITY,
+    /// Harmonic runs: largest SR penetration in the current load period, m.
+    pen_sr_period = f64::NEG_INFINITY,
+    /// Harmonic runs: largest RN penetration in the current load period, m.
+    pen_rn_period = f64::NEG_INFINITY,
     /// Largest SR penetration over the run, m.
     pen_sr_all = f64::NEG_INFINITY,
     /// Largest RN penetration over the run, m.
     pen_rn_all = f64::NEG_INFINITY,
     /// Largest Σ F_L over the run, N.
     friction_max = f64::NEG_INFINITY,
-    /// Harmonic runs: trapezoid sum of x_N cos(ωt) over the window, C of [`FirstHarmonic`], m·s.
+    /// Harmonic runs: trapezoid sum of x_N cos(ωt) over the current load period, m·s.
     h1_cos = 0.0,
     /// The compensation of the GPU's f32 Kahan sum of `h1_cos` (the sum is h1_cos − h1_cos_err);
     /// 0 on the CPU, whose f64 sum needs none, m·s.
     h1_cos_err = 0.0,
-    /// Harmonic runs: trapezoid sum of x_N sin(ωt) over the window, S of [`FirstHarmonic`], m·s.
+    /// Harmonic runs: trapezoid sum of x_N sin(ωt) over the current load period, m·s.
     h1_sin = 0.0,
     /// The compensation of the GPU's Kahan sum of `h1_sin`, m·s.
     h1_sin_err = 0.0,
@@ -334,6 +334,7 @@ trackers! {
 pub struct Observer {
     trackers: Trackers<f64>,
     harmonic: Option<HarmonicIntegral>,
+    steady: Option<Steady>,
     friction_series: Vec<(f64, f64)>,
     keep_friction: bool,
     /// Probe series being recorded.
@@ -346,6 +347,7 @@ impl Observer {
         Observer {
             trackers: Trackers::START,
             harmonic: HarmonicIntegral::of(scenario),
+            steady: Steady::of(scenario),
             friction_series: Vec::new(),
             keep_friction: matches!(scenario, Scenario::Speed(_)),
             probes: ProbeSeries {
@@ -361,19 +363,25 @@ impl Observer {
         self.probes.channels.contains(&Channel::EnergyResidual)
     }
 
-    /// Records the step point at time `t`; `probe` marks a probe sample.
-    pub fn observe(&mut self, t: f64, s: &Sample, in_window: bool, probe: bool) {
+    /// Records the step point at time `t`; `boundary` marks the point that ends a load period
+    /// (harmonic runs; once per point), `probe` a probe sample.
+    pub fn observe(&mut self, t: f64, s: &Sample, boundary: bool, probe: bool) {
         let tr = &mut self.trackers;
         tr.pen_sr_all = tr.pen_sr_all.max(s.pen_sr);
         tr.pen_rn_all = tr.pen_rn_all.max(s.pen_rn);
         tr.friction_max = tr.friction_max.max(s.friction);
-        if in_window {
+        if let (Some(h), Some(steady)) = (&mut self.harmonic, &mut self.steady) {
+            if h.is_first() {
+                start_period(tr, s);
+            }
+            h.add(tr, t, s.x_n);
             tr.x_min = tr.x_min.min(s.x_n);
             tr.x_max = tr.x_max.max(s.x_n);
-            tr.pen_sr_window = tr.pen_sr_window.max(s.pen_sr);
-            tr.pen_rn_window = tr.pen_rn_window.max(s.pen_rn);
-            if let Some(h) = &mut self.harmonic {
-                h.add(tr, t, s.x_n);
+            tr.pen_sr_period = tr.pen_sr_period.max(s.pen_sr);
+            tr.pen_rn_period = tr.pen_rn_period.max(s.pen_rn);
+            if boundary {
+                steady.push(period_record(tr));
+                start_period(tr, s);
             }
         }
         if probe {
@@ -395,6 +403,11 @@ impl Observer {
         }
     }
 
+    /// True once a harmonic run's window is complete: the run may stop.
+    pub fn done(&self) -> bool {
+        self.steady.as_ref().is_some_and(Steady::done)
+    }
+
     /// Turns the tracked values and the end of the run into metrics; `a` is the lead per
     /// radian (m/rad) for the kinematic velocity.
     pub fn finish(&self, scenario: &Scenario, grid: &Grid, a: f64, end: RunEnd) -> Metrics {
@@ -408,29 +421,14 @@ impl Observer {
             status = Status::Diverged;
         }
         let tr = &self.trackers;
-        let (harmonic, speed) = match scenario {
-            Scenario::Harmonic(h) => {
-                let x_amp = 0.5 * (tr.x_max - tr.x_min);
-                let dmax = tr.pen_sr_window.max(tr.pen_rn_window);
-                let h1 = FirstHarmonic {
-                    cos_integral: tr.h1_cos - tr.h1_cos_err,
-                    sin_integral: tr.h1_sin - tr.h1_sin_err,
-                    window: grid.window_duration(),
-                    load_amplitude: h.load_amplitude,
-                };
-                (
-                    Some(HarmonicMetrics {
-                        x_amp,
-                        dyn_stiffness: h.load_amplitude.abs() / x_amp,
-                        delta_max_sr: tr.pen_sr_window,
-                        delta_max_rn: tr.pen_rn_window,
-                        delta_max: dmax,
-                        x_amp_h1: h1.amplitude(),
-                        dyn_stiffness_h1: h1.stiffness(),
-                        phase_h1: h1.phase_degrees(),
-                    }),
-                    None,
-                )
+        let (harmonic, speed, steady) = match scenario {
+            Scenario::Harmonic(_) => {
+                let (h, report) = self
+                    .steady
+                    .as_ref()
+                    .expect("a harmonic observer has a controller")
+                    .finish();
+                (Some(h), None, Some(report))
             }
             Scenario::Speed(s) => {
                 let tw = grid.window_duration();
@@ -446,6 +444,7 @@ impl Observer {
                         response_time: response_time(&self.friction_series, f_ss),
                         friction_overshoot: tr.friction_max / f_ss - 1.0,
                     }),
+                    None,
                 )
             }
         };
@@ -458,6 +457,7 @@ impl Observer {
             delta_obs_rn: tr.pen_rn_all,
             harmonic,
             speed,
+            steady,
             evaluations: 0,
             rejected: 0,
         }
@@ -467,6 +467,44 @@ impl Observer {
     pub fn step_limited(&self, grid: &Grid) -> bool {
         self.trackers.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr
             || self.trackers.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
+    }
+}
+
+/// The record of the load period the trackers hold (harmonic runs).
+fn period_record(tr: &Trackers<f64>) -> PeriodRecord {
+    PeriodRecord {
+        x_start: tr.x_start,
+        v_start: tr.v_start,
+        cos: tr.h1_cos - tr.h1_cos_err,
+        sin: tr.h1_sin - tr.h1_sin_err,
+        x_min: tr.x_min,
+        x_max: tr.x_max,
+        pen_sr: tr.pen_sr_period,
+        pen_rn: tr.pen_rn_period,
+    }
+}
+
+/// Starts a load period at the point `s`: its first point, whose panel the next point adds.
+fn start_period(tr: &mut Trackers<f64>, s: &Sample) {
+    tr.x_start = s.x_n;
+    tr.v_start = s.v_n;
+    tr.x_min = s.x_n;
+    tr.x_max = s.x_n;
+    tr.pen_sr_period = s.pen_sr;
+    tr.pen_rn_period = s.pen_rn;
+    tr.h1_cos = 0.0;
+    tr.h1_cos_err = 0.0;
+    tr.h1_sin = 0.0;
+    tr.h1_sin_err = 0.0;
+}
+
+impl Steady {
+    /// The controller of a harmonic scenario (none for speed runs).
+    pub fn of(scenario: &Scenario) -> Option<Steady> {
+        match scenario {
+            Scenario::Harmonic(h) => Some(Steady::new(SteadyConfig::of(h))),
+            Scenario::Speed(_) => None,
+        }
     }
 }
 
@@ -491,16 +529,19 @@ pub fn response_time(series: &[(f64, f64)], f_ss: f64) -> f64 {
 impl Observer {
     /// An observer holding trackers computed elsewhere (the GPU kernel), the recorded probe
     /// series and, for speed runs, the (t, Σ F_L) series at the probe points that t_r needs.
+    /// `steady` is the controller the kernel's period records were fed to (harmonic runs).
     pub fn from_raw(
         scenario: &Scenario,
         trackers: Trackers<f64>,
         probes: ProbeSeries,
         friction_series: Vec<(f64, f64)>,
+        steady: Option<Steady>,
     ) -> Self {
         Observer {
             trackers,
-            // The kernel's trackers hold the finished sums.
+            // The kernel summed the periods itself.
             harmonic: None,
+            steady,
             friction_series,
             keep_friction: matches!(scenario, Scenario::Speed(_)),
             probes,

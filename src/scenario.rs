@@ -91,10 +91,24 @@ pub struct HarmonicCase {
     pub load_amplitude: f64,
     /// Load frequency f, Hz. Default 200.
     pub frequency: f64,
-    /// Periods simulated before the measuring window. Default 10.
-    pub settle_cycles: u32,
-    /// Periods in the measuring window. Default 4.
+    /// Periods simulated before the measuring window, a fixed count; `None` (the default):
+    /// settle until the response is steady (`crate::observe::steady`), between `settle_min` and
+    /// `settle_max` periods.
+    pub settle_cycles: Option<u32>,
+    /// Periods in the measuring window, rounded up to whole orbits of a period-k response; the
+    /// block of a non-periodic one. Default 4.
     pub measure_cycles: u32,
+    /// Automatic settling: periods before steadiness is first tested. Default 4.
+    pub settle_min: u32,
+    /// Automatic settling: most periods settled; a response not steady by then is measured
+    /// and its window error says how far it is. Default 300.
+    pub settle_max: u32,
+    /// Automatic settling: most periods a non-periodic response's window is extended to.
+    /// Default 64.
+    pub measure_max: u32,
+    /// Target of the settling and of the window errors, relative (degrees: times 180/π).
+    /// Default 1e-3.
+    pub steady_tol: f64,
 }
 
 impl Default for HarmonicCase {
@@ -102,8 +116,12 @@ impl Default for HarmonicCase {
         HarmonicCase {
             load_amplitude: 16000.0,
             frequency: 200.0,
-            settle_cycles: 10,
+            settle_cycles: None,
             measure_cycles: 4,
+            settle_min: 4,
+            settle_max: 300,
+            measure_max: 64,
+            steady_tol: 1e-3,
         }
     }
 }
@@ -285,11 +303,13 @@ impl Scenario {
             Scenario::Harmonic(h) => {
                 let period = 1.0 / h.frequency;
                 let m = (period / dt0 - 1e-9).ceil().max(4.0) as u64;
-                let steps = (h.settle_cycles + h.measure_cycles) as u64 * m;
+                // The most the run can take: its window is placed by `observe::steady` as it
+                // runs, over whole periods, so every period is observed.
+                let steps = crate::observe::steady::SteadyConfig::of(h).max_periods() * m;
                 Grid {
                     dt: period / m as f64,
                     steps,
-                    window_start: h.settle_cycles as u64 * m,
+                    window_start: 0,
                     window_end: steps,
                     period_steps: m,
                     delta_star_sr: auto.delta_star_sr,

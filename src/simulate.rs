@@ -287,10 +287,11 @@ impl PointObserver {
         if probes > 0 && obs.wants_energy() {
             s.energy_residual = running_residual(plant, y, self.e0);
         }
-        let in_window = k >= grid.window_start && k <= grid.window_end;
-        obs.observe(grid.time(k), &s, in_window, probes > 0);
+        let m = grid.period_steps;
+        let boundary = m > 0 && k > 0 && k % m == 0;
+        obs.observe(grid.time(k), &s, boundary, probes > 0);
         for _ in 1..probes {
-            obs.observe(grid.time(k), &s, in_window, true);
+            obs.observe(grid.time(k), &s, false, true);
         }
     }
 
@@ -328,6 +329,7 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
     let mut status = Status::Ok;
     let mut steps_done = grid.steps;
 
+    let mut ended_early = false;
     for k in 0..grid.steps {
         rk.step(dt, &mut y, |stage, ys, dys| {
             let c = stage.fraction();
@@ -342,8 +344,14 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
             steps_done = k + 1;
             break;
         }
+        // The window closed at point k: this step was the last (its stage 1 observed k).
+        if obs.done() {
+            steps_done = k + 1;
+            ended_early = true;
+            break;
+        }
     }
-    if status == Status::Ok {
+    if status == Status::Ok && !ended_early {
         points.observe_end(inst, &plant, &y, &mut dy, &mut obs);
     }
     Ok(finish_rk4(
@@ -356,6 +364,7 @@ pub fn run_rk4<T: Real>(inst: &Instance) -> Result<Outcome> {
             e0,
             status,
             steps: steps_done,
+            final_point: status == Status::Ok && !ended_early,
         },
     ))
 }
@@ -371,6 +380,8 @@ pub struct Rk4End<'a, T> {
     pub status: Status,
     /// Steps taken.
     pub steps: u64,
+    /// The point after the last step was evaluated (the run went to the end of its grid).
+    pub final_point: bool,
 }
 
 /// The end of every fixed-step RK4 run, CPU ([`run_rk4`]) and GPU alike: the final energy
@@ -388,6 +399,7 @@ pub fn finish_rk4<T: Real>(
         e0,
         mut status,
         steps,
+        final_point,
     } = end;
     let l = plant.layout;
     let residual = if status == Status::Ok {
@@ -410,7 +422,7 @@ pub fn finish_rk4<T: Real>(
         steps,
     };
     let mut metrics = obs.finish(&inst.scenario, grid, inst.derived.a, end);
-    metrics.evaluations = end.rk4_evaluations();
+    metrics.evaluations = 4 * steps + u64::from(final_point);
     Outcome {
         metrics,
         probes: obs.probes,
@@ -429,7 +441,9 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
     let t_window = grid.time(grid.window_start);
     let t_end = grid.time(grid.steps);
 
-    // Stops: probe times (with multiplicity) and the window edges.
+    // Stops: probe times (with multiplicity), and the ends of the segments integrated one after
+    // another: the window edge of a speed run, every period boundary of a harmonic one (whose
+    // controller may end the run at any of them).
     let mut stops: Vec<(f64, u32)> = Vec::new();
     for k in 0..sched.samples {
         let t = grid.time(sched.step_of(k));
@@ -438,7 +452,15 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
             _ => stops.push((t, 1)),
         }
     }
-    for t in [t_window, t_end] {
+    let m = grid.period_steps;
+    let ends: Vec<(f64, f64)> = if m > 0 {
+        (1..=grid.steps / m)
+            .map(|j| (grid.time(j * m), 1.0))
+            .collect()
+    } else {
+        vec![(t_window, 0.0), (t_end, 1.0)]
+    };
+    for &(t, _) in &ends {
         if let Err(pos) = stops.binary_search_by(|s| s.0.total_cmp(&t)) {
             stops.insert(pos, (t, 0));
         }
@@ -450,30 +472,34 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
     let mut obs = Observer::new(&inst.scenario, &inst.probes);
     let mut dy = vec![0.0; l.len()];
     let scenario = &inst.scenario;
-    let mut observe = |t: f64, y: &[f64], window: f64, probes: u32, obs: &mut Observer| {
-        let aux = rhs(&plant, &scenario.drive(t, window), y, &mut dy);
-        let mut s = sample(&plant, y, &aux, scenario.theta_in(t));
-        if probes > 0 && obs.wants_energy() {
-            s.energy_residual = running_residual(&plant, y, e0);
-        }
-        let in_window = t >= t_window;
-        obs.observe(t, &s, in_window, probes > 0);
-        for _ in 1..probes {
-            obs.observe(t, &s, in_window, true);
-        }
-    };
+    let mut observe =
+        |t: f64, y: &[f64], window: f64, probes: u32, boundary: bool, obs: &mut Observer| {
+            let aux = rhs(&plant, &scenario.drive(t, window), y, &mut dy);
+            let mut s = sample(&plant, y, &aux, scenario.theta_in(t));
+            if probes > 0 && obs.wants_energy() {
+                s.energy_residual = running_residual(&plant, y, e0);
+            }
+            obs.observe(t, &s, boundary, probes > 0);
+            for _ in 1..probes {
+                obs.observe(t, &s, false, true);
+            }
+        };
 
     let first = stops.iter().take_while(|s| s.0 == 0.0).map(|s| s.1).sum();
+    let w0 = ends
+        .first()
+        .map_or(0.0, |e| if e.0 == 0.0 { 1.0 } else { e.1 });
     observe(
         0.0,
         &y,
-        if t_window == 0.0 { 1.0 } else { 0.0 },
+        if t_window == 0.0 { 1.0 } else { w0 },
         first,
+        false,
         &mut obs,
     );
     let mut status = Status::Ok;
-    let mut t0 = 0.0;
-    for (t_a, t_b, window) in [(0.0, t_window, 0.0), (t_window, t_end, 1.0)] {
+    let mut t_a = 0.0;
+    for &(t_b, window) in &ends {
         if t_b <= t_a {
             continue;
         }
@@ -486,9 +512,10 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
         let mut sys = |t: f64, y: &[f64], dy: &mut [f64]| {
             rhs(&plant, &scenario.drive(t, window), y, dy);
         };
-        let res = solver.integrate(&mut sys, t0, &mut y, &times, |t, y, stop| {
+        let res = solver.integrate(&mut sys, t_a, &mut y, &times, |t, y, stop| {
             let probes = stop.map_or(0, |i| seg[i].1);
-            observe(t, y, window, probes, &mut obs);
+            let boundary = m > 0 && stop.is_some() && t == t_b;
+            observe(t, y, window, probes, boundary, &mut obs);
         });
         match res {
             Ok(()) => {}
@@ -500,7 +527,10 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
             // turn them into `diverged`).
             Err(e) => return Err(e),
         }
-        t0 = t_b;
+        t_a = t_b;
+        if obs.done() {
+            break;
+        }
     }
     let residual = if status == Status::Nonfinite {
         f64::NAN

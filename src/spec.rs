@@ -182,6 +182,9 @@ fn case_section<C>(section: &str, t: &Table, keys: &[CaseKey<C>], case: &mut C) 
         match key.field {
             Field::Number(f) => *f(case) = quantity(section, k, v, key.unit)?,
             Field::Count(f) => *f(case) = integer(section, k, v, MAX_CYCLES as u64)? as u32,
+            Field::OptionalCount(f) => {
+                *f(case) = Some(integer(section, k, v, MAX_CYCLES as u64)? as u32)
+            }
             Field::Choice { options, set } => {
                 let given = string(section, k, v)?;
                 match options.iter().position(|o| *o == given) {

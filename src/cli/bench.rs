@@ -98,7 +98,7 @@ fn uniform_batch(n: usize, steps: u64) -> anyhow::Result<Vec<Instance>> {
     let m = probe.grid()?.period_steps.max(1);
     let cycles = steps.div_ceil(m).max(2) as u32;
     let h = HarmonicCase {
-        settle_cycles: cycles - 1,
+        settle_cycles: Some(cycles - 1),
         measure_cycles: 1,
         ..HarmonicCase::default()
     };

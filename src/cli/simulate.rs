@@ -80,6 +80,18 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                 serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, Into::into),
             );
         }
+        if let Some(st) = &m.steady {
+            obj.insert("response".into(), st.response.name().into());
+            obj.insert("settled".into(), st.settled.into());
+            obj.insert("measured".into(), st.measured.into());
+            obj.insert("window_tol".into(), st.tol.into());
+            for (k, e) in &st.errors {
+                obj.insert(
+                    prsm::output::csv::window_error_column(k),
+                    serde_json::Number::from_f64(*e).map_or(serde_json::Value::Null, Into::into),
+                );
+            }
+        }
         obj.insert("evaluations".into(), m.evaluations.into());
         obj.insert("rejected".into(), m.rejected.into());
         obj.insert("wall_s".into(), wall.into());
@@ -97,8 +109,24 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             prsm::scenario::Scenario::Speed(c) => Some(c.duration),
             prsm::scenario::Scenario::Harmonic(_) => None,
         };
+        let window = m.steady.as_ref();
+        if let Some(st) = window {
+            println!("  {:<20} {}", "response", st.response.name());
+            println!(
+                "  {:<20} {} periods settled, {} measured",
+                "window", st.settled, st.measured
+            );
+        }
         for (k, v) in m.values() {
-            println!("  {k:<20} {}", prsm::format::metric(k, v, duration));
+            let err = window.and_then(|st| st.errors.iter().find(|e| e.0 == k));
+            match err {
+                Some(&(_, e)) => println!(
+                    "  {k:<20} {}  (window error {})",
+                    prsm::format::metric(k, v, duration),
+                    prsm::format::window_error(k, e, window.map_or(0.0, |st| st.tol))
+                ),
+                None => println!("  {k:<20} {}", prsm::format::metric(k, v, duration)),
+            }
         }
         println!("  {:<20} {}", "evaluations", m.evaluations);
         if backend == BackendKind::Reference {

@@ -83,6 +83,8 @@ pub(super) struct ReadSizes {
     pub trackers: u64,
     /// From the probe buffer.
     pub probes: u64,
+    /// Byte offset in the probe buffer the copy starts at.
+    pub probes_from: u64,
 }
 
 /// What [`BufferSet::read_back`] copied back, as bytes.
@@ -229,9 +231,10 @@ impl BufferSet {
             (&self.trackers, &self.read_trackers, sizes.trackers),
             (&self.probes, &self.read_probes, sizes.probes),
         ];
-        for &(src, dst, size) in &pairs {
+        for (k, &(src, dst, size)) in pairs.iter().enumerate() {
+            let from = if k == 2 { sizes.probes_from } else { 0 };
             if size > 0 {
-                enc.copy_buffer_to_buffer(src, 0, dst, 0, size);
+                enc.copy_buffer_to_buffer(src, from, dst, 0, size);
             }
         }
         ctx.queue.submit([enc.finish()]);

@@ -5,11 +5,14 @@
 use super::buffers::{BufferSet, BufferSizes, ReadSizes, INSTANCE_BYTES, TRACKER_BYTES};
 use super::context::GpuError;
 use super::engine::{GpuConfig, GpuEngine, Watch};
-use super::layout::{EvalInput, GpuDispatch, GpuTracker, BIND_GROUP};
+use super::layout::{
+    status, EvalInput, GpuDispatch, GpuTracker, BIND_GROUP, PERIOD_FIELDS, PERIOD_RING,
+};
 use super::pack::{place_state, Prepared};
 use super::readback::KernelResult;
 use crate::error::Result;
 use crate::model::{energy, Layout};
+use crate::observe::steady::{PeriodRecord, Steady};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
@@ -71,10 +74,13 @@ impl GpuEngine {
     /// Runs one sub-batch of prepared instances with strides (r, t) to completion, or `None`
     /// when `watch.cancel` was set between two submissions.
     ///
-    /// Dispatch `j` covers only the instances up to the last one that still needs it (one
-    /// needs ⌈steps/chunk⌉ dispatches): with the longest first, the dispatches shrink as the
-    /// short ones finish. A finished instance would take no step and write nothing anyway, so
-    /// this changes no result.
+    /// Dispatch `j` covers only the instances up to the last one that still needs it: with the
+    /// longest first, the dispatches shrink as the short ones finish. A finished instance would
+    /// take no step and write nothing anyway, so this changes no result. Harmonic instances end
+    /// when their controller (`observe::steady`) has its window: after every submission the
+    /// host reads their period records, feeds them to the controllers, and marks the instances
+    /// whose window is complete as done (they ran on to the end of the submission, which changes
+    /// no metric: the window is made of the records the controller took).
     pub(super) fn run_sub(
         &self,
         pipe: &wgpu::ComputePipeline,
@@ -92,7 +98,27 @@ impl GpuEngine {
             p.gpu.probe_offset = offset as u32;
             offset += p.probe_floats;
         }
+        // The rings after every probe block: one contiguous range to read per submission.
+        let ring_base = offset;
+        for p in preps.iter_mut() {
+            p.gpu.ring_offset = offset as u32;
+            offset += p.ring_floats();
+        }
+        let ring_bytes = (offset - ring_base) * 4;
         let probe_bytes = offset * 4;
+        let mut steady: Vec<Option<Steady>> =
+            preps.iter().map(|p| p.steady.map(Steady::new)).collect();
+        let harmonic = steady.iter().any(Option::is_some);
+        // No instance may complete more periods in one submission than its ring holds.
+        let m_min = preps
+            .iter()
+            .filter(|p| p.steady.is_some())
+            .map(|p| p.grid.period_steps)
+            .min()
+            .unwrap_or(u64::MAX);
+        let ring_steps = (PERIOD_RING as u64 - 2).saturating_mul(m_min);
+        let chunk = (chunk as u64).min(ring_steps).max(1) as u32;
+        let submit_max = (ring_steps / chunk as u64).max(1);
         let mut state = vec![0f32; ns * count];
         let mut trackers = Vec::with_capacity(count);
         for (n, p) in preps.iter().enumerate() {
@@ -132,17 +158,23 @@ impl GpuEngine {
         let mut sorted = need.clone();
         sorted.sort_unstable();
         let wg = self.workgroup();
-        let groups_at = |j: u64| {
-            let live = suffix.partition_point(|&x| x > j).max(1) as u32;
-            live.div_ceil(wg)
+        // Instances before this one may still run (harmonic runs: from the trackers).
+        let mut live = count;
+        let groups_at = |j: u64, live: usize| {
+            let by_need = suffix.partition_point(|&x| x > j).max(1);
+            by_need.min(live.max(1)) as u32
         };
         let mut per_submit = self.config.dispatches_per_submit.max(1) as u64;
         let mut done = 0u64;
-        while done < dispatches {
+        let mut seen = vec![0u32; count];
+        while done < dispatches && live > 0 {
             if watch.cancel.load(Ordering::Relaxed) {
                 return Ok(None);
             }
-            let n = per_submit.min(dispatches - done);
+            let mut n = per_submit.min(dispatches - done);
+            if harmonic {
+                n = n.min(submit_max);
+            }
             let t0 = Instant::now();
             let mut enc = self
                 .ctx
@@ -158,7 +190,7 @@ impl GpuEngine {
                 pass.set_pipeline(pipe);
                 pass.set_bind_group(BIND_GROUP, &b.bind, &[]);
                 for j in done..done + n {
-                    pass.dispatch_workgroups(groups_at(j), 1, 1);
+                    pass.dispatch_workgroups(groups_at(j, live).div_ceil(wg), 1, 1);
                 }
             }
             self.ctx.queue.submit([enc.finish()]);
@@ -167,8 +199,31 @@ impl GpuEngine {
             if t0.elapsed() > SUBMIT_TIME {
                 per_submit = (per_submit / 2).max(1);
             }
-            // Instances whose last dispatch ran are finished (or stopped early).
-            let finished = sorted.partition_point(|&x| x <= done) as u64;
+            let finished = if harmonic {
+                let back = b.read_back(
+                    &self.ctx,
+                    ReadSizes {
+                        state: 0,
+                        trackers: sizes.trackers,
+                        probes: ring_bytes,
+                        probes_from: ring_base * 4,
+                    },
+                )?;
+                let mut tr: Vec<GpuTracker> = bytemuck::cast_slice(&back.trackers).to_vec();
+                let rings: &[f32] = bytemuck::cast_slice(&back.probes);
+                let stopped = feed(preps, &mut steady, &mut seen, &mut tr, rings, ring_base)?;
+                if stopped {
+                    b.write_trackers(&self.ctx, &tr);
+                }
+                live = tr
+                    .iter()
+                    .rposition(|t| t.status == status::RUNNING)
+                    .map_or(0, |i| i + 1);
+                tr.iter().filter(|t| t.status != status::RUNNING).count() as u64
+            } else {
+                // Instances whose last dispatch ran are finished (or stopped early).
+                sorted.partition_point(|&x| x <= done) as u64
+            };
             if finished > watch.reported {
                 (watch.progress)(finished - watch.reported);
                 watch.reported = finished;
@@ -180,6 +235,7 @@ impl GpuEngine {
                 state: sizes.state,
                 trackers: sizes.trackers,
                 probes: probe_bytes,
+                probes_from: 0,
             },
         )?;
         drop(pool);
@@ -191,14 +247,17 @@ impl GpuEngine {
             &[]
         };
         Ok(Some(
-            (0..count)
-                .map(|n| {
+            steady
+                .into_iter()
+                .enumerate()
+                .map(|(n, steady)| {
                     let p = &preps[n];
                     let o = p.gpu.probe_offset as usize;
                     KernelResult {
                         tracker: tr[n],
                         state: (0..ns).map(|k| st[k * count + n]).collect(),
                         probes: pr[o..o + p.probe_floats as usize].to_vec(),
+                        steady,
                     }
                 })
                 .collect(),
@@ -219,7 +278,9 @@ impl GpuEngine {
         let mut cur: Vec<usize> = vec![];
         let mut probe_bytes = 0u64;
         for &i in idx {
-            let pb = preps[i].as_ref().map_or(0, |p| p.probe_floats * 4);
+            let pb = preps[i]
+                .as_ref()
+                .map_or(0, |p| (p.probe_floats + p.ring_floats()) * 4);
             if pb > lim {
                 return Err(GpuError::TooLarge {
                     index: i,
@@ -240,4 +301,52 @@ impl GpuEngine {
         }
         Ok(out)
     }
+}
+
+/// Feeds the period records the kernel wrote since the last call (`seen` per instance) to the
+/// instances' controllers, and marks the running instances whose window is complete as done in
+/// `tr`; true when it marked any. `rings` is the probe buffer from float `ring_base` on.
+fn feed(
+    preps: &[&mut Prepared],
+    steady: &mut [Option<Steady>],
+    seen: &mut [u32],
+    tr: &mut [GpuTracker],
+    rings: &[f32],
+    ring_base: u64,
+) -> Result<bool> {
+    let mut stopped = false;
+    for (n, s) in steady.iter_mut().enumerate() {
+        let Some(s) = s else { continue };
+        let t = &mut tr[n];
+        if t.periods - seen[n] > PERIOD_RING {
+            return Err(GpuError::Readback(format!(
+                "instance {n} completed {} load periods in one submission, more than its ring \
+                 of {PERIOD_RING} holds",
+                t.periods - seen[n]
+            ))
+            .into());
+        }
+        let base = (preps[n].gpu.ring_offset as u64 - ring_base) as usize;
+        for j in seen[n]..t.periods {
+            let o = base + ((j % PERIOD_RING) * PERIOD_FIELDS) as usize;
+            let f = |i: usize| rings[o + i] as f64;
+            s.push(PeriodRecord {
+                x_start: f(0),
+                v_start: f(1),
+                cos: f(2),
+                sin: f(3),
+                x_min: f(4),
+                x_max: f(5),
+                pen_sr: f(6),
+                pen_rn: f(7),
+            });
+        }
+        seen[n] = t.periods;
+        if s.done() && t.status == status::RUNNING {
+            t.status = status::DONE;
+            t.steps_done = t.step;
+            stopped = true;
+        }
+    }
+    Ok(stopped)
 }

@@ -144,10 +144,10 @@ gpu_struct! {
         profile: u32,
         /// Steps of the run.
         steps: u32,
-        /// First step of the metric window.
+        /// First step of the metric window (speed runs: the window weight of the drive).
         window_start: u32,
-        /// Last step of the metric window.
-        window_end: u32,
+        /// Padding.
+        _pad0: u32,
         /// Steps per load period (harmonic).
         period_steps: u32,
         /// Probe samples S.
@@ -162,8 +162,9 @@ gpu_struct! {
         probe_offset: u32,
         /// Channels written per sample (popcount of the mask).
         probe_channels: u32,
-        /// Padding.
-        _pad0: u32,
+        /// Harmonic runs: first f32 of the instance's ring of [`PERIOD_RING`] period records
+        /// in the probe buffer.
+        ring_offset: u32,
         /// Padding.
         _pad1: u32,
     }
@@ -182,8 +183,8 @@ gpu_struct! {
         next_probe_step: u32,
         /// Steps taken when the run ended.
         steps_done: u32,
-        /// Padding.
-        _pad0: u32,
+        /// Harmonic runs: load periods completed (records written to the ring).
+        periods: u32,
         /// Padding.
         _pad1: u32,
         /// Padding.
@@ -197,10 +198,6 @@ gpu_struct! {
         one: f32,
         /// Padding.
         _pad3: f32,
-        /// Padding.
-        _pad4: f32,
-        /// Padding.
-        _pad5: f32,
     }
 }
 
@@ -381,8 +378,16 @@ impl std::fmt::Display for ClearanceLayout {
     }
 }
 
+/// Period records one instance's ring holds (WGSL `PERIOD_RING`): the host reads the rings
+/// after every submission, and a submission is kept short enough that no instance completes
+/// more periods than this in one (src/gpu/dispatch.rs).
+pub const PERIOD_RING: u32 = 128;
+/// f32 per period record (WGSL `PERIOD_FIELDS`), the fields of
+/// `crate::observe::steady::PeriodRecord` in declaration order.
+pub const PERIOD_FIELDS: u32 = 8;
+
 /// Every named u32 code the WGSL shares with Rust, with its WGSL name.
-pub const SHARED_CODES: [(&str, u32); 9] = [
+pub const SHARED_CODES: [(&str, u32); 11] = [
     ("STATUS_RUNNING", status::RUNNING),
     ("STATUS_DONE", status::DONE),
     ("STATUS_NONFINITE", status::NONFINITE),
@@ -392,6 +397,8 @@ pub const SHARED_CODES: [(&str, u32); 9] = [
     ("PROFILE_STEP", profile_code::STEP),
     ("PROFILE_RAMP", profile_code::RAMP),
     ("NO_PROBE", NO_PROBE),
+    ("PERIOD_RING", PERIOD_RING),
+    ("PERIOD_FIELDS", PERIOD_FIELDS),
 ];
 
 /// What the debug entry point `eval_rhs` reads per instance after the NS state entries, in

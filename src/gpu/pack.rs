@@ -22,9 +22,21 @@ pub(super) struct Prepared {
     pub grid: Grid,
     /// f32 values of this instance's probe block.
     pub probe_floats: u64,
+    /// Harmonic runs: the settings of the controller its period records go to.
+    pub steady: Option<crate::observe::steady::SteadyConfig>,
 }
 
 impl Prepared {
+    /// f32 values of this instance's ring of period records (harmonic runs), after every
+    /// probe block of its sub-batch.
+    pub fn ring_floats(&self) -> u64 {
+        if self.steady.is_some() {
+            (super::layout::PERIOD_RING * super::layout::PERIOD_FIELDS) as u64
+        } else {
+            0
+        }
+    }
+
     /// The instance's state layout.
     pub fn layout(&self) -> Layout {
         self.plant.layout
@@ -111,7 +123,7 @@ fn gpu_instance(
         profile,
         steps: grid.steps as u32,
         window_start: grid.window_start as u32,
-        window_end: grid.window_end as u32,
+        _pad0: 0,
         period_steps: grid.period_steps as u32,
         probe_samples: sched.samples,
         probe_q: (grid.steps / s1) as u32,
@@ -119,7 +131,7 @@ fn gpu_instance(
         probe_mask: mask,
         probe_offset: 0,
         probe_channels: mask.count_ones(),
-        _pad0: 0,
+        ring_offset: 0,
         _pad1: 0,
     }
 }
@@ -150,6 +162,10 @@ pub(super) fn prepare(inst: &Instance) -> Result<Prepared> {
         gpu,
         y0,
         grid,
+        steady: match &inst.scenario {
+            Scenario::Harmonic(h) => Some(crate::observe::steady::SteadyConfig::of(h)),
+            Scenario::Speed(_) => None,
+        },
     })
 }
 

@@ -18,6 +18,8 @@ pub(super) struct KernelResult {
     pub state: Vec<f32>,
     /// Its probe block: sample s, slot c at s · channels + c.
     pub probes: Vec<f32>,
+    /// Harmonic runs: the controller its period records went to.
+    pub steady: Option<crate::observe::steady::Steady>,
 }
 
 /// Status of a run from its tracker: finished, non-finite, or not finished (a dispatch the
@@ -88,6 +90,7 @@ pub(super) fn outcome(
         tr.extrema.map(f64::from),
         series,
         friction_series,
+        res.steady.clone(),
     );
     let l = p.layout();
     let y: Vec<f32> = (0..l.len())
@@ -103,6 +106,7 @@ pub(super) fn outcome(
             e0: tr.e0 as f64,
             status: run_status(tr.status),
             steps: tr.steps_done as u64,
+            final_point: tr.status == status::DONE && tr.steps_done as u64 == grid.steps,
         },
     )
 }

@@ -73,7 +73,12 @@ pub(super) struct HarmonicIntegral {
 }
 
 impl HarmonicIntegral {
-    /// Adds the panel from the previous in-window point to the point (t, x_N).
+    /// True before the first point.
+    pub(super) fn is_first(&self) -> bool {
+        self.prev.is_none()
+    }
+
+    /// Adds the panel from the previous point to the point (t, x_N).
     pub(super) fn add(&mut self, tr: &mut Trackers<f64>, t: f64, x_n: f64) {
         // The phase from t in f64: within ~1e-9 rad even 10^6 periods into a run.
         let (sin, cos) = (self.omega * t).sin_cos();

@@ -22,6 +22,10 @@ pub const STATUS_COLUMNS: &[&str] = &[
     "dt",
     "halvings",
     "checked",
+    "response",
+    "settled",
+    "measured",
+    "window_tol",
 ];
 /// Suffix of the per-metric numerical-error columns after the metrics (`x_amp_error`, …): the
 /// relative change of the metric between the reported step and half of it, for the instances
@@ -31,6 +35,23 @@ pub const ERROR_SUFFIX: &str = "_error";
 /// The numerical-error column of `metric`.
 pub fn error_column(metric: &str) -> String {
     format!("{metric}{ERROR_SUFFIX}")
+}
+
+/// Suffix of the per-metric window-error columns after the numerical-error ones (harmonic
+/// runs, `crate::observe::steady`): relative, in degrees for `phase_h1`.
+pub const WINDOW_ERROR_SUFFIX: &str = "_window_error";
+
+/// The window-error column of `metric`.
+pub fn window_error_column(metric: &str) -> String {
+    format!("{metric}{WINDOW_ERROR_SUFFIX}")
+}
+
+/// The metrics of `metrics` that have a window error (their registry line says how).
+pub fn windowed<'a>(metrics: &'a [&'a str]) -> impl Iterator<Item = &'a str> + 'a {
+    metrics
+        .iter()
+        .copied()
+        .filter(|m| crate::metric::find(m).is_some_and(|d| d.window != crate::metric::Window::None))
 }
 
 /// A number as written in every CSV file.
@@ -55,6 +76,7 @@ pub fn instance_header(axes: &[&str], metrics: &[&str]) -> Vec<String> {
         .chain(metrics)
         .map(|s| s.to_string())
         .chain(metrics.iter().map(|m| error_column(m)))
+        .chain(windowed(metrics).map(window_error_column))
         .collect()
 }
 
@@ -150,11 +172,27 @@ pub fn instance_row(
     row.push(num(m.dt));
     row.push(step.halvings.to_string());
     row.push(u8::from(step.error.is_some()).to_string());
+    match &m.steady {
+        Some(s) => {
+            row.push(s.response.name());
+            row.push(s.settled.to_string());
+            row.push(s.measured.to_string());
+            row.push(num(s.tol));
+        }
+        None => row.extend(std::iter::repeat_n(String::new(), 4)),
+    }
     for name in metrics {
         row.push(num(m.value(name)));
     }
     for name in metrics {
         row.push(num(step.error.map_or(f64::NAN, |d| d.estimate(name))));
+    }
+    for name in windowed(metrics) {
+        let e = m
+            .steady
+            .as_ref()
+            .and_then(|s| s.errors.iter().find(|(n, _)| *n == name).map(|p| p.1));
+        row.push(num(e.unwrap_or(f64::NAN)));
     }
     row
 }

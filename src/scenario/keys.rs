@@ -17,6 +17,8 @@ pub enum Field<C: 'static> {
     Number(fn(&mut C) -> &mut f64),
     /// A whole count in 0..=[`MAX_CYCLES`]: sweepable with integral values.
     Count(fn(&mut C) -> &mut u32),
+    /// A count that may be left out (`None`: chosen by the engine); otherwise as `Count`.
+    OptionalCount(fn(&mut C) -> &mut Option<u32>),
     /// One of `options`, given as a string; `set` receives the option's index. Not sweepable.
     Choice {
         /// The allowed strings, in the order messages list them.
@@ -70,7 +72,7 @@ impl<C> CaseKey<C> {
 
     /// True for counts (integral values only).
     pub fn integer(&self) -> bool {
-        matches!(self.field, Field::Count(_))
+        matches!(self.field, Field::Count(_) | Field::OptionalCount(_))
     }
 
     /// Writes the number `value` into `case`; a count takes it as an integer (the caller has
@@ -79,6 +81,7 @@ impl<C> CaseKey<C> {
         match self.field {
             Field::Number(f) => *f(case) = value,
             Field::Count(f) => *f(case) = value as u32,
+            Field::OptionalCount(f) => *f(case) = Some(value as u32),
             Field::Choice { .. } => return None,
         }
         Some(())
@@ -188,7 +191,7 @@ pub const HARMONIC_KEYS: &[CaseKey<HarmonicCase>] = &[
     CaseKey {
         name: "settle_cycles",
         unit: "",
-        field: Field::Count(|c| &mut c.settle_cycles),
+        field: Field::OptionalCount(|c| &mut c.settle_cycles),
         rule: Rule::Any,
         when: None,
     },
@@ -197,6 +200,34 @@ pub const HARMONIC_KEYS: &[CaseKey<HarmonicCase>] = &[
         unit: "",
         field: Field::Count(|c| &mut c.measure_cycles),
         rule: Rule::AtLeastOne,
+        when: None,
+    },
+    CaseKey {
+        name: "settle_min",
+        unit: "",
+        field: Field::Count(|c| &mut c.settle_min),
+        rule: Rule::Any,
+        when: None,
+    },
+    CaseKey {
+        name: "settle_max",
+        unit: "",
+        field: Field::Count(|c| &mut c.settle_max),
+        rule: Rule::AtLeastOne,
+        when: None,
+    },
+    CaseKey {
+        name: "measure_max",
+        unit: "",
+        field: Field::Count(|c| &mut c.measure_max),
+        rule: Rule::AtLeastOne,
+        when: None,
+    },
+    CaseKey {
+        name: "steady_tol",
+        unit: "",
+        field: Field::Number(|c| &mut c.steady_tol),
+        rule: Rule::Positive,
         when: None,
     },
 ];

@@ -207,7 +207,9 @@ fn aux_lane<V: Lanes>(a: &Aux<V>, l: usize) -> Aux<V::Scalar> {
 
 /// The end of [`crate::simulate::run_rk4`] for the instance of lane state `y` (scalar).
 fn finish<S: Real>(mut a: Active<'_, S>, y: &[S], dy: &mut [S], status: Status) -> Outcome {
-    if status == Status::Ok {
+    // A harmonic run whose window closed before the end of its grid has no final point.
+    let final_point = status == Status::Ok && !a.obs.done();
+    if final_point {
         a.points.observe_end(a.inst, &a.plant, y, dy, &mut a.obs);
     }
     let grid = a.points.grid;
@@ -221,6 +223,7 @@ fn finish<S: Real>(mut a: Active<'_, S>, y: &[S], dy: &mut [S], status: Status) 
             e0: a.points.e0,
             status,
             steps: a.k,
+            final_point,
         },
     )
 }
@@ -360,7 +363,7 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
             a.k += 1;
             let status = if bad & (1 << l) != 0 {
                 Status::Nonfinite
-            } else if a.k == a.points.grid.steps {
+            } else if a.k == a.points.grid.steps || a.obs.done() {
                 Status::Ok
             } else {
                 continue;

@@ -1,0 +1,578 @@
+//! The steady state of a harmonic run (docs/model.md §9, "Steady state"): when the measuring
+//! window starts, how long it lasts, which kind of response it measures, and how far its
+//! metrics can be from those of an endless window.
+//!
+//! Every path (gpu, cpu, cpu-simd, cpu-simd-f32, reference) reduces its run to one
+//! [`PeriodRecord`] per load period and hands the records, in order, to one [`Steady`]: the
+//! decisions are this module's alone, so the paths differ only in the numbers they feed it.
+//! Because the harmonic metrics are sums and extrema over whole periods, the window can be
+//! placed after the periods were run: a path may run past the end the controller asks for (the
+//! GPU learns it one dispatch later) without changing any metric.
+//!
+//! **Settling.** The once-per-period state P_j = (x_N, v_N/ω) at the start of period j is the
+//! Poincaré sample. A period-k response repeats it every k periods, so the orbit mismatch
+//! E_k(j) = max over the last k periods of |P_i − P_{i−k}| / A (A the amplitude of x_N) tends
+//! to 0; a decaying transient makes it shrink geometrically, by ρ per orbit. Its distance to
+//! the limit cycle is then at most E_k/(1 − ρ), which the controller holds to the target: a
+//! block-to-block test of the size alone would stop a lightly damped response (ζ = 0.002 needs
+//! ~550 periods from rest to 0.1 %) at τ/(2πζB) instead of τ. A response whose smallest mismatch
+//! has stopped shrinking over two spans of [`SPAN`] periods, and that does not repeat within
+//! [`MAX_PERIOD`] periods, is `non-periodic`: its transient is over, and its metrics are
+//! statistics of a stationary response.
+//!
+//! **The window.** A period-k response is measured over whole orbits (`measure_cycles` rounded
+//! up to a multiple of k). A non-periodic one is measured in blocks of `measure_cycles` periods,
+//! extended block by block until the standard error of the block means meets the target, or
+//! `measure_max` periods. The window error of each metric (its registry line says how) is:
+//! - for window means (first-harmonic metrics): the standard error of the block means;
+//! - for window extrema (x_amp, δ_max, …): the spread of the block extrema, relative;
+//! - for a periodic response, at least the distance to the limit cycle, E_k/(1 − ρ);
+//! relative, but in degrees for `phase_h1`.
+
+use super::FirstHarmonic;
+use crate::metric::{self, HarmonicMetrics, Window};
+use crate::scenario::HarmonicCase;
+use serde::Serialize;
+use std::collections::VecDeque;
+
+/// Longest period (in load periods) a response is classified as: `period-1` … `period-8`.
+pub const MAX_PERIOD: u32 = 8;
+/// Orbit mismatch (relative to the amplitude) under which a response counts as repeating. The
+/// measured period-2 case repeats every two periods to 5e-10 and every period to 2e-2: any
+/// tolerance between separates them, and this one is well above the f32 rounding of the GPU.
+pub const REPEAT_TOL: f64 = 1e-4;
+/// Mismatch taken as an exact repeat whatever its trend: the GPU's f32 Poincaré samples carry
+/// rounding of ~1e-7 of the amplitude, so a rate measured below this is noise.
+pub const REPEAT_FLOOR: f64 = 1e-6;
+/// Periods of each of the two spans the stationarity test compares.
+pub const SPAN: u32 = 16;
+/// The smallest mismatch must shrink by more than this factor over a span, or the response
+/// is no longer decaying. At ζ = 0.002 a decaying mismatch shrinks by exp(−2πζ·16) = 0.82 per
+/// span, at ζ = 0.001 by 0.90: both are told from a stationary one.
+pub const STATIONARY_RATIO: f64 = 0.95;
+/// Blocks a non-periodic window holds at least before its standard error is trusted.
+pub const MIN_BLOCKS: u32 = 4;
+/// Records kept: four orbits of the longest period (the rate needs three orbit mismatches).
+const HISTORY: usize = 4 * MAX_PERIOD as usize;
+
+/// What a path measures over one load period: from its first step point to its last, both
+/// included (the point between two periods belongs to both).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct PeriodRecord {
+    /// x_N at the period's first point (the Poincaré sample), m.
+    pub x_start: f64,
+    /// v_N there, m/s.
+    pub v_start: f64,
+    /// Trapezoid integral of x_N cos(ωt) over the period, m·s.
+    pub cos: f64,
+    /// Trapezoid integral of x_N sin(ωt) over the period, m·s.
+    pub sin: f64,
+    /// Smallest x_N, m.
+    pub x_min: f64,
+    /// Largest x_N, m.
+    pub x_max: f64,
+    /// Largest SR penetration, m.
+    pub pen_sr: f64,
+    /// Largest RN penetration, m.
+    pub pen_rn: f64,
+}
+
+/// The class of a harmonic response.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Response {
+    /// Repeats every k load periods (1 ≤ k ≤ [`MAX_PERIOD`]).
+    Period(u32),
+    /// Repeats within no [`MAX_PERIOD`] periods.
+    NonPeriodic,
+}
+
+impl Response {
+    /// Name as in CSV: `period-1` … `period-8`, `non-periodic`.
+    pub fn name(self) -> String {
+        match self {
+            Response::Period(k) => format!("period-{k}"),
+            Response::NonPeriodic => "non-periodic".into(),
+        }
+    }
+
+    /// Every name, in the order tables list them.
+    pub fn names() -> Vec<String> {
+        (1..=MAX_PERIOD)
+            .map(Response::Period)
+            .chain([Response::NonPeriodic])
+            .map(Response::name)
+            .collect()
+    }
+}
+
+/// The settling and window settings of one harmonic run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteadyConfig {
+    /// A fixed settle (the spec gave `settle_cycles`), or `None`: settle until steady.
+    pub fixed_settle: Option<u32>,
+    /// Periods before settling is first tested.
+    pub settle_min: u32,
+    /// Most periods settled.
+    pub settle_max: u32,
+    /// Periods measured (rounded up to whole orbits), and the block of a non-periodic window.
+    pub measure: u32,
+    /// Most periods measured.
+    pub measure_max: u32,
+    /// Target of the settling remainder and of the window errors (relative).
+    pub tol: f64,
+    /// Load amplitude F_0, N.
+    pub load_amplitude: f64,
+    /// Load period T, s.
+    pub period: f64,
+    /// ω = 2π/T, rad/s.
+    pub omega: f64,
+}
+
+impl SteadyConfig {
+    /// The settings of a harmonic case.
+    pub fn of(h: &HarmonicCase) -> Self {
+        let period = 1.0 / h.frequency;
+        SteadyConfig {
+            fixed_settle: h.settle_cycles,
+            settle_min: h.settle_min,
+            settle_max: h.settle_max.max(h.settle_min),
+            measure: h.measure_cycles.max(1),
+            measure_max: h.measure_max.max(h.measure_cycles.max(1)),
+            tol: h.steady_tol,
+            load_amplitude: h.load_amplitude,
+            period,
+            omega: 2.0 * std::f64::consts::PI / period,
+        }
+    }
+
+    /// Most periods a run can take: the fixed settle and window, or both caps.
+    pub fn max_periods(&self) -> u64 {
+        match self.fixed_settle {
+            Some(s) => s as u64 + self.measure as u64,
+            None => self.settle_max as u64 + self.measure_max.max(MAX_PERIOD * self.measure) as u64,
+        }
+    }
+
+    /// The target of metric `m`'s window error: relative, or in degrees for an angle.
+    pub fn target(&self, m: &metric::Metric) -> f64 {
+        match m.compare {
+            metric::Compare::Angle => self.tol.to_degrees(),
+            _ => self.tol,
+        }
+    }
+}
+
+/// Sums and extrema over a run of whole periods.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Span {
+    periods: u32,
+    cos: f64,
+    sin: f64,
+    x_min: f64,
+    x_max: f64,
+    pen_sr: f64,
+    pen_rn: f64,
+}
+
+impl Span {
+    const EMPTY: Span = Span {
+        periods: 0,
+        cos: 0.0,
+        sin: 0.0,
+        x_min: f64::INFINITY,
+        x_max: f64::NEG_INFINITY,
+        pen_sr: f64::NEG_INFINITY,
+        pen_rn: f64::NEG_INFINITY,
+    };
+
+    fn add(&mut self, r: &PeriodRecord) {
+        self.periods += 1;
+        self.cos += r.cos;
+        self.sin += r.sin;
+        self.x_min = self.x_min.min(r.x_min);
+        self.x_max = self.x_max.max(r.x_max);
+        self.pen_sr = self.pen_sr.max(r.pen_sr);
+        self.pen_rn = self.pen_rn.max(r.pen_rn);
+    }
+
+    /// The harmonic metrics of this span as a window (docs/model.md §9).
+    fn metrics(&self, cfg: &SteadyConfig) -> HarmonicMetrics {
+        let h1 = FirstHarmonic {
+            cos_integral: self.cos,
+            sin_integral: self.sin,
+            window: self.periods as f64 * cfg.period,
+            load_amplitude: cfg.load_amplitude,
+        };
+        let x_amp = 0.5 * (self.x_max - self.x_min);
+        HarmonicMetrics {
+            x_amp,
+            dyn_stiffness: cfg.load_amplitude.abs() / x_amp,
+            delta_max_sr: self.pen_sr,
+            delta_max_rn: self.pen_rn,
+            delta_max: self.pen_sr.max(self.pen_rn),
+            x_amp_h1: h1.amplitude(),
+            dyn_stiffness_h1: h1.stiffness(),
+            phase_h1: h1.phase_degrees(),
+        }
+    }
+}
+
+/// Where the controller stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// Before the window.
+    Settling,
+    /// In the window.
+    Measuring,
+    /// The window is complete.
+    Done,
+}
+
+/// How the window was opened.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Plan {
+    /// The class known when it opened (`None` for a fixed settle: classified at the end).
+    response: Option<Response>,
+    /// Periods per block.
+    block: u32,
+    /// A fixed length, or `None`: extended by blocks.
+    length: Option<u32>,
+    /// The distance to the limit cycle when it opened (periodic responses).
+    remainder: f64,
+}
+
+/// The controller of one harmonic run (module docs).
+#[derive(Debug, Clone)]
+pub struct Steady {
+    cfg: SteadyConfig,
+    /// Periods seen.
+    periods: u32,
+    /// The last [`HISTORY`] records.
+    history: VecDeque<PeriodRecord>,
+    /// The smallest orbit mismatch of each of the last 2 [`SPAN`] periods.
+    mismatch: VecDeque<f64>,
+    phase: Phase,
+    plan: Plan,
+    settled: u32,
+    window: Span,
+    block: Span,
+    blocks: Vec<HarmonicMetrics>,
+}
+
+/// What a harmonic run's window gave.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SteadyReport {
+    /// The response's class (at the end of the window).
+    pub response: Response,
+    /// Periods settled before the window.
+    pub settled: u32,
+    /// Periods in the window.
+    pub measured: u32,
+    /// Window error of each harmonic metric, in registry order (relative; degrees for angles).
+    pub errors: Vec<(&'static str, f64)>,
+    /// The target the errors are held to (relative).
+    pub tol: f64,
+}
+
+impl Steady {
+    /// A controller before the first period.
+    pub fn new(cfg: SteadyConfig) -> Self {
+        let mut s = Steady {
+            cfg,
+            periods: 0,
+            history: VecDeque::with_capacity(HISTORY + 1),
+            mismatch: VecDeque::with_capacity(2 * SPAN as usize + 1),
+            phase: Phase::Settling,
+            plan: Plan {
+                response: None,
+                block: 1,
+                length: None,
+                remainder: 0.0,
+            },
+            settled: 0,
+            window: Span::EMPTY,
+            block: Span::EMPTY,
+            blocks: vec![],
+        };
+        if cfg.fixed_settle == Some(0) {
+            s.start(None, s.window_block_fixed(), Some(cfg.measure), 0.0);
+        }
+        s
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &SteadyConfig {
+        &self.cfg
+    }
+
+    /// True once the window is complete: the run may stop.
+    pub fn done(&self) -> bool {
+        self.phase == Phase::Done
+    }
+
+    /// Periods seen so far.
+    pub fn periods(&self) -> u32 {
+        self.periods
+    }
+
+    /// Takes the record of the next period; true when the window is complete.
+    pub fn push(&mut self, r: PeriodRecord) -> bool {
+        if self.done() {
+            return true;
+        }
+        self.periods += 1;
+        self.history.push_back(r);
+        if self.history.len() > HISTORY {
+            self.history.pop_front();
+        }
+        let best = (1..=MAX_PERIOD)
+            .filter_map(|k| self.orbit_mismatch(k, 0))
+            .fold(f64::INFINITY, f64::min);
+        self.mismatch.push_back(best);
+        if self.mismatch.len() > 2 * SPAN as usize {
+            self.mismatch.pop_front();
+        }
+        match self.phase {
+            Phase::Settling => self.settle(),
+            Phase::Measuring => self.measure(r),
+            Phase::Done => {}
+        }
+        self.done()
+    }
+
+    /// After a settling period: start the window when the response is steady.
+    fn settle(&mut self) {
+        let n = self.periods;
+        if let Some(s) = self.cfg.fixed_settle {
+            if n >= s {
+                self.start(None, self.window_block_fixed(), Some(self.cfg.measure), 0.0);
+            }
+            return;
+        }
+        if n < self.cfg.settle_min {
+            return;
+        }
+        if let Some((k, remainder)) = self.settled_orbit() {
+            let length = k * self.cfg.measure.div_ceil(k);
+            self.start(Some(Response::Period(k)), k, Some(length), remainder);
+        } else if self.stationary() {
+            self.start(Some(Response::NonPeriodic), self.cfg.measure, None, 0.0);
+        } else if n >= self.cfg.settle_max {
+            // Not steady at the cap: measure what there is, and say how far it may be.
+            match self.nearest_orbit() {
+                Some((k, remainder)) => {
+                    let length = k * self.cfg.measure.div_ceil(k);
+                    self.start(Some(Response::Period(k)), k, Some(length), remainder)
+                }
+                None => self.start(Some(Response::NonPeriodic), self.cfg.measure, None, 0.0),
+            }
+        }
+    }
+
+    /// A fixed window's blocks: [`MIN_BLOCKS`] of them where the window holds that many periods.
+    fn window_block_fixed(&self) -> u32 {
+        (self.cfg.measure / MIN_BLOCKS).max(1)
+    }
+
+    fn start(&mut self, response: Option<Response>, block: u32, length: Option<u32>, rem: f64) {
+        self.settled = self.periods;
+        self.phase = Phase::Measuring;
+        self.plan = Plan {
+            response,
+            block,
+            length,
+            remainder: rem,
+        };
+    }
+
+    /// After a period of the window.
+    fn measure(&mut self, r: PeriodRecord) {
+        let Plan { block, length, .. } = self.plan;
+        self.window.add(&r);
+        self.block.add(&r);
+        if self.block.periods >= block {
+            self.blocks.push(self.block.metrics(&self.cfg));
+            self.block = Span::EMPTY;
+        }
+        let w = self.window.periods;
+        let complete = match length {
+            Some(l) => w >= l,
+            None => {
+                (self.blocks.len() as u32 >= MIN_BLOCKS
+                    && self.block.periods == 0
+                    && self.means_known())
+                    || w >= self.cfg.measure_max
+            }
+        };
+        if complete {
+            self.phase = Phase::Done;
+        }
+    }
+
+    /// True when every window-mean metric's standard error meets its target.
+    fn means_known(&self) -> bool {
+        metric::HARMONIC
+            .iter()
+            .filter(|m| m.window == Window::Mean)
+            .all(|m| self.block_error(m) <= self.cfg.target(m))
+    }
+
+    /// The orbit mismatch E_k, `back` orbits ago: the largest |P_i − P_{i−k}| / A over the k
+    /// periods that end `back·k` periods before the last (`None` while the history is short).
+    fn orbit_mismatch(&self, k: u32, back: u32) -> Option<f64> {
+        let (k, back) = (k as usize, back as usize);
+        let n = self.history.len();
+        let end = n.checked_sub(back * k)?;
+        if end < 2 * k {
+            return None;
+        }
+        let amp = self
+            .history
+            .range(n.saturating_sub(MAX_PERIOD as usize + 1)..)
+            .map(|r| 0.5 * (r.x_max - r.x_min))
+            .fold(0.0, f64::max);
+        if amp <= 0.0 || !amp.is_finite() {
+            return Some(if amp == 0.0 { 0.0 } else { f64::INFINITY });
+        }
+        let w = self.cfg.omega;
+        let mut worst: f64 = 0.0;
+        for i in end - k..end {
+            let (a, b) = (&self.history[i], &self.history[i - k]);
+            let d = (a.x_start - b.x_start).hypot((a.v_start - b.v_start) / w) / amp;
+            worst = worst.max(if d.is_nan() { f64::INFINITY } else { d });
+        }
+        Some(worst)
+    }
+
+    /// The distance to the limit cycle of a period-k orbit, E_k / (1 − ρ), with ρ the slower of
+    /// the last two orbit-to-orbit rates; infinite while the mismatch does not shrink.
+    fn remainder(&self, k: u32) -> Option<f64> {
+        let e0 = self.orbit_mismatch(k, 0)?;
+        if e0 <= REPEAT_FLOOR {
+            return Some(e0);
+        }
+        let (e1, e2) = (self.orbit_mismatch(k, 1)?, self.orbit_mismatch(k, 2)?);
+        let rho = (e0 / e1).max(e1 / e2);
+        Some(if rho < 1.0 {
+            e0 / (1.0 - rho)
+        } else {
+            f64::INFINITY
+        })
+    }
+
+    /// The shortest period whose orbit is within the target of its limit cycle.
+    fn settled_orbit(&self) -> Option<(u32, f64)> {
+        (1..=MAX_PERIOD).find_map(|k| {
+            let e = self.orbit_mismatch(k, 0)?;
+            let r = self.remainder(k)?;
+            (e <= REPEAT_TOL && r <= self.cfg.tol).then_some((k, r))
+        })
+    }
+
+    /// At the cap: the shortest period that repeats within [`REPEAT_TOL`], with its remainder.
+    fn nearest_orbit(&self) -> Option<(u32, f64)> {
+        (1..=MAX_PERIOD).find_map(|k| {
+            let e = self.orbit_mismatch(k, 0)?;
+            (e <= REPEAT_TOL).then(|| (k, self.remainder(k).unwrap_or(f64::INFINITY).max(e)))
+        })
+    }
+
+    /// True when the smallest mismatch stays above [`REPEAT_TOL`] and has stopped shrinking: its
+    /// largest value over the last [`SPAN`] periods is at least [`STATIONARY_RATIO`] of the
+    /// largest over the span before.
+    fn stationary(&self) -> bool {
+        let s = SPAN as usize;
+        if self.mismatch.len() < 2 * s {
+            return false;
+        }
+        let max = |r: std::ops::Range<usize>| self.mismatch.range(r).copied().fold(0.0, f64::max);
+        let min_recent = self
+            .mismatch
+            .range(s..)
+            .copied()
+            .fold(f64::INFINITY, f64::min);
+        min_recent > REPEAT_TOL && max(s..2 * s) >= STATIONARY_RATIO * max(0..s)
+    }
+
+    /// The block statistic of metric `m` (module docs), without the remainder.
+    fn block_error(&self, m: &metric::Metric) -> f64 {
+        let nb = self.blocks.len();
+        if nb < 2 {
+            return 0.0;
+        }
+        let total = self.window.metrics(&self.cfg);
+        let centre = value(&total, m.name);
+        let vals: Vec<f64> = self.blocks.iter().map(|b| value(b, m.name)).collect();
+        let angle = m.compare == metric::Compare::Angle;
+        let dev = |v: f64| {
+            let d = v - centre;
+            if angle {
+                (d + 180.0).rem_euclid(360.0) - 180.0
+            } else {
+                d
+            }
+        };
+        let scale = if angle { 1.0 } else { centre.abs() };
+        match m.window {
+            Window::Mean => {
+                let mean = vals.iter().map(|&v| dev(v)).sum::<f64>() / nb as f64;
+                let var =
+                    vals.iter().map(|&v| (dev(v) - mean).powi(2)).sum::<f64>() / (nb - 1) as f64;
+                (var / nb as f64).sqrt() / scale
+            }
+            Window::Extremum => {
+                let (lo, hi) = vals
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                        (lo.min(dev(v)), hi.max(dev(v)))
+                    });
+                (hi - lo) / scale
+            }
+            Window::None => f64::NAN,
+        }
+    }
+
+    /// The window's metrics and report (NaN metrics before any window period).
+    pub fn finish(&self) -> (HarmonicMetrics, SteadyReport) {
+        let metrics = if self.window.periods > 0 {
+            self.window.metrics(&self.cfg)
+        } else {
+            HarmonicMetrics::NAN
+        };
+        let (response, remainder) = match self.plan.response {
+            Some(r) => (r, self.plan.remainder),
+            // A fixed window: classify by the periods before its end.
+            None => match self.nearest_orbit() {
+                Some((k, r)) => (Response::Period(k), r),
+                None => (Response::NonPeriodic, 0.0),
+            },
+        };
+        let errors = metric::HARMONIC
+            .iter()
+            .filter(|m| m.window != Window::None)
+            .map(|m| {
+                let rem = match (response, m.compare) {
+                    (Response::NonPeriodic, _) => 0.0,
+                    (_, metric::Compare::Angle) => remainder.to_degrees(),
+                    _ => remainder,
+                };
+                (m.name, self.block_error(m).max(rem))
+            })
+            .collect();
+        let report = SteadyReport {
+            response,
+            settled: self.settled,
+            measured: self.window.periods,
+            errors,
+            tol: self.cfg.tol,
+        };
+        (metrics, report)
+    }
+}
+
+fn value(h: &HarmonicMetrics, name: &str) -> f64 {
+    h.values()
+        .into_iter()
+        .find(|(n, _)| *n == name)
+        .map_or(f64::NAN, |p| p.1)
+}
