@@ -5,6 +5,7 @@ use crate::error::{PrsmError, Result};
 use plotters::prelude::*;
 use std::path::Path;
 
+pub mod bifurcation;
 pub mod bode;
 mod data;
 pub mod hist;
@@ -25,6 +26,8 @@ pub enum Style {
     Dashed,
     /// Markers only (e.g. turning points).
     Markers,
+    /// Small dots in the series' colour (clouds of samples: the bifurcation diagram).
+    Dots,
     /// Only the band, filled grey, no line: a region of the x axis (e.g. where the error check
     /// found a cell sensitive).
     Shade,
@@ -336,6 +339,9 @@ pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
                         Style::Markers => chart
                             .draw_series(pts.map(|p| Circle::new(p, 5, BLACK.stroke_width(2))))
                             .map_err(|e| err(Box::new(e)))?,
+                        Style::Dots => chart
+                            .draw_series(pts.map(|p| Circle::new(p, 2, color.filled())))
+                            .map_err(|e| err(Box::new(e)))?,
                     };
                     let style = s.style;
                     anno.label(s.label.clone()).legend(
@@ -353,6 +359,9 @@ pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
                                 .into_dyn(),
                                 Style::Markers => {
                                     Circle::new((x + 10, y), 5, BLACK.stroke_width(2)).into_dyn()
+                                }
+                                Style::Dots => {
+                                    Circle::new((x + 10, y), 3, color.filled()).into_dyn()
                                 }
                             }
                         },

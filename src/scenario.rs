@@ -104,7 +104,7 @@ pub struct HarmonicCase {
     /// and its window error says how far it is. Default 300.
     pub settle_max: u32,
     /// Automatic settling: most periods a non-periodic response's window is extended to.
-    /// Default 64.
+    /// Default 32.
     pub measure_max: u32,
     /// Target of the settling and of the window errors, relative (degrees: times 180/π).
     /// Default 1e-3.
@@ -120,7 +120,7 @@ impl Default for HarmonicCase {
             measure_cycles: 4,
             settle_min: 4,
             settle_max: 300,
-            measure_max: 64,
+            measure_max: 32,
             steady_tol: 1e-3,
         }
     }

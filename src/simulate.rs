@@ -133,6 +133,27 @@ impl InstanceBuilder {
 }
 
 impl Instance {
+    /// True when the instance's measuring window is placed as it runs (a harmonic run without
+    /// `settle_cycles`): a run of it at another step may settle differently.
+    pub fn settles_itself(&self) -> bool {
+        matches!(&self.scenario, Scenario::Harmonic(h) if h.settle_cycles.is_none())
+    }
+
+    /// The instance measured over the window another run of it chose (`m`, its metrics): a fixed
+    /// settle of `m`'s settled periods and a window of its measured ones. The error check and
+    /// the validation compare runs of one window this way, so that their difference is the
+    /// step's (or the integrator's), not the settling's. Unchanged for a speed run, or when `m`
+    /// has no window (a failed run).
+    pub fn pinned(mut self, m: &Metrics) -> Instance {
+        if let (Scenario::Harmonic(h), Some(st)) = (&mut self.scenario, &m.steady) {
+            if st.measured > 0 {
+                h.settle_cycles = Some(st.settled);
+                h.measure_cycles = st.measured;
+            }
+        }
+        self
+    }
+
     /// Validates and assembles an instance with the default output (no probes): the short
     /// form of [`Instance::builder`].
     pub fn new(

@@ -45,6 +45,11 @@ pub struct Spec {
     pub probes: Vec<Channel>,
     /// Probe samples over the run.
     pub probe_samples: u32,
+    /// Poincaré samples (x_N once per load period, over the measuring window) each harmonic
+    /// instance writes to the `poincare` column of instances.csv, for the bifurcation diagram
+    /// (`prsm plot --bifurcation`). Default 0; left out of the manifest then.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub poincare: u32,
     /// Requirements on metrics (`[requirements]`: `dyn_stiffness = ">= 1.2e8"`), judged by the
     /// yield (docs/analysis.md). Left out of the manifest when empty, so a spec without them
     /// keeps its fingerprint.
@@ -77,7 +82,11 @@ const TOP_KEYS: &[&str] = &[
     "allow_implausible",
 ];
 const SOLVER_KEYS: &[&str] = &["dt", "step_factor", "rtol", "error_check"];
-const OUTPUT_KEYS: &[&str] = &["probes", "probe_samples"];
+const OUTPUT_KEYS: &[&str] = &["probes", "probe_samples", "poincare"];
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
+}
 
 fn number(section: &str, key: &str, v: &Value) -> Result<f64> {
     match v {
@@ -236,6 +245,7 @@ impl Spec {
             error_check: ErrorCheck::Cell,
             probes: vec![],
             probe_samples: DEFAULT_PROBE_SAMPLES,
+            poincare: 0,
             requirements: vec![],
             allow_implausible: false,
             sweep: None,
@@ -390,6 +400,10 @@ impl Spec {
             }
             if let Some(v) = t.get("probe_samples") {
                 spec.probe_samples = integer("output", "probe_samples", v, u32::MAX as u64)? as u32;
+            }
+            if let Some(v) = t.get("poincare") {
+                let max = crate::observe::steady::POINCARE_MAX as u64;
+                spec.poincare = integer("output", "poincare", v, max)? as u32;
             }
         }
         if let Some(v) = root.get("requirements") {

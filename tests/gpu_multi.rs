@@ -43,7 +43,7 @@ fn batch(n: u64) -> Vec<Instance> {
             let c = Clearances::drawn(&params, 7, k);
             let h = HarmonicCase {
                 frequency: 200.0 + 50.0 * k as f64,
-                settle_cycles: 2,
+                settle_cycles: Some(2),
                 measure_cycles: 1,
                 ..Default::default()
             };

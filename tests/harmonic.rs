@@ -88,15 +88,16 @@ fn sdof_case(frequency: f64) -> (Scenario, Grid) {
     let h = HarmonicCase {
         load_amplitude: SDOF.load,
         frequency,
-        settle_cycles: 1,
+        settle_cycles: Some(1),
         measure_cycles: 4,
+        ..HarmonicCase::default()
     };
     let m = SDOF_STEPS_PER_PERIOD;
-    let steps = (h.settle_cycles + h.measure_cycles) as u64 * m;
+    let steps = 5 * m;
     let grid = Grid {
         dt: 1.0 / frequency / m as f64,
         steps,
-        window_start: h.settle_cycles as u64 * m,
+        window_start: 0,
         window_end: steps,
         period_steps: m,
         // Unused: the step check is not part of Observer::finish.
@@ -134,37 +135,39 @@ fn sdof_rk4(frequency: f64) -> HarmonicMetrics {
     let mut obs = Observer::new(&scenario, &[]);
     let mut y = SDOF.steady_start(omega).to_vec();
     let mut rk = Rk4::new(2);
-    let in_window = |k: u64| k >= grid.window_start && k <= grid.window_end;
+    // The point that ends a load period (the steady-state controller's records).
+    let boundary = |k: u64| k > 0 && k % grid.period_steps == 0;
     for k in 0..grid.steps {
         rk.step(grid.dt, &mut y, |stage, ys, dys| {
             let t = (k as f64 + stage.fraction()) * grid.dt;
             SDOF.rhs(omega, t, ys, dys);
             if stage == Stage::Start {
-                obs.observe(grid.time(k), &sample(ys[0]), in_window(k), false);
+                obs.observe(grid.time(k), &sample(ys[0]), boundary(k), false);
             }
         });
     }
     let k = grid.steps;
-    obs.observe(grid.time(k), &sample(y[0]), in_window(k), false);
+    obs.observe(grid.time(k), &sample(y[0]), boundary(k), false);
     finish(&obs, &scenario, &grid, grid.steps)
 }
 
 /// The adaptive RKF45 as `run_reference` drives it: observed at t = 0, after every accepted
-/// step and at the stops, which land exactly on the window edges.
+/// step and at the stops, which land exactly on the period boundaries.
 fn sdof_adaptive(frequency: f64) -> HarmonicMetrics {
     let (scenario, grid) = sdof_case(frequency);
     let omega = 2.0 * PI * frequency;
-    let (t_window, t_end) = (grid.time(grid.window_start), grid.time(grid.steps));
+    let m = grid.period_steps;
+    let stops: Vec<f64> = (1..=grid.steps / m).map(|j| grid.time(j * m)).collect();
     let mut obs = Observer::new(&scenario, &[]);
     let mut y = SDOF.steady_start(omega).to_vec();
     let mut cfg = Rkf45Config::uniform(2, 1e-10, 1e-16);
     cfg.h_max = SDOF_ADAPTIVE_MAX_STEP / frequency;
     let mut solver = Rkf45::new(cfg);
-    obs.observe(0.0, &sample(y[0]), t_window == 0.0, false);
+    obs.observe(0.0, &sample(y[0]), false, false);
     let mut sys = |t: f64, y: &[f64], dy: &mut [f64]| SDOF.rhs(omega, t, y, dy);
     solver
-        .integrate(&mut sys, 0.0, &mut y, &[t_window, t_end], |t, y, _| {
-            obs.observe(t, &sample(y[0]), t >= t_window, false);
+        .integrate(&mut sys, 0.0, &mut y, &stops, |t, y, stop| {
+            obs.observe(t, &sample(y[0]), stop.is_some(), false);
         })
         .expect("the oscillator integrates");
     finish(&obs, &scenario, &grid, solver.stats.accepted)
@@ -265,7 +268,7 @@ fn harmonic_instance(frequency: f64) -> Instance {
     let c = Clearances::drawn(&params, 7, 0);
     let h = HarmonicCase {
         frequency,
-        settle_cycles: 2,
+        settle_cycles: Some(2),
         measure_cycles: 2,
         ..Default::default()
     };

@@ -189,8 +189,9 @@ fn quasi_static_compliance_matches_the_series_springs() {
     let h = HarmonicCase {
         load_amplitude: f0,
         frequency: 20.0,
-        settle_cycles: 1,
+        settle_cycles: Some(1),
         measure_cycles: 1,
+        ..HarmonicCase::default()
     };
     let inst = Instance::new(p, c, Scenario::Harmonic(h), StepChoice::AUTO, 1e-8).unwrap();
     let m = run_rk4::<f64>(&inst).unwrap().metrics;

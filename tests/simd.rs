@@ -17,7 +17,7 @@ fn harmonic(params: Params, cycles: (u32, u32), frequency: f64, seed: u64) -> In
     let c = Clearances::drawn(&params, seed, 0);
     let h = HarmonicCase {
         frequency,
-        settle_cycles: cycles.0,
+        settle_cycles: Some(cycles.0),
         measure_cycles: cycles.1,
         ..Default::default()
     };

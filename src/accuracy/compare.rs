@@ -38,6 +38,13 @@ pub fn relative_difference(name: &str, a: f64, b: f64) -> f64 {
     }
 }
 
+/// The error check's safety factor on window extrema (`metric::Window::Extremum`: x_amp,
+/// δ_max, …): a flank impact makes an extremum converge at first order in the step, not at
+/// RK4's fourth, so the error of the run at dt is up to 2^p/(2^p − 1) = 2 times its difference to
+/// the run at dt/2 (p = 1). A light-load case with 4 rollers sat 0.59 % from a converged
+/// reference in δ_max,rn while its dt/2 difference was below 0.5 %.
+pub const PEAK_SAFETY: f64 = 2.0;
+
 /// The per-metric differences of two runs of one instance.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Difference {
@@ -48,12 +55,22 @@ pub struct Difference {
 }
 
 impl Difference {
-    /// The differences of every metric of `scenario` between `a` and the better run `b`.
+    /// The differences of every metric of `scenario` between `a` and the better run `b`, as
+    /// error estimates of `a`: window extrema times [`PEAK_SAFETY`].
     pub fn between(scenario: ScenarioKind, a: &Metrics, b: &Metrics) -> Difference {
+        let safety = |n: &str| match metric::find(n).map(|m| m.window) {
+            Some(metric::Window::Extremum) => PEAK_SAFETY,
+            _ => 1.0,
+        };
         Difference {
             metrics: metric_names(scenario)
                 .iter()
-                .map(|&n| (n, relative_difference(n, a.value(n), b.value(n))))
+                .map(|&n| {
+                    (
+                        n,
+                        safety(n) * relative_difference(n, a.value(n), b.value(n)),
+                    )
+                })
                 .collect(),
             both_valid: counts_in_statistics(a.status.name())
                 && counts_in_statistics(b.status.name()),

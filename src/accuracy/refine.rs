@@ -108,6 +108,13 @@ impl Ladder {
         open.then(|| (last.id, last.step.halved()))
     }
 
+    /// The instance of a run [`Ladder::next`] asked for, as the step check runs it: over the
+    /// measuring window of the first run (`Instance::pinned`), so that a harmonic run that
+    /// settles itself is compared over the same periods at every step.
+    pub fn pin(&self, inst: Instance) -> Instance {
+        inst.pinned(&self.runs[0].outcome.metrics)
+    }
+
     /// Adds the run [`Ladder::next`] asked for.
     pub fn push(&mut self, trial: Trial) {
         let k = self.runs.len() - 1;
@@ -170,7 +177,7 @@ pub fn refine(
         }
         let insts = next
             .par_iter()
-            .map(|&(_, (id, step))| build(id, step))
+            .map(|&(i, (id, step))| Ok(ladders[i].pin(build(id, step)?)))
             .collect::<Result<Vec<_>>>()?;
         let outs = match engine.run_batch_until(&insts, &|_| {}, cancel)? {
             BatchRun::Complete(v) => v,

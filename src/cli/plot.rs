@@ -17,7 +17,7 @@ pub struct Args {
     x: Option<String>,
     /// Y metric (summary.csv, error_ratio.csv or instances.csv) or probe channel (with --x t);
     /// with --map, the map's y axis.
-    #[arg(long, required_unless_present = "bode")]
+    #[arg(long, required_unless_present_any = ["bode", "bifurcation"])]
     y: Option<String>,
     /// Heatmap of the metric --z over the axes --x and --y (DIR/Z_map.svg): colour bar, the
     /// turning-point ridge per row, sensitive or failed cells hatched.
@@ -30,6 +30,11 @@ pub struct Args {
     /// frequency, one curve per --group value (DIR/bode.svg).
     #[arg(long, conflicts_with_all = ["band", "x", "y"])]
     bode: bool,
+    /// Bifurcation diagram: each harmonic instance's once-per-period samples of x_N over its
+    /// measuring window (the spec's `[output] poincare`) against --x, one colour per --group
+    /// value (DIR/bifurcation.svg).
+    #[arg(long, requires = "x", conflicts_with_all = ["band", "y", "map", "bode"])]
+    bifurcation: bool,
     /// Column whose values split the data into series (an axis; with --x t, an axis of
     /// instances.csv that labels each instance's time series).
     #[arg(long)]
@@ -82,6 +87,23 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     }
     if a.z.is_some() {
         return Err(UsageError("--z applies with --map".into()).into());
+    }
+    if a.bifurcation {
+        let x = a.x.clone().unwrap_or_default();
+        let out = a
+            .out
+            .clone()
+            .unwrap_or_else(|| a.dir.join("bifurcation.svg"));
+        let series = prsm::plot::bifurcation::bifurcation_from_dir(&a.dir, &x, a.group.as_deref())?;
+        let title = a.title.clone().unwrap_or_else(|| {
+            format!("Bifurcation diagram: x_N once per load period against {x}")
+        });
+        let mut fig = Figure::new(title, label(&x), label("nut_displacement"));
+        fig.logx = a.logx;
+        fig.series = series;
+        write_svg(&fig, &out)?;
+        println!("wrote {} ({} series)", out.display(), fig.series.len());
+        return Ok(0);
     }
     let (x, y) = (
         a.x.clone().unwrap_or_default(),

@@ -52,6 +52,9 @@ pub const SPAN: u32 = 16;
 pub const STATIONARY_RATIO: f64 = 0.95;
 /// Blocks a non-periodic window holds at least before its standard error is trusted.
 pub const MIN_BLOCKS: u32 = 4;
+/// Most once-per-period samples of x_N a window keeps for the bifurcation diagram
+/// (`[output] poincare`).
+pub const POINCARE_MAX: u32 = 1024;
 /// Records kept: four orbits of the longest period (the rate needs three orbit mismatches).
 const HISTORY: usize = 4 * MAX_PERIOD as usize;
 
@@ -257,6 +260,8 @@ pub struct Steady {
     window: Span,
     block: Span,
     blocks: Vec<HarmonicMetrics>,
+    /// x_N at the start of each window period (at most [`POINCARE_MAX`]), m.
+    poincare: Vec<f64>,
 }
 
 /// What a harmonic run's window gave.
@@ -272,6 +277,9 @@ pub struct SteadyReport {
     pub errors: Vec<(&'static str, f64)>,
     /// The target the errors are held to (relative).
     pub tol: f64,
+    /// The Poincaré samples of the window: x_N at the start of each of its periods (at most
+    /// [`POINCARE_MAX`]), m.
+    pub poincare: Vec<f64>,
 }
 
 impl Steady {
@@ -293,6 +301,7 @@ impl Steady {
             window: Span::EMPTY,
             block: Span::EMPTY,
             blocks: vec![],
+            poincare: vec![],
         };
         if cfg.fixed_settle == Some(0) {
             s.start(None, s.window_block_fixed(), Some(cfg.measure), 0.0);
@@ -390,6 +399,9 @@ impl Steady {
         let Plan { block, length, .. } = self.plan;
         self.window.add(&r);
         self.block.add(&r);
+        if self.poincare.len() < POINCARE_MAX as usize {
+            self.poincare.push(r.x_start);
+        }
         if self.block.periods >= block {
             self.blocks.push(self.block.metrics(&self.cfg));
             self.block = Span::EMPTY;
@@ -565,6 +577,7 @@ impl Steady {
             measured: self.window.periods,
             errors,
             tol: self.cfg.tol,
+            poincare: self.poincare.clone(),
         };
         (metrics, report)
     }

@@ -26,6 +26,7 @@ pub const STATUS_COLUMNS: &[&str] = &[
     "settled",
     "measured",
     "window_tol",
+    "poincare",
 ];
 /// Suffix of the per-metric numerical-error columns after the metrics (`x_amp_error`, …): the
 /// relative change of the metric between the reported step and half of it, for the instances
@@ -150,7 +151,8 @@ pub struct StepRecord<'a> {
     pub error: Option<&'a crate::accuracy::Difference>,
 }
 
-/// The fields of one `instances.csv` row.
+/// The fields of one `instances.csv` row; `poincare` is how many of a harmonic run's
+/// Poincaré samples its `poincare` column holds (space-separated, `[output] poincare`).
 pub fn instance_row(
     id: u64,
     draw: u64,
@@ -158,6 +160,7 @@ pub fn instance_row(
     out: &Outcome,
     step: StepRecord<'_>,
     metrics: &[&str],
+    poincare: usize,
 ) -> Vec<String> {
     let m = &out.metrics;
     let mut row = Vec::with_capacity(
@@ -178,8 +181,10 @@ pub fn instance_row(
             row.push(s.settled.to_string());
             row.push(s.measured.to_string());
             row.push(num(s.tol));
+            let kept = &s.poincare[..s.poincare.len().min(poincare)];
+            row.push(kept.iter().map(|&x| num(x)).collect::<Vec<_>>().join(" "));
         }
-        None => row.extend(std::iter::repeat_n(String::new(), 4)),
+        None => row.extend(std::iter::repeat_n(String::new(), 5)),
     }
     for name in metrics {
         row.push(num(m.value(name)));

@@ -43,6 +43,25 @@ pub struct SummaryRow {
     /// Some compared instance of the cell did not converge within
     /// [`crate::accuracy::ACCURACY_TARGET`] for this metric.
     pub sensitive: bool,
+    /// Harmonic runs: the largest window error of the cell's instances (relative; degrees for
+    /// an angle; NaN when none has one).
+    pub window_error: f64,
+    /// Some instance's window error exceeds its target (`window_tol`): the window, not the
+    /// step, limits this metric.
+    pub window_limited: bool,
+}
+
+/// One cell's response classes (`responses.csv`, harmonic runs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResponseRow {
+    /// Values of the grouping axes.
+    pub key: Vec<String>,
+    /// Instances per class, in the order of `Response::names`.
+    pub counts: Vec<u64>,
+    /// Periods settled, over the cell's instances.
+    pub settled: Vec<f64>,
+    /// Periods measured.
+    pub measured: Vec<f64>,
 }
 
 /// A turning point of one curve.
@@ -71,6 +90,8 @@ pub struct Tables {
     pub turning: Option<Vec<TurningRow>>,
     /// error_ratio.csv rows; `None` when error_sd is not a grouping axis including 0.
     pub error_ratio: Option<Vec<SummaryRow>>,
+    /// responses.csv rows; `None` when the instances have no response class (speed runs).
+    pub responses: Option<Vec<ResponseRow>>,
 }
 
 fn csv_err(path: &Path) -> impl Fn(csv::Error) -> PrsmError + '_ {
@@ -83,6 +104,10 @@ struct Group {
     excluded: Vec<u64>,
     /// Per metric: the largest numerical error seen, compared instances, any unconverged.
     errors: Vec<(f64, u64, bool)>,
+    /// Per metric: the largest window error seen, any above its target.
+    window: Vec<(f64, bool)>,
+    /// The response classes (counts per name), periods settled and measured.
+    responses: Option<ResponseRow>,
 }
 
 /// Computes the tables from `instances` grouped by `by` (axis columns), for `metrics`.
@@ -125,6 +150,28 @@ pub fn compute(
             header.iter().position(|h| h == name)
         })
         .collect();
+    let window_cols: Vec<Option<usize>> = metrics
+        .iter()
+        .map(|m| {
+            let name = super::csv::window_error_column(m);
+            header.iter().position(|h| h == name)
+        })
+        .collect();
+    let angle: Vec<bool> = metrics
+        .iter()
+        .map(|m| crate::metric::find(m).is_some_and(|d| d.compare == crate::metric::Compare::Angle))
+        .collect();
+    let find = |name: &str| header.iter().position(|h| h == name);
+    let steady_cols = match (
+        find("response"),
+        find("settled"),
+        find("measured"),
+        find("window_tol"),
+    ) {
+        (Some(a), Some(b), Some(c), Some(d)) => Some((a, b, c, d)),
+        _ => None,
+    };
+    let classes = crate::observe::steady::Response::names();
     let draw_col = col("draw")?;
     let axis_cols = axes.iter().map(|a| col(a)).collect::<Result<Vec<_>>>()?;
 
@@ -163,6 +210,8 @@ pub fn compute(
                     values: vec![Vec::new(); metrics.len()],
                     excluded: vec![0; metrics.len()],
                     errors: vec![(f64::NAN, 0, false); metrics.len()],
+                    window: vec![(f64::NAN, false); metrics.len()],
+                    responses: None,
                 });
                 index.insert(key, groups.len() - 1);
                 groups.len() - 1
@@ -181,6 +230,32 @@ pub fn compute(
             slot.0 = if slot.0.is_nan() { e } else { slot.0.max(e) };
             slot.1 += 1;
             slot.2 |= e > crate::accuracy::ACCURACY_TARGET;
+        }
+        if let Some((rc, sc, mc, tc)) = steady_cols {
+            if let Some(i) = classes.iter().position(|c| c == &rec[rc]) {
+                let row = g.responses.get_or_insert_with(|| ResponseRow {
+                    key: g.key.clone(),
+                    counts: vec![0; classes.len()],
+                    settled: vec![],
+                    measured: vec![],
+                });
+                row.counts[i] += 1;
+                row.settled.push(rec[sc].parse().unwrap_or(f64::NAN));
+                row.measured.push(rec[mc].parse().unwrap_or(f64::NAN));
+                let tol: f64 = rec[tc].parse().unwrap_or(f64::NAN);
+                for (m, c) in window_cols.iter().enumerate() {
+                    let Some(e) = c
+                        .and_then(|c| rec[c].parse::<f64>().ok())
+                        .filter(|e| !e.is_nan())
+                    else {
+                        continue;
+                    };
+                    let target = if angle[m] { tol.to_degrees() } else { tol };
+                    let slot = &mut g.window[m];
+                    slot.0 = if slot.0.is_nan() { e } else { slot.0.max(e) };
+                    slot.1 |= e > target;
+                }
+            }
         }
         for (m, &c) in metric_cols.iter().enumerate() {
             let v: f64 = rec[c].parse().unwrap_or(f64::NAN);
@@ -207,6 +282,7 @@ pub fn compute(
     for g in &mut groups {
         for (m, name) in metrics.iter().enumerate() {
             let (numerical_error, checked, sensitive) = g.errors[m];
+            let (window_error, window_limited) = g.window[m];
             tables.summary.push(SummaryRow {
                 key: g.key.clone(),
                 metric: name.clone(),
@@ -215,8 +291,18 @@ pub fn compute(
                 numerical_error,
                 checked,
                 sensitive,
+                window_error,
+                window_limited,
             });
         }
+    }
+    if groups.iter().any(|g| g.responses.is_some()) {
+        tables.responses = Some(
+            groups
+                .iter_mut()
+                .filter_map(|g| g.responses.take())
+                .collect(),
+        );
     }
     drop(groups);
 
@@ -289,6 +375,8 @@ pub fn compute(
                     numerical_error: f64::NAN,
                     checked: 0,
                     sensitive: false,
+                    window_error: f64::NAN,
+                    window_limited: false,
                 })
                 .collect(),
         );
@@ -328,8 +416,18 @@ fn write_csv(
     })
 }
 
-/// Columns summary.csv adds after the statistics: the error check's verdict per cell.
-pub const ERROR_COLUMNS: [&str; 3] = ["numerical_error", "checked", "sensitive"];
+/// Columns summary.csv adds after the statistics: the error check's verdict per cell, then
+/// the window's (harmonic runs; NaN and false for speed runs).
+pub const ERROR_COLUMNS: [&str; 5] = [
+    "numerical_error",
+    "checked",
+    "sensitive",
+    "window_error",
+    "window_limited",
+];
+
+/// The file of per-cell response classes.
+pub const RESPONSES_FILE: &str = "responses.csv";
 
 impl Tables {
     /// Writes the summary to `path`.
@@ -344,9 +442,53 @@ impl Tables {
                 f.push(num(r.numerical_error));
                 f.push(r.checked.to_string());
                 f.push(r.sensitive.to_string());
+                f.push(num(r.window_error));
+                f.push(r.window_limited.to_string());
                 f
             }),
         )
+    }
+
+    /// Writes the response classes to `path` (harmonic runs); returns whether it wrote. Per
+    /// cell: the instances of each class, and the median and largest periods settled and
+    /// measured.
+    pub fn write_responses(&self, path: &Path) -> Result<bool> {
+        let Some(rows) = &self.responses else {
+            return Ok(false);
+        };
+        let mut h = self.by.clone();
+        h.push("n".into());
+        h.extend(
+            crate::observe::steady::Response::names()
+                .iter()
+                .map(|c| c.replace('-', "_")),
+        );
+        h.extend(
+            [
+                "settled_median",
+                "settled_max",
+                "measured_median",
+                "measured_max",
+            ]
+            .map(String::from),
+        );
+        write_csv(
+            path,
+            h,
+            rows.iter().map(|r| {
+                let mut f = r.key.clone();
+                f.push(r.counts.iter().sum::<u64>().to_string());
+                f.extend(r.counts.iter().map(u64::to_string));
+                for v in [&r.settled, &r.measured] {
+                    let mut v = v.clone();
+                    let s = summarize(&mut v);
+                    f.push(num(s.p50));
+                    f.push(num(s.max));
+                }
+                f
+            }),
+        )?;
+        Ok(true)
     }
 
     /// The summary rows the error check marked sensitive.
@@ -410,6 +552,9 @@ impl Tables {
         }
         if self.write_error_ratio(&dir.join("error_ratio.csv"))? {
             out.push("error_ratio.csv".into());
+        }
+        if self.write_responses(&dir.join(RESPONSES_FILE))? {
+            out.push(RESPONSES_FILE.into());
         }
         Ok(out)
     }

@@ -27,6 +27,9 @@ pub struct MapData {
     /// Cells to hatch: flagged `sensitive` in summary.csv, or with instances left out of the
     /// statistics (failed status or non-finite value).
     pub hatched: Vec<Vec<bool>>,
+    /// Cells with a non-periodic response (harmonic runs, `observe::steady`): lined across,
+    /// unlike the hatching, since their mean is a statistic of a response that never repeats.
+    pub non_periodic: Vec<Vec<bool>>,
     /// Logarithmic x axis (on for frequency).
     pub logx: bool,
 }
@@ -59,6 +62,7 @@ impl MapData {
         let ys = distinct(|c| c.1);
         let mut z = vec![vec![f64::NAN; xs.len()]; ys.len()];
         let mut hatched = vec![vec![false; xs.len()]; ys.len()];
+        let non_periodic = hatched.clone();
         for c in cells {
             let (Some(i), Some(j)) = (
                 ys.iter().position(|v| *v == c.1),
@@ -78,6 +82,17 @@ impl MapData {
             ys,
             z,
             hatched,
+            non_periodic,
+        }
+    }
+
+    /// Marks the cell at (x, y) (display units) non-periodic.
+    pub fn mark_non_periodic(&mut self, x: f64, y: f64) {
+        if let (Some(i), Some(j)) = (
+            self.ys.iter().position(|v| *v == y),
+            self.xs.iter().position(|v| *v == x),
+        ) {
+            self.non_periodic[i][j] = true;
         }
     }
 
@@ -176,7 +191,17 @@ pub fn map_from_dir(
             format!("{x}, {y}"),
         ));
     }
-    Ok(MapData::from_cells(x, y, z, &cells))
+    let mut m = MapData::from_cells(x, y, z, &cells);
+    let names = crate::observe::steady::Response::names();
+    let np = names.iter().position(|n| n == "non-periodic");
+    for r in t.responses.iter().flatten() {
+        if np.is_some_and(|i| r.counts[i] > 0) {
+            let xv: f64 = r.key[0].parse().unwrap_or(f64::NAN);
+            let yv: f64 = r.key[1].parse().unwrap_or(f64::NAN);
+            m.mark_non_periodic(xv * fx, yv * fy);
+        }
+    }
+    Ok(m)
 }
 
 /// Viridis at 9 stops (matplotlib's table, every 32nd entry).
@@ -329,6 +354,23 @@ pub fn render_map(m: &MapData, title: &str, what: &str) -> Result<String> {
                                     .map_err(|e| err(Box::new(e)))?;
                             }
                         }
+                        if m.non_periodic[i][j] {
+                            // Two lines across the cell: distinct from the diagonals.
+                            let lines: Vec<Vec<(f64, f64)>> = [1.0 / 3.0, 2.0 / 3.0]
+                                .iter()
+                                .map(|t| {
+                                    let y = ya + t * (yb - ya);
+                                    vec![(xa, y), (xb, y)]
+                                })
+                                .collect();
+                            for (colour, width) in [(BLACK, 3), (WHITE, 1)] {
+                                chart
+                                    .draw_series(lines.iter().map(|d| {
+                                        PathElement::new(d.clone(), colour.stroke_width(width))
+                                    }))
+                                    .map_err(|e| err(Box::new(e)))?;
+                            }
+                        }
                     }
                 }
                 let any_hatched =
@@ -347,7 +389,17 @@ pub fn render_map(m: &MapData, title: &str, what: &str) -> Result<String> {
                             )
                         });
                 }
-                if !ridge.is_empty() || any_hatched {
+                let any_lined = m.non_periodic.iter().flatten().any(|&b| b);
+                if any_lined {
+                    chart
+                        .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                        .map_err(|e| err(Box::new(e)))?
+                        .label("lined: non-periodic response")
+                        .legend(|(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2))
+                        });
+                }
+                if !ridge.is_empty() || any_hatched || any_lined {
                     let pts: Vec<(f64, f64)> = ridge.iter().map(|p| (p.x, p.y)).collect();
                     if !pts.is_empty() {
                         chart

@@ -63,6 +63,43 @@ fn curves(dir: &Path, x: &str, y: &str, group: Option<&str>) -> Result<Plot> {
     })
 }
 
+/// The bifurcation diagram over frequency (grouped by the other varied axis, if any), when the
+/// run kept Poincaré samples (`[output] poincare`).
+fn bifurcation(dir: &Path, varied: &[String]) -> Result<Option<Plot>> {
+    use crate::plot::bifurcation::{bifurcation_from_dir, POINCARE_COLUMN};
+    if !varied.iter().any(|a| a == FREQUENCY_AXIS) {
+        return Ok(None);
+    }
+    let t = Table::read(&dir.join("instances.csv"))?;
+    let has = t
+        .column(POINCARE_COLUMN)
+        .is_some_and(|c| t.rows.iter().any(|r| !r[c].is_empty()));
+    if !has {
+        return Ok(None);
+    }
+    let group = varied
+        .iter()
+        .find(|a| *a != FREQUENCY_AXIS)
+        .map(String::as_str);
+    let mut fig = Figure::new(
+        "Bifurcation diagram: x_N once per load period",
+        label(FREQUENCY_AXIS),
+        label("nut_displacement"),
+    );
+    fig.logx = true;
+    fig.series = bifurcation_from_dir(dir, FREQUENCY_AXIS, group)?;
+    let caption = format!(
+        "bifurcation diagram: x_N at the start of each load period of the measuring window, \
+         against frequency{}; one point per period for a period-1 response, k for period-k, a \
+         cloud for a non-periodic one",
+        group.map_or(String::new(), |g| format!(", one colour per {g}"))
+    );
+    Ok(Some(Plot {
+        caption,
+        svg: render_svg(&fig, "report.html")?,
+    }))
+}
+
 fn choose(dir: &Path, m: &Manifest) -> Result<Vec<Plot>> {
     let varied = varied_grid_axes(m);
     let axes = m.axis_names();
@@ -89,7 +126,7 @@ fn choose(dir: &Path, m: &Manifest) -> Result<Vec<Plot>> {
                     let data = map_from_dir(dir, &axes, &m.metrics, &x, &g, z)?;
                     out.push(Plot {
                         caption: format!(
-                            "{z} over {x} and {g}: cell means; red line: turning point per row; hatched: sensitive or with failed instances"
+                            "{z} over {x} and {g}: cell means; red line: turning point per row; hatched: sensitive or with failed instances; lined: a non-periodic response"
                         ),
                         svg: render_map(&data, &format!("{z} over {x} and {g}"), "report.html")?,
                     });
@@ -134,6 +171,9 @@ fn choose(dir: &Path, m: &Manifest) -> Result<Vec<Plot>> {
                 "report.html",
             )?,
         });
+    }
+    if let Some(p) = bifurcation(dir, &varied)? {
+        out.push(p);
     }
     if random || (varied.is_empty() && m.completed > 1) {
         let t = Table::read(&dir.join("instances.csv"))?;

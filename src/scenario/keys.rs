@@ -318,8 +318,12 @@ mod tests {
             HarmonicCase {
                 load_amplitude: 7.0,
                 frequency: 7.0,
-                settle_cycles: 7,
-                measure_cycles: 7
+                settle_cycles: Some(7),
+                measure_cycles: 7,
+                settle_min: 7,
+                settle_max: 7,
+                measure_max: 7,
+                steady_tol: 7.0,
             }
         );
         let mut s = SpeedCase::default();

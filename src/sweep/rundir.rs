@@ -23,6 +23,7 @@ pub const OUTPUT_FILES: &[&str] = &[
     "summary.csv",
     "turning_points.csv",
     "error_ratio.csv",
+    "responses.csv",
     "probes.csv",
     "pending.csv",
     "pending_probes.csv",
@@ -31,6 +32,7 @@ pub const OUTPUT_FILES: &[&str] = &[
     "tolerance.csv",
     "report.html",
     "bode.svg",
+    "bifurcation.svg",
     "sensitivity.csv",
     "sensitivity_s2.csv",
 ];

@@ -63,6 +63,7 @@ fn row_of(plan: &Plan, f: &Finished, metrics: &[&str]) -> Vec<String> {
         &f.outcome,
         step_record(f),
         metrics,
+        plan.base.poincare as usize,
     )
 }
 

@@ -147,7 +147,10 @@ fn reference(plan: &Plan, fin: &[Finished], rtol_divisor: f64) -> Result<Vec<Out
     let insts = fin
         .iter()
         .map(|f| {
-            let mut i = plan.instance_with_step(f.id, f.step)?;
+            // Over the backend's window: the comparison is of the integrators, not the settling.
+            let mut i = plan
+                .instance_with_step(f.id, f.step)?
+                .pinned(&f.outcome.metrics);
             i.rtol /= rtol_divisor;
             Ok(i)
         })

@@ -70,7 +70,7 @@ pub fn harmonic(params: Params, cycles: (u32, u32), frequency: f64) -> Instance 
     let c = Clearances::drawn(&params, 7, 0);
     let h = HarmonicCase {
         frequency,
-        settle_cycles: cycles.0,
+        settle_cycles: Some(cycles.0),
         measure_cycles: cycles.1,
         ..Default::default()
     };

@@ -30,13 +30,13 @@ impl Stream<'_> {
             .par_iter()
             .map(|&c| {
                 let id = check_id(plan, c);
-                Ok((
-                    c,
-                    plan.instance_with_step(id, base)?,
-                    (MAX_HALVINGS > 0)
-                        .then(|| plan.instance_with_step(id, base.halved()))
-                        .transpose()?,
-                ))
+                let first = plan.instance_with_step(id, base)?;
+                // The half step runs beside the first, unless it must wait for the first's
+                // window (a harmonic run that settles itself: the check compares one window).
+                let half = (MAX_HALVINGS > 0 && !first.settles_itself())
+                    .then(|| plan.instance_with_step(id, base.halved()))
+                    .transpose()?;
+                Ok((c, first, half))
             })
             .collect::<Result<Vec<_>>>()?;
         for (cell, first, half) in built {

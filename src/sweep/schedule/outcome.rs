@@ -38,9 +38,10 @@ impl Stream<'_> {
                     ladder: Some(l), ..
                 }) = self.cells.get_mut(&cell)
                 {
-                    // A speculative dt/2 the ladder does not want (its first run failed) is
-                    // dropped.
-                    if let Some((id, s)) = l.next().filter(|&(_, s)| s == step) {
+                    // A speculative dt/2 the ladder does not want (its first run failed, or it
+                    // was built before the first run's window was known) is dropped.
+                    let wanted = l.pin(job.inst.clone()).scenario == job.inst.scenario;
+                    if let Some((id, s)) = l.next().filter(|&(_, s)| s == step && wanted) {
                         l.push(Trial {
                             id,
                             step: s,
@@ -151,7 +152,7 @@ impl Stream<'_> {
             .expect("the instance is being refined");
         match r.ladder.next() {
             Some((id, step)) => {
-                let inst = self.plan.instance_with_step(id, step)?;
+                let inst = r.ladder.pin(self.plan.instance_with_step(id, step)?);
                 self.queue.push(Job {
                     purpose: Purpose::Rung { pos },
                     inst,
@@ -181,7 +182,7 @@ impl Stream<'_> {
             };
             match l.next() {
                 Some((id, step)) => {
-                    let inst = self.plan.instance_with_step(id, step)?;
+                    let inst = l.pin(self.plan.instance_with_step(id, step)?);
                     self.queue.push(Job {
                         purpose: Purpose::CheckRung { cell },
                         inst,
