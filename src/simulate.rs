@@ -133,6 +133,19 @@ impl InstanceBuilder {
 }
 
 impl Instance {
+    /// The steps the run is expected to take, for scheduling: its grid's, or for a harmonic run
+    /// that settles itself, `SteadyConfig::expected_periods` of them (its grid holds the most
+    /// it can take). 0 for an instance without a grid (it fails at once).
+    pub fn expected_steps(&self) -> u64 {
+        let Ok(g) = self.grid() else { return 0 };
+        match &self.scenario {
+            Scenario::Harmonic(h) => {
+                crate::observe::steady::SteadyConfig::of(h).expected_periods() * g.period_steps
+            }
+            Scenario::Speed(_) => g.steps,
+        }
+    }
+
     /// True when the instance's measuring window is placed as it runs (a harmonic run without
     /// `settle_cycles`): a run of it at another step may settle differently.
     pub fn settles_itself(&self) -> bool {

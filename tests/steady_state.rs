@@ -237,3 +237,88 @@ fn class_and_settle_length_agree_between_cpu_cpu_simd_and_thread_counts() {
     let r = run_reference(&batch[0]).unwrap();
     assert_eq!(key(&r).0, a[0].0);
 }
+
+mod common;
+
+/// The shared 18-instance sweep, settling itself, with Poincaré samples.
+fn auto_spec() -> String {
+    common::sweep::SPEC
+        .replace("settle_cycles = 2\n", "")
+        .replace("probe_samples = 3\n", "probe_samples = 3\npoincare = 8\n")
+}
+
+/// The (instance, response, settled, measured, poincare) columns of a run's instances.csv.
+fn classes(path: &std::path::Path) -> Vec<Vec<String>> {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let h = r.headers().unwrap().clone();
+    let cols: Vec<usize> = ["instance", "response", "settled", "measured", "poincare"]
+        .iter()
+        .map(|c| h.iter().position(|x| x == *c).expect(c))
+        .collect();
+    r.records()
+        .map(|rec| {
+            let rec = rec.unwrap();
+            cols.iter().map(|&c| rec[c].to_string()).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn class_and_settle_length_are_identical_across_threads_shards_and_cpu_simd() {
+    use common::sweep::{ok, prsm, read, run_cpu, setup};
+    let (dir, _) = setup(&auto_spec());
+    let d = dir.path();
+    ok(&run_cpu(d, "a", &["--threads", "1", "--batch-size", "5"]));
+    ok(&run_cpu(d, "b", &["--threads", "2", "--batch-size", "7"]));
+    for k in 0..3 {
+        ok(&run_cpu(
+            d,
+            &format!("s{k}"),
+            &["--shard", &format!("{k}/3")],
+        ));
+    }
+    ok(&prsm(
+        d,
+        &["merge", "s0", "s1", "s2", "--out", "m", "--quiet"],
+    ));
+    ok(&prsm(
+        d,
+        &[
+            "run",
+            "spec.toml",
+            "--backend",
+            "cpu-simd",
+            "--quiet",
+            "--out",
+            "v",
+        ],
+    ));
+    let a = classes(&d.join("a/instances.csv"));
+    assert_eq!(a.len(), 18);
+    // Every instance was classified and measured, and kept its samples.
+    assert!(a
+        .iter()
+        .all(|r| !r[1].is_empty() && r[3] != "0" && !r[4].is_empty()));
+    for other in ["b", "m", "v"] {
+        assert_eq!(
+            a,
+            classes(&d.join(other).join("instances.csv")),
+            "a against {other}"
+        );
+    }
+    // cpu-simd is bit-identical to cpu: the whole file agrees.
+    assert_eq!(
+        read(d.join("a/instances.csv")),
+        read(d.join("v/instances.csv"))
+    );
+    // The per-cell table of classes.
+    let r = String::from_utf8(read(d.join("a/responses.csv"))).unwrap();
+    assert!(r.lines().next().unwrap().contains(",n,period_1,period_2,"), "{r}");
+    assert_eq!(r.lines().count(), 1 + 6);
+    // The bifurcation diagram draws the samples.
+    ok(&prsm(
+        d,
+        &["plot", "a", "--bifurcation", "--x", "frequency"],
+    ));
+    assert!(d.join("a/bifurcation.svg").exists());
+}

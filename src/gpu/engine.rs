@@ -271,7 +271,7 @@ struct GroupJob {
 
 impl GroupJob {
     fn work(&self) -> u64 {
-        self.preps.iter().flatten().map(|p| p.grid.steps).sum()
+        self.preps.iter().flatten().map(|p| p.expected_steps).sum()
     }
 }
 
@@ -462,7 +462,7 @@ impl Engine for GpuEngine {
         let mut groups = self.groups(&preps);
         // Longest first (stable: ties keep their batch order).
         for idx in groups.values_mut() {
-            idx.sort_by_key(|&i| Reverse(preps[i].as_ref().map_or(0, |p| p.grid.steps)));
+            idx.sort_by_key(|&i| Reverse(preps[i].as_ref().map_or(0, |p| p.expected_steps)));
         }
         // Every group with its prepared instances, largest predicted work first.
         let mut jobs: Vec<GroupJob> = groups

@@ -24,6 +24,9 @@ pub(super) struct Prepared {
     pub probe_floats: u64,
     /// Harmonic runs: the settings of the controller its period records go to.
     pub steady: Option<crate::observe::steady::SteadyConfig>,
+    /// The steps it is expected to take (`Instance::expected_steps`), for the longest-first
+    /// order.
+    pub expected_steps: u64,
 }
 
 impl Prepared {
@@ -162,6 +165,7 @@ pub(super) fn prepare(inst: &Instance) -> Result<Prepared> {
         gpu,
         y0,
         grid,
+        expected_steps: inst.expected_steps(),
         steady: match &inst.scenario {
             Scenario::Harmonic(h) => Some(crate::observe::steady::SteadyConfig::of(h)),
             Scenario::Speed(_) => None,

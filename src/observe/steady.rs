@@ -41,6 +41,11 @@ pub const MAX_PERIOD: u32 = 8;
 /// measured period-2 case repeats every two periods to 5e-10 and every period to 2e-2: any
 /// tolerance between separates them, and this one is well above the f32 rounding of the GPU.
 pub const REPEAT_TOL: f64 = 1e-4;
+/// State mismatch (relative to the amplitude) under which a response is classified as
+/// repeating: its class is the state's, taken at the end of the window, when the metrics have
+/// settled (to [`REPEAT_TOL`]) but a period-k orbit of the state may still be closing. The
+/// measured period-2 case repeats every period to 2e-2 only, so 1e-3 keeps it period-2.
+pub const CLASS_TOL: f64 = 1e-3;
 /// Mismatch taken as an exact repeat whatever its trend: the GPU's f32 Poincaré samples carry
 /// rounding of ~1e-7 of the amplitude, so a rate measured below this is noise.
 pub const REPEAT_FLOOR: f64 = 1e-6;
@@ -156,6 +161,19 @@ impl SteadyConfig {
         }
     }
 
+    /// The periods a run is expected to take, for scheduling (batch sizes, the longest-first
+    /// order): the fixed settle and window; for automatic settling the first test of
+    /// stationarity (two spans) and one window, which the measured presets' median settle
+    /// lengths (17–66 periods, docs/accuracy.md) straddle.
+    pub fn expected_periods(&self) -> u64 {
+        match self.fixed_settle {
+            Some(_) => self.max_periods(),
+            None => {
+                (self.settle_min.max(2 * SPAN) as u64 + self.measure as u64).min(self.max_periods())
+            }
+        }
+    }
+
     /// The target of metric `m`'s window error: relative, or in degrees for an angle.
     pub fn target(&self, m: &metric::Metric) -> f64 {
         match m.compare {
@@ -229,6 +247,36 @@ enum Phase {
     Measuring,
     /// The window is complete.
     Done,
+}
+
+/// What the orbit mismatch compares between two periods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Measure {
+    /// The Poincaré sample (x_N, v_N/ω) at the periods' starts, relative to the amplitude A: the
+    /// response class.
+    State,
+    /// What the metrics are made of: the first harmonic (C, S), relative to its magnitude; the
+    /// peak-to-peak x_N, relative; the penetrations, relative to the larger of the two or
+    /// 1e-3 A. Settling and the window follow these: a state that drifts (the nut wandering
+    /// within the backlash) while every metric repeats is steady for the metrics.
+    Metrics,
+}
+
+impl Measure {
+    fn distance(self, a: &PeriodRecord, b: &PeriodRecord, amp: f64, omega: f64) -> f64 {
+        match self {
+            Measure::State => (a.x_start - b.x_start).hypot((a.v_start - b.v_start) / omega) / amp,
+            Measure::Metrics => {
+                let h = (a.cos - b.cos).hypot(a.sin - b.sin)
+                    / a.cos.hypot(a.sin).max(f64::MIN_POSITIVE);
+                let p2p = ((a.x_max - a.x_min) - (b.x_max - b.x_min)).abs() / (2.0 * amp);
+                let pen = |x: f64, y: f64| (x - y).abs() / x.abs().max(y.abs()).max(1e-3 * amp);
+                h.max(p2p)
+                    .max(pen(a.pen_sr, b.pen_sr))
+                    .max(pen(a.pen_rn, b.pen_rn))
+            }
+        }
+    }
 }
 
 /// How the window was opened.
@@ -335,7 +383,7 @@ impl Steady {
             self.history.pop_front();
         }
         let best = (1..=MAX_PERIOD)
-            .filter_map(|k| self.orbit_mismatch(k, 0))
+            .filter_map(|k| self.orbit_mismatch(Measure::Metrics, k, 0))
             .fold(f64::INFINITY, f64::min);
         self.mismatch.push_back(best);
         if self.mismatch.len() > 2 * SPAN as usize {
@@ -368,7 +416,7 @@ impl Steady {
             self.start(Some(Response::NonPeriodic), self.cfg.measure, None, 0.0);
         } else if n >= self.cfg.settle_max {
             // Not steady at the cap: measure what there is, and say how far it may be.
-            match self.nearest_orbit() {
+            match self.nearest_orbit(Measure::Metrics) {
                 Some((k, remainder)) => {
                     let length = k * self.cfg.measure.div_ceil(k);
                     self.start(Some(Response::Period(k)), k, Some(length), remainder)
@@ -429,9 +477,10 @@ impl Steady {
             .all(|m| self.block_error(m) <= self.cfg.target(m))
     }
 
-    /// The orbit mismatch E_k, `back` orbits ago: the largest |P_i − P_{i−k}| / A over the k
-    /// periods that end `back·k` periods before the last (`None` while the history is short).
-    fn orbit_mismatch(&self, k: u32, back: u32) -> Option<f64> {
+    /// The orbit mismatch of `what`, `back` orbits ago: the largest distance between period i
+    /// and period i − k over the k periods that end `back·k` periods before the last (`None`
+    /// while the history is short).
+    fn orbit_mismatch(&self, what: Measure, k: u32, back: u32) -> Option<f64> {
         let (k, back) = (k as usize, back as usize);
         let n = self.history.len();
         let end = n.checked_sub(back * k)?;
@@ -446,11 +495,9 @@ impl Steady {
         if amp <= 0.0 || !amp.is_finite() {
             return Some(if amp == 0.0 { 0.0 } else { f64::INFINITY });
         }
-        let w = self.cfg.omega;
         let mut worst: f64 = 0.0;
         for i in end - k..end {
-            let (a, b) = (&self.history[i], &self.history[i - k]);
-            let d = (a.x_start - b.x_start).hypot((a.v_start - b.v_start) / w) / amp;
+            let d = what.distance(&self.history[i], &self.history[i - k], amp, self.cfg.omega);
             worst = worst.max(if d.is_nan() { f64::INFINITY } else { d });
         }
         Some(worst)
@@ -459,11 +506,12 @@ impl Steady {
     /// The distance to the limit cycle of a period-k orbit, E_k / (1 − ρ), with ρ the slower of
     /// the last two orbit-to-orbit rates; infinite while the mismatch does not shrink.
     fn remainder(&self, k: u32) -> Option<f64> {
-        let e0 = self.orbit_mismatch(k, 0)?;
+        let m = Measure::Metrics;
+        let e0 = self.orbit_mismatch(m, k, 0)?;
         if e0 <= REPEAT_FLOOR {
             return Some(e0);
         }
-        let (e1, e2) = (self.orbit_mismatch(k, 1)?, self.orbit_mismatch(k, 2)?);
+        let (e1, e2) = (self.orbit_mismatch(m, k, 1)?, self.orbit_mismatch(m, k, 2)?);
         let rho = (e0 / e1).max(e1 / e2);
         Some(if rho < 1.0 {
             e0 / (1.0 - rho)
@@ -472,20 +520,25 @@ impl Steady {
         })
     }
 
-    /// The shortest period whose orbit is within the target of its limit cycle.
+    /// The shortest period whose metrics are within the target of their limit cycle.
     fn settled_orbit(&self) -> Option<(u32, f64)> {
         (1..=MAX_PERIOD).find_map(|k| {
-            let e = self.orbit_mismatch(k, 0)?;
+            let e = self.orbit_mismatch(Measure::Metrics, k, 0)?;
             let r = self.remainder(k)?;
             (e <= REPEAT_TOL && r <= self.cfg.tol).then_some((k, r))
         })
     }
 
-    /// At the cap: the shortest period that repeats within [`REPEAT_TOL`], with its remainder.
-    fn nearest_orbit(&self) -> Option<(u32, f64)> {
+    /// The shortest period over which `what` repeats (within [`REPEAT_TOL`] for the metrics,
+    /// [`CLASS_TOL`] for the state), with the metrics' remainder.
+    fn nearest_orbit(&self, what: Measure) -> Option<(u32, f64)> {
+        let tol = match what {
+            Measure::Metrics => REPEAT_TOL,
+            Measure::State => CLASS_TOL,
+        };
         (1..=MAX_PERIOD).find_map(|k| {
-            let e = self.orbit_mismatch(k, 0)?;
-            (e <= REPEAT_TOL).then(|| (k, self.remainder(k).unwrap_or(f64::INFINITY).max(e)))
+            let e = self.orbit_mismatch(what, k, 0)?;
+            (e <= tol).then(|| (k, self.remainder(k).unwrap_or(f64::INFINITY).max(e)))
         })
     }
 
@@ -551,21 +604,25 @@ impl Steady {
         } else {
             HarmonicMetrics::NAN
         };
-        let (response, remainder) = match self.plan.response {
-            Some(r) => (r, self.plan.remainder),
-            // A fixed window: classify by the periods before its end.
-            None => match self.nearest_orbit() {
-                Some((k, r)) => (Response::Period(k), r),
-                None => (Response::NonPeriodic, 0.0),
-            },
+        // The window's distance to the metrics' limit cycle: as estimated when it opened, or, for
+        // a fixed window, at its end.
+        let remainder = match self.plan.response {
+            Some(Response::Period(_)) => self.plan.remainder,
+            Some(Response::NonPeriodic) => 0.0,
+            None => self.nearest_orbit(Measure::Metrics).map_or(0.0, |(_, r)| r),
+        };
+        // The class is the state's: the nut may wander within the backlash (its state never
+        // repeats) while every metric does.
+        let response = match self.nearest_orbit(Measure::State) {
+            Some((k, _)) => Response::Period(k),
+            None => Response::NonPeriodic,
         };
         let errors = metric::HARMONIC
             .iter()
             .filter(|m| m.window != Window::None)
             .map(|m| {
-                let rem = match (response, m.compare) {
-                    (Response::NonPeriodic, _) => 0.0,
-                    (_, metric::Compare::Angle) => remainder.to_degrees(),
+                let rem = match m.compare {
+                    metric::Compare::Angle => remainder.to_degrees(),
                     _ => remainder,
                 };
                 (m.name, self.block_error(m).max(rem))

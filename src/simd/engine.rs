@@ -79,7 +79,7 @@ pub(crate) fn run_lanes<V: Lanes>(
     for shape in shapes {
         let mut order: Vec<(u64, usize)> = (0..batch.len())
             .filter(|&i| (batch[i].derived.rollers, batch[i].derived.threads) == shape)
-            .map(|i| (batch[i].grid().map_or(0, |g| g.steps), i))
+            .map(|i| (batch[i].expected_steps(), i))
             .collect();
         // Longest first (ties by position): the last lanes to run are the short ones.
         order.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));

@@ -10,7 +10,7 @@ use serde::Serialize;
 /// What a pass over every point found: the work and the step range.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PlanCheck {
-    /// Σ steps over every instance (draws included).
+    /// Σ expected steps over every instance (draws included; `Instance::expected_steps`).
     pub instance_steps: u64,
     /// Smallest and largest step of any point, s.
     pub dt_min: f64,
@@ -49,12 +49,23 @@ impl Plan {
                     if !self.base.allow_implausible {
                         plausible::check(&s.model, &derived, &sc)?;
                     }
-                    sc.grid(&derived, self.base.dt)
+                    let grid = sc.grid(&derived, self.base.dt)?;
+                    // A harmonic run that settles itself is expected to end long before the
+                    // end of its grid.
+                    let expected = match &sc {
+                        crate::scenario::Scenario::Harmonic(h) => {
+                            crate::observe::steady::SteadyConfig::of(h).expected_periods()
+                                * grid.period_steps
+                        }
+                        crate::scenario::Scenario::Speed(_) => grid.steps,
+                    };
+                    Ok((grid, expected))
                 });
-                let grid = grid.map_err(|e| self.point_error(cell, sample, &values, e))?;
+                let (grid, expected) =
+                    grid.map_err(|e| self.point_error(cell, sample, &values, e))?;
                 out.instance_steps = out
                     .instance_steps
-                    .saturating_add(grid.steps.saturating_mul(self.draws));
+                    .saturating_add(expected.saturating_mul(self.draws));
                 out.dt_min = out.dt_min.min(grid.dt);
                 out.dt_max = out.dt_max.max(grid.dt);
                 out.steps_max = out.steps_max.max(grid.steps);

@@ -372,7 +372,7 @@ impl<'a> Stream<'a> {
 
 /// The predicted steps of a run (0 for one without a grid, which fails at once).
 fn predicted(inst: &Instance) -> u64 {
-    inst.grid().map_or(0, |g| g.steps)
+    inst.expected_steps()
 }
 
 /// Every instance of `ids` through a stream of batches cut by `clock`, in the order of `ids`;
