@@ -156,7 +156,7 @@ pub fn run_study(cases: &[StudyCase], progress: &dyn ProgressSink) -> Result<Stu
         ill_conditioned: vec![],
     };
     for case in cases {
-        let build = |step: StepChoice, rtol: f64| -> Result<Vec<Instance>> {
+        let unpinned = |step: StepChoice, rtol: f64| -> Result<Vec<Instance>> {
             case.ids
                 .iter()
                 .map(|&id| {
@@ -167,15 +167,24 @@ pub fn run_study(cases: &[StudyCase], progress: &dyn ProgressSink) -> Result<Stu
                 .collect()
         };
         let rtol = case.plan.base.rtol;
+        let fine = CpuEngine {
+            precision: Precision::F64,
+        }
+        .run_batch(&unpinned(StepChoice::Auto(FINE_FACTOR), rtol)?, &inc)?;
+        // Every other run measures over the fine run's window (`Instance::pinned`): the study
+        // compares steps and tolerances, not where a harmonic run chose to settle.
+        let build = |step: StepChoice, rtol: f64| -> Result<Vec<Instance>> {
+            Ok(unpinned(step, rtol)?
+                .into_iter()
+                .zip(&fine)
+                .map(|(i, f)| i.pinned(&f.metrics))
+                .collect())
+        };
         let grid = StepChoice::Auto(1.0);
         let r1 = ReferenceEngine.run_batch(&build(grid, rtol)?, &inc)?;
         let r10 = ReferenceEngine.run_batch(&build(grid, rtol / 10.0)?, &inc)?;
         let r2 = ReferenceEngine.run_batch(&build(grid, rtol / REFERENCE_TIGHTENING)?, &inc)?;
         let names = metric_names(case.plan.base.scenario);
-        let fine = CpuEngine {
-            precision: Precision::F64,
-        }
-        .run_batch(&build(StepChoice::Auto(FINE_FACTOR), rtol)?, &inc)?;
         // conditioned[i][m]: the references and the fine RK4 of instance i agree on metric m.
         let mut conditioned = vec![vec![false; names.len()]; case.ids.len()];
         for (i, ((a, mid), b)) in r1.iter().zip(&r10).zip(&r2).enumerate() {
@@ -229,7 +238,10 @@ pub fn run_study(cases: &[StudyCase], progress: &dyn ProgressSink) -> Result<Stu
                         (t, MAX_HALVINGS)
                     })
                     .collect();
-                let one = |id: u64, s: StepChoice| case.plan.instance_with_step(id, s);
+                let one = |id: u64, s: StepChoice| {
+                    let n = case.ids.iter().position(|&x| x == id).expect("a case id");
+                    Ok(case.plan.instance_with_step(id, s)?.pinned(&fine[n].metrics))
+                };
                 let checked: Vec<Outcome> =
                     refine(case.plan.base.scenario, &engine, &one, start, &NEVER)?
                         .expect("a never-set flag does not cancel")

@@ -9,16 +9,21 @@
 //! placed after the periods were run: a path may run past the end the controller asks for (the
 //! GPU learns it one dispatch later) without changing any metric.
 //!
-//! **Settling.** The once-per-period state P_j = (x_N, v_N/ω) at the start of period j is the
-//! Poincaré sample. A period-k response repeats it every k periods, so the orbit mismatch
-//! E_k(j) = max over the last k periods of |P_i − P_{i−k}| / A (A the amplitude of x_N) tends
-//! to 0; a decaying transient makes it shrink geometrically, by ρ per orbit. Its distance to
-//! the limit cycle is then at most E_k/(1 − ρ), which the controller holds to the target: a
-//! block-to-block test of the size alone would stop a lightly damped response (ζ = 0.002 needs
-//! ~550 periods from rest to 0.1 %) at τ/(2πζB) instead of τ. A response whose smallest mismatch
-//! has stopped shrinking over two spans of [`SPAN`] periods, and that does not repeat within
-//! [`MAX_PERIOD`] periods, is `non-periodic`: its transient is over, and its metrics are
-//! statistics of a stationary response.
+//! **Settling.** Period i and period i − k are compared on what the metrics are made of (the
+//! first harmonic, the peak-to-peak x_N, the penetrations): the orbit mismatch E_k(j) is the
+//! largest relative difference over the last k periods. A period-k response (of the metrics)
+//! makes it tend to 0; a decaying transient makes it shrink geometrically, by ρ per orbit. Its
+//! distance to the limit cycle is then at most E_k/(1 − ρ), which the controller holds to the
+//! target: a block-to-block test of the size alone would stop a lightly damped response
+//! (ζ = 0.002 needs ~550 periods from rest to 0.1 %) at τ/(2πζB) instead of τ. A response whose
+//! smallest mismatch has stopped shrinking over two spans of [`SPAN`] periods, and that does not
+//! repeat within [`MAX_PERIOD`] periods, is measured as a stationary one: its transient is over.
+//!
+//! **The class** is the once-per-period state's, P_j = (x_N, v_N/ω) at the start of period j: the
+//! smallest k whose state repeats every k periods within [`CLASS_TOL`] of the amplitude at the
+//! end of the window, else `non-periodic`. The state may wander while the metrics repeat (the nut
+//! drifting within the backlash at a low frequency): that response is steady for its metrics,
+//! and non-periodic.
 //!
 //! **The window.** A period-k response is measured over whole orbits (`measure_cycles` rounded
 //! up to a multiple of k). A non-periodic one is measured in blocks of `measure_cycles` periods,
