@@ -240,7 +240,10 @@ pub fn run_study(cases: &[StudyCase], progress: &dyn ProgressSink) -> Result<Stu
                     .collect();
                 let one = |id: u64, s: StepChoice| {
                     let n = case.ids.iter().position(|&x| x == id).expect("a case id");
-                    Ok(case.plan.instance_with_step(id, s)?.pinned(&fine[n].metrics))
+                    Ok(case
+                        .plan
+                        .instance_with_step(id, s)?
+                        .pinned(&fine[n].metrics))
                 };
                 let checked: Vec<Outcome> =
                     refine(case.plan.base.scenario, &engine, &one, start, &NEVER)?

@@ -313,7 +313,10 @@ fn class_and_settle_length_are_identical_across_threads_shards_and_cpu_simd() {
     );
     // The per-cell table of classes.
     let r = String::from_utf8(read(d.join("a/responses.csv"))).unwrap();
-    assert!(r.lines().next().unwrap().contains(",n,period_1,period_2,"), "{r}");
+    assert!(
+        r.lines().next().unwrap().contains(",n,period_1,period_2,"),
+        "{r}"
+    );
     assert_eq!(r.lines().count(), 1 + 6);
     // The bifurcation diagram draws the samples.
     ok(&prsm(
