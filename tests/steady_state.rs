@@ -325,3 +325,35 @@ fn class_and_settle_length_are_identical_across_threads_shards_and_cpu_simd() {
     ));
     assert!(d.join("a/bifurcation.svg").exists());
 }
+
+#[test]
+fn the_step_check_compares_one_window_and_is_conservative_on_extrema() {
+    use prsm::accuracy::compare::{relative_difference, Difference, PEAK_SAFETY};
+    use prsm::scenario::ScenarioKind;
+    // A run that settled itself, pinned: the same periods at any step.
+    let inst = model_case(1e-5, 924.0);
+    assert!(inst.settles_itself());
+    let first = run_rk4::<f64>(&inst).unwrap();
+    let st = first.metrics.steady.clone().unwrap();
+    let pinned = inst.clone().pinned(&first.metrics);
+    assert!(!pinned.settles_itself());
+    let again = run_rk4::<f64>(&pinned).unwrap();
+    let st2 = again.metrics.steady.unwrap();
+    assert_eq!((st2.settled, st2.measured), (st.settled, st.measured));
+    // The same window at the same step: the same metrics.
+    assert_eq!(again.metrics.harmonic, first.metrics.harmonic);
+    // Window extrema carry the safety factor, window means do not.
+    let mut b = first.metrics.clone();
+    let h = b.harmonic.as_mut().unwrap();
+    h.delta_max *= 1.001;
+    h.dyn_stiffness_h1 *= 1.001;
+    let d = Difference::between(ScenarioKind::Harmonic, &first.metrics, &b);
+    let (dm, kh) = (d.estimate("delta_max"), d.estimate("dyn_stiffness_h1"));
+    let raw = relative_difference(
+        "delta_max",
+        first.metrics.value("delta_max"),
+        b.value("delta_max"),
+    );
+    assert!((dm - PEAK_SAFETY * raw).abs() < 1e-15, "{dm} against {raw}");
+    assert!((kh - raw).abs() < 1e-9, "{kh}");
+}
