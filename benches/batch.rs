@@ -17,7 +17,7 @@ fn workload(n: u64, cycles: u32) -> Vec<Instance> {
         ..Params::default()
     };
     let h = HarmonicCase {
-        settle_cycles: cycles - 1,
+        settle_cycles: Some(cycles - 1),
         measure_cycles: 1,
         ..HarmonicCase::default()
     };

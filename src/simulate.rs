@@ -322,7 +322,7 @@ impl PointObserver {
             s.energy_residual = running_residual(plant, y, self.e0);
         }
         let m = grid.period_steps;
-        let boundary = m > 0 && k > 0 && k % m == 0;
+        let boundary = m > 0 && k > 0 && k.is_multiple_of(m);
         obs.observe(grid.time(k), &s, boundary, probes > 0);
         for _ in 1..probes {
             obs.observe(grid.time(k), &s, false, true);
@@ -487,12 +487,9 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
         }
     }
     let m = grid.period_steps;
-    let ends: Vec<(f64, f64)> = if m > 0 {
-        (1..=grid.steps / m)
-            .map(|j| (grid.time(j * m), 1.0))
-            .collect()
-    } else {
-        vec![(t_window, 0.0), (t_end, 1.0)]
+    let ends: Vec<(f64, f64)> = match grid.steps.checked_div(m) {
+        Some(periods) => (1..=periods).map(|j| (grid.time(j * m), 1.0)).collect(),
+        None => vec![(t_window, 0.0), (t_end, 1.0)],
     };
     for &(t, _) in &ends {
         if let Err(pos) = stops.binary_search_by(|s| s.0.total_cmp(&t)) {

@@ -69,6 +69,7 @@ impl Engine for Converging {
                             energy_residual: 0.0,
                             delta_obs_sr: 0.0,
                             delta_obs_rn: 0.0,
+                            steady: None,
                             harmonic: Some(HarmonicMetrics {
                                 x_amp: x,
                                 dyn_stiffness: 1.0 / x,

@@ -136,7 +136,7 @@ fn sdof_rk4(frequency: f64) -> HarmonicMetrics {
     let mut y = SDOF.steady_start(omega).to_vec();
     let mut rk = Rk4::new(2);
     // The point that ends a load period (the steady-state controller's records).
-    let boundary = |k: u64| k > 0 && k % grid.period_steps == 0;
+    let boundary = |k: u64| k > 0 && k.is_multiple_of(grid.period_steps);
     for k in 0..grid.steps {
         rk.step(grid.dt, &mut y, |stage, ys, dys| {
             let t = (k as f64 + stage.fraction()) * grid.dt;

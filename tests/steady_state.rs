@@ -66,7 +66,7 @@ fn sdof(case: HarmonicCase) -> Metrics {
             dys[0] = ys[1];
             dys[1] = (f * (w * t).sin() - c * ys[1] - k * ys[0]) / m;
             if stage == Stage::Start {
-                let boundary = step > 0 && step % n == 0;
+                let boundary = step > 0 && step.is_multiple_of(n);
                 obs.observe(grid.time(step), &sample(ys), boundary, false);
             }
         });

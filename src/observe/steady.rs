@@ -31,8 +31,9 @@
 //! `measure_max` periods. The window error of each metric (its registry line says how) is:
 //! - for window means (first-harmonic metrics): the standard error of the block means;
 //! - for window extrema (x_amp, δ_max, …): the spread of the block extrema, relative;
-//! - for a periodic response, at least the distance to the limit cycle, E_k/(1 − ρ);
-//! relative, but in degrees for `phase_h1`.
+//! - for periodic metrics, at least the distance to the limit cycle, E_k/(1 − ρ).
+//!
+//! Each is relative, but in degrees for `phase_h1`.
 
 use super::FirstHarmonic;
 use crate::metric::{self, HarmonicMetrics, Window};
