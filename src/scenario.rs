@@ -111,6 +111,29 @@ pub struct HarmonicCase {
     pub steady_tol: f64,
 }
 
+/// Longest period, in load periods, a harmonic response is classified as (`period-1` …
+/// `period-8`, `crate::observe::steady`); a window of whole orbits needs up to this many times
+/// `measure_cycles`.
+pub const MAX_RESPONSE_PERIOD: u32 = 8;
+
+impl HarmonicCase {
+    /// Most load periods the run can take: the fixed settle and window, or both caps of the
+    /// automatic settling (`crate::observe::steady`); its step grid holds this many.
+    pub fn max_periods(&self) -> u64 {
+        let measure = self.measure_cycles.max(1);
+        match self.settle_cycles {
+            Some(s) => s as u64 + measure as u64,
+            None => {
+                self.settle_max.max(self.settle_min) as u64
+                    + self
+                        .measure_max
+                        .max(measure)
+                        .max(MAX_RESPONSE_PERIOD * measure) as u64
+            }
+        }
+    }
+}
+
 impl Default for HarmonicCase {
     fn default() -> Self {
         HarmonicCase {
@@ -305,7 +328,7 @@ impl Scenario {
                 let m = (period / dt0 - 1e-9).ceil().max(4.0) as u64;
                 // The most the run can take: its window is placed by `observe::steady` as it
                 // runs, over whole periods, so every period is observed.
-                let steps = crate::observe::steady::SteadyConfig::of(h).max_periods() * m;
+                let steps = h.max_periods() * m;
                 Grid {
                     dt: period / m as f64,
                     steps,

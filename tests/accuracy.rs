@@ -228,7 +228,17 @@ fn the_error_check_writes_its_estimate_per_instance_and_per_cell() {
         e,
         "the cell's estimate is its check's"
     );
-    assert!(column(&summary, "sensitive").iter().all(|s| s == "false"));
+    // A cell is sensitive exactly where its estimate stays above the target: at 3x the step,
+    // δ_max,SR's estimate (its dt/2 → dt/4 difference times the peak safety factor, 2 × 0.25 %)
+    // does, and the refinement stops when that difference no longer halves.
+    for (s, e) in column(&summary, "sensitive").iter().zip(&errs) {
+        let e: f64 = e.parse().unwrap();
+        assert_eq!(
+            s == "true",
+            e > ACCURACY_TARGET,
+            "sensitive {s} with estimate {e}"
+        );
+    }
     let manifest: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("on/manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["numerical"]["error_check"], "cell");

@@ -120,8 +120,17 @@ fn reference_energy_residual_below_1e_6() {
 }
 
 fn rk4_residual_convergence(label: &str, inst: &Instance, auto: &Outcome, halving: f64) {
-    let m = &auto.metrics;
-    assert_eq!(m.status, Status::Ok, "{label}: {m:?}");
+    assert_eq!(
+        auto.metrics.status,
+        Status::Ok,
+        "{label}: {:?}",
+        auto.metrics
+    );
+    // Both steps over one time span: a harmonic run that settles itself is pinned to the
+    // periods its run at dt settled and measured (a speed run is unchanged).
+    let inst = &inst.clone().pinned(&auto.metrics);
+    let fixed = run_rk4::<f64>(inst).unwrap();
+    let m = &fixed.metrics;
     assert!(
         m.energy_residual < RK4_RESIDUAL,
         "{label}: residual {:e} at auto dt",

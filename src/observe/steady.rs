@@ -42,7 +42,7 @@ use serde::Serialize;
 use std::collections::VecDeque;
 
 /// Longest period (in load periods) a response is classified as: `period-1` … `period-8`.
-pub const MAX_PERIOD: u32 = 8;
+pub const MAX_PERIOD: u32 = crate::scenario::MAX_RESPONSE_PERIOD;
 /// Orbit mismatch (relative to the amplitude) under which a response counts as repeating. The
 /// measured period-2 case repeats every two periods to 5e-10 and every period to 2e-2: any
 /// tolerance between separates them, and this one is well above the f32 rounding of the GPU.
@@ -140,6 +140,8 @@ pub struct SteadyConfig {
     pub period: f64,
     /// ω = 2π/T, rad/s.
     pub omega: f64,
+    /// Most periods the run can take (`HarmonicCase::max_periods`).
+    pub max_periods: u64,
 }
 
 impl SteadyConfig {
@@ -156,15 +158,13 @@ impl SteadyConfig {
             load_amplitude: h.load_amplitude,
             period,
             omega: 2.0 * std::f64::consts::PI / period,
+            max_periods: h.max_periods(),
         }
     }
 
-    /// Most periods a run can take: the fixed settle and window, or both caps.
+    /// Most periods a run can take (`HarmonicCase::max_periods`).
     pub fn max_periods(&self) -> u64 {
-        match self.fixed_settle {
-            Some(s) => s as u64 + self.measure as u64,
-            None => self.settle_max as u64 + self.measure_max.max(MAX_PERIOD * self.measure) as u64,
-        }
+        self.max_periods
     }
 
     /// The periods a run is expected to take, for scheduling (batch sizes, the longest-first
