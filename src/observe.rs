@@ -363,6 +363,12 @@ impl Observer {
         self.probes.channels.contains(&Channel::EnergyResidual)
     }
 
+    /// Whether a point that ends a load period needs it: a harmonic run's residual is taken
+    /// where its window ends.
+    pub fn wants_period_energy(&self) -> bool {
+        self.steady.is_some()
+    }
+
     /// Records the step point at time `t`; `boundary` marks the point that ends a load period
     /// (harmonic runs; once per point), `probe` a probe sample.
     pub fn observe(&mut self, t: f64, s: &Sample, boundary: bool, probe: bool) {
@@ -380,7 +386,10 @@ impl Observer {
             tr.pen_sr_period = tr.pen_sr_period.max(s.pen_sr);
             tr.pen_rn_period = tr.pen_rn_period.max(s.pen_rn);
             if boundary {
-                steady.push(period_record(tr));
+                steady.push(PeriodRecord {
+                    residual: s.energy_residual,
+                    ..period_record(tr)
+                });
                 start_period(tr, s);
             }
         }
@@ -417,17 +426,22 @@ impl Observer {
             mut status,
             steps,
         } = end;
+        let window = self.steady.as_ref().map(Steady::finish);
+        // A harmonic run's residual is the one at its window's end (`PeriodRecord::residual`),
+        // whatever the path integrated past it; a run that stopped non-finite has none.
+        let residual = match &window {
+            Some((_, report)) if residual.is_finite() && report.residual.is_finite() => {
+                report.residual
+            }
+            _ => residual,
+        };
         if status == Status::Ok && residual > DIVERGED_RESIDUAL {
             status = Status::Diverged;
         }
         let tr = &self.trackers;
         let (harmonic, speed, steady) = match scenario {
             Scenario::Harmonic(_) => {
-                let (h, report) = self
-                    .steady
-                    .as_ref()
-                    .expect("a harmonic observer has a controller")
-                    .finish();
+                let (h, report) = window.expect("a harmonic observer has a controller");
                 (Some(h), None, Some(report))
             }
             Scenario::Speed(s) => {
@@ -453,8 +467,8 @@ impl Observer {
             steps,
             dt: grid.dt,
             energy_residual: residual,
-            delta_obs_sr: tr.pen_sr_all,
-            delta_obs_rn: tr.pen_rn_all,
+            delta_obs_sr: self.penetrations().0,
+            delta_obs_rn: self.penetrations().1,
             harmonic,
             speed,
             steady,
@@ -465,8 +479,18 @@ impl Observer {
 
     /// True when a penetration exceeded the step check (docs/model.md §11).
     pub fn step_limited(&self, grid: &Grid) -> bool {
-        self.trackers.pen_sr_all > STEP_CHECK_FACTOR * grid.delta_star_sr
-            || self.trackers.pen_rn_all > STEP_CHECK_FACTOR * grid.delta_star_rn
+        let (sr, rn) = self.penetrations();
+        sr > STEP_CHECK_FACTOR * grid.delta_star_sr || rn > STEP_CHECK_FACTOR * grid.delta_star_rn
+    }
+
+    /// Largest (SR, RN) penetration of the run, m: for a harmonic run up to the end of its
+    /// window (`Steady::penetrations`), so that it does not depend on how far a path
+    /// integrated past it; else over every step point.
+    fn penetrations(&self) -> (f64, f64) {
+        match &self.steady {
+            Some(st) if st.periods() > 0 => st.penetrations(),
+            _ => (self.trackers.pen_sr_all, self.trackers.pen_rn_all),
+        }
     }
 }
 
@@ -481,6 +505,7 @@ fn period_record(tr: &Trackers<f64>) -> PeriodRecord {
         x_max: tr.x_max,
         pen_sr: tr.pen_sr_period,
         pen_rn: tr.pen_rn_period,
+        residual: f64::NAN,
     }
 }
 

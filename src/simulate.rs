@@ -318,11 +318,11 @@ impl PointObserver {
         }
         let theta = inst.scenario.theta_at::<T>(grid, k);
         let mut s = sample(plant, y, aux, theta);
-        if probes > 0 && obs.wants_energy() {
-            s.energy_residual = running_residual(plant, y, self.e0);
-        }
         let m = grid.period_steps;
         let boundary = m > 0 && k > 0 && k.is_multiple_of(m);
+        if (probes > 0 && obs.wants_energy()) || (boundary && obs.wants_period_energy()) {
+            s.energy_residual = running_residual(plant, y, self.e0);
+        }
         obs.observe(grid.time(k), &s, boundary, probes > 0);
         for _ in 1..probes {
             obs.observe(grid.time(k), &s, false, true);
@@ -507,7 +507,7 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
         |t: f64, y: &[f64], window: f64, probes: u32, boundary: bool, obs: &mut Observer| {
             let aux = rhs(&plant, &scenario.drive(t, window), y, &mut dy);
             let mut s = sample(&plant, y, &aux, scenario.theta_in(t));
-            if probes > 0 && obs.wants_energy() {
+            if (probes > 0 && obs.wants_energy()) || (boundary && obs.wants_period_energy()) {
                 s.energy_residual = running_residual(&plant, y, e0);
             }
             obs.observe(t, &s, boundary, probes > 0);

@@ -357,3 +357,47 @@ fn the_step_check_compares_one_window_and_is_conservative_on_extrema() {
     assert!((dm - PEAK_SAFETY * raw).abs() < 1e-15, "{dm} against {raw}");
     assert!((kh - raw).abs() < 1e-9, "{kh}");
 }
+
+/// A GPU adapter, or `None` (with a notice) to skip, unless `PRSM_REQUIRE_GPU=1`.
+fn gpu_context() -> Option<std::sync::Arc<prsm::gpu::GpuContext>> {
+    match prsm::gpu::GpuContext::new(None) {
+        Ok(c) => Some(std::sync::Arc::new(c)),
+        Err(e) => {
+            if std::env::var("PRSM_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("PRSM_REQUIRE_GPU=1 but no GPU adapter: {e}");
+            }
+            eprintln!("skipping GPU test: {e}");
+            None
+        }
+    }
+}
+
+#[test]
+fn gpu_windows_do_not_depend_on_submissions_chunks_or_batches() {
+    use prsm::gpu::{GpuConfig, GpuEngine};
+    let Some(ctx) = gpu_context() else { return };
+    // Settling from 5 to ~90 periods: the host stops instances at different submissions.
+    let batch: Vec<Instance> = [(1e-5, 924.0), (1e-5, 2706.0), (3e-5, 500.0), (2e-5, 1077.0)]
+        .iter()
+        .map(|&(b, f)| model_case(b, f))
+        .collect();
+    let run = |cfg: GpuConfig| {
+        GpuEngine::with_context(ctx.clone(), cfg)
+            .run_batch(&batch, &|_| {})
+            .unwrap()
+            .into_iter()
+            .map(|o| o.metrics)
+            .collect::<Vec<_>>()
+    };
+    let a = run(GpuConfig::default());
+    let b = run(GpuConfig {
+        chunk_steps: 97,
+        dispatches_per_submit: 1,
+        max_batch: Some(3),
+        ..GpuConfig::default()
+    });
+    assert_eq!(a, b);
+    assert!(a
+        .iter()
+        .all(|m| m.steady.as_ref().is_some_and(|s| s.measured > 0)));
+}

@@ -160,13 +160,20 @@ impl GpuEngine {
         let wg = self.workgroup();
         // Instances before this one may still run (harmonic runs: from the trackers).
         let mut live = count;
+        // A harmonic sub-batch's slots are compacted as instances finish (below): its live
+        // prefix is what runs. Otherwise the needs decide.
         let groups_at = |j: u64, live: usize| {
-            let by_need = suffix.partition_point(|&x| x > j).max(1);
-            by_need.min(live.max(1)) as u32
+            if harmonic {
+                live.max(1) as u32
+            } else {
+                suffix.partition_point(|&x| x > j).max(1) as u32
+            }
         };
         let mut per_submit = self.config.dispatches_per_submit.max(1) as u64;
         let mut done = 0u64;
         let mut seen = vec![0u32; count];
+        // slot_to[slot]: the instance (index into `preps`) in buffer slot `slot`.
+        let mut slot_to: Vec<usize> = (0..count).collect();
         while done < dispatches && live > 0 {
             if watch.cancel.load(Ordering::Relaxed) {
                 return Ok(None);
@@ -211,7 +218,11 @@ impl GpuEngine {
                 )?;
                 let mut tr: Vec<GpuTracker> = bytemuck::cast_slice(&back.trackers).to_vec();
                 let rings: &[f32] = bytemuck::cast_slice(&back.probes);
-                let stopped = feed(preps, &mut steady, &mut seen, &mut tr, rings, ring_base)?;
+                let slots = Slots {
+                    to: &slot_to,
+                    ring_base,
+                };
+                let stopped = feed(preps, &mut steady, &mut seen, &mut tr, rings, slots)?;
                 if stopped {
                     b.write_trackers(&self.ctx, &tr);
                 }
@@ -219,6 +230,37 @@ impl GpuEngine {
                     .iter()
                     .rposition(|t| t.status == status::RUNNING)
                     .map_or(0, |i| i + 1);
+                let running = tr.iter().filter(|t| t.status == status::RUNNING).count();
+                if running > 0 && running * COMPACT_BELOW < live && live > wg as usize {
+                    // Move the running instances to the front so that whole workgroups run: a
+                    // workgroup costs as much with one live lane as with all.
+                    let back = b.read_back(
+                        &self.ctx,
+                        ReadSizes {
+                            state: sizes.state,
+                            trackers: 0,
+                            probes: 0,
+                            probes_from: 0,
+                        },
+                    )?;
+                    let st: &[f32] = bytemuck::cast_slice(&back.state);
+                    let order: Vec<usize> = (0..count)
+                        .filter(|&k| tr[k].status == status::RUNNING)
+                        .chain((0..count).filter(|&k| tr[k].status != status::RUNNING))
+                        .collect();
+                    let mut moved = vec![0f32; st.len()];
+                    for s in 0..ns {
+                        for (new, &old) in order.iter().enumerate() {
+                            moved[s * count + new] = st[s * count + old];
+                        }
+                    }
+                    tr = order.iter().map(|&k| tr[k]).collect();
+                    slot_to = order.iter().map(|&k| slot_to[k]).collect();
+                    let refs: Vec<&Prepared> = slot_to.iter().map(|&n| &*preps[n]).collect();
+                    b.upload(&self.ctx, &refs, r, t, &moved);
+                    b.write_trackers(&self.ctx, &tr);
+                    live = running;
+                }
                 tr.iter().filter(|t| t.status != status::RUNNING).count() as u64
             } else {
                 // Instances whose last dispatch ran are finished (or stopped early).
@@ -241,6 +283,10 @@ impl GpuEngine {
         drop(pool);
         let st: &[f32] = bytemuck::cast_slice(&back.state);
         let tr: &[GpuTracker] = bytemuck::cast_slice(&back.trackers);
+        let mut slot_of = vec![0usize; count];
+        for (slot, &n) in slot_to.iter().enumerate() {
+            slot_of[n] = slot;
+        }
         let pr: &[f32] = if probe_bytes > 0 {
             bytemuck::cast_slice(&back.probes)
         } else {
@@ -253,9 +299,10 @@ impl GpuEngine {
                 .map(|(n, steady)| {
                     let p = &preps[n];
                     let o = p.gpu.probe_offset as usize;
+                    let slot = slot_of[n];
                     KernelResult {
-                        tracker: tr[n],
-                        state: (0..ns).map(|k| st[k * count + n]).collect(),
+                        tracker: tr[slot],
+                        state: (0..ns).map(|k| st[k * count + slot]).collect(),
                         probes: pr[o..o + p.probe_floats as usize].to_vec(),
                         steady,
                     }
@@ -303,21 +350,33 @@ impl GpuEngine {
     }
 }
 
+/// A harmonic sub-batch's running instances are moved to the front of the buffers when fewer
+/// than 1 in this many of the dispatched slots still runs.
+const COMPACT_BELOW: usize = 2;
+
+/// Where the instances sit: `to[slot]` is the instance in buffer slot `slot`, and the rings
+/// start at float `ring_base` of the probe buffer.
+struct Slots<'a> {
+    to: &'a [usize],
+    ring_base: u64,
+}
+
 /// Feeds the period records the kernel wrote since the last call (`seen` per instance) to the
 /// instances' controllers, and marks the running instances whose window is complete as done in
-/// `tr`; true when it marked any. `rings` is the probe buffer from float `ring_base` on.
+/// `tr` (per slot); true when it marked any. `rings` is the probe buffer from the rings on.
 fn feed(
     preps: &[&mut Prepared],
     steady: &mut [Option<Steady>],
     seen: &mut [u32],
     tr: &mut [GpuTracker],
     rings: &[f32],
-    ring_base: u64,
+    slots: Slots<'_>,
 ) -> Result<bool> {
+    let ring_base = slots.ring_base;
     let mut stopped = false;
-    for (n, s) in steady.iter_mut().enumerate() {
-        let Some(s) = s else { continue };
-        let t = &mut tr[n];
+    for (slot, &n) in slots.to.iter().enumerate() {
+        let Some(s) = &mut steady[n] else { continue };
+        let t = &mut tr[slot];
         if t.periods - seen[n] > PERIOD_RING {
             return Err(GpuError::Readback(format!(
                 "instance {n} completed {} load periods in one submission, more than its ring \
@@ -339,13 +398,21 @@ fn feed(
                 x_max: f(5),
                 pen_sr: f(6),
                 pen_rn: f(7),
+                residual: f(8),
             });
         }
         seen[n] = t.periods;
-        if s.done() && t.status == status::RUNNING {
-            t.status = status::DONE;
-            t.steps_done = t.step;
-            stopped = true;
+        if s.done() && t.status != status::NONFINITE {
+            // The steps to the window's end, as the CPU paths count them (the step whose first
+            // stage observed its last point), not how far the submission carried the instance,
+            // which depends on the batch: no output depends on the submission's length.
+            let m = preps[n].grid.period_steps as u32;
+            let end = (s.periods() * m + 1).min(preps[n].gpu.steps);
+            if t.status == status::RUNNING || t.steps_done != end {
+                t.status = status::DONE;
+                t.steps_done = end;
+                stopped = true;
+            }
         }
     }
     Ok(stopped)

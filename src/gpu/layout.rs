@@ -384,7 +384,7 @@ impl std::fmt::Display for ClearanceLayout {
 pub const PERIOD_RING: u32 = 128;
 /// f32 per period record (WGSL `PERIOD_FIELDS`), the fields of
 /// `crate::observe::steady::PeriodRecord` in declaration order.
-pub const PERIOD_FIELDS: u32 = 8;
+pub const PERIOD_FIELDS: u32 = 9;
 
 /// Every named u32 code the WGSL shares with Rust, with its WGSL name.
 pub const SHARED_CODES: [(&str, u32); 11] = [

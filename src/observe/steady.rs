@@ -89,6 +89,10 @@ pub struct PeriodRecord {
     pub pen_sr: f64,
     /// Largest RN penetration, m.
     pub pen_rn: f64,
+    /// The signed running energy residual at the period's last point (docs/model.md §7): the
+    /// run's residual is taken where its window ends, so that it does not depend on how far a
+    /// path integrated past it.
+    pub residual: f64,
 }
 
 /// The class of a harmonic response.
@@ -316,6 +320,10 @@ pub struct Steady {
     blocks: Vec<HarmonicMetrics>,
     /// x_N at the start of each window period (at most [`POINCARE_MAX`]), m.
     poincare: Vec<f64>,
+    /// The energy residual at the end of the last period taken.
+    residual: f64,
+    /// Largest (SR, RN) penetration over every period taken, m.
+    pen_all: (f64, f64),
 }
 
 /// What a harmonic run's window gave.
@@ -334,6 +342,8 @@ pub struct SteadyReport {
     /// The Poincaré samples of the window: x_N at the start of each of its periods (at most
     /// [`POINCARE_MAX`]), m.
     pub poincare: Vec<f64>,
+    /// |energy residual| at the window's last point (NaN before any period).
+    pub residual: f64,
 }
 
 impl Steady {
@@ -356,6 +366,8 @@ impl Steady {
             block: Span::EMPTY,
             blocks: vec![],
             poincare: vec![],
+            residual: f64::NAN,
+            pen_all: (f64::NEG_INFINITY, f64::NEG_INFINITY),
         };
         if cfg.fixed_settle == Some(0) {
             s.start(None, s.window_block_fixed(), Some(cfg.measure), 0.0);
@@ -373,6 +385,12 @@ impl Steady {
         self.phase == Phase::Done
     }
 
+    /// Largest (SR, RN) penetration over the periods taken, up to the end of the window, m:
+    /// the run's `delta_obs_*` and its step check, however far a path integrated past it.
+    pub fn penetrations(&self) -> (f64, f64) {
+        self.pen_all
+    }
+
     /// Periods seen so far.
     pub fn periods(&self) -> u32 {
         self.periods
@@ -384,6 +402,8 @@ impl Steady {
             return true;
         }
         self.periods += 1;
+        self.residual = r.residual;
+        self.pen_all = (self.pen_all.0.max(r.pen_sr), self.pen_all.1.max(r.pen_rn));
         self.history.push_back(r);
         if self.history.len() > HISTORY {
             self.history.pop_front();
@@ -641,6 +661,7 @@ impl Steady {
             errors,
             tol: self.cfg.tol,
             poincare: self.poincare.clone(),
+            residual: self.residual.abs(),
         };
         (metrics, report)
     }
