@@ -85,10 +85,6 @@ fn write_period(p: Instance) {
     probes[o + 5u] = tr.x_max;
     probes[o + 6u] = tr.pen_sr_period;
     probes[o + 7u] = tr.pen_rn_period;
-    // The running energy residual at the period's last point (state in ys): the run's residual
-    // is taken where its window ends. Lanes at a boundary are few (one step in m each), so the
-    // masked evaluation costs little.
-    probes[o + 8u] = (energy(p) - tr.e0 - ys[I_W]) / max(ys[I_A], ENERGY_FLOOR);
     tr.periods += 1u;
 }
 

@@ -428,7 +428,8 @@ impl Observer {
         } = end;
         let window = self.steady.as_ref().map(Steady::finish);
         // A harmonic run's residual is the one at its window's end (`PeriodRecord::residual`),
-        // whatever the path integrated past it; a run that stopped non-finite has none.
+        // whatever the path integrated past it; a run that stopped non-finite has none, and the
+        // GPU's records carry none (its residual is its final state's).
         let residual = match &window {
             Some((_, report)) if residual.is_finite() && report.residual.is_finite() => {
                 report.residual

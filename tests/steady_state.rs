@@ -381,12 +381,16 @@ fn gpu_windows_do_not_depend_on_submissions_chunks_or_batches() {
         .iter()
         .map(|&(b, f)| model_case(b, f))
         .collect();
+    // Everything but the energy residual, which the GPU takes at the state it stopped in.
     let run = |cfg: GpuConfig| {
         GpuEngine::with_context(ctx.clone(), cfg)
             .run_batch(&batch, &|_| {})
             .unwrap()
             .into_iter()
-            .map(|o| o.metrics)
+            .map(|o| prsm::observe::Metrics {
+                energy_residual: 0.0,
+                ..o.metrics
+            })
             .collect::<Vec<_>>()
     };
     let a = run(GpuConfig::default());

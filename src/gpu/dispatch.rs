@@ -398,7 +398,9 @@ fn feed(
                 x_max: f(5),
                 pen_sr: f(6),
                 pen_rn: f(7),
-                residual: f(8),
+                // The kernel leaves the energy out (`PERIOD_FIELDS`): the residual is the final
+                // state's (src/gpu/readback.rs).
+                residual: f64::NAN,
             });
         }
         seen[n] = t.periods;

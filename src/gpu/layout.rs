@@ -383,8 +383,10 @@ impl std::fmt::Display for ClearanceLayout {
 /// more periods than this in one (src/gpu/dispatch.rs).
 pub const PERIOD_RING: u32 = 128;
 /// f32 per period record (WGSL `PERIOD_FIELDS`), the fields of
-/// `crate::observe::steady::PeriodRecord` in declaration order.
-pub const PERIOD_FIELDS: u32 = 9;
+/// `crate::observe::steady::PeriodRecord` in declaration order but its energy residual: the
+/// kernel does not evaluate the energy (llvmpipe/lavapipe would evaluate it, masked, at every
+/// step, which halved the engine's rate), so a GPU run's residual is its final state's.
+pub const PERIOD_FIELDS: u32 = 8;
 
 /// Every named u32 code the WGSL shares with Rust, with its WGSL name.
 pub const SHARED_CODES: [(&str, u32); 11] = [
