@@ -389,6 +389,10 @@ fn gpu_windows_do_not_depend_on_submissions_chunks_or_batches() {
             .into_iter()
             .map(|o| prsm::observe::Metrics {
                 energy_residual: 0.0,
+                steady: o
+                    .metrics
+                    .steady
+                    .map(|s| prsm::observe::steady::SteadyReport { residual: 0.0, ..s }),
                 ..o.metrics
             })
             .collect::<Vec<_>>()
