@@ -86,9 +86,10 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             continue;
         }
         println!(
-            "{}: {} instances on {} in {:.1} s",
+            "{}: {} instance{} on {} in {:.1} s",
             case.name(),
             r.instances,
+            if r.instances == 1 { "" } else { "s" },
             r.backend,
             r.wall_s
         );
