@@ -137,13 +137,9 @@ impl Instance {
     /// that settles itself, `SteadyConfig::expected_periods` of them (its grid holds the most
     /// it can take). 0 for an instance without a grid (it fails at once).
     pub fn expected_steps(&self) -> u64 {
-        let Ok(g) = self.grid() else { return 0 };
-        match &self.scenario {
-            Scenario::Harmonic(h) => {
-                crate::observe::steady::SteadyConfig::of(h).expected_periods() * g.period_steps
-            }
-            Scenario::Speed(_) => g.steps,
-        }
+        self.grid().map_or(0, |g| {
+            crate::observe::steady::expected_steps(&self.scenario, &g)
+        })
     }
 
     /// True when the instance's measuring window is placed as it runs (a harmonic run without

@@ -52,13 +52,7 @@ impl Plan {
                     let grid = sc.grid(&derived, self.base.dt)?;
                     // A harmonic run that settles itself is expected to end long before the
                     // end of its grid.
-                    let expected = match &sc {
-                        crate::scenario::Scenario::Harmonic(h) => {
-                            crate::observe::steady::SteadyConfig::of(h).expected_periods()
-                                * grid.period_steps
-                        }
-                        crate::scenario::Scenario::Speed(_) => grid.steps,
-                    };
+                    let expected = crate::observe::steady::expected_steps(&sc, &grid);
                     Ok((grid, expected))
                 });
                 let (grid, expected) =
