@@ -14,14 +14,22 @@ pub fn splitmix(mut x: u64) -> u64 {
     x ^ (x >> 31)
 }
 
+/// FNV-1a's offset basis: the hash of no bytes.
+pub const FNV1A_EMPTY: u64 = 0xcbf2_9ce4_8422_2325;
+
 /// FNV-1a, 64 bit, of a string or a byte string: fixed by its published definition.
 pub fn fnv1a(bytes: impl AsRef<[u8]>) -> u64 {
-    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    fnv1a_extend(FNV1A_EMPTY, bytes)
+}
+
+/// FNV-1a of the bytes hashed into `h` followed by `bytes`: the hash streams, so a file's hash
+/// is carried from batch to batch without reading it again (`crate::output::seal`).
+pub fn fnv1a_extend(h: u64, bytes: impl AsRef<[u8]>) -> u64 {
     const PRIME: u64 = 0x0000_0100_0000_01b3;
     bytes
         .as_ref()
         .iter()
-        .fold(OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
+        .fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
 }
 
 /// The fingerprint of `s` as a run directory records it: [`fnv1a`] as 16 hex digits.
@@ -40,6 +48,7 @@ mod tests {
         assert_eq!(fnv1a(b"a"), 0xaf63_dc4c_8601_ec8c);
         assert_eq!(fnv1a("a"), fnv1a(b"a"));
         assert_eq!(fingerprint("a"), "af63dc4c8601ec8c");
+        assert_eq!(fnv1a_extend(fnv1a(b"ab"), b"cd"), fnv1a(b"abcd"));
     }
 
     #[test]

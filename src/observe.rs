@@ -182,6 +182,15 @@ pub enum Status {
 }
 
 impl Status {
+    /// Every status, in the order of the enum.
+    pub const ALL: [Status; 5] = [
+        Status::Ok,
+        Status::StepLimited,
+        Status::Diverged,
+        Status::Nonfinite,
+        Status::Failed,
+    ];
+
     /// Name as in CSV.
     pub fn name(self) -> &'static str {
         match self {

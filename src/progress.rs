@@ -21,6 +21,10 @@ pub trait ProgressSink: Sync {
     fn committed(&self, done: u64) {
         let _ = done;
     }
+    /// Something the user should know about the work (a line of its own, not a status text).
+    fn notice(&self, text: &str) {
+        let _ = text;
+    }
     /// The work ended (finished or interrupted); a bar clears itself.
     fn finish(&self) {}
 }

@@ -1,6 +1,6 @@
 //! `prsm merge`: joins shard directories and recomputes the statistics.
 
-use super::options::QuietOpt;
+use super::options::{QuietOpt, VerifyOpt};
 use prsm::output::lock::Access;
 use std::path::PathBuf;
 
@@ -17,6 +17,8 @@ pub struct Args {
     force: bool,
     #[command(flatten)]
     quiet: QuietOpt,
+    #[command(flatten)]
+    verify: VerifyOpt,
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
@@ -30,7 +32,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             shards.push(super::lock::existing(d, Access::Read)?);
         }
     }
-    let m = match prsm::sweep::merge(&a.dirs, &a.out, a.force) {
+    let m = match prsm::sweep::merge(&a.dirs, &a.out, a.force, a.verify.trust()) {
         Ok(m) => m,
         Err(e) => {
             drop(shards);

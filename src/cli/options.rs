@@ -48,3 +48,33 @@ pub struct QuietOpt {
     #[arg(long)]
     pub quiet: bool,
 }
+
+/// `--unverified`: how a command that reads a run's rows trusts them.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct VerifyOpt {
+    /// Use instances.csv as it is, without checking it against manifest.json and its seal (for
+    /// a file edited on purpose; docs/reliability.md).
+    #[arg(long)]
+    pub unverified: bool,
+}
+
+impl VerifyOpt {
+    /// The trust this option asks for.
+    pub fn trust(&self) -> prsm::sweep::verify::Trust {
+        if self.unverified {
+            prsm::sweep::verify::Trust::AsIs
+        } else {
+            prsm::sweep::verify::Trust::Verify
+        }
+    }
+
+    /// Checks `dir`'s `instances.csv` against `m` before anything is computed from it, and
+    /// prints what the check says the user should know.
+    pub fn check(&self, dir: &std::path::Path, m: &prsm::output::Manifest) -> prsm::Result<()> {
+        let v = prsm::sweep::verify::instances(dir, m, self.trust())?;
+        for n in v.notes {
+            eprintln!("note: {n}");
+        }
+        Ok(())
+    }
+}

@@ -35,6 +35,8 @@ pub struct Args {
     /// value (DIR/bifurcation.svg).
     #[arg(long, requires = "x", conflicts_with_all = ["band", "y", "map", "bode"])]
     bifurcation: bool,
+    #[command(flatten)]
+    verify: super::options::VerifyOpt,
     /// Column whose values split the data into series (an axis; with --x t, an axis of
     /// instances.csv that labels each instance's time series).
     #[arg(long)]
@@ -73,6 +75,11 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     });
     let access = if inside { Access::Write } else { Access::Read };
     let _lock = super::lock::existing(&a.dir, access)?;
+    // A directory of prsm's own is checked before its rows are drawn; plain CSV files are not.
+    if a.dir.join("manifest.json").exists() {
+        a.verify
+            .check(&a.dir, &prsm::output::Manifest::read(&a.dir)?)?;
+    }
     if a.map || a.bode {
         return run_special(
             &a.dir,

@@ -139,6 +139,9 @@ impl ProgressSink for Bar {
             p.pos.fetch_max(done, Ordering::Relaxed);
         }
     }
+    fn notice(&self, text: &str) {
+        self.bar.suspend(|| eprintln!("note: {text}"));
+    }
     fn message(&self, text: &str) {
         self.bar.set_message(text.to_string());
         if let Some(p) = &self.plain {

@@ -6,10 +6,14 @@ use std::path::PathBuf;
 pub struct Args {
     /// Run directory (written by `prsm run` or `prsm merge`).
     dir: PathBuf,
+    #[command(flatten)]
+    verify: super::options::VerifyOpt,
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
     let _lock = super::lock::existing(&a.dir, prsm::output::lock::Access::Write)?;
+    a.verify
+        .check(&a.dir, &prsm::output::Manifest::read(&a.dir)?)?;
     let path = prsm::report::write(&a.dir)?;
     println!("wrote {}", path.display());
     Ok(0)

@@ -19,6 +19,8 @@ pub struct Args {
     /// Skip the SVG bar charts.
     #[arg(long)]
     no_chart: bool,
+    #[command(flatten)]
+    verify: super::options::VerifyOpt,
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
@@ -28,6 +30,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         resamples: a.resamples,
     };
     let _lock = super::lock::existing(&a.dir, prsm::output::lock::Access::Write)?;
+    a.verify
+        .check(&a.dir, &prsm::output::Manifest::read(&a.dir)?)?;
     let r = analysis::analyze_run(&a.dir, &opts)?;
     if r.state != "complete" {
         println!(

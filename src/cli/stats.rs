@@ -35,6 +35,8 @@ pub struct Args {
     /// Axis the tolerance is allocated on [default: error_sd, else clearance].
     #[arg(long, value_name = "NAME")]
     tolerance_axis: Option<String>,
+    #[command(flatten)]
+    verify: super::options::VerifyOpt,
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
@@ -95,6 +97,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     } else {
         a.metric.clone()
     };
+    a.verify.check(&a.dir, &m)?;
     let t = tables::compute(&a.dir.join("instances.csv"), &axes, &by, &metrics)?;
     let mut o = String::new();
     if m.state != "complete" {

@@ -88,12 +88,42 @@ pub struct Appender {
     w: csv::Writer<Vec<u8>>,
     file: File,
     path: std::path::PathBuf,
+    /// Rows since the last commit.
+    batch_rows: u64,
+    /// The seal of the file, for the files the manifest seals (`instances.csv`).
+    sealer: Option<super::seal::Sealer>,
 }
 
 impl Appender {
     /// Opens `path` for appending; writes `header` when the file is new or empty, and commits
     /// it at once, so the file on disk is never left empty by a kill before the first rows.
     pub fn open(path: &Path, header: &[String]) -> Result<Self> {
+        Self::open_with(path, header, None)
+    }
+
+    /// [`Appender::open`], keeping the file's seal ([`super::seal`]) from batch to batch: a new
+    /// file's from its header on; an existing one of `rows` data rows is hashed once, and the
+    /// marks of `earlier` (the seal its manifest recorded) within it are kept.
+    pub fn open_sealed(
+        path: &Path,
+        header: &[String],
+        rows: u64,
+        earlier: Option<&super::seal::Seal>,
+    ) -> Result<Self> {
+        let existing = std::fs::symlink_metadata(path).is_ok_and(|m| m.len() > 0);
+        let sealer = if existing {
+            super::seal::Sealer::over_file(path, rows, earlier)?
+        } else {
+            super::seal::Sealer::default()
+        };
+        Self::open_with(path, header, Some(sealer))
+    }
+
+    fn open_with(
+        path: &Path,
+        header: &[String],
+        sealer: Option<super::seal::Sealer>,
+    ) -> Result<Self> {
         // O_NOFOLLOW: a symlink planted at the name must not carry rows out of the directory.
         let file = OpenOptions::new()
             .create(true)
@@ -106,12 +136,20 @@ impl Appender {
             w: Self::buffer(),
             file,
             path: path.to_path_buf(),
+            batch_rows: 0,
+            sealer,
         };
         if empty {
             a.row(header)?;
+            a.batch_rows = 0;
             a.commit()?;
         }
         Ok(a)
+    }
+
+    /// The seal of what is committed so far (`None` for an appender opened without one).
+    pub fn seal(&self) -> Option<super::seal::Seal> {
+        self.sealer.as_ref().map(super::seal::Sealer::seal)
     }
 
     /// An empty in-memory batch.
@@ -127,6 +165,7 @@ impl Appender {
         I: IntoIterator<Item = S>,
         S: AsRef<[u8]>,
     {
+        self.batch_rows += 1;
         self.w.write_record(fields).map_err(csv_err(&self.path))
     }
 
@@ -137,7 +176,13 @@ impl Appender {
             .into_inner()
             .map_err(|e| PrsmError::io(&self.path, e.into_error()))?;
         self.file.write_all(&batch).map_err(io_err(&self.path))?;
-        self.file.sync_data().map_err(io_err(&self.path))
+        self.file.sync_data().map_err(io_err(&self.path))?;
+        if let Some(s) = self.sealer.as_mut() {
+            s.feed(&batch, std::mem::take(&mut self.batch_rows));
+            s.mark();
+        }
+        self.batch_rows = 0;
+        Ok(())
     }
 }
 

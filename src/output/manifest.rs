@@ -143,12 +143,17 @@ pub struct Manifest {
     pub shard: ShardRecord,
     /// Instances of this shard.
     pub shard_instances: u64,
-    /// Instances finished and written to `instances.csv` (a prefix of the shard's ids).
+    /// Instances finished and written to `instances.csv` (a prefix of the shard's ids),
+    /// updated after every batch.
     pub completed: u64,
     /// Instances finished beyond that prefix, held in `pending.csv` until it reaches them
     /// (src/sweep/runner.rs); 0 once the run is complete, and then not written.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub pending: u64,
+    /// The seal of `instances.csv` (`super::seal`): its length and hash after the batches
+    /// committed, updated after each. Absent in directories written before prsm sealed them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seal: Option<super::seal::Seal>,
     /// `running`, `interrupted` or `complete`.
     pub state: String,
     /// Backend name.

@@ -5,6 +5,7 @@ pub mod csv;
 pub mod guard;
 pub mod lock;
 pub mod manifest;
+pub mod seal;
 pub mod tables;
 
 pub use manifest::Manifest;

@@ -145,6 +145,20 @@ fn positive_integer(key: &str, v: &Value) -> Result<u64> {
     }
 }
 
+/// The value index of each grid axis (`lens[k]` its length; `None` for a random axis, index 0)
+/// in grid cell `cell`: the last grid axis varies fastest.
+pub fn grid_digits(cell: u64, lens: &[Option<u64>]) -> Vec<u64> {
+    let mut idx = vec![0u64; lens.len()];
+    let mut rest = cell;
+    for (k, len) in lens.iter().enumerate().rev() {
+        if let Some(n) = len {
+            idx[k] = rest % n;
+            rest /= n;
+        }
+    }
+    idx
+}
+
 impl Plan {
     /// Expands the spec's `[sweep]` (a spec without one is a single instance, draw 0).
     pub fn new(spec: &Spec) -> Result<Plan> {
@@ -450,14 +464,12 @@ impl Plan {
 
     /// Axis values of the point (cell, sample), in axis order.
     pub fn point_values(&self, cell: u64, sample: u64) -> Vec<f64> {
-        let mut idx = vec![0u64; self.axes.len()];
-        let mut rest = cell;
-        for (k, a) in self.axes.iter().enumerate().rev() {
-            if a.is_grid() {
-                idx[k] = rest % a.len();
-                rest /= a.len();
-            }
-        }
+        let lens: Vec<Option<u64>> = self
+            .axes
+            .iter()
+            .map(|a| a.is_grid().then(|| a.len()))
+            .collect();
+        let idx = grid_digits(cell, &lens);
         let row = self.design.as_ref().map(|d| (d, d.unit(sample)));
         self.axes
             .iter()

@@ -12,11 +12,13 @@
 
 use super::rundir::{MERGE_READY, MERGE_STAGING};
 use super::staging::{fault, finish_swap, same_merge, sync_dir};
+use super::verify::Trust;
 use super::Shard;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::{instance_header, probe_header};
 use crate::output::lock::LOCK_FILE;
 use crate::output::manifest::Manifest;
+use crate::output::seal::{Seal, Sealer};
 use crate::output::tables;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -188,7 +190,7 @@ fn check_shard_file(
 
 /// Checks every shard's files before anything is written (see the module docs); returns
 /// whether the shards have `probes.csv`.
-fn check_shards(dirs: &[PathBuf], manifests: &[Manifest]) -> Result<bool> {
+fn check_shards(dirs: &[PathBuf], manifests: &[Manifest], trust: Trust) -> Result<bool> {
     let first = &manifests[0];
     let axes = first.axis_names();
     let axes: Vec<&str> = axes.iter().map(String::as_str).collect();
@@ -208,6 +210,8 @@ fn check_shards(dirs: &[PathBuf], manifests: &[Manifest]) -> Result<bool> {
                 ),
             });
         }
+        // Whole rows, but are they the ones the shard's run wrote?
+        super::verify::instances(d, m, trust)?;
     }
     let with_probes: Vec<&PathBuf> = dirs
         .iter()
@@ -235,7 +239,7 @@ fn check_shards(dirs: &[PathBuf], manifests: &[Manifest]) -> Result<bool> {
 }
 
 /// K-way merge of CSV files sorted by their first (integer) column; identical headers required.
-fn merge_sorted(inputs: &[PathBuf], out: &Path) -> Result<u64> {
+fn merge_sorted(inputs: &[PathBuf], out: &Path) -> Result<(u64, Seal)> {
     let mut readers = Vec::new();
     let mut header: Option<String> = None;
     for p in inputs {
@@ -260,8 +264,11 @@ fn merge_sorted(inputs: &[PathBuf], out: &Path) -> Result<u64> {
     }
     let f = File::create(out).map_err(|e| io(out, e))?;
     let mut w = BufWriter::new(f);
-    w.write_all(header.unwrap_or_default().as_bytes())
-        .map_err(|e| io(out, e))?;
+    let header = header.unwrap_or_default();
+    w.write_all(header.as_bytes()).map_err(|e| io(out, e))?;
+    let mut sealer = Sealer::default();
+    sealer.feed(header.as_bytes(), 0);
+    sealer.mark();
     let mut heap = BinaryHeap::new();
     let mut pending: Vec<Option<String>> = vec![None; readers.len()];
     for (i, r) in readers.iter_mut().enumerate() {
@@ -273,8 +280,17 @@ fn merge_sorted(inputs: &[PathBuf], out: &Path) -> Result<u64> {
     let mut rows = 0;
     while let Some(Reverse((_, i))) = heap.pop() {
         if let Some(line) = pending[i].take() {
-            w.write_all(line.as_bytes()).map_err(|e| io(out, e))?;
+            // One line end, as prsm writes: a row saved by a Windows editor keeps no `\r`.
+            let line = line.trim_end_matches(['\n', '\r']);
+            for part in [line.as_bytes(), b"\n"] {
+                w.write_all(part).map_err(|e| io(out, e))?;
+                sealer.feed(part, 0);
+            }
             rows += 1;
+            sealer.feed(&[], 1);
+            if rows % MARK_ROWS == 0 {
+                sealer.mark();
+            }
         }
         if let Some((id, line)) = readers[i].next_line()? {
             pending[i] = Some(line);
@@ -283,12 +299,17 @@ fn merge_sorted(inputs: &[PathBuf], out: &Path) -> Result<u64> {
     }
     w.flush().map_err(|e| io(out, e))?;
     w.get_ref().sync_data().map_err(|e| io(out, e))?;
-    Ok(rows)
+    sealer.mark();
+    Ok((rows, sealer.seal()))
 }
+
+/// Rows between the marks of a merged file's seal (thinned to [`crate::output::seal::MAX_MARKS`]
+/// as it grows): a merge commits no batches of its own.
+const MARK_ROWS: u64 = 256;
 
 /// Merges the shard directories `dirs` into `out` and recomputes the statistics there.
 /// Every shard 0..N of one sweep (same fingerprint) must be given once, complete.
-pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
+pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, trust: Trust) -> Result<Manifest> {
     if dirs.is_empty() {
         return Err(user(
             "merge",
@@ -439,7 +460,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool) -> Result<Manifest> {
             out.display(),
         ));
     }
-    let with_probes = check_shards(dirs, &manifests)?;
+    let with_probes = check_shards(dirs, &manifests, trust)?;
     let created = first_missing_ancestor(out);
     std::fs::create_dir_all(out).map_err(|e| io(out, e))?;
     if staging.exists() {
@@ -480,7 +501,7 @@ fn write_merged(
 ) -> Result<Manifest> {
     let first = &manifests[0];
     let inst: Vec<PathBuf> = dirs.iter().map(|d| d.join("instances.csv")).collect();
-    let rows = merge_sorted(&inst, &out.join("instances.csv"))?;
+    let (rows, seal) = merge_sorted(&inst, &out.join("instances.csv"))?;
     let mut m = first.clone();
     m.outputs = vec!["instances.csv".into(), "manifest.json".into()];
     if with_probes {
@@ -488,6 +509,7 @@ fn write_merged(
         merge_sorted(&probes, &out.join("probes.csv"))?;
         m.outputs.push("probes.csv".into());
     }
+    m.seal = Some(seal);
     m.shard = Default::default();
     m.shard_instances = m.instances;
     m.completed = rows;

@@ -7,8 +7,8 @@
 //! stream of batches through an engine: first runs, each cell's error check
 //! [`schedule::check`], the refinements, and the [`Finished`] instances it hands out);
 //! [`batch`] (a list of ids through the stream); [`validate`](mod@validate);
-//! [`prepare`](mod@prepare) and [`workload`]; [`runner`]; [`merge`](mod@merge) joins finished
-//! runs. The sweep writes through [`crate::output`], which knows nothing of sweeps.
+//! [`prepare`](mod@prepare) and [`workload`]; [`runner`]; [`verify`] (a run's rows against its
+//! manifest); [`merge`](mod@merge) joins finished runs. The sweep writes through [`crate::output`], which knows nothing of sweeps.
 //!
 //! # The `[sweep]` section
 //!
@@ -49,6 +49,7 @@ pub mod schedule;
 pub mod shard;
 mod staging;
 pub mod validate;
+pub mod verify;
 pub mod workload;
 
 pub use axes::{sweepable_keys, Axis, AxisKey, AxisValues, Distribution, Section};

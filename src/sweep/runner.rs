@@ -37,6 +37,7 @@ use crate::output::manifest::{peak_rss_kib, Manifest};
 use crate::output::tables;
 use crate::progress::ProgressSink;
 use std::collections::{BTreeMap, BTreeSet};
+use std::os::unix::fs::OpenOptionsExt;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -187,7 +188,30 @@ pub fn execute(
     let n_shard = shard.len(plan.total);
 
     let mut done: u64 = 0;
+    let earlier_seal = previous.as_ref().and_then(|p| p.seal.as_ref());
     if opts.resume && inst_path.exists() {
+        // The rows an earlier process committed must be the ones it sealed; rows after its last
+        // mark are a batch a kill caught before the manifest recorded it, kept as they are.
+        // From a mark that fails on, nothing is trusted: cut there and run again.
+        if let Some(s) = earlier_seal {
+            let c = crate::output::seal::check(&inst_path, s)?;
+            if let Some(b) = &c.breach {
+                let (rows, bytes) = c.good;
+                let what = super::verify::breach_text(b);
+                progress.notice(&format!(
+                    "{}: {what}\n  --resume keeps the first {rows} rows, which are as the run wrote \
+                     them, and runs the rest again",
+                    inst_path.display()
+                ));
+                let f = std::fs::OpenOptions::new()
+                    .write(true)
+                    .custom_flags(libc::O_NOFOLLOW)
+                    .open(&inst_path)
+                    .map_err(|e| PrsmError::io(&inst_path, e))?;
+                f.set_len(bytes).map_err(|e| PrsmError::io(&inst_path, e))?;
+                f.sync_all().map_err(|e| PrsmError::io(&inst_path, e))?;
+            }
+        }
         let scan = scan_and_truncate(&inst_path, &header)?;
         if let Some(last) = scan.last_id {
             if scan.rows == 0 || shard.id(scan.rows - 1) != last {
@@ -234,7 +258,9 @@ pub fn execute(
     }
     manifest.write(out)?;
 
-    let mut rows = Appender::open(&inst_path, &header)?;
+    let mut rows = Appender::open_sealed(&inst_path, &header, done, earlier_seal)?;
+    manifest.seal = rows.seal();
+    manifest.write(out)?;
     let mut probes = if want_probes {
         Some(Appender::open(&probe_path, &probe_header())?)
     } else {
@@ -346,11 +372,17 @@ pub fn execute(
         }
         rows.commit()?;
         done = end;
+        // The manifest follows every batch, so that what a kill leaves is sealed and counted.
+        manifest.completed = done;
+        manifest.pending = pending_ids.len() as u64;
+        manifest.seal = rows.seal();
+        manifest.write(out)?;
         progress.committed(done + pending_ids.len() as u64);
         batches += 1;
         let rate = steps_run as f64 / sim_start.elapsed().as_secs_f64().max(1e-9);
         progress.message(&format!("{rate:.3e} instance-steps/s"));
     }
+    manifest.seal = rows.seal();
     drop(rows);
     drop(probes);
     drop(pending);
