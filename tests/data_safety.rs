@@ -260,3 +260,178 @@ fn a_full_disk_exits_74_and_a_bad_path_exits_2() {
     );
     assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
 }
+
+/// Edits field `col` of line `line` (1-based, the header is 1) of `path` to `value`.
+fn edit_field(path: &Path, line: usize, col: &str, value: &str) {
+    let t = text(&read(path));
+    let mut lines: Vec<String> = t.lines().map(str::to_string).collect();
+    let c = lines[0].split(',').position(|h| h == col).unwrap();
+    let mut f: Vec<&str> = lines[line - 1].split(',').collect();
+    f[c] = value;
+    lines[line - 1] = f.join(",");
+    std::fs::write(path, lines.join("\n") + "\n").unwrap();
+}
+
+/// Removes the seal from `dir`'s manifest, as in a directory written before prsm sealed them:
+/// the rows alone must then give the damage away.
+fn unseal(dir: &Path) {
+    let p = dir.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&read(&p)).unwrap();
+    m.as_object_mut().unwrap().remove("seal");
+    std::fs::write(&p, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+}
+
+#[test]
+fn stats_report_plot_and_merge_refuse_damaged_rows_naming_the_line() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "good", &["--batch-size", "4"]));
+    let csv = |r: &str| d.join(r).join("instances.csv");
+    let first_data = text(&read(csv("good"))).lines().nth(1).unwrap().to_string();
+    type Damage = (&'static str, Box<dyn Fn(&Path)>, &'static str);
+    let damages: Vec<Damage> = vec![
+        (
+            "a deleted row",
+            Box::new(|p: &Path| {
+                let t = text(&read(p));
+                let mut l: Vec<&str> = t.lines().collect();
+                l.remove(4);
+                std::fs::write(p, l.join("\n") + "\n").unwrap();
+            }),
+            "line 5: instance 3 is missing (instance 4 follows)",
+        ),
+        (
+            "a duplicated row",
+            Box::new(move |p: &Path| {
+                let t = text(&read(p));
+                let mut l: Vec<&str> = t.lines().collect();
+                l.insert(2, &first_data);
+                std::fs::write(p, l.join("\n") + "\n").unwrap();
+            }),
+            "line 3: instance 0 comes again or out of order (instance 1 is due)",
+        ),
+        (
+            "a clearance moved to a phantom cell",
+            Box::new(|p: &Path| edit_field(p, 2, "frequency", "1.5e3")),
+            "line 2: instance 0 has frequency = 1.5e3 where its cell has 1e3",
+        ),
+        (
+            "a row moved to another cell",
+            Box::new(|p: &Path| edit_field(p, 2, "frequency", "3e3")),
+            "line 2: instance 0 has frequency = 3e3 where its cell has 1e3",
+        ),
+        (
+            "a bogus status",
+            Box::new(|p: &Path| edit_field(p, 2, "status", "bogus")),
+            "line 2: `status` is `bogus`, not a status prsm writes",
+        ),
+        (
+            "a value that is no number",
+            Box::new(|p: &Path| edit_field(p, 3, "x_amp", "abc")),
+            "line 3: `x_amp` is `abc`, not a number",
+        ),
+        (
+            "a status changed to another one prsm writes",
+            Box::new(|p: &Path| edit_field(p, 2, "status", "failed")),
+            "holds 1 failed, 11 ok, 6 step_limited where manifest.json counts 12 ok, 6 step_limited",
+        ),
+    ];
+    for (what, damage, found) in &damages {
+        for sealed in [true, false] {
+            let r = format!("r{}", sealed as u8);
+            let rd = d.join(&r);
+            let _ = std::fs::remove_dir_all(&rd);
+            std::process::Command::new("cp")
+                .args(["-r", "good", &r])
+                .current_dir(d)
+                .status()
+                .unwrap();
+            damage(&csv(&r));
+            if !sealed {
+                unseal(&rd);
+            }
+            let summary = read(rd.join("summary.csv"));
+            for cmd in [
+                vec!["stats", &r],
+                vec!["report", &r],
+                vec!["plot", &r, "--x", "frequency", "--y", "dyn_stiffness"],
+            ] {
+                let o = prsm(d, &cmd);
+                let err = text(&o.stderr);
+                assert_eq!(o.status.code(), Some(1), "{what}, {cmd:?}: {err}");
+                // Sealed or not, the rows are read for the precise fault.
+                let named = format!("{r}/instances.csv: {found}");
+                assert!(
+                    err.contains(&named),
+                    "{what}, {cmd:?}, sealed {sealed}: names the file, the line and the fault: {err}"
+                );
+                assert!(err.contains("--unverified"), "names the opt-out: {err}");
+            }
+            assert_eq!(
+                read(rd.join("summary.csv")),
+                summary,
+                "{what}: summary.csv kept"
+            );
+            assert!(
+                !rd.join("report.html").exists(),
+                "{what}: no report written"
+            );
+            assert!(
+                !rd.join("dyn_stiffness_vs_frequency.svg").exists(),
+                "{what}: no plot"
+            );
+        }
+        // The user who edited on purpose says so, and gets the statistics of the file as it is.
+        let o = prsm(d, &["stats", "r1", "--unverified"]);
+        ok(&o);
+        assert!(text(&o.stderr).contains("not checked against its manifest (--unverified)"));
+    }
+    // A damaged shard is refused by merge in the same way.
+    two_shards(d);
+    edit_field(&csv("s1"), 2, "error_sd", "5e-7");
+    let o = prsm(d, &["merge", "s0", "s1", "--out", "m"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("s1/instances.csv: line 2: instance 1 has error_sd = 5e-7"),
+        "{err}"
+    );
+    assert!(!d.join("m").exists());
+    ok(&prsm(
+        d,
+        &["merge", "s0", "s1", "--out", "m", "--unverified"],
+    ));
+    // The merged directory is sealed: an edit there is found as well.
+    edit_field(&d.join("m/instances.csv"), 4, "steps", "1");
+    let o = prsm(d, &["stats", "m"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("m/instances.csv: line "),
+        "{}",
+        text(&o.stderr)
+    );
+}
+
+#[test]
+fn resume_runs_again_what_was_changed_after_it_was_committed() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "whole", &["--batch-size", "4"]));
+    let o = run_cpu(d, "r", &["--batch-size", "4", "--max-batches", "3"]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o.stderr));
+    // A committed row of the interrupted run changed: its span must run again, not be kept.
+    edit_field(&d.join("r/instances.csv"), 3, "x_amp", "1e0");
+    let o = run_cpu(d, "r", &["--batch-size", "4", "--resume"]);
+    ok(&o);
+    let err = text(&o.stderr);
+    assert!(
+        err.contains("r/instances.csv: holds") && err.contains("runs the rest again"),
+        "says what it dropped: {err}"
+    );
+    assert_eq!(
+        read(d.join("r/instances.csv")),
+        read(d.join("whole/instances.csv")),
+        "the resumed run equals an uninterrupted one"
+    );
+    ok(&prsm(d, &["stats", "r"]));
+}

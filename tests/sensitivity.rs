@@ -401,3 +401,29 @@ fn second_order_indices_through_prsm() {
     );
     assert!(pairs[0]["S2"].parse::<f64>().unwrap().is_finite());
 }
+
+#[test]
+fn sensitivity_refuses_rows_changed_after_the_run() {
+    let (dir, _) = setup(SOBOL_SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "r", &[]));
+    let path = d.join("r/instances.csv");
+    let t = String::from_utf8(std::fs::read(&path).unwrap()).unwrap();
+    let mut lines: Vec<String> = t.lines().map(str::to_string).collect();
+    let c = lines[0].split(',').position(|h| h == "x_amp").unwrap();
+    let mut f: Vec<String> = lines[3].split(',').map(str::to_string).collect();
+    f[c] = "1e0".into();
+    lines[3] = f.join(",");
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    let o = prsm(d, &["sensitivity", "r", "--no-chart"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("r/instances.csv: ")
+            && (err.contains("are not the bytes the run committed") || err.contains("holds ")),
+        "names the file and the seal that fails: {err}"
+    );
+    assert!(!d.join("r/sensitivity.csv").exists(), "nothing computed");
+    let o = prsm(d, &["sensitivity", "r", "--no-chart", "--unverified"]);
+    ok(&o);
+}

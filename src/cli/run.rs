@@ -172,6 +172,9 @@ impl ProgressSink for Committed<'_> {
     fn message(&self, text: &str) {
         self.bar.message(text);
     }
+    fn notice(&self, text: &str) {
+        self.bar.notice(text);
+    }
     fn committed(&self, done: u64) {
         self.done.store(done, Ordering::SeqCst);
     }
