@@ -325,7 +325,23 @@ impl Scenario {
             }
             Scenario::Harmonic(h) => {
                 let period = 1.0 / h.frequency;
-                let m = (period / dt0 - 1e-9).ceil().max(4.0) as u64;
+                let per_period = (period / dt0 - 1e-9).ceil().max(4.0);
+                // A low frequency is the cause here, not the step: name it (and count in f64,
+                // where a period of 1e320 s does not saturate to a plausible-looking integer).
+                let needed = h.max_periods() as f64 * per_period;
+                if needed.is_nan() || needed > MAX_STEPS as f64 {
+                    return Err(PrsmError::invalid(
+                        "harmonic.frequency",
+                        format!(
+                            "a load period lasts {period:e} s: its {} periods at the step \
+                             {dt0:e} s take {needed:e} steps, more than the {MAX_STEPS} one run \
+                             may take; raise the frequency (it is in Hz)",
+                            h.max_periods()
+                        ),
+                        format!("{:e}", h.frequency),
+                    ));
+                }
+                let m = per_period as u64;
                 // The most the run can take: its window is placed by `observe::steady` as it
                 // runs, over whole periods, so every period is observed.
                 let steps = h.max_periods() * m;

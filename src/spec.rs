@@ -328,7 +328,12 @@ impl Spec {
                         PARAMS.iter().map(|p| p.key).chain(["clearances_file"]),
                     ));
                 };
-                spec.model.set(k, quantity("model", k, v, p.unit)?)?;
+                let x = if p.integer {
+                    integer("model", k, v, u32::MAX as u64)? as f64
+                } else {
+                    quantity("model", k, v, p.unit)?
+                };
+                spec.model.set(k, x)?;
             }
         }
         if let Some(v) = root.get("speed") {

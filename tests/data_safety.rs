@@ -435,3 +435,147 @@ fn resume_runs_again_what_was_changed_after_it_was_committed() {
     );
     ok(&prsm(d, &["stats", "r"]));
 }
+
+/// A seeded stream of numbers for the corpus tests below (the library's own mixer: the same
+/// cases on every machine, and a failing case is named by its seed).
+struct Rng(u64);
+
+impl Rng {
+    fn below(&mut self, n: usize) -> usize {
+        self.0 = prsm::hash::splitmix(self.0);
+        (self.0 % n.max(1) as u64) as usize
+    }
+}
+
+/// Damages `bytes` in one of the ways a file breaks: a byte changed, a cut, a line deleted,
+/// repeated or swapped, bytes inserted, line ends changed.
+fn damage(bytes: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    let lines: Vec<&[u8]> = bytes.split_inclusive(|&c| c == b'\n').collect();
+    let join = |l: Vec<&[u8]>| l.concat();
+    match rng.below(7) {
+        0 => {
+            let i = rng.below(b.len());
+            b[i] = b"0123456789,.-eNa\n\"x"[rng.below(19)];
+        }
+        1 => b.truncate(rng.below(b.len())),
+        2 => {
+            let mut l = lines.clone();
+            l.remove(rng.below(l.len()));
+            b = join(l);
+        }
+        3 => {
+            let mut l = lines.clone();
+            let i = rng.below(l.len());
+            l.insert(rng.below(l.len()), lines[i]);
+            b = join(l);
+        }
+        4 => {
+            let mut l = lines.clone();
+            let (i, j) = (rng.below(l.len()), rng.below(l.len()));
+            l.swap(i, j);
+            b = join(l);
+        }
+        5 => {
+            let at = rng.below(b.len());
+            b.splice(at..at, b",1e9,".iter().copied());
+        }
+        _ => b = text(&b).replace('\n', "\r\n").into_bytes(),
+    }
+    b
+}
+
+/// Every file under `dir` with its bytes, for a before/after comparison.
+fn snapshot(dir: &Path) -> std::collections::BTreeMap<std::path::PathBuf, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(p.clone(), read(&p));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_corpus_of_damaged_run_directories_never_panics_nor_changes_the_statistics() {
+    const CASES: u64 = 48;
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    ok(&run_cpu(d, "good", &["--batch-size", "4"]));
+    let good = read(d.join("good/instances.csv"));
+    let summary = read(d.join("good/summary.csv"));
+    let (mut refused, mut same) = (0, 0);
+    for seed in 0..CASES {
+        let mut rng = Rng(seed);
+        let r = d.join("r");
+        let _ = std::fs::remove_dir_all(&r);
+        std::fs::create_dir(&r).unwrap();
+        for f in ["instances.csv", "manifest.json", "summary.csv"] {
+            std::fs::copy(d.join("good").join(f), r.join(f)).unwrap();
+        }
+        let bad = damage(&good, &mut rng);
+        std::fs::write(r.join("instances.csv"), &bad).unwrap();
+        let before = snapshot(d);
+        let o = prsm(d, &["stats", "r"]);
+        let err = text(&o.stderr);
+        assert!(!err.contains("panicked"), "seed {seed}: {err}");
+        match o.status.code() {
+            Some(1) => {
+                refused += 1;
+                assert!(
+                    err.contains("r/instances.csv: "),
+                    "seed {seed}: names the file: {err}"
+                );
+                assert_eq!(
+                    snapshot(d),
+                    before,
+                    "seed {seed}: a refused command wrote nothing"
+                );
+            }
+            Some(0) => {
+                // Only a damage that changed nothing may pass, and it must change nothing.
+                same += 1;
+                assert_eq!(bad, good, "seed {seed}: exit 0 over a changed file: {err}");
+                assert_eq!(read(r.join("summary.csv")), summary, "seed {seed}");
+            }
+            c => panic!("seed {seed}: exit {c:?}: {err}"),
+        }
+        // Nothing was written outside the directory given.
+        let after = snapshot(d);
+        for p in after.keys().filter(|p| !p.starts_with(&r)) {
+            assert_eq!(
+                after.get(p),
+                before.get(p),
+                "seed {seed}: {} changed",
+                p.display()
+            );
+        }
+    }
+    assert!(refused > CASES / 2, "{refused} refused, {same} unchanged");
+}
+
+#[test]
+fn a_corpus_of_damaged_specs_never_panics() {
+    const CASES: u64 = 400;
+    let mut failures = Vec::new();
+    for seed in 0..CASES {
+        let mut rng = Rng(seed ^ 0x5eed);
+        let text = String::from_utf8_lossy(&damage(SPEC.as_bytes(), &mut rng)).into_owned();
+        let parsed = std::panic::catch_unwind(|| {
+            prsm::spec::Spec::parse(&text, "fuzz", Path::new("."))
+                .and_then(|s| prsm::sweep::Plan::new(&s).map(|p| p.total))
+        });
+        match parsed {
+            Err(_) => failures.push(format!("seed {seed}: panicked on\n{text}")),
+            Ok(Err(e)) => assert!(!e.to_string().is_empty(), "seed {seed}: an empty message"),
+            Ok(Ok(_)) => {}
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n---\n"));
+}

@@ -265,3 +265,68 @@ fn a_closed_stdout_pipe_ends_prsm_without_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(!err.contains("Broken pipe"), "{err}");
 }
+
+#[test]
+fn a_tiny_frequency_is_blamed_on_the_frequency_not_the_step() {
+    let (dir, _) = setup("scenario = \"harmonic\"\n[harmonic]\nfrequency = 1e-320\n");
+    let (code, err) = fails(dir.path(), &["simulate", "spec.toml"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("harmonic.frequency = 1e-320: a load period lasts inf s")
+            && err.contains("raise the frequency"),
+        "{err}"
+    );
+    assert!(!err.contains("solver.dt"), "{err}");
+}
+
+#[test]
+fn an_integer_key_takes_integers_in_a_scalar_and_in_a_list_alike() {
+    for (body, key) in [
+        ("[model]\nrollers = 2.0\n", "model.rollers = 2.0"),
+        (
+            "[harmonic]\nsettle_cycles = 2.0\n",
+            "harmonic.settle_cycles = 2.0",
+        ),
+        (
+            "[sweep.axes]\nrollers = [1, 2.0]\n",
+            "sweep.axes.rollers = 2.0",
+        ),
+    ] {
+        let (dir, _) = setup(&format!("scenario = \"harmonic\"\n{body}"));
+        let (code, err) = fails(dir.path(), &["run", "spec.toml", "--backend", "cpu"]);
+        assert_eq!(code, Some(2), "{body}: {err}");
+        assert!(
+            err.contains(&format!("{key}: must be an integer, found float")),
+            "{body}: the same words everywhere: {err}"
+        );
+    }
+    // Integers are taken in both forms.
+    let (dir, _) = setup("scenario = \"harmonic\"\n[model]\nrollers = 2\n[harmonic]\nsettle_cycles = 2\nmeasure_cycles = 1\n[sweep.axes]\nthreads = [3, 4]\n");
+    ok(&run_cpu(dir.path(), "r", &[]));
+}
+
+#[test]
+fn merge_writes_one_line_end_whatever_a_shard_was_saved_with() {
+    let (dir, _) = setup(SPEC);
+    let d = dir.path();
+    for k in 0..2 {
+        ok(&run_cpu(
+            d,
+            &format!("s{k}"),
+            &["--shard", &format!("{k}/2")],
+        ));
+    }
+    let p = d.join("s1/instances.csv");
+    let crlf = text(&std::fs::read(&p).unwrap()).replace('\n', "\r\n");
+    std::fs::write(&p, crlf).unwrap();
+    // Not what prsm wrote: refused, unless the user says the edit was deliberate.
+    let (code, err) = fails(d, &["merge", "s0", "s1", "--out", "m"]);
+    assert_eq!(code, Some(1), "{err}");
+    ok(&prsm(
+        d,
+        &["merge", "s0", "s1", "--out", "m", "--unverified"],
+    ));
+    let merged = std::fs::read(d.join("m/instances.csv")).unwrap();
+    assert!(!merged.contains(&b'\r'), "no CR is kept");
+    ok(&prsm(d, &["stats", "m"]));
+}

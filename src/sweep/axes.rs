@@ -321,6 +321,18 @@ pub fn parse_axis(
                     "[]",
                 ));
             }
+            // An integer key takes TOML integers, in a list as in a scalar (`[model] rollers`,
+            // `[harmonic] settle_cycles`): `2.0` is refused in both, with the same words.
+            if let Some(x) = items
+                .iter()
+                .find(|x| key.integer && !matches!(x, Value::Integer(_)))
+            {
+                return Err(PrsmError::invalid(
+                    at,
+                    format!("must be an integer, found {}", x.type_str()),
+                    x,
+                ));
+            }
             let vals = items
                 .iter()
                 .map(|x| num(&at, x, si))
