@@ -342,3 +342,97 @@ fn instances_finished_out_of_order_survive_an_interrupt_and_are_not_run_again() 
         timing(&lost, "runs")
     );
 }
+
+/// Runs prsm in `dir` as on a filesystem without `flock` (ENOLCK).
+fn without_flock(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(BIN)
+        .args(args)
+        .current_dir(dir)
+        .env(prsm::output::lock::NO_FLOCK_ENV, "1")
+        .env_remove("PRSM_LOCK_WAIT")
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn without_flock_a_lease_with_a_heartbeat_keeps_one_writer_and_is_taken_over_when_stale() {
+    use prsm::output::lease::LEASE_FILE;
+    // The shared 18-instance sweep: this file's own is long on purpose, for interrupts.
+    let (dir, _) = setup(common::sweep::SPEC);
+    let d = dir.path();
+    let o = without_flock(
+        d,
+        &[
+            "run",
+            "spec.toml",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--out",
+            "r",
+        ],
+    );
+    ok(&o);
+    assert!(
+        !d.join("r").join(LEASE_FILE).exists(),
+        "a finished writer removes its lease"
+    );
+    let host = {
+        let mut b = [0u8; 256];
+        // SAFETY: gethostname writes at most b.len() bytes.
+        unsafe { libc::gethostname(b.as_mut_ptr().cast(), b.len()) };
+        let end = b.iter().position(|&c| c == 0).unwrap();
+        String::from_utf8_lossy(&b[..end]).into_owned()
+    };
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_secs();
+    let lease = d.join("r").join(LEASE_FILE);
+    // A live holder (this test process, heartbeat now): a writer is refused, naming it.
+    let live = format!(
+        "host {host}\npid {}\ncommand prsm run elsewhere\nheartbeat_unix {now}\n",
+        std::process::id()
+    );
+    std::fs::write(&lease, &live).unwrap();
+    let o = without_flock(d, &["stats", "r"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!(
+            "pid {} on {host} (prsm run elsewhere",
+            std::process::id()
+        )),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&lease).unwrap(),
+        live,
+        "the holder's lease is kept"
+    );
+    // A holder that died (its pid is gone) or stopped its heartbeat: taken over, with a notice.
+    let dead = {
+        let mut c = Command::new("true").spawn().unwrap();
+        let pid = c.id();
+        c.wait().unwrap();
+        pid
+    };
+    for (pid, beat, why) in [
+        (dead, now, "that process no longer exists"),
+        (1, now - 3600, "its last heartbeat was"),
+    ] {
+        std::fs::write(
+            &lease,
+            format!("host {host}\npid {pid}\ncommand prsm run gone\nheartbeat_unix {beat}\n"),
+        )
+        .unwrap();
+        let o = without_flock(d, &["stats", "r"]);
+        ok(&o);
+        let err = text(&o.stderr);
+        assert!(
+            err.contains("took over the lock of r from") && err.contains(why),
+            "{why}: {err}"
+        );
+        assert!(!lease.exists(), "removed when the command ends");
+    }
+}

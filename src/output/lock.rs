@@ -7,8 +7,8 @@
 //! a stale lock to clean up by hand. The holder writes its pid, command and start time into the
 //! file, so that the command refused can name it. Commands that only read the directory take
 //! the lock shared: they wait for no other reader, and no writer starts while they read.
-//! Where the filesystem has no `flock` (ENOLCK, some network filesystems) a command goes on
-//! unlocked with a notice.
+//! Where the filesystem has no `flock` (ENOLCK, some network filesystems) a lease file with a
+//! heartbeat stands in for it (`super::lease`).
 
 use crate::error::{PrsmError, Result};
 use std::fs::{File, OpenOptions};
@@ -21,6 +21,12 @@ use std::time::{Duration, Instant};
 /// The lock file's name inside a run directory: there while a command holds it (a writer
 /// removes it when done), not a run file (`--force` leaves it).
 pub const LOCK_FILE: &str = ".lock";
+
+/// True for the files of the directory's lock (the `flock` file and the lease that stands in
+/// for it): no file of a run, and no reason to call a directory occupied.
+pub fn is_lock_file(name: &std::ffi::OsStr) -> bool {
+    name == LOCK_FILE || name == super::lease::LEASE_FILE
+}
 
 /// How long `prsm run --resume` waits for the lock by default: a Slurm job requeued after a
 /// pre-emption or a node failure can start while the old task is still being killed (its
@@ -50,7 +56,13 @@ pub struct RunLock {
     file: File,
     path: PathBuf,
     access: Access,
+    /// The lease that stands in for `flock` where the filesystem has none.
+    _lease: Option<super::lease::Lease>,
 }
+
+/// Test-only: makes `flock` fail as with ENOLCK when set, so that the lease that stands in
+/// for it there runs in tests on a local filesystem.
+pub const NO_FLOCK_ENV: &str = "PRSM_TEST_NO_FLOCK";
 
 /// The wait of a command: [`LOCK_WAIT_ENV`] when set, else `default`. A value that is not a
 /// number of seconds ≥ 0 is an error naming it.
@@ -93,9 +105,15 @@ impl RunLock {
             Access::Read => libc::LOCK_SH,
         };
         let start = Instant::now();
+        let mut lease = None;
+        let no_flock = std::env::var_os(NO_FLOCK_ENV).is_some();
         loop {
             // SAFETY: flock on a descriptor this function owns; no memory is passed.
-            let rc = unsafe { libc::flock(file.as_raw_fd(), op | libc::LOCK_NB) };
+            let rc = if no_flock {
+                -1
+            } else {
+                unsafe { libc::flock(file.as_raw_fd(), op | libc::LOCK_NB) }
+            };
             if rc == 0 {
                 // A writer removes the file when it is done (Drop): a lock won on the file it
                 // removed is no lock on the directory, so take the one now in its place.
@@ -105,18 +123,25 @@ impl RunLock {
                 file = open()?;
                 continue;
             }
-            let err = std::io::Error::last_os_error();
+            let err = if no_flock {
+                std::io::Error::from_raw_os_error(libc::ENOLCK)
+            } else {
+                std::io::Error::last_os_error()
+            };
             match err.raw_os_error() {
                 Some(libc::EWOULDBLOCK) => {}
                 Some(libc::EINTR) => continue,
-                // Some network filesystems have no flock (ENOLCK): go on unlocked, saying so,
-                // rather than refuse every command there.
+                // Some network filesystems have no flock (ENOLCK): a lease file with a
+                // heartbeat stands in for it (src/output/lease.rs).
                 Some(libc::ENOLCK) => {
-                    eprintln!(
-                        "notice: {} cannot be locked on this filesystem (ENOLCK): make sure no other prsm command writes into {} at the same time",
-                        path.display(),
-                        dir.display()
-                    );
+                    let tell = |s: &str| eprintln!("notice: {s}");
+                    match access {
+                        Access::Write => {
+                            let left = wait.saturating_sub(start.elapsed());
+                            lease = Some(super::lease::Lease::acquire(dir, command, left, &tell)?);
+                        }
+                        Access::Read => super::lease::Lease::check_free(dir)?,
+                    }
                     break;
                 }
                 _ => return Err(PrsmError::io(&path, err)),
@@ -144,7 +169,12 @@ impl RunLock {
                 .and_then(|()| file.write_all(text.as_bytes()))
                 .map_err(|e| PrsmError::io(&path, e))?;
         }
-        Ok(RunLock { file, path, access })
+        Ok(RunLock {
+            file,
+            path,
+            access,
+            _lease: lease,
+        })
     }
 
     /// The lock file.

@@ -3,6 +3,7 @@
 pub mod atomic;
 pub mod csv;
 pub mod guard;
+pub mod lease;
 pub mod lock;
 pub mod manifest;
 pub mod seal;

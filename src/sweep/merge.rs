@@ -16,7 +16,7 @@ use super::verify::Trust;
 use super::Shard;
 use crate::error::{PrsmError, Result};
 use crate::output::csv::{instance_header, probe_header};
-use crate::output::lock::LOCK_FILE;
+use crate::output::lock::is_lock_file;
 use crate::output::manifest::Manifest;
 use crate::output::seal::{Seal, Sealer};
 use crate::output::tables;
@@ -450,7 +450,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path, force: bool, trust: Trust) -> Result<
     let occupied = out.is_dir()
         && std::fs::read_dir(out).map_err(|e| io(out, e))?.any(|e| {
             e.map_or(true, |e| {
-                e.file_name() != MERGE_STAGING && e.file_name() != LOCK_FILE
+                e.file_name() != MERGE_STAGING && !is_lock_file(&e.file_name())
             })
         });
     if occupied && !force {

@@ -11,7 +11,7 @@ use super::shard::Shard;
 use crate::batch::{Engine, CPU_MAX_BATCH};
 use crate::error::{PrsmError, Result};
 use crate::metric::names as metric_names;
-use crate::output::lock::LOCK_FILE;
+use crate::output::lock::is_lock_file;
 use crate::output::manifest::{available_memory, Manifest, StepRecord};
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
@@ -208,7 +208,7 @@ pub fn prepare(plan: Plan, opts: RunOptions, engine: &dyn Engine) -> Result<Prep
     let non_empty = out.is_dir()
         && std::fs::read_dir(out)
             .map_err(|e| PrsmError::io(out, e))?
-            .any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE));
+            .any(|e| e.map_or(true, |e| !is_lock_file(&e.file_name())));
     let mut manifest = manifest_for(&plan, metric_names(plan.base.scenario))?;
     if non_empty {
         if opts.resume {
