@@ -6,13 +6,14 @@ use thiserror::Error;
 #[derive(Debug, Error)]
 pub enum PrsmError {
     /// A model, scenario or solver parameter breaks a validation rule.
-    #[error("{param} = {value}: {rule}")]
+    #[error("{param}{}: {rule}", if value.is_empty() { String::new() } else { format!(" = {value}") })]
     InvalidParameter {
         /// Parameter name as written in the spec file (e.g. `model.clearance`).
         param: String,
         /// The rule that was broken, phrased so the fix is obvious.
         rule: String,
-        /// The value that was given, as text.
+        /// The value that was given, as text (empty where there is none to show: an unknown
+        /// key is wrong whatever its value).
         value: String,
     },
     /// The spec file could not be read or parsed.

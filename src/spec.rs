@@ -328,7 +328,9 @@ impl Spec {
                         PARAMS.iter().map(|p| p.key).chain(["clearances_file"]),
                     ));
                 };
-                let x = if p.integer {
+                // A string is a quantity with a unit, whose message names the key's unit
+                // (dimensionless here); a float is refused as in every integer key.
+                let x = if p.integer && !matches!(v, Value::String(_)) {
                     integer("model", k, v, u32::MAX as u64)? as f64
                 } else {
                     quantity("model", k, v, p.unit)?

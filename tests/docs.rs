@@ -365,6 +365,34 @@ fn ci_runs_the_readme_test_command() {
     );
 }
 
+#[test]
+fn the_quick_start_opens_with_the_main_job_and_the_tests_on_plain_rust() {
+    let readme = read(Path::new("README.md"));
+    let start = readme
+        .find("## Quick start")
+        .expect("the README has a Quick start");
+    let line = readme[..start].lines().count() + 1;
+    let first = fences(&readme)
+        .expect("well-formed fences")
+        .into_iter()
+        .find(|b| b.line > line)
+        .expect("a code block in the Quick start");
+    let commands: Vec<&str> = first
+        .body
+        .lines()
+        .map(|l| l.split('#').next().unwrap_or("").trim())
+        .filter(|l| !l.is_empty())
+        .collect();
+    // Nothing to install first: both work with cargo alone (auto falls back to the CPU).
+    assert_eq!(
+        commands,
+        ["cargo run --release -- reproduce all", "cargo test --release"],
+        "README.md:{}: the Quick start opens with the main job and the tests",
+        first.line
+    );
+    assert_eq!(first.lang, "sh", "not run by the doc test: the full job takes minutes");
+}
+
 /// The top-level modules of `src/`: each `NAME.rs` and each folder `NAME/`, as `NAME` (a module
 /// with both, `plot.rs` and `plot/`, once). The crate roots lib.rs and main.rs are not modules.
 fn src_modules() -> BTreeSet<String> {
@@ -421,4 +449,33 @@ fn layout_names_exactly_the_top_level_modules_of_src() {
         "README's Layout block and src/ disagree:\n  in src/, not in the Layout: {unlisted:?}\n  \
          in the Layout, not in src/: {stale:?}"
     );
+}
+
+#[test]
+fn layout_names_every_doc_and_every_preset() {
+    let readme = read(Path::new("README.md"));
+    let layout = readme
+        .split("## Layout")
+        .nth(1)
+        .and_then(|s| s.split("\n## ").next())
+        .expect("a Layout section");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut missing = Vec::new();
+    for (dir, ext) in [("docs", "md"), ("sweeps", "toml")] {
+        for e in std::fs::read_dir(root.join(dir)).unwrap() {
+            let p = e.unwrap().path();
+            if p.extension().is_some_and(|x| x == ext) {
+                let stem = p.file_stem().unwrap().to_string_lossy().into_owned();
+                // Named by file (docs) or by stem (presets); fig9–fig12 names a range.
+                let named = layout.contains(&format!("{stem}.{ext}"))
+                    || layout.contains(&format!("{stem},"))
+                    || layout.contains(&format!("{stem})"))
+                    || (stem.starts_with("fig") && layout.contains("fig9–fig12"));
+                if !named {
+                    missing.push(format!("{dir}/{stem}.{ext}"));
+                }
+            }
+        }
+    }
+    assert!(missing.is_empty(), "README.md's Layout does not name {missing:?}");
 }

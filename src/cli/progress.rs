@@ -16,6 +16,10 @@ const PLAIN_EVERY: Duration = Duration::from_secs(10);
 pub struct Bar {
     bar: ProgressBar,
     plain: Option<Plain>,
+    /// When this process started counting, and from which position (a resumed run starts
+    /// past 0): the bar's ETA is the mean rate since then, not indicatif's, which the jumps of
+    /// a committed count (several instances at once) throw off.
+    since: std::sync::Arc<Mutex<(Instant, u64)>>,
 }
 
 /// The count behind the plain lines.
@@ -98,14 +102,29 @@ impl Bar {
         } else {
             ProgressBar::with_draw_target(None, ProgressDrawTarget::stderr())
         };
+        let since = std::sync::Arc::new(Mutex::new((Instant::now(), 0)));
+        let from = since.clone();
+        let eta = move |state: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
+            let (t0, base) = from.lock().map_or((Instant::now(), 0), |g| *g);
+            let (pos, len) = (state.pos(), state.len().unwrap_or(0));
+            let rate = pos.saturating_sub(base) as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+            let text = if pos > base && rate > 0.0 {
+                format_secs(len.saturating_sub(pos) as f64 / rate)
+            } else {
+                "?".into()
+            };
+            let _ = w.write_str(&text);
+        };
         bar.set_style(
             ProgressStyle::with_template(template)
                 .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .with_key("eta", eta)
                 .progress_chars("=> "),
         );
         Bar {
             bar,
             plain: (!quiet && !tty).then(Plain::new),
+            since,
         }
     }
 }
@@ -114,6 +133,9 @@ impl ProgressSink for Bar {
     fn start(&self, total: u64, done: u64) {
         self.bar.set_length(total);
         self.bar.set_position(done);
+        if let Ok(mut s) = self.since.lock() {
+            *s = (Instant::now(), done);
+        }
         if let Some(p) = &self.plain {
             p.total.store(total, Ordering::Relaxed);
             p.pos.store(done, Ordering::Relaxed);

@@ -322,14 +322,27 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     pb.finish();
     let m = &report.manifest;
     if report.interrupted {
-        eprintln!(
-            "interrupted after {} of {} instances: {} in instances.csv, {} held in pending.csv (in {}); resume with:",
-            m.completed + m.pending,
-            m.shard_instances,
-            m.completed,
-            m.pending,
-            out.display()
-        );
+        let kept = m.completed + m.pending;
+        let what = match (kept, m.pending) {
+            (0, _) => format!(
+                "interrupted before any of the {} instances finished: nothing kept in {}",
+                m.shard_instances,
+                out.display()
+            ),
+            (_, 0) => format!(
+                "interrupted after {kept} of {} instances, all in {}",
+                m.shard_instances,
+                out.display().to_string() + "/instances.csv"
+            ),
+            _ => format!(
+                "interrupted after {kept} of {} instances: {} in instances.csv, {} held in pending.csv (in {})",
+                m.shard_instances,
+                m.completed,
+                m.pending,
+                out.display()
+            ),
+        };
+        eprintln!("{what}; resume with:");
         eprintln!("  {resume_cmd}");
         return Ok(EXIT_INTERRUPTED);
     }

@@ -187,7 +187,7 @@ pub fn unknown_key<'a>(
     valid: impl Iterator<Item = &'a str>,
 ) -> PrsmError {
     let rule = format!("unknown key{}", crate::suggest::did_you_mean(key, valid));
-    PrsmError::invalid(format!("{section}.{key}"), rule, "(given)")
+    PrsmError::invalid(format!("{section}.{key}"), rule, "")
 }
 
 fn rule(key: &str, rule: &str, value: f64) -> PrsmError {

@@ -206,6 +206,16 @@ impl Manifest {
 
     /// Reads `dir/manifest.json`.
     pub fn read(dir: &Path) -> Result<Manifest> {
+        // A directory that is not there is what the user got wrong, not its manifest.
+        if !dir.is_dir() {
+            return Err(PrsmError::Io {
+                path: dir.display().to_string(),
+                source: std::io::Error::new(
+                    std::io::ErrorKind::NotFound,
+                    "no such run directory",
+                ),
+            });
+        }
         let path = dir.join("manifest.json");
         let text = std::fs::read_to_string(&path).map_err(|e| PrsmError::Io {
             path: path.display().to_string(),

@@ -271,7 +271,7 @@ pub fn execute(
     let mut pending_probes = Lazy::new(out.join(PENDING_PROBES), &probe_header);
     progress.start(n_shard, done + held_pos.len() as u64);
     progress.committed(done + pending_ids.len() as u64);
-    progress.message("– instance-steps/s");
+    progress.message("rate after the first batch");
     let sim_start = Instant::now();
     let mut steps_run: u64 = 0;
     let (mut engine_steps, mut runs) = (0u64, 0u64);
@@ -372,12 +372,14 @@ pub fn execute(
         }
         rows.commit()?;
         done = end;
+        // On disk and synced: a resume keeps these rows even if the manifest below is not
+        // written (they lie after its last mark), so they count as kept from now on.
+        progress.committed(done + pending_ids.len() as u64);
         // The manifest follows every batch, so that what a kill leaves is sealed and counted.
         manifest.completed = done;
         manifest.pending = pending_ids.len() as u64;
         manifest.seal = rows.seal();
         manifest.write(out)?;
-        progress.committed(done + pending_ids.len() as u64);
         batches += 1;
         let rate = steps_run as f64 / sim_start.elapsed().as_secs_f64().max(1e-9);
         progress.message(&format!("{rate:.3e} instance-steps/s"));

@@ -246,10 +246,18 @@ fn check_rows(path: &Path, m: &Manifest, len: u64) -> Result<u64> {
         let line = rec.position().map_or(0, |p| p.line());
         if std::mem::take(&mut first) {
             if rec.iter().ne(header.iter().map(String::as_str)) {
-                return Err(at(
-                    line,
-                    "the header is not the one this sweep writes".into(),
-                ));
+                let found: Vec<&str> = rec.iter().collect();
+                let what = match (
+                    header.iter().find(|h| !found.contains(&h.as_str())),
+                    found.iter().find(|f| !header.iter().any(|h| h == *f)),
+                ) {
+                    (Some(h), _) => format!("has no column `{h}`, which this sweep writes"),
+                    (None, Some(f)) => {
+                        format!("has a column `{}` this sweep does not write", clip(f))
+                    }
+                    (None, None) => "holds this sweep's columns in another order".into(),
+                };
+                return Err(at(line, what));
             }
             continue;
         }

@@ -349,17 +349,25 @@ fn shape(
                 (f64::NAN, f64::NEG_INFINITY),
                 |m, p| if p.1 > m.1 { p } else { m },
             );
+            // The last point is named only where it is not the highest already.
+            let last = if hi.0 == f_hi {
+                " (the last point)".to_string()
+            } else {
+                format!(
+                    ", and {} at the last point, {f_hi:.0} Hz",
+                    number(high.first().copied().unwrap_or(f64::NAN))
+                )
+            };
             format!(
                 "mean K_d for b = {}: {} N/m at {f_lo:.0} Hz, lowest {} at {:.0} Hz, \
-                 highest {} at {:.0} Hz, {} at {f_hi:.0} Hz; turning point (extremum of \
-                 the mean curve): {kinds}",
+                 highest {} at {:.0} Hz{last}; turning point (extremum of the mean curve): \
+                 {kinds}",
                 cs.first().map_or("?".into(), |c| mm(c.group)),
                 number(low.first().copied().unwrap_or(f64::NAN)),
                 number(lo.1),
                 lo.0,
                 number(hi.1),
                 hi.0,
-                number(high.first().copied().unwrap_or(f64::NAN)),
             )
         },
         if tps.is_empty() {
