@@ -1,13 +1,13 @@
 //! The metric registry: one declaration per metric (docs/model.md §9).
 //!
 //! Each metric is declared once, in the `metrics!` invocations below, with its name, its unit
-//! (SI, as docs/model.md and the plots write it), the unit a person reads it in, and the line
+//! (SI, as docs/model.md and the CSV files hold it), the unit a person reads it in, and the line
 //! that describes it. From that one list come:
 //! - the [`HarmonicMetrics`] and [`SpeedMetrics`] structs (one `f64` field per metric),
 //!   their [`values`](HarmonicMetrics::values) in CSV order and their all-NaN outcome
 //!   ([`HarmonicMetrics::NAN`], what a failed instance reports);
 //! - the metric columns of `instances.csv` ([`names`]);
-//! - the units `format` prints and `plot` labels ([`find`]);
+//! - the units `format` prints and `plot` draws and labels ([`find`]);
 //! - the metric tables of docs/model.md §9, which `tests/metric_registry.rs` checks row by row.
 //!
 //! A new metric is its registry line here, its observation on each path (the CPU `Observer`
@@ -60,9 +60,9 @@ pub struct Metric {
     pub name: &'static str,
     /// The scenario that reports it; `None` for the metrics every run reports.
     pub scenario: Option<ScenarioKind>,
-    /// SI unit as docs/model.md §9 and plot axes write it (`-` for a ratio).
+    /// SI unit as docs/model.md §9 and the CSV files hold it (`-` for a ratio).
     pub unit: &'static str,
-    /// The unit a person reads it in (terminal, tables, reports).
+    /// The unit a person reads it in (terminal, tables, plots, reports).
     pub display: DisplayUnit,
     /// How two values of it are compared.
     pub compare: Compare,

@@ -87,18 +87,36 @@ pub struct Figure {
     pub x_label: String,
     /// Y-axis label with unit.
     pub y_label: String,
+    /// What an x value of the series is multiplied by to read it in the x label's unit (1e3
+    /// for SI metres shown in mm); 1 for series already in that unit.
+    pub x_factor: f64,
+    /// The same for y.
+    pub y_factor: f64,
     /// Logarithmic x axis.
     pub logx: bool,
-    /// Only this x interval is drawn (points outside it are left out); `None`: all data.
+    /// Only this x interval (in the series' unit) is drawn (points outside it are left out);
+    /// `None`: all data.
     pub x_range: Option<(f64, f64)>,
     /// Legend position.
     pub legend: Legend,
     /// The curves.
     pub series: Vec<Series>,
+    /// Horizontal reference lines across the plot (a requirement on the y quantity).
+    pub levels: Vec<Level>,
+}
+
+/// A horizontal line at a value of the y quantity, labelled in the legend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Level {
+    /// Legend label (`requirement dyn_stiffness ≥ 80 N/µm`).
+    pub label: String,
+    /// The y value, in the series' unit.
+    pub y: f64,
 }
 
 impl Figure {
-    /// A figure with a linear x axis over all data and the legend upper right.
+    /// A figure with the given labels, series in their units, a linear x axis over all data
+    /// and the legend upper right.
     pub fn new(
         title: impl Into<String>,
         x_label: impl Into<String>,
@@ -108,48 +126,38 @@ impl Figure {
             title: title.into(),
             x_label: x_label.into(),
             y_label: y_label.into(),
+            x_factor: 1.0,
+            y_factor: 1.0,
             logx: false,
             x_range: None,
             legend: Legend::UpperRight,
             series: vec![],
+            levels: vec![],
         }
     }
 
-    /// Whether x is drawn.
+    /// A figure of quantity `y` against quantity `x` (axis keys, metrics, probe channels, `t`),
+    /// series in SI: drawn in the display unit of each ([`crate::format::display_unit`], the
+    /// tables' unit), labelled `name (unit)` ([`crate::format::axis_label`]).
+    pub fn of(title: impl Into<String>, x: &str, y: &str) -> Self {
+        let mut f = Figure::new(title, axis_label(x), axis_label(y));
+        f.x_factor = factor(x);
+        f.y_factor = factor(y);
+        f
+    }
+
+    /// Whether x (series unit) is drawn.
     fn shows(&self, x: f64) -> bool {
         self.x_range.is_none_or(|(lo, hi)| x >= lo && x <= hi)
     }
 }
 
-/// SI unit of a known column or channel name, for axis labels (raw SI values are plotted).
-/// A metric's comes from the registry ([`crate::metric`]), a scenario key's from its declaration
-/// ([`crate::scenario::keys`]), a `[model]` key's from `PARAMS`.
-pub fn unit(name: &str) -> &'static str {
-    if let Some(m) = crate::metric::find(name) {
-        return m.unit;
-    }
-    if let Some(u) = crate::scenario::keys::unit(name).filter(|u| !u.is_empty()) {
-        return u;
-    }
-    if let Some(p) = crate::model::PARAMS.iter().find(|p| p.key == name) {
-        return p.unit;
-    }
-    match name {
-        "t" => "s",
-        "delta_max_ratio" | "slide_roll_ratio" => "-",
-        "nut_displacement" => "m",
-        "nut_velocity" => "m/s",
-        "friction_force" | "contact_force_sr" | "contact_force_rn" => "N",
-        "input_torque" => "N·m",
-        "screw_speed" => "rad/s",
-        _ => "-",
-    }
+/// What an SI value of quantity `name` is multiplied by to read it in its display unit.
+pub fn factor(name: &str) -> f64 {
+    crate::format::display_unit(name).map_or(1.0, |d| d.factor)
 }
 
-/// Axis label "name [unit]".
-pub fn label(name: &str) -> String {
-    format!("{name} [{}]", unit(name))
-}
+pub use crate::format::axis_label;
 
 pub(crate) const COLORS: [RGBColor; 8] = [
     RGBColor(31, 119, 180),
@@ -212,6 +220,8 @@ pub(crate) fn plot_err(
 /// `fig` as an SVG document (`what` names it in errors: the file it goes to, or the page).
 pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
     let err = plot_err(what);
+    // Drawn in the labels' units: every value times its axis's factor.
+    let (fx, fy) = (fig.x_factor, fig.y_factor);
     let series: Vec<Series> = fig
         .series
         .iter()
@@ -220,24 +230,42 @@ pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
             points: s
                 .points
                 .iter()
-                .copied()
                 .filter(|p| fig.shows(p.0))
+                .map(|p| (p.0 * fx, p.1 * fy))
                 .collect(),
-            band: s.band.iter().copied().filter(|b| fig.shows(b.0)).collect(),
+            band: s
+                .band
+                .iter()
+                .filter(|b| fig.shows(b.0))
+                .map(|b| (b.0 * fx, b.1 * fy, b.2 * fy))
+                .collect(),
             style: s.style,
+        })
+        .collect();
+    let levels: Vec<Level> = fig
+        .levels
+        .iter()
+        .filter(|l| l.y.is_finite())
+        .map(|l| Level {
+            label: l.label.clone(),
+            y: l.y * fy,
         })
         .collect();
     let xs = series.iter().flat_map(|s| s.points.iter().map(|p| p.0));
     let (x0, x1) = match fig.x_range {
-        Some(r) if r.1 > r.0 && (!fig.logx || r.0 > 0.0) => r,
+        Some(r) if r.1 > r.0 && (!fig.logx || r.0 > 0.0) => (r.0 * fx, r.1 * fx),
         _ => range(xs, fig.logx),
     };
-    let ys = series.iter().flat_map(|s| {
-        s.points
-            .iter()
-            .map(|p| p.1)
-            .chain(s.band.iter().flat_map(|b| [b.1, b.2]))
-    });
+    // A requirement line is in range, so the plot shows the margin to it.
+    let ys = series
+        .iter()
+        .flat_map(|s| {
+            s.points
+                .iter()
+                .map(|p| p.1)
+                .chain(s.band.iter().flat_map(|b| [b.1, b.2]))
+        })
+        .chain(levels.iter().map(|l| l.y));
     let (y0, y1) = range(ys, false);
     let all: Vec<(f64, f64)> = series
         .iter()
@@ -367,6 +395,20 @@ pub fn render_svg(fig: &Figure, what: &str) -> Result<String> {
                         },
                     );
                 }
+                for l in &levels {
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            [(x0, l.y), (x1, l.y)],
+                            10,
+                            5,
+                            RED.stroke_width(2),
+                        ))
+                        .map_err(|e| err(Box::new(e)))?
+                        .label(l.label.clone())
+                        .legend(|(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2))
+                        });
+                }
                 chart
                     .configure_series_labels()
                     .background_style(WHITE.mix(0.85))
@@ -412,11 +454,16 @@ pub fn legend_entry(name: &str, cell: &str) -> String {
     format!("{name} = {}", crate::format::cell(name, cell))
 }
 
-/// Ticks of a log axis over [lo, hi]: 1-2-5 in each decade; every 1–9 when that gives fewer
-/// than 3; decades only when 1-2-5 gives more than 12.
+/// Ticks of a log axis over [lo, hi]: 1-2-5 in each decade; decades only when that gives
+/// more than 12; below a decade, evenly spaced round values ([`linear_ticks`]), since 1-2-5 would
+/// leave most of the span unlabelled (a Bode magnitude from 120 to 180 N/µm has no 1-2-5 tick
+/// inside it).
 pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     if !(lo > 0.0 && hi > lo && lo.is_finite() && hi.is_finite()) {
         return vec![];
+    }
+    if hi / lo < 10.0 {
+        return linear_ticks(lo, hi);
     }
     let within = |mults: &[f64]| -> Vec<f64> {
         let (d0, d1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
@@ -433,13 +480,39 @@ pub fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
         v
     };
     let v = within(&[1.0, 2.0, 5.0]);
-    if v.len() < 3 {
-        within(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0])
-    } else if v.len() > 12 {
+    if v.len() > 12 {
         within(&[1.0])
     } else {
         v
     }
+}
+
+/// Ticks wanted on a span below a decade.
+const LINEAR_TICKS: f64 = 5.0;
+
+/// Round values (multiples of 1, 2, 2.5 or 5 × 10^k) over [lo, hi], about [`LINEAR_TICKS`] of
+/// them, never fewer than 2.
+pub fn linear_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    if !(hi > lo && lo.is_finite() && hi.is_finite()) {
+        return vec![];
+    }
+    let raw = (hi - lo) / LINEAR_TICKS;
+    let mag = 10f64.powf(raw.log10().floor());
+    let mut v = vec![];
+    for m in [1.0, 2.0, 2.5, 5.0, 10.0] {
+        let step = m * mag;
+        let (k0, k1) = ((lo / step).ceil() as i64, (hi / step).floor() as i64);
+        // Each tick from its integer multiple, so rounding does not accumulate.
+        let t: Vec<f64> = (k0..=k1).map(|k| k as f64 * step).collect();
+        if t.len() as f64 <= LINEAR_TICKS + 1.0 {
+            if t.len() >= 2 {
+                return t;
+            }
+            break;
+        }
+        v = t;
+    }
+    v
 }
 
 /// The corner whose quarter of the plot holds the fewest points, `preferred` on a tie: the

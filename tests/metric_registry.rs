@@ -113,12 +113,19 @@ fn csv_columns_and_metric_values_follow_the_registry() {
             "format prints {} in its registry unit",
             m.name
         );
+        // Plots draw a metric in the unit the tables print it in, and say so on the axis.
+        let fig = prsm::plot::Figure::of("", "frequency", m.name);
+        let label = if m.display.unit.is_empty() {
+            m.name.to_string()
+        } else {
+            format!("{} ({})", m.name, m.display.unit)
+        };
         assert_eq!(
-            prsm::plot::unit(m.name),
-            m.unit,
-            "plot labels {} in its registry unit",
+            fig.y_label, label,
+            "plot labels {} in its display unit",
             m.name
         );
+        assert_eq!(fig.y_factor, m.display.factor, "plot scales {}", m.name);
     }
 }
 

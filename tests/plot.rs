@@ -2,12 +2,12 @@
 //! legend entry and one drawn curve per series, from the library and from the command line
 //! (summary statistics with bands, time series grouped by an axis, instances).
 
-use prsm::plot::{tick, write_svg, Figure, Series, Style};
+use prsm::plot::{log_ticks, tick, write_svg, Figure, Level, Series, Style};
 use std::path::Path;
 use std::process::Command;
 
 mod common;
-use common::svg::{legend_entries, valid_svg};
+use common::svg::{legend_entries, numbers, texts, valid_svg};
 
 const BIN: &str = env!("CARGO_BIN_EXE_prsm");
 
@@ -404,4 +404,121 @@ fn bode_needs_phase_data_and_draws_one_curve_per_group() {
     for b in ["0.01 mm", "0.02 mm", "0.03 mm"] {
         assert!(svg.contains(&format!("clearance = {b}")), "{b}");
     }
+}
+
+/// Curves of a known quantity are drawn in the unit the tables print it in, labelled with one
+/// bracket style: `x_amp (µm)` against `clearance (mm)`, never raw SI (`45e-6`, `[m]`).
+#[test]
+fn curves_use_the_tables_display_units() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    run_dir(dir);
+    let o = plot(
+        dir,
+        &["--x", "clearance", "--y", "x_amp", "--group", "frequency"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let svg = valid_svg(&dir.join("x_amp_vs_clearance.svg"));
+    let t = texts(&svg);
+    assert!(t.iter().any(|l| l == "clearance (mm)"), "{t:?}");
+    assert!(t.iter().any(|l| l == "x_amp (µm)"), "{t:?}");
+    assert!(!svg.contains('['), "square brackets: {t:?}");
+    // The clearances 0.01 and 0.02 mm lie on the x axis; the x_amp means (1e8/k m, the data of
+    // run_dir) read in µm, so every tick is far above a metre's SI value.
+    let n = numbers(&svg);
+    assert!(n.iter().any(|v| (*v - 0.01).abs() < 1e-9), "{n:?}");
+    assert!(n.iter().all(|v| v.abs() < 1e3 || *v >= 1e13), "{n:?}");
+    assert!(n.iter().any(|v| *v >= 1e13), "x_amp in µm: {n:?}");
+    // --xlim is read in the axis's unit as labelled: 0.005–0.015 mm keeps one clearance.
+    let o = plot(
+        dir,
+        &[
+            "--x",
+            "clearance",
+            "--y",
+            "x_amp",
+            "--xlim",
+            "0.005,0.015",
+            "--out",
+            dir.join("part.svg").to_str().unwrap(),
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let part = valid_svg(&dir.join("part.svg"));
+    let n = numbers(&part);
+    assert!(n.iter().all(|v| *v < 0.0151 || *v > 1.0), "{n:?}");
+}
+
+/// A log axis spanning less than a decade still gets labelled ticks over the data: the Bode
+/// magnitude from 120 to 180 N/µm had none above 100 (`100e6` N/m), where the curves lay.
+#[test]
+fn log_ticks_cover_a_span_below_a_decade() {
+    let t = log_ticks(120.0, 180.0);
+    assert!(t.len() >= 3, "{t:?}");
+    assert!(t.iter().all(|v| (120.0..=180.0).contains(v)), "{t:?}");
+    assert!(t.iter().any(|v| *v >= 160.0), "{t:?}");
+    // Over decades, 1-2-5.
+    assert_eq!(log_ticks(100.0, 1000.0), vec![100.0, 200.0, 500.0, 1000.0]);
+}
+
+#[test]
+fn bode_is_drawn_in_display_units_with_ticks_over_its_data() {
+    use prsm::plot::bode::{render_bode, Bode};
+    let fs: Vec<f64> = (0..8).map(|k| 1000.0 + 500.0 * k as f64).collect();
+    let curve = |k0: f64| -> Vec<(f64, f64)> {
+        fs.iter()
+            .enumerate()
+            .map(|(i, f)| (*f, k0 + 5e6 * i as f64))
+            .collect()
+    };
+    // Two curves between 1.2e8 and 1.8e8 N/m: 120–180 N/µm.
+    let b = Bode {
+        magnitude: vec![
+            Series::line("clearance = 0.01 mm", curve(1.2e8)),
+            Series::line("clearance = 0.02 mm", curve(1.45e8)),
+        ],
+        phase: vec![
+            Series::line("a", fs.iter().map(|f| (*f, -10.0)).collect()),
+            Series::line("b", fs.iter().map(|f| (*f, -20.0)).collect()),
+        ],
+    };
+    let svg = render_bode(&b, "bode", "test").unwrap();
+    let t = texts(&svg);
+    for l in [
+        "frequency (Hz)",
+        "|dyn_stiffness_h1 (N/µm)|",
+        "phase_h1 (°)",
+    ] {
+        assert!(t.iter().any(|x| x == l), "{l}: {t:?}");
+    }
+    // Frequency ticks lie in 1000–4500 Hz, phases below 0: a tick in 130–180 is a magnitude.
+    let n = numbers(&svg);
+    let upper: Vec<f64> = n
+        .iter()
+        .copied()
+        .filter(|v| (130.0..=180.0).contains(v))
+        .collect();
+    assert!(upper.len() >= 2, "magnitude ticks above 130 N/µm: {n:?}");
+    assert!(!n.iter().any(|v| *v >= 1e6), "raw N/m ticks: {n:?}");
+}
+
+/// A requirement on the plotted quantity is a labelled horizontal line at its value.
+#[test]
+fn a_level_is_a_labelled_line_in_the_display_unit() {
+    let mut fig = Figure::of("K", "frequency", "dyn_stiffness");
+    fig.series = vec![Series::line(
+        "mean",
+        vec![(100.0, 1.0e8), (200.0, 1.2e8), (300.0, 1.1e8)],
+    )];
+    fig.levels = vec![Level {
+        label: "requirement dyn_stiffness ≥ 80 N/µm".into(),
+        y: 8e7,
+    }];
+    let svg = prsm::plot::render_svg(&fig, "test").unwrap();
+    assert!(svg.contains("requirement dyn_stiffness ≥ 80 N/µm"));
+    // The line is in range: a tick at or below 80 N/µm.
+    let n = numbers(&svg);
+    assert!(n.iter().any(|v| *v <= 80.0 && *v > 50.0), "{n:?}");
+    // Drawn in red, across the plot.
+    assert!(svg.contains("stroke=\"#FF0000\""), "no red line");
 }

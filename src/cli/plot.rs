@@ -4,7 +4,7 @@ use super::UsageError;
 use prsm::output::lock::Access;
 use prsm::plot::bode::{bode_from_dir, render_bode};
 use prsm::plot::map::{map_from_dir, render_map};
-use prsm::plot::{label, pooled_axes, series_from_dir, write_svg, write_text, Figure, Legend};
+use prsm::plot::{factor, pooled_axes, series_from_dir, write_svg, write_text, Figure, Legend};
 use prsm::spec::check_plain_name;
 use std::path::{Path, PathBuf};
 
@@ -45,7 +45,8 @@ pub struct Args {
     /// Logarithmic x axis.
     #[arg(long)]
     logx: bool,
-    /// Draw only x in LO,HI (e.g. `0,0.01` for the first 10 ms of a time series).
+    /// Draw only x in LO,HI, in the x axis's unit as labelled (e.g. `0,0.01` for the first
+    /// 10 ms of a time series, `t (s)`; `0.01,0.02` for a clearance in mm).
     #[arg(long, value_name = "LO,HI")]
     xlim: Option<String>,
     /// Title (default: "Y against X").
@@ -98,7 +99,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         let title = a.title.clone().unwrap_or_else(|| {
             format!("Bifurcation diagram: x_N once per load period against {x}")
         });
-        let mut fig = Figure::new(title, label(&x), label("nut_displacement"));
+        let mut fig = Figure::of(title, &x, "nut_displacement");
         fig.logx = a.logx;
         fig.series = series;
         write_svg(&fig, &out)?;
@@ -176,9 +177,10 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             );
         }
     }
-    let mut fig = Figure::new(title, label(&x), label(&y));
+    let mut fig = Figure::of(title, &x, &y);
     fig.logx = a.logx;
-    fig.x_range = x_range;
+    // --xlim is read in the axis's unit as labelled; the series are in SI.
+    fig.x_range = x_range.map(|(l, h)| (l / factor(&x), h / factor(&x)));
     fig.legend = if x == "t" {
         Legend::LowerRight
     } else {

@@ -1,9 +1,13 @@
 //! Bode plots of the complex dynamic stiffness (`prsm plot --bode`): the magnitude of the
 //! first-harmonic stiffness `dyn_stiffness_h1` (log axis) and its phase `phase_h1` over log
-//! frequency, one curve per value of a group axis.
+//! frequency, one curve per value of a group axis, each axis in its quantity's display unit
+//! (N/µm, Hz, °: the tables' units).
 
-use super::{legend_entry, log_ticks, plot_err, series_from_dir, tick, Series, COLORS};
+use super::{
+    axis_label, factor, legend_entry, log_ticks, plot_err, series_from_dir, tick, Series, COLORS,
+};
 use crate::error::{PrsmError, Result};
+use crate::output::tables::FREQUENCY_AXIS;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -12,12 +16,12 @@ pub const MAGNITUDE: &str = "dyn_stiffness_h1";
 /// The phase metric (degrees).
 pub const PHASE: &str = "phase_h1";
 
-/// Magnitude and phase curves, one pair per group value.
+/// Magnitude and phase curves, one pair per group value, in SI (as the CSV files hold them).
 #[derive(Debug, Clone)]
 pub struct Bode {
-    /// |K| against frequency, N/m.
+    /// |K| against frequency, N/m against Hz.
     pub magnitude: Vec<Series>,
-    /// Phase against frequency, degrees.
+    /// Phase against frequency, degrees against Hz.
     pub phase: Vec<Series>,
 }
 
@@ -62,10 +66,21 @@ pub fn bode_from_dir(dir: &Path, metrics: &[String], group: Option<&str>) -> Res
 /// The Bode plot as an SVG document (`what` names it in errors).
 pub fn render_bode(b: &Bode, title: &str, what: &str) -> Result<String> {
     let err = plot_err(what);
+    let (ff, fm, fp) = (factor(FREQUENCY_AXIS), factor(MAGNITUDE), factor(PHASE));
+    // Each curve in the display units of its axes.
+    let shown = |s: &[Series], fy: f64| -> Vec<Series> {
+        s.iter()
+            .map(|c| Series {
+                points: c.points.iter().map(|p| (p.0 * ff, p.1 * fy)).collect(),
+                ..c.clone()
+            })
+            .collect()
+    };
+    let (magnitude, phase) = (shown(&b.magnitude, fm), shown(&b.phase, fp));
     let pts = |s: &[Series]| -> Vec<(f64, f64)> {
         s.iter().flat_map(|c| c.points.iter().copied()).collect()
     };
-    let (mag, ph) = (pts(&b.magnitude), pts(&b.phase));
+    let (mag, ph) = (pts(&magnitude), pts(&phase));
     let fs: Vec<f64> = mag
         .iter()
         .chain(&ph)
@@ -112,15 +127,15 @@ pub fn render_bode(b: &Bode, title: &str, what: &str) -> Result<String> {
             )
             .map_err(|e| err(Box::new(e)))?;
         c.configure_mesh()
-            .x_desc("frequency [Hz]")
-            .y_desc(format!("|{MAGNITUDE}| [N/m]"))
+            .x_desc(axis_label(FREQUENCY_AXIS))
+            .y_desc(format!("|{}|", axis_label(MAGNITUDE)))
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
             .draw()
             .map_err(|e| err(Box::new(e)))?;
-        for (i, s) in b.magnitude.iter().enumerate() {
+        for (i, s) in magnitude.iter().enumerate() {
             let colour = COLORS[i % COLORS.len()];
             c.draw_series(LineSeries::new(
                 s.points.iter().copied().filter(|p| p.1 > 0.0),
@@ -149,15 +164,15 @@ pub fn render_bode(b: &Bode, title: &str, what: &str) -> Result<String> {
             )
             .map_err(|e| err(Box::new(e)))?;
         c.configure_mesh()
-            .x_desc("frequency [Hz]")
-            .y_desc(format!("{PHASE} [deg]"))
+            .x_desc(axis_label(FREQUENCY_AXIS))
+            .y_desc(axis_label(PHASE))
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
             .draw()
             .map_err(|e| err(Box::new(e)))?;
-        for (i, s) in b.phase.iter().enumerate() {
+        for (i, s) in phase.iter().enumerate() {
             let colour = COLORS[i % COLORS.len()];
             c.draw_series(LineSeries::new(
                 s.points.iter().copied(),

@@ -1,7 +1,7 @@
 //! Histograms of a metric over the instances of a run (Monte Carlo and LHS studies), in the
-//! metric's display unit.
+//! metric's display unit, with a vertical line at each requirement on it.
 
-use super::{plot_err, tick, COLORS};
+use super::{plot_err, tick, Level, COLORS};
 use crate::error::{PrsmError, Result};
 use crate::format::{axis_label, display_unit};
 use plotters::prelude::*;
@@ -41,12 +41,24 @@ pub fn bin(values: &[f64]) -> (Vec<f64>, Vec<u64>) {
     ((0..=k).map(|i| lo + i as f64 * w).collect(), counts)
 }
 
-/// A histogram of metric `name` (SI values) as an SVG document (`what` names it in errors).
-pub fn render_histogram(name: &str, values: &[f64], title: &str, what: &str) -> Result<String> {
+/// A histogram of metric `name` (SI values) as an SVG document (`what` names it in errors), with
+/// a vertical line at each of `levels` (SI values of the metric, e.g. its requirements).
+pub fn render_histogram(
+    name: &str,
+    values: &[f64],
+    levels: &[Level],
+    title: &str,
+    what: &str,
+) -> Result<String> {
     let err = plot_err(what);
     let f = display_unit(name).map_or(1.0, |d| d.factor);
     let scaled: Vec<f64> = values.iter().map(|v| v * f).collect();
     let (edges, counts) = bin(&scaled);
+    let lines: Vec<(String, f64)> = levels
+        .iter()
+        .filter(|l| l.y.is_finite())
+        .map(|l| (l.label.clone(), l.y * f))
+        .collect();
     if counts.is_empty() {
         return Err(PrsmError::invalid(
             "histogram",
@@ -55,6 +67,18 @@ pub fn render_histogram(name: &str, values: &[f64], title: &str, what: &str) -> 
         ));
     }
     let top = counts.iter().copied().max().unwrap_or(1).max(1) as f64 * 1.08;
+    // The x range holds the requirement lines too, so the margin to them shows.
+    let (x0, x1) = lines
+        .iter()
+        .fold((edges[0], edges[edges.len() - 1]), |(a, b), l| {
+            (a.min(l.1), b.max(l.1))
+        });
+    let pad = if lines.is_empty() {
+        0.0
+    } else {
+        0.03 * (x1 - x0)
+    };
+    let (x0, x1) = (x0 - pad, x1 + pad);
     let mut buf = String::new();
     {
         let root = SVGBackend::with_string(&mut buf, (900, 500)).into_drawing_area();
@@ -64,7 +88,7 @@ pub fn render_histogram(name: &str, values: &[f64], title: &str, what: &str) -> 
             .margin(12)
             .x_label_area_size(48)
             .y_label_area_size(80)
-            .build_cartesian_2d(edges[0]..edges[edges.len() - 1], 0.0..top)
+            .build_cartesian_2d(x0..x1, 0.0..top)
             .map_err(|e| err(Box::new(e)))?;
         c.configure_mesh()
             .x_desc(axis_label(name))
@@ -82,6 +106,26 @@ pub fn render_histogram(name: &str, values: &[f64], title: &str, what: &str) -> 
             )
         }))
         .map_err(|e| err(Box::new(e)))?;
+        for (label, x) in &lines {
+            c.draw_series(DashedLineSeries::new(
+                [(*x, 0.0), (*x, top)],
+                10,
+                5,
+                RED.stroke_width(2),
+            ))
+            .map_err(|e| err(Box::new(e)))?
+            .label(label.clone())
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2)));
+        }
+        if !lines.is_empty() {
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(|e| err(Box::new(e)))?;
+        }
         root.present().map_err(|e| err(Box::new(e)))?;
     }
     Ok(buf)

@@ -11,7 +11,7 @@ use crate::output::Manifest;
 use crate::plot::bode::{bode_from_dir, render_bode, MAGNITUDE, PHASE};
 use crate::plot::hist::render_histogram;
 use crate::plot::map::{map_from_dir, render_map};
-use crate::plot::{label, render_svg, series_from_dir, Figure, Legend, Table};
+use crate::plot::{render_svg, series_from_dir, Figure, Legend, Table};
 use crate::stats::counts_in_statistics;
 use std::path::Path;
 
@@ -44,7 +44,7 @@ pub fn section(dir: &Path, m: &Manifest) -> Result<String> {
 }
 
 fn curves(dir: &Path, x: &str, y: &str, group: Option<&str>) -> Result<Plot> {
-    let mut fig = Figure::new(format!("{y} against {x}"), label(x), label(y));
+    let mut fig = Figure::of(format!("{y} against {x}"), x, y);
     fig.logx = x == FREQUENCY_AXIS;
     fig.legend = Legend::UpperRight;
     let band = if group.is_none() {
@@ -81,10 +81,10 @@ fn bifurcation(dir: &Path, varied: &[String]) -> Result<Option<Plot>> {
         .iter()
         .find(|a| *a != FREQUENCY_AXIS)
         .map(String::as_str);
-    let mut fig = Figure::new(
+    let mut fig = Figure::of(
         "Bifurcation diagram: x_N once per load period",
-        label(FREQUENCY_AXIS),
-        label("nut_displacement"),
+        FREQUENCY_AXIS,
+        "nut_displacement",
     );
     fig.logx = true;
     fig.series = bifurcation_from_dir(dir, FREQUENCY_AXIS, group)?;
@@ -192,6 +192,7 @@ fn choose(dir: &Path, m: &Manifest) -> Result<Vec<Plot>> {
                     svg: render_histogram(
                         y,
                         &v,
+                        &[],
                         &format!("{y} over the instances"),
                         "report.html",
                     )?,

@@ -49,3 +49,28 @@ pub fn valid_svg(path: &Path) -> String {
 pub fn legend_entries(svg: &str) -> usize {
     svg.matches("text-anchor=\"start\"").count()
 }
+
+/// The text of every `<text>` element (tick labels, axis labels, legend, title), unescaped
+/// for the few entities plotters writes.
+pub fn texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|t| {
+            let body = t.split_once('>')?.1;
+            let text = body.split("</text>").next()?;
+            Some(
+                text.replace("&lt;", "<")
+                    .replace("&gt;", ">")
+                    .replace("&amp;", "&")
+                    .trim()
+                    .to_string(),
+            )
+        })
+        .collect()
+}
+
+/// The numbers among [`texts`]: the tick labels (in plotters' output, engineering notation
+/// `150e6` included).
+pub fn numbers(svg: &str) -> Vec<f64> {
+    texts(svg).iter().filter_map(|t| t.parse().ok()).collect()
+}

@@ -5,7 +5,7 @@
 use crate::error::Result;
 use crate::format::number;
 use crate::model::Derived;
-use crate::plot::{label, series_from_probes, Figure, Legend, Series, Style, Table};
+use crate::plot::{series_from_probes, Figure, Legend, Series, Style, Table};
 use crate::reproduce::analysis::{pct, Analysis, Claim, Statement};
 use crate::reproduce::case::PaperCase;
 use crate::reproduce::preset::set;
@@ -175,10 +175,10 @@ fn plots(
             Some((0.0, start)),
         ),
     ] {
-        let mut fig = Figure::new(
+        let mut fig = Figure::of(
             format!("Rigid check: v_N against a·ω_in(t), {} N", spec.speed.load),
-            label("t"),
-            label("nut_velocity"),
+            "t",
+            "nut_velocity",
         );
         fig.x_range = range;
         fig.legend = Legend::LowerRight;

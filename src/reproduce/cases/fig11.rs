@@ -3,7 +3,7 @@
 
 use crate::error::Result;
 use crate::format::number;
-use crate::plot::{label, series_from_dir, statistics_of, Figure, Legend, Series, Style, Table};
+use crate::plot::{series_from_dir, statistics_of, Figure, Legend, Series, Style, Table};
 use crate::reproduce::analysis::{
     mm, percent_verdict, um, Analysis, Claim, StatedChange, Statement,
 };
@@ -454,14 +454,14 @@ fn plot(
         let Some(t) = statistics_of(dir, metric)? else {
             continue;
         };
-        let mut fig = Figure::new(
+        let mut fig = Figure::of(
             format!(
                 "Dynamic stiffness ({what}), S_d = {}, {} (mean, band p05–p95)",
                 um(spec.model.error_sd),
                 kilonewtons(spec.harmonic.load_amplitude)
             ),
-            label("frequency"),
-            label(metric),
+            "frequency",
+            metric,
         );
         fig.logx = true;
         fig.legend = Legend::UpperLeft;

@@ -3,7 +3,7 @@
 
 use crate::error::Result;
 use crate::format::number;
-use crate::plot::{label, series_from_dir, statistics_of, Figure, Series, Style};
+use crate::plot::{series_from_dir, statistics_of, Figure, Series, Style};
 use crate::reproduce::analysis::{mm, pct, um, Analysis, Claim, Statement};
 use crate::reproduce::case::PaperCase;
 use crate::reproduce::preset::{floats, set, set_axis};
@@ -301,14 +301,14 @@ fn it7(dir: &Path, cs: &[Curve], a: &mut Analysis) -> Result<()> {
 
 /// The mean paired ratio per S_d with its band, and the line ratio = 1 across the loads.
 fn plot(dir: &Path, spec: &Spec, loads: &[f64], a: &mut Analysis) -> Result<()> {
-    let mut fig = Figure::new(
+    let mut fig = Figure::of(
         format!(
             "Deformation ratio δ_e,max/δ_max (b = {}, {} Hz; mean, band p05–p95)",
             mm(spec.model.clearance),
             number(spec.harmonic.frequency)
         ),
-        label("load_amplitude"),
-        "delta_max_ratio [-]",
+        "load_amplitude",
+        "delta_max_ratio",
     );
     fig.series = series_from_dir(
         dir,

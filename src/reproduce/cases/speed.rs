@@ -4,7 +4,7 @@
 use crate::error::Result;
 use crate::format::percent;
 use crate::observe::RESPONSE_BAND;
-use crate::plot::{label, series_from_dir, series_from_probes, Figure, Legend, Table};
+use crate::plot::{series_from_dir, series_from_probes, Figure, Legend, Table};
 use crate::reproduce::analysis::{mm, pct, percent_verdict, Analysis, Claim, StatedChange};
 use crate::reproduce::report::Verdict;
 use crate::reproduce::table::{col, num};
@@ -353,7 +353,7 @@ fn plots(dir: &Path, spec: &Spec, c: &SpeedCase, a: &mut Analysis) -> Result<()>
             Legend::UpperLeft,
         ),
     ] {
-        let mut fig = Figure::new(c.title(spec), label("t"), label("friction_force"));
+        let mut fig = Figure::of(c.title(spec), "t", "friction_force");
         fig.x_range = range;
         fig.legend = legend;
         fig.series = series_from_dir(dir, "t", "friction_force", Some(c.axis), None)?;
