@@ -140,6 +140,19 @@ pub fn cell(name: &str, text: &str) -> String {
     }
 }
 
+/// A cell of the sweep as a person reads it: the machine form `frequency=7.696136340726077e2,
+/// clearance=2e-5` (manifest.json keeps every digit) as `frequency = 769.6 Hz, clearance =
+/// 0.02 mm`, each value in its axis's display unit; a part without `=` as it is.
+pub fn cell_key(text: &str) -> String {
+    text.split(", ")
+        .map(|part| match part.split_once('=') {
+            Some((k, v)) => format!("{k} = {}", cell(k, v)),
+            None => part.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Axis label of quantity `name`: `clearance (mm)`; the time `t` reads `t (s)`.
 pub fn axis_label(name: &str) -> String {
     match display_unit(name) {
@@ -195,5 +208,14 @@ mod tests {
         assert_eq!(quantity("frequency", 2000.0), "2000 Hz");
         assert_eq!(quantity("screw_starts", 5.0), "5");
         assert_eq!(axis_label("clearance"), "clearance (mm)");
+    }
+
+    #[test]
+    fn cell_keys_read_in_display_units() {
+        assert_eq!(
+            cell_key("frequency=7.696136340726077e2, clearance=2e-5"),
+            "frequency = 769.6 Hz, clearance = 0.02 mm"
+        );
+        assert_eq!(cell_key("all"), "all");
     }
 }

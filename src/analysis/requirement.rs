@@ -116,6 +116,21 @@ impl Requirement {
         }
     }
 
+    /// For the eye: `dyn_stiffness ≥ 80 N/µm`, the threshold in the metric's display unit.
+    pub fn display(&self) -> String {
+        let op = match self.op {
+            Comparison::AtLeast => "≥",
+            Comparison::Above => ">",
+            Comparison::AtMost => "≤",
+            Comparison::Below => "<",
+        };
+        format!(
+            "{} {op} {}",
+            self.metric,
+            crate::format::quantity(&self.metric, self.threshold)
+        )
+    }
+
     /// `metric>=threshold` as in yield.csv (the threshold in Rust's shortest round-trip form).
     pub fn text(&self) -> String {
         format!("{}{}{:e}", self.metric, self.op.symbol(), self.threshold)
@@ -215,6 +230,14 @@ mod tests {
         assert!(Requirement::parse_expr("x>=abc").is_err());
         assert!(Requirement::parse_expr(">=1").is_err());
         assert!(Requirement::parse_expr("x>=inf").is_err());
+    }
+
+    #[test]
+    fn displays_in_the_metrics_unit() {
+        let r = Requirement::parse_expr("dyn_stiffness>=8e7").unwrap();
+        assert_eq!(r.display(), "dyn_stiffness ≥ 80 N/µm");
+        let r = Requirement::parse_expr("delta_max<1.35e-5").unwrap();
+        assert_eq!(r.display(), "delta_max < 13.5 µm");
     }
 
     #[test]

@@ -9,6 +9,7 @@
 
 use super::yield_table::{best_lower_bound, fewest_instances_for, Interval, YieldRow, Z95};
 use crate::error::Result;
+use crate::format::{percent, quantity};
 use crate::output::csv::num;
 use std::path::Path;
 
@@ -120,6 +121,49 @@ pub struct ToleranceRow {
     /// passing, to show the target at 95 % confidence: the answer then says nothing about
     /// the tolerance.
     pub too_few: Option<TooFew>,
+}
+
+impl ToleranceRow {
+    /// The answer in words, the tolerance in its axis's display unit: `≤ 0.62 µm (IT6)`,
+    /// `≥ 1.1 µm (every grid value meets)`, `none (even 0.44 µm fails)`; when the cells hold too
+    /// few instances for the bound to reach the target, that reason instead of a tolerance that
+    /// would blame the grid. `prsm stats` prints it; the report shows it.
+    pub fn text(&self, axis: &str) -> String {
+        let too_few = self.too_few.map(|t| {
+            let could = t
+                .needed
+                .map_or("no finite number can show it".to_string(), |k| {
+                    format!("{k} per cell could show it")
+                });
+            format!(
+                "{} instances per cell cap the 95 % lower bound at {}; {could}",
+                t.n,
+                percent(t.best)
+            )
+        });
+        if let (Some(why), Allowance::NoneMeets { .. }) = (&too_few, self.allowance) {
+            return format!("undecided: {why}");
+        }
+        let grade = self.grade.map_or(String::new(), |g| format!(" ({g})"));
+        let answer = match self.allowance {
+            Allowance::Interpolated { value, .. } => {
+                format!("≤ {}{grade}", quantity(axis, value))
+            }
+            Allowance::AllMeet { largest } => {
+                format!(
+                    "≥ {}{grade} (every grid value meets)",
+                    quantity(axis, largest)
+                )
+            }
+            Allowance::NoneMeets { smallest } => {
+                format!("none (even {} fails)", quantity(axis, smallest))
+            }
+        };
+        match too_few {
+            Some(why) => format!("{answer}; {why}"),
+            None => answer,
+        }
+    }
 }
 
 /// Too few instances per cell to show a target yield: the bound caps below it.

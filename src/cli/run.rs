@@ -65,46 +65,6 @@ pub struct Args {
     max_batches: Option<u64>,
 }
 
-/// One paragraph on the error check: the largest numerical error, or the sensitive cells.
-pub fn numerical_verdict(n: &prsm::output::manifest::NumericalRecord) -> String {
-    use prsm::format::percent;
-    if n.error_check == "off" {
-        return "numerical error: not checked (error_check = \"off\")".into();
-    }
-    let Some(max) = n.max_error else {
-        return "numerical error: no instance compared".into();
-    };
-    let mut s = format!(
-        "numerical error: largest {} per cell (target {})",
-        percent(max),
-        percent(n.target)
-    );
-    if n.sensitive.is_empty() {
-        s.push_str(", every cell converged");
-    } else {
-        s.push_str(&format!(
-            "; {} (cell, metric) sensitive (still moving at dt/8):",
-            n.sensitive.len()
-        ));
-        for c in n.sensitive.iter().take(5) {
-            s.push_str(&format!(
-                "\n  {} at {}: spread {}",
-                c.metric,
-                c.cell,
-                c.numerical_error
-                    .map_or("unbounded (a run failed)".to_string(), percent)
-            ));
-        }
-        if n.sensitive.len() > 5 {
-            s.push_str(&format!(
-                "\n  … {} more in summary.csv (sensitive = true)",
-                n.sensitive.len() - 5
-            ));
-        }
-    }
-    s
-}
-
 /// The instances a run directory's manifest says are complete, if it has one.
 fn prepared_done(out: &std::path::Path) -> Option<u64> {
     prsm::output::manifest::Manifest::read(out)
@@ -347,7 +307,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                 .map_or("?".to_string(), |k| format!("{:.1}", k as f64 / 1024.0))
         );
         if let Some(n) = &m.numerical {
-            eprintln!("{}", numerical_verdict(n));
+            eprintln!("{}", prsm::report::verdict::numerical(n).text);
         }
         eprintln!("wrote {}: {}", out.display(), m.outputs.join(", "));
     }

@@ -1,10 +1,8 @@
 //! `prsm stats`: prints the statistics of a run directory again and writes them as CSV.
 
 use super::UsageError;
-use prsm::analysis::{
-    self, tolerance, yield_table, Allowance, Requirement, ToleranceRow, YieldRow,
-};
-use prsm::format::{axis_label, display_unit, number, percent, quantity, DisplayUnit};
+use prsm::analysis::{self, tolerance, yield_table, Requirement, ToleranceRow, YieldRow};
+use prsm::format::{axis_label, display_unit, number, percent, DisplayUnit};
 use prsm::output::{tables, Manifest};
 use prsm::suggest::unknown_name;
 use std::path::PathBuf;
@@ -295,53 +293,11 @@ fn print_tolerance(
         .map(|r| {
             let mut f = key_cells(others, &r.key);
             f.push(r.requirement.clone());
-            f.push(tolerance_text(axis, r));
+            f.push(r.text(axis));
             f
         })
         .collect();
     print_table(o, &h, &body);
-}
-
-/// An answer in words: `≤ 0.62 µm (IT6)`, `≥ 1.1 µm (every grid value meets)`, `none (even 0.44 µm fails)`;
-/// when the cells hold too few instances for the bound to reach the target, that reason instead
-/// of a tolerance that would blame the grid.
-pub fn tolerance_text(axis: &str, r: &ToleranceRow) -> String {
-    let too_few = r.too_few.map(|t| {
-        let could = t
-            .needed
-            .map_or("no finite number can show it".to_string(), |k| {
-                format!("{k} per cell could show it")
-            });
-        format!(
-            "{} instances per cell cap the 95 % lower bound at {}; {could}",
-            t.n,
-            percent(t.best)
-        )
-    });
-    if let (Some(why), Allowance::NoneMeets { .. }) = (&too_few, r.allowance) {
-        return format!("undecided: {why}");
-    }
-    let grade = r.grade.map_or(String::new(), |g| format!(" ({g})"));
-    let answer = answer_text(axis, r, &grade);
-    match too_few {
-        Some(why) => format!("{answer}; {why}"),
-        None => answer,
-    }
-}
-
-fn answer_text(axis: &str, r: &ToleranceRow, grade: &str) -> String {
-    match r.allowance {
-        Allowance::Interpolated { value, .. } => format!("≤ {}{grade}", quantity(axis, value)),
-        Allowance::AllMeet { largest } => {
-            format!(
-                "≥ {}{grade} (every grid value meets)",
-                quantity(axis, largest)
-            )
-        }
-        Allowance::NoneMeets { smallest } => {
-            format!("none (even {} fails)", quantity(axis, smallest))
-        }
-    }
 }
 
 fn print_table(o: &mut String, header: &[String], rows: &[Vec<String>]) {

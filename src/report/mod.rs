@@ -5,6 +5,7 @@
 
 mod html;
 mod plots;
+pub mod verdict;
 
 use crate::analysis::{self, requirement, yield_table};
 use crate::error::Result;
