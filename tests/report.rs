@@ -1,7 +1,9 @@
 //! `prsm report`: the page is one self-contained HTML document (no script, no network, every
 //! tag closed), holds the sections and inline SVG plots a run calls for, and renders in
 //! headless Chromium without console errors, not blank, and without horizontal scrolling at a
-//! laptop's width.
+//! laptop's width. It opens with a summary (verdicts, yields, the tolerance answer in display
+//! units), its tables are whole and print, its spec is TOML that reads back as the spec run,
+//! and `prsm stats` refreshes it.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -98,6 +100,7 @@ fn report_is_one_self_contained_html_page() {
         assert!(!html.contains(bad), "{bad}");
     }
     for id in [
+        "summary",
         "run",
         "status",
         "numerical",
@@ -121,7 +124,171 @@ fn report_is_one_self_contained_html_page() {
     assert!(svgs >= 10, "{svgs} plots");
     // Requirements of the spec give the yield table.
     assert!(out.join("yield.csv").exists());
-    assert!(html.contains("dyn_stiffness&gt;=1e7"));
+    assert!(
+        html.contains("dyn_stiffness ≥ 10 N/µm"),
+        "requirement in display units"
+    );
+}
+
+/// The text of the section `id` (up to its end).
+fn section<'a>(html: &'a str, id: &str) -> &'a str {
+    let start = html
+        .find(&format!("<section id=\"{id}\">"))
+        .unwrap_or_else(|| panic!("no section {id}"));
+    let len = html[start..].find("</section>").expect("section closes");
+    &html[start..start + len]
+}
+
+/// `s` with the HTML escapes of the page undone.
+fn unescape(s: &str) -> String {
+    s.replace("&lt;", "<")
+        .replace("&gt;", ">")
+        .replace("&quot;", "\"")
+        .replace("&#39;", "'")
+        .replace("&amp;", "&")
+}
+
+#[test]
+fn the_page_opens_with_a_summary_of_verdicts_and_yields() {
+    let (_d, out) = report_dir();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let first = html.find("<section").unwrap();
+    assert_eq!(
+        Some(first),
+        html.find("<section id=\"summary\">"),
+        "summary first"
+    );
+    let s = section(&html, "summary");
+    for verdict in [
+        "status: ",
+        "numerical error: ",
+        "validation: ",
+        "steady state: ",
+    ] {
+        assert!(s.contains(verdict), "{verdict}");
+    }
+    // What was run, with the axes in display units.
+    assert!(s.contains("error_sd (2 values, 0 µm – 1.1 µm)"), "{s}");
+    assert!(s.contains("18 of 18 instances"), "{s}");
+    // The requirement and its yield.
+    assert!(
+        s.contains("dyn_stiffness ≥ 10 N/µm") && s.contains("of 18"),
+        "{s}"
+    );
+    // No tolerance asked for yet: the page says how.
+    assert!(s.contains("--target"), "{s}");
+}
+
+/// `prsm run --report` then `prsm stats --target`: the page is written again and its summary
+/// gives the answer the terminal printed, in the same words (`≥ 1.1 µm …`, not `1.1e-6`).
+#[test]
+fn stats_with_a_target_refreshes_the_page_with_the_answer_in_display_units() {
+    let (_d, out) = report_dir();
+    let page = || std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(!section(&page(), "summary").contains("allowed error_sd"));
+    // 3 draws, all passing: the Wilson lower bound 43.9 % meets a 40 % target at every S_d.
+    let o = prsm(
+        out.parent().unwrap(),
+        &["stats", out.to_str().unwrap(), "--target", "0.4"],
+    );
+    ok(&o);
+    let stdout = text(&o.stdout);
+    assert!(
+        stdout.contains("report.html"),
+        "stats says it wrote the page"
+    );
+    let answer = stdout
+        .lines()
+        .find(|l| l.contains("µm") && l.contains("every grid value meets"))
+        .unwrap_or_else(|| panic!("no answer in µm:\n{stdout}"));
+    let answer = answer[answer.find("≥ ").unwrap()..].trim();
+    assert!(answer.starts_with("≥ 1.1 µm"), "{answer}");
+    let html = page();
+    let s = unescape(section(&html, "summary"));
+    assert!(s.contains("allowed error_sd"), "{s}");
+    assert!(
+        s.contains(answer),
+        "the page's answer is the terminal's: {answer}"
+    );
+    assert!(!s.contains("1.1e-6"), "raw SI in the summary");
+}
+
+/// Every table is whole on the page and on paper: no scrolling box, a print style, and every
+/// row of yield.csv in the yield table, with the CSV linked.
+#[test]
+fn tables_are_whole_and_print() {
+    let (_d, out) = report_dir();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    for bad in [
+        "overflow:auto",
+        "overflow-x",
+        "overflow-y",
+        "max-height:32em",
+        "class=\"scroll\"",
+    ] {
+        assert!(!html.contains(bad), "{bad}");
+    }
+    assert!(html.contains("@media print"));
+    let y = section(&html, "yield");
+    let csv = std::fs::read_to_string(out.join("yield.csv")).unwrap();
+    let rows = csv.lines().count() - 1;
+    assert_eq!(
+        y.matches("<tr>").count(),
+        rows + 1,
+        "every row and the header"
+    );
+    assert!(y.contains("<a href=\"yield.csv\">"));
+    assert!(section(&html, "statistics").contains("<a href=\"summary.csv\">"));
+}
+
+/// The spec section is a spec file: TOML that the toml crate parses, with the run's scenario
+/// section only, requirements as a spec writes them, and that prsm reads back as the very spec
+/// the run recorded.
+#[test]
+fn the_spec_is_toml_that_reads_back_as_the_spec_run() {
+    let (d, out) = report_dir();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let s = section(&html, "spec");
+    let start = s.find("<pre class=\"spec\">").expect("spec block") + "<pre class=\"spec\">".len();
+    let text = unescape(&s[start..start + s[start..].find("</pre>").unwrap()]);
+    assert!(
+        !text.contains("\"op\"") && !text.contains("AtLeast"),
+        "{text}"
+    );
+    let t: toml::Table = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert!(
+        t.contains_key("harmonic") && !t.contains_key("speed"),
+        "{text}"
+    );
+    assert_eq!(
+        t["requirements"]["dyn_stiffness"].as_str(),
+        Some(">= 1e7"),
+        "{text}"
+    );
+    assert!(t["sweep"]["axes"].get("frequency").is_some(), "{text}");
+    // Read by prsm, it is the spec the manifest recorded, every value.
+    let spec = prsm::spec::Spec::parse(&text, "x", d.path()).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(serde_json::to_value(&spec).unwrap(), m["spec"], "{text}");
+}
+
+/// Plots of the required metric come first, with the requirement as a line.
+#[test]
+fn required_metrics_are_plotted_first_with_their_requirement() {
+    let (_d, out) = report_dir();
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let p = section(&html, "plots");
+    let first = p.find("<figcaption>").expect("a plot");
+    let caption = &p[first..first + p[first..].find("</figcaption>").unwrap()];
+    assert!(caption.contains("dyn_stiffness"), "{caption}");
+    assert!(
+        p.contains("requirement dyn_stiffness ≥ 10 N/µm"),
+        "a requirement line"
+    );
+    // Axes in display units, one bracket style.
+    assert!(p.contains("dyn_stiffness (N/µm)") && p.contains("frequency (Hz)"));
+    assert!(!p.contains("[Hz]") && !p.contains("[N/m]"));
 }
 
 #[test]

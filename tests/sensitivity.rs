@@ -292,11 +292,15 @@ fn morris_runs_through_prsm() {
         .replace("load_amplitude = [8000.0, 16000.0]", "");
     let (dir, _) = setup(&spec);
     let d = dir.path();
-    ok(&run_cpu(d, "r", &[]));
+    ok(&run_cpu(d, "r", &["--report"]));
+    let page = || std::fs::read_to_string(d.join("r/report.html")).unwrap();
+    assert!(!page().contains("<section id=\"sensitivity\">"));
     ok(&prsm(
         d,
         &["sensitivity", "r", "--metric", "x_amp", "--no-chart"],
     ));
+    // The page of the run is written again with the new table: it does not go stale.
+    assert!(page().contains("<section id=\"sensitivity\">"));
     let rows = read_rows(&d.join("r/sensitivity.csv"));
     assert_eq!(rows.len(), 2);
     assert!(rows.iter().all(|r| r["n_used"] == "3"));

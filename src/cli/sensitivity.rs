@@ -53,6 +53,9 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     if !a.no_chart {
         written.extend(chart::write_all(&r, &a.dir)?);
     }
+    if prsm::report::refresh(&a.dir)?.is_some() {
+        written.push(prsm::report::REPORT_FILE.to_string());
+    }
     println!("wrote {} in {}", written.join(", "), a.dir.display());
     Ok(0)
 }

@@ -222,6 +222,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             written.push(path.display().to_string());
         }
     }
+    // A page of the run shows these tables: written again, it does not go stale.
+    written.extend(prsm::report::refresh(&a.dir)?.map(|p| p.display().to_string()));
     o += &format!("\nwrote {}\n", written.join(", "));
     print_out(&o);
     Ok(0)

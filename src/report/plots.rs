@@ -2,16 +2,20 @@
 //! metric (and curves grouped by the second axis) for two, curves of the first two for more,
 //! histograms for random axes (Monte Carlo, LHS) or for draws of a single point; a Bode plot
 //! when the run has the first-harmonic metrics over frequency.
+//!
+//! Ordered by relevance: the metrics the requirements name first (map, then curves, each curve
+//! and histogram with a dashed red line at the requirement), then the Bode plot and the
+//! bifurcation diagram, then the other metrics' maps and curves.
 
 use super::html::escape;
-use crate::analysis::varied_grid_axes;
+use crate::analysis::{varied_grid_axes, Requirement};
 use crate::error::Result;
 use crate::output::tables::FREQUENCY_AXIS;
 use crate::output::Manifest;
 use crate::plot::bode::{bode_from_dir, render_bode, MAGNITUDE, PHASE};
 use crate::plot::hist::render_histogram;
 use crate::plot::map::{map_from_dir, render_map};
-use crate::plot::{render_svg, series_from_dir, Figure, Legend, Table};
+use crate::plot::{render_svg, series_from_dir, Figure, Legend, Level, Table};
 use crate::stats::counts_in_statistics;
 use std::path::Path;
 
@@ -20,9 +24,9 @@ struct Plot {
     svg: String,
 }
 
-/// The plots section.
-pub fn section(dir: &Path, m: &Manifest) -> Result<String> {
-    let plots = choose(dir, m)?;
+/// The plots section; `reqs` the requirements judged (their metrics come first, with lines).
+pub fn section(dir: &Path, m: &Manifest, reqs: &[Requirement]) -> Result<String> {
+    let plots = choose(dir, m, reqs)?;
     if plots.is_empty() {
         return Ok(String::new());
     }
@@ -43,7 +47,30 @@ pub fn section(dir: &Path, m: &Manifest) -> Result<String> {
     Ok(o)
 }
 
-fn curves(dir: &Path, x: &str, y: &str, group: Option<&str>) -> Result<Plot> {
+/// The requirements on `metric` as lines.
+fn levels(reqs: &[Requirement], metric: &str) -> Vec<Level> {
+    reqs.iter()
+        .filter(|r| r.metric == metric)
+        .map(|r| Level {
+            label: format!("requirement {}", r.display()),
+            y: r.threshold,
+        })
+        .collect()
+}
+
+/// " Dashed red: the requirement …" for a caption, when there is one.
+fn level_caption(levels: &[Level]) -> String {
+    if levels.is_empty() {
+        return String::new();
+    }
+    let names: Vec<&str> = levels
+        .iter()
+        .map(|l| l.label.trim_start_matches("requirement "))
+        .collect();
+    format!("; dashed red: the requirement {}", names.join(", "))
+}
+
+fn curves(dir: &Path, x: &str, y: &str, group: Option<&str>, reqs: &[Requirement]) -> Result<Plot> {
     let mut fig = Figure::of(format!("{y} against {x}"), x, y);
     fig.logx = x == FREQUENCY_AXIS;
     fig.legend = Legend::UpperRight;
@@ -53,10 +80,11 @@ fn curves(dir: &Path, x: &str, y: &str, group: Option<&str>) -> Result<Plot> {
         None
     };
     fig.series = series_from_dir(dir, x, y, group, band)?;
+    fig.levels = levels(reqs, y);
     let caption = match group {
         Some(g) => format!("{y} (cell mean) against {x}, one curve per {g}"),
         None => format!("{y} (cell mean, band p05–p95) against {x}"),
-    };
+    } + &level_caption(&fig.levels);
     Ok(Plot {
         caption,
         svg: render_svg(&fig, "report.html")?,
@@ -100,16 +128,39 @@ fn bifurcation(dir: &Path, varied: &[String]) -> Result<Option<Plot>> {
     }))
 }
 
-fn choose(dir: &Path, m: &Manifest) -> Result<Vec<Plot>> {
+/// The run's metrics, those the requirements name first.
+fn by_relevance(metrics: &[String], reqs: &[Requirement]) -> (Vec<String>, Vec<String>) {
+    metrics
+        .iter()
+        .cloned()
+        .partition(|y| reqs.iter().any(|r| &r.metric == y))
+}
+
+fn has_bode(m: &Manifest, varied: &[String]) -> bool {
+    varied.iter().any(|a| a == FREQUENCY_AXIS)
+        && [MAGNITUDE, PHASE]
+            .iter()
+            .all(|k| m.metrics.iter().any(|x| x == k))
+}
+
+fn choose(dir: &Path, m: &Manifest, reqs: &[Requirement]) -> Result<Vec<Plot>> {
     let varied = varied_grid_axes(m);
     let axes = m.axis_names();
     let random = m.axes.iter().any(|a| a.kind == "random");
-    let mut out = vec![];
+    let (required, others) = by_relevance(&m.metrics, reqs);
+    // The plots of the required metrics, and those of the others after the Bode plot.
+    let (mut first, mut maps, mut rest) = (vec![], vec![], vec![]);
+    let mut group = None;
     match varied.len() {
         0 => {}
         1 => {
-            for y in &m.metrics {
-                out.push(curves(dir, &varied[0], y, None)?);
+            for y in required.iter().chain(&others) {
+                let p = curves(dir, &varied[0], y, None, reqs)?;
+                if required.contains(y) {
+                    first.push(p)
+                } else {
+                    rest.push(p)
+                }
             }
         }
         n => {
@@ -121,50 +172,43 @@ fn choose(dir: &Path, m: &Manifest) -> Result<Vec<Plot>> {
                 ),
                 None => (varied[0].clone(), varied[1].clone()),
             };
-            if n == 2 {
-                for z in &m.metrics {
-                    let data = map_from_dir(dir, &axes, &m.metrics, &x, &g, z)?;
-                    out.push(Plot {
+            for y in required.iter().chain(&others) {
+                let is_required = required.contains(y);
+                if n == 2 {
+                    let data = map_from_dir(dir, &axes, &m.metrics, &x, &g, y)?;
+                    let p = Plot {
                         caption: format!(
-                            "{z} over {x} and {g}: cell means; red line: turning point per row; hatched: sensitive or with failed instances; lined: a non-periodic response"
+                            "{y} over {x} and {g}: cell means; red line: turning point per row; hatched: sensitive or with failed instances; lined: a non-periodic response"
                         ),
-                        svg: render_map(&data, &format!("{z} over {x} and {g}"), "report.html")?,
-                    });
+                        svg: render_map(&data, &format!("{y} over {x} and {g}"), "report.html")?,
+                    };
+                    if is_required {
+                        first.push(p)
+                    } else {
+                        maps.push(p)
+                    }
                 }
-            }
-            for y in &m.metrics {
-                let mut p = curves(dir, &x, y, Some(&g))?;
+                let mut p = curves(dir, &x, y, Some(&g), reqs)?;
                 if n > 2 {
                     p.caption += &format!(" (pooling {})", varied[2..].join(", "));
                 }
-                out.push(p);
+                if is_required {
+                    first.push(p)
+                } else {
+                    rest.push(p)
+                }
             }
-            if varied.iter().any(|a| a == FREQUENCY_AXIS)
-                && [MAGNITUDE, PHASE]
-                    .iter()
-                    .all(|k| m.metrics.iter().any(|x| x == k))
-            {
-                let b = bode_from_dir(dir, &m.metrics, Some(&g))?;
-                out.push(Plot {
-                    caption: format!("complex dynamic stiffness, one curve per {g}"),
-                    svg: render_bode(
-                        &b,
-                        "complex dynamic stiffness (first harmonic)",
-                        "report.html",
-                    )?,
-                });
-            }
+            group = Some(g);
         }
     }
-    if varied.len() == 1
-        && varied[0] == FREQUENCY_AXIS
-        && [MAGNITUDE, PHASE]
-            .iter()
-            .all(|k| m.metrics.iter().any(|x| x == k))
-    {
-        let b = bode_from_dir(dir, &m.metrics, None)?;
+    let mut out = first;
+    if has_bode(m, &varied) {
+        let b = bode_from_dir(dir, &m.metrics, group.as_deref())?;
         out.push(Plot {
-            caption: "complex dynamic stiffness".into(),
+            caption: match &group {
+                Some(g) => format!("complex dynamic stiffness, one curve per {g}"),
+                None => "complex dynamic stiffness".into(),
+            },
             svg: render_bode(
                 &b,
                 "complex dynamic stiffness (first harmonic)",
@@ -175,10 +219,12 @@ fn choose(dir: &Path, m: &Manifest) -> Result<Vec<Plot>> {
     if let Some(p) = bifurcation(dir, &varied)? {
         out.push(p);
     }
+    out.extend(maps);
+    out.extend(rest);
     if random || (varied.is_empty() && m.completed > 1) {
         let t = Table::read(&dir.join("instances.csv"))?;
         let si = t.column("status");
-        for y in &m.metrics {
+        for y in required.iter().chain(&others) {
             let Some(c) = t.column(y) else { continue };
             let v: Vec<f64> = t
                 .rows
@@ -187,12 +233,14 @@ fn choose(dir: &Path, m: &Manifest) -> Result<Vec<Plot>> {
                 .filter_map(|r| r[c].parse().ok())
                 .collect();
             if v.iter().any(|x: &f64| x.is_finite()) {
+                let lv = levels(reqs, y);
                 out.push(Plot {
-                    caption: format!("histogram of {y} over {} instances", v.len()),
+                    caption: format!("histogram of {y} over {} instances", v.len())
+                        + &level_caption(&lv),
                     svg: render_histogram(
                         y,
                         &v,
-                        &[],
+                        &lv,
                         &format!("{y} over the instances"),
                         "report.html",
                     )?,
