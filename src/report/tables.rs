@@ -129,8 +129,7 @@ pub fn statistics_section(dir: &Path, m: &Manifest) -> Result<String> {
         .collect();
     let names: Vec<String> = axes.iter().map(|(_, a)| a.clone()).collect();
     let mut metrics: Vec<String> = vec![];
-    // Per cell: its key, the n of its metrics, and (metric, "mean ± std").
-    let mut cells: Vec<(Vec<String>, Vec<u64>, Vec<(String, String)>)> = vec![];
+    let mut cells: Vec<CellText> = vec![];
     for r in &t.rows {
         let key: Vec<String> = axes.iter().map(|(i, _)| r[*i].clone()).collect();
         let name = r[mi].clone();
@@ -148,12 +147,16 @@ pub fn statistics_section(dir: &Path, m: &Manifest) -> Result<String> {
             number(mv * f)
         };
         let count: u64 = r[n].parse().unwrap_or(0);
-        match cells.iter_mut().find(|c| c.0 == key) {
+        match cells.iter_mut().find(|c| c.key == key) {
             Some(c) => {
-                c.1.push(count);
-                c.2.push((name, text));
+                c.n.push(count);
+                c.values.push((name, text));
             }
-            None => cells.push((key, vec![count], vec![(name, text)])),
+            None => cells.push(CellText {
+                key,
+                n: vec![count],
+                values: vec![(name, text)],
+            }),
         }
     }
     let mut header: Vec<String> = names.iter().map(|a| axis_label(a)).collect();
@@ -162,9 +165,9 @@ pub fn statistics_section(dir: &Path, m: &Manifest) -> Result<String> {
     let rows: Vec<Vec<String>> = cells
         .iter()
         .take(MAX_ROWS)
-        .map(|(key, ns, vals)| {
-            let mut f = key_cells(&names, key);
-            let (lo, hi) = (ns.iter().min(), ns.iter().max());
+        .map(|c| {
+            let mut f = key_cells(&names, &c.key);
+            let (lo, hi) = (c.n.iter().min(), c.n.iter().max());
             f.push(match (lo, hi) {
                 (Some(a), Some(b)) if a != b => format!("{a}–{b}"),
                 (Some(a), _) => a.to_string(),
@@ -172,7 +175,8 @@ pub fn statistics_section(dir: &Path, m: &Manifest) -> Result<String> {
             });
             for k in &metrics {
                 f.push(
-                    vals.iter()
+                    c.values
+                        .iter()
                         .find(|v| &v.0 == k)
                         .map_or("-".into(), |v| v.1.clone()),
                 );
@@ -187,6 +191,16 @@ pub fn statistics_section(dir: &Path, m: &Manifest) -> Result<String> {
     o += &csv_links(&["summary.csv", "instances.csv"]);
     o += "</section>\n";
     Ok(o)
+}
+
+/// A cell's statistics as text.
+struct CellText {
+    /// Its axis values, as summary.csv writes them.
+    key: Vec<String>,
+    /// The n of each of its metrics.
+    n: Vec<u64>,
+    /// (metric, "mean ± std") in the metric's display unit.
+    values: Vec<(String, String)>,
 }
 
 /// The error check per metric: its largest numerical error, the sensitive cells, the verdict.
