@@ -486,7 +486,7 @@ fn bode_is_drawn_in_display_units_with_ticks_over_its_data() {
     let t = texts(&svg);
     for l in [
         "frequency (Hz)",
-        "|dyn_stiffness_h1 (N/µm)|",
+        "|dyn_stiffness_h1| (N/µm)",
         "phase_h1 (°)",
     ] {
         assert!(t.iter().any(|x| x == l), "{l}: {t:?}");

@@ -57,8 +57,9 @@ enum Command {
     Reproduce(reproduce::Args),
     /// The convergence study behind the default step factor (docs/accuracy.md).
     Accuracy(accuracy::Args),
-    /// One self-contained HTML page of a run directory (DIR/report.html): spec, statuses,
-    /// statistics, yield, plots.
+    /// One self-contained HTML page of a run directory (DIR/report.html): a summary of the
+    /// verdicts, yields and tolerance answer, then tables, plots and the spec (stats and
+    /// sensitivity refresh it).
     Report(report::Args),
     /// Print the bond graph (docs/model.md §12) as Graphviz DOT.
     Bondgraph {

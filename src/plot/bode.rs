@@ -128,7 +128,8 @@ pub fn render_bode(b: &Bode, title: &str, what: &str) -> Result<String> {
             .map_err(|e| err(Box::new(e)))?;
         c.configure_mesh()
             .x_desc(axis_label(FREQUENCY_AXIS))
-            .y_desc(format!("|{}|", axis_label(MAGNITUDE)))
+            // The bars around the name, the unit after: `|dyn_stiffness_h1| (N/µm)`.
+            .y_desc(axis_label(MAGNITUDE).replacen(MAGNITUDE, &format!("|{MAGNITUDE}|"), 1))
             .label_style(("sans-serif", 14))
             .axis_desc_style(("sans-serif", 16))
             .x_label_formatter(&|v| tick(*v))

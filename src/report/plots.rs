@@ -3,14 +3,15 @@
 //! histograms for random axes (Monte Carlo, LHS) or for draws of a single point; a Bode plot
 //! when the run has the first-harmonic metrics over frequency.
 //!
-//! Ordered by relevance: the metrics the requirements name first (map, then curves, each curve
-//! and histogram with a dashed red line at the requirement), then the Bode plot and the
-//! bifurcation diagram, then the other metrics' maps and curves.
+//! Ordered by relevance: the metrics the requirements name first (without requirements, the
+//! dyn_stiffness the turning points are of), each with its map, then its curves, every curve and
+//! histogram with a dashed red line at the requirement; then the Bode plot and the bifurcation
+//! diagram; then the other metrics' maps and curves.
 
 use super::html::escape;
 use crate::analysis::{varied_grid_axes, Requirement};
 use crate::error::Result;
-use crate::output::tables::FREQUENCY_AXIS;
+use crate::output::tables::{FREQUENCY_AXIS, TURNING_METRIC};
 use crate::output::Manifest;
 use crate::plot::bode::{bode_from_dir, render_bode, MAGNITUDE, PHASE};
 use crate::plot::hist::render_histogram;
@@ -128,12 +129,18 @@ fn bifurcation(dir: &Path, varied: &[String]) -> Result<Option<Plot>> {
     }))
 }
 
-/// The run's metrics, those the requirements name first.
+/// The run's metrics split into the primary ones, plotted first, and the others: the metrics
+/// the requirements name; without requirements, the stiffness whose turning point the tables
+/// report ([`TURNING_METRIC`]), where the run has it.
 fn by_relevance(metrics: &[String], reqs: &[Requirement]) -> (Vec<String>, Vec<String>) {
-    metrics
-        .iter()
-        .cloned()
-        .partition(|y| reqs.iter().any(|r| &r.metric == y))
+    let primary = |y: &String| {
+        if reqs.is_empty() {
+            y == TURNING_METRIC
+        } else {
+            reqs.iter().any(|r| &r.metric == y)
+        }
+    };
+    metrics.iter().cloned().partition(primary)
 }
 
 fn has_bode(m: &Manifest, varied: &[String]) -> bool {
@@ -147,16 +154,16 @@ fn choose(dir: &Path, m: &Manifest, reqs: &[Requirement]) -> Result<Vec<Plot>> {
     let varied = varied_grid_axes(m);
     let axes = m.axis_names();
     let random = m.axes.iter().any(|a| a.kind == "random");
-    let (required, others) = by_relevance(&m.metrics, reqs);
-    // The plots of the required metrics, and those of the others after the Bode plot.
+    let (primary, others) = by_relevance(&m.metrics, reqs);
+    // The plots of the primary metrics, and those of the others after the Bode plot.
     let (mut first, mut maps, mut rest) = (vec![], vec![], vec![]);
     let mut group = None;
     match varied.len() {
         0 => {}
         1 => {
-            for y in required.iter().chain(&others) {
+            for y in primary.iter().chain(&others) {
                 let p = curves(dir, &varied[0], y, None, reqs)?;
-                if required.contains(y) {
+                if primary.contains(y) {
                     first.push(p)
                 } else {
                     rest.push(p)
@@ -172,8 +179,8 @@ fn choose(dir: &Path, m: &Manifest, reqs: &[Requirement]) -> Result<Vec<Plot>> {
                 ),
                 None => (varied[0].clone(), varied[1].clone()),
             };
-            for y in required.iter().chain(&others) {
-                let is_required = required.contains(y);
+            for y in primary.iter().chain(&others) {
+                let is_primary = primary.contains(y);
                 if n == 2 {
                     let data = map_from_dir(dir, &axes, &m.metrics, &x, &g, y)?;
                     let p = Plot {
@@ -182,7 +189,7 @@ fn choose(dir: &Path, m: &Manifest, reqs: &[Requirement]) -> Result<Vec<Plot>> {
                         ),
                         svg: render_map(&data, &format!("{y} over {x} and {g}"), "report.html")?,
                     };
-                    if is_required {
+                    if is_primary {
                         first.push(p)
                     } else {
                         maps.push(p)
@@ -192,7 +199,7 @@ fn choose(dir: &Path, m: &Manifest, reqs: &[Requirement]) -> Result<Vec<Plot>> {
                 if n > 2 {
                     p.caption += &format!(" (pooling {})", varied[2..].join(", "));
                 }
-                if is_required {
+                if is_primary {
                     first.push(p)
                 } else {
                     rest.push(p)
@@ -224,7 +231,7 @@ fn choose(dir: &Path, m: &Manifest, reqs: &[Requirement]) -> Result<Vec<Plot>> {
     if random || (varied.is_empty() && m.completed > 1) {
         let t = Table::read(&dir.join("instances.csv"))?;
         let si = t.column("status");
-        for y in required.iter().chain(&others) {
+        for y in primary.iter().chain(&others) {
             let Some(c) = t.column(y) else { continue };
             let v: Vec<f64> = t
                 .rows
