@@ -53,7 +53,7 @@ pub fn what_was_run(m: &Manifest) -> String {
         format!("{} over {}", m.mode, axes.join(" × "))
     };
     format!(
-        "A {} run, {over}, {} draw{} per point: {} of {} instances ({}), {} on {}, {} s.",
+        "A {} run, {over}, {} draw{} per point: {} of {} instances ({}), {} backend ({}), {} s.",
         m.scenario,
         m.draws,
         if m.draws == 1 { "" } else { "s" },
