@@ -522,3 +522,20 @@ fn a_level_is_a_labelled_line_in_the_display_unit() {
     // Drawn in red, across the plot.
     assert!(svg.contains("stroke=\"#FF0000\""), "no red line");
 }
+
+/// A histogram of a required metric shows the requirement as a labelled line, in range.
+#[test]
+fn a_histogram_shows_its_requirement_in_the_display_unit() {
+    use prsm::plot::hist::render_histogram;
+    let values: Vec<f64> = (0..50).map(|i| 1.0e8 + 1e6 * i as f64).collect();
+    let level = Level {
+        label: "requirement dyn_stiffness ≥ 80 N/µm".into(),
+        y: 8e7,
+    };
+    let svg = render_histogram("dyn_stiffness", &values, &[level], "K", "test").unwrap();
+    assert!(svg.contains("requirement dyn_stiffness ≥ 80 N/µm"));
+    assert!(texts(&svg).iter().any(|t| t == "dyn_stiffness (N/µm)"));
+    // The x axis reaches down to the line at 80 N/µm, below the data (100–149 N/µm).
+    let n = numbers(&svg);
+    assert!(n.iter().any(|v| (75.0..=90.0).contains(v)), "{n:?}");
+}
