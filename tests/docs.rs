@@ -386,11 +386,17 @@ fn the_quick_start_opens_with_the_main_job_and_the_tests_on_plain_rust() {
     // Nothing to install first: both work with cargo alone (auto falls back to the CPU).
     assert_eq!(
         commands,
-        ["cargo run --release -- reproduce all", "cargo test --release"],
+        [
+            "cargo run --release -- reproduce all",
+            "cargo test --release"
+        ],
         "README.md:{}: the Quick start opens with the main job and the tests",
         first.line
     );
-    assert_eq!(first.lang, "sh", "not run by the doc test: the full job takes minutes");
+    assert_eq!(
+        first.lang, "sh",
+        "not run by the doc test: the full job takes minutes"
+    );
 }
 
 /// The top-level modules of `src/`: each `NAME.rs` and each folder `NAME/`, as `NAME` (a module
@@ -477,5 +483,8 @@ fn layout_names_every_doc_and_every_preset() {
             }
         }
     }
-    assert!(missing.is_empty(), "README.md's Layout does not name {missing:?}");
+    assert!(
+        missing.is_empty(),
+        "README.md's Layout does not name {missing:?}"
+    );
 }

@@ -210,10 +210,7 @@ impl Manifest {
         if !dir.is_dir() {
             return Err(PrsmError::Io {
                 path: dir.display().to_string(),
-                source: std::io::Error::new(
-                    std::io::ErrorKind::NotFound,
-                    "no such run directory",
-                ),
+                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such run directory"),
             });
         }
         let path = dir.join("manifest.json");
