@@ -27,7 +27,7 @@ if [ "${1:-}" = "--prepare" ]; then
   cargo build --release
   cp target/release/prsm "$dir/prsm"
   # The GPU tests' executables (test targets only: the prsm binary is listed too).
-  exe=$(cargo test --release --test gpu --test peak --no-run --message-format=json 2>/dev/null |
+  exe=$(cargo test --release --test gpu --no-run --message-format=json 2>/dev/null |
     grep '"kind":\["test"\]' | sed -n 's/.*"executable":"\([^"]*\)".*/\1/p')
   for e in $exe; do
     cp "$e" "$dir/$(basename "$e" | sed 's/-[0-9a-f]*$//')-tests"
@@ -134,7 +134,7 @@ export PRSM_REQUIRE_GPU=1
       step "test-$(basename "$t")" "$t"
     done
   elif [ -z "${PRSM_BIN:-}" ]; then
-    step gpu-tests cargo test --release --offline --test gpu --test peak
+    step gpu-tests cargo test --release --offline --test gpu
   else
     echo "no GPU tests: PRSM_BIN without PRSM_GPU_TEST_BIN (benches/device.sh --prepare builds both)"
     failed+=(gpu-tests)

@@ -179,16 +179,21 @@ pub enum Status {
     /// The run could not be carried out at all, for a reason that is not numerical (an
     /// instance the integrator rejects before its first step): the metrics are NaN.
     Failed,
+    /// The run finished, but its result is physically meaningless ([`judge`]): a deformation
+    /// below zero (the flanks never touched), or a nut amplitude beyond a thread pitch. The
+    /// metrics are kept for inspection and left out of the statistics, like a failure.
+    Implausible,
 }
 
 impl Status {
     /// Every status, in the order of the enum.
-    pub const ALL: [Status; 5] = [
+    pub const ALL: [Status; 6] = [
         Status::Ok,
         Status::StepLimited,
         Status::Diverged,
         Status::Nonfinite,
         Status::Failed,
+        Status::Implausible,
     ];
 
     /// Name as in CSV.
@@ -199,7 +204,26 @@ impl Status {
             Status::Diverged => "diverged",
             Status::Nonfinite => "nonfinite",
             Status::Failed => "failed",
+            Status::Implausible => "implausible",
         }
+    }
+}
+
+/// Marks a finished harmonic run whose result is physically meaningless as
+/// [`Status::Implausible`] (docs/model.md §11): a largest deformation `delta_max` below zero,
+/// which is a gap, not a deformation (the flanks never touched: a clearance in the wrong unit,
+/// `clearance = 20` for 20 µm, gave −17.68e6 µm and `ok`); or a nut amplitude `x_amp` beyond one
+/// thread `pitch`, where the rollers would have left the threads the contact law assumes.
+/// Runs already marked otherwise keep their status.
+pub fn judge(metrics: &mut Metrics, pitch: f64) {
+    if !matches!(metrics.status, Status::Ok | Status::StepLimited) {
+        return;
+    }
+    let Some(h) = &metrics.harmonic else {
+        return;
+    };
+    if h.delta_max < 0.0 || h.x_amp > pitch {
+        metrics.status = Status::Implausible;
     }
 }
 

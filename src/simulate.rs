@@ -452,6 +452,7 @@ pub fn finish_rk4<T: Real>(
         steps,
     };
     let mut metrics = obs.finish(&inst.scenario, grid, inst.derived.a, end);
+    crate::observe::judge(&mut metrics, inst.params.pitch);
     metrics.evaluations = 4 * steps + u64::from(final_point);
     Outcome {
         metrics,
@@ -572,6 +573,7 @@ pub fn run_reference(inst: &Instance) -> Result<Outcome> {
         steps: solver.stats.accepted,
     };
     let mut metrics = obs.finish(scenario, &grid, inst.derived.a, end);
+    crate::observe::judge(&mut metrics, inst.params.pitch);
     metrics.evaluations = solver.stats.evaluations;
     metrics.rejected = solver.stats.rejected;
     Ok(Outcome {

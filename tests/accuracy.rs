@@ -2,9 +2,7 @@
 //! a scripted convergence, its columns in instances.csv and summary.csv, and validation that
 //! fails (exit code 1) when the step is far too large and the check is off.
 
-mod common;
-
-use common::sweep::{ok, prsm, run_cpu, setup, text};
+use crate::common::sweep::{ok, prsm, run_cpu, setup, text};
 use prsm::accuracy::{refine, Trial, ACCURACY_TARGET, MAX_HALVINGS};
 use prsm::batch::{BatchRun, Engine, Progress};
 use prsm::observe::{HarmonicMetrics, Metrics, ProbeSeries, Status};

@@ -8,8 +8,7 @@ use prsm::analysis::yield_table::{compute, wilson, Z95};
 use prsm::analysis::Requirement;
 use prsm::plot::map::MapData;
 
-mod common;
-use common::sweep::{ok, prsm, setup, text};
+use crate::common::sweep::{ok, prsm, setup, text};
 
 /// Published Wilson intervals are given to 4 decimals (Newcombe 1998, Table I; Brown, Cai &
 /// DasGupta 2001): agreement to half a unit in the 4th decimal.

@@ -2,9 +2,7 @@
 //! the output folder, a corrupt shard fails `merge` before anything is written, a killed run
 //! resumes to byte-identical files, and `--force` removes exactly what prsm wrote before.
 
-mod common;
-
-use common::sweep::{ok, prsm, read, run_cpu, setup, text, SPEC};
+use crate::common::sweep::{ok, prsm, read, run_cpu, setup, text, SPEC};
 use std::path::Path;
 
 /// The entries of `dir`, sorted.

@@ -4,10 +4,8 @@
 //! are read only when they are regular and small enough, `--force` deletes only after every
 //! check, and a killed merge is finished by running it again.
 
-mod common;
-
-use common::process::{assert_same_csv_files, csv_files};
-use common::sweep::{ok, prsm, read, run_cpu, setup, text, BIN, SPEC};
+use crate::common::process::{assert_same_csv_files, csv_files};
+use crate::common::sweep::{ok, prsm, read, run_cpu, setup, text, BIN, SPEC};
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};

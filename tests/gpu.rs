@@ -7,9 +7,7 @@
 //! fail. `WGPU_BACKEND` / `WGPU_ADAPTER_NAME` pick the adapter (`.ci/run` runs them on lavapipe
 //! and on llvmpipe).
 
-mod gpu_support;
-
-use gpu_support::{
+use crate::gpu_support::{
     engine_with, engines, harmonic, imperfect, random_case, rel, run, same_outcome, speed,
 };
 use prsm::batch::{CpuEngine, Precision};

@@ -7,12 +7,11 @@
 //!
 //! Without an adapter these tests print why and return, unless `PRSM_REQUIRE_GPU=1`.
 
-mod common;
-mod gpu_support;
-
-use common::sweep::{setup, text, BIN, SPEC};
-use gpu_support::same_outcome;
-use gpu_support::{context, engine, engine_with, harmonic, imperfect, random_case, run, speed};
+use crate::common::sweep::{setup, text, BIN, SPEC};
+use crate::gpu_support::same_outcome;
+use crate::gpu_support::{
+    context, engine, engine_with, harmonic, imperfect, random_case, run, speed,
+};
 use prsm::gpu::{ClearanceLayout, GpuConfig};
 use prsm::model::{Drive, Params};
 use prsm::observe::{Channel, Status};

@@ -6,9 +6,7 @@
 //!
 //! Without an adapter these tests print why and return, unless `PRSM_REQUIRE_GPU=1`.
 
-mod gpu_support;
-
-use gpu_support::{context, engine, harmonic, imperfect, run, same_outcome};
+use crate::gpu_support::{context, engine, harmonic, imperfect, run, same_outcome};
 use prsm::batch::Engine;
 use prsm::gpu::GpuConfig;
 use prsm::model::Params;

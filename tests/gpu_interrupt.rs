@@ -6,12 +6,10 @@
 //! Without an adapter these tests print why and return, unless `PRSM_REQUIRE_GPU=1`, when they
 //! fail. They find the adapter themselves (lavapipe or llvmpipe on a machine without a GPU).
 
-mod common;
-
-use common::process::{
+use crate::common::process::{
     assert_same_csv_files, csv_files, signal, stderr_lines, wait_for_a_row, wait_for_line,
 };
-use common::sweep::{ok, prsm, read, setup, text, BIN};
+use crate::common::sweep::{ok, prsm, read, setup, text, BIN};
 use prsm::batch::{BatchRun, Engine};
 use prsm::gpu::{GpuConfig, GpuContext, GpuEngine};
 use prsm::progress::ProgressSink;

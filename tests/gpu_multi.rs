@@ -7,9 +7,7 @@
 //! in for two cards. Without an adapter these tests print why and return, unless
 //! `PRSM_REQUIRE_GPU=1`, when they fail.
 
-mod common;
-
-use common::sweep::{ok, prsm, read, setup, text, SPEC};
+use crate::common::sweep::{ok, prsm, read, setup, text, SPEC};
 use prsm::batch::Engine;
 use prsm::gpu::{adapter_of, GpuConfig, GpuContext, GpuEngine, MultiGpuEngine};
 use prsm::model::{Clearances, Params};

@@ -1,10 +1,12 @@
 //! A run stopped the hard way (SIGKILL, or a second Ctrl-C that quits at once) leaves files that
 //! `--resume` continues from, and the resumed files are byte-identical to an uninterrupted run's.
 
-mod common;
+use crate::common;
 
-use common::process::{assert_same_csv_files, csv_files, signal, stderr_lines, wait_for_a_row};
-use common::sweep::{ok, read, run_cpu, setup, text, BIN};
+use crate::common::process::{
+    assert_same_csv_files, csv_files, signal, stderr_lines, wait_for_a_row,
+};
+use crate::common::sweep::{ok, read, run_cpu, setup, text, BIN};
 use prsm::output::csv::{instance_header, scan_and_truncate, Appender};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};

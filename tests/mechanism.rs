@@ -11,8 +11,7 @@ use prsm::spec::Spec;
 use std::path::Path;
 use std::sync::OnceLock;
 
-mod common;
-use common::static_compliance;
+use crate::common::static_compliance;
 
 fn spec(name: &str) -> Spec {
     Spec::from_file(

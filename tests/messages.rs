@@ -2,9 +2,9 @@
 //! or the nearest one; a validation outside tolerance exits 1 and says which case, metric and
 //! README; each cause of an error is printed once.
 
-mod common;
+use crate::common;
 
-use common::sweep::{ok, prsm, run_cpu, setup, text, SPEC};
+use crate::common::sweep::{ok, prsm, run_cpu, setup, text, SPEC};
 
 /// Runs `prsm` in `dir`; returns (exit code, stderr).
 fn fails(dir: &std::path::Path, args: &[&str]) -> (Option<i32>, String) {
@@ -329,4 +329,35 @@ fn merge_writes_one_line_end_whatever_a_shard_was_saved_with() {
     let merged = std::fs::read(d.join("m/instances.csv")).unwrap();
     assert!(!merged.contains(&b'\r'), "no CR is kept");
     ok(&prsm(d, &["stats", "m"]));
+}
+
+#[test]
+fn a_meaningless_result_is_implausible_not_ok() {
+    // 20 m meant as 20 µm, let through on purpose: the flanks never touch, the nut swings
+    // further than a thread pitch.
+    let (dir, _) = setup(
+        "allow_implausible = true\nscenario = \"harmonic\"\n[model]\nclearance = 20\n\
+         [harmonic]\nsettle_cycles = 2\nmeasure_cycles = 1\n",
+    );
+    let o = prsm(dir.path(), &["simulate", "spec.toml", "--backend", "cpu"]);
+    ok(&o);
+    let out = text(&o.stdout);
+    let status = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("status"))
+        .unwrap();
+    assert!(status.ends_with("implausible"), "{out}");
+    // The same model with its clearance in the unit meant is ok.
+    let (dir, _) = setup(
+        "scenario = \"harmonic\"\n[model]\nclearance = \"20 um\"\n\
+         [harmonic]\nsettle_cycles = 2\nmeasure_cycles = 1\n",
+    );
+    let o = prsm(dir.path(), &["simulate", "spec.toml", "--backend", "cpu"]);
+    ok(&o);
+    let out = text(&o.stdout);
+    let status = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("status"))
+        .unwrap();
+    assert!(status.ends_with(" ok"), "{out}");
 }

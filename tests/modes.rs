@@ -5,8 +5,7 @@ use nalgebra::{DMatrix, SymmetricEigen};
 use prsm::model::{nut_displacement, rhs, Clearances, Derived, Drive, Params, Plant};
 use prsm::modes::{equilibrium, modes, Body};
 
-mod common;
-use common::static_compliance;
+use crate::common::static_compliance;
 
 /// The bound. Both sides solve a 4×4 symmetric eigenproblem in f64 (rounding ~1e-15);
 /// the only other difference is the Newton equilibrium, converged to 1e-12 of the load.

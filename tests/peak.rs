@@ -4,9 +4,7 @@
 //! `PRSM_REQUIRE_GPU=1` a missing adapter is a failure); the flop count per step is the one
 //! docs/performance.md derives. Speed is never asserted.
 
-mod gpu_support;
-
-use gpu_support::context;
+use crate::gpu_support::context;
 use prsm::batch::Precision;
 use prsm::peak::flops::{
     PER_STATE_PER_STAGE, PER_STATE_UPDATE, ROLLER_STATES, SHAFT_STATES, STAGES,

@@ -6,8 +6,7 @@ use prsm::plot::{log_ticks, tick, write_svg, Figure, Level, Series, Style};
 use std::path::Path;
 use std::process::Command;
 
-mod common;
-use common::svg::{legend_entries, numbers, texts, valid_svg};
+use crate::common::svg::{legend_entries, numbers, texts, valid_svg};
 
 const BIN: &str = env!("CARGO_BIN_EXE_prsm");
 

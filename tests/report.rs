@@ -8,8 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-mod common;
-use common::sweep::{ok, prsm, setup, text, SPEC};
+use crate::common::sweep::{ok, prsm, setup, text, SPEC};
 
 /// Elements without a closing tag in HTML.
 const VOID: [&str; 6] = ["meta", "br", "hr", "img", "input", "link"];

@@ -15,8 +15,7 @@ use prsm::reproduce::{CaseReport, CASES};
 use std::path::Path;
 use std::process::Command;
 
-mod common;
-use common::svg as plot_helpers;
+use crate::common::svg as plot_helpers;
 
 const BIN: &str = env!("CARGO_BIN_EXE_prsm");
 

@@ -2,9 +2,7 @@
 //! `prsm sensitivity` (a plain vector of outputs in design row order), the sobol and morris sweep
 //! modes (ids, shards, errors), and a physics sanity check run through prsm itself.
 
-mod common;
-
-use common::sweep::{ok, prsm, run_cpu, setup, text};
+use crate::common::sweep::{ok, prsm, run_cpu, setup, text};
 use prsm::sensitivity::design::{self, Design, Method, DUMMY};
 use prsm::sensitivity::{analyze_outputs, FactorResult};
 use prsm::spec::Spec;

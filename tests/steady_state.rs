@@ -238,7 +238,7 @@ fn class_and_settle_length_agree_between_cpu_cpu_simd_and_thread_counts() {
     assert_eq!(key(&r).0, a[0].0);
 }
 
-mod common;
+use crate::common;
 
 /// The shared 18-instance sweep, settling itself, with Poincaré samples.
 fn auto_spec() -> String {

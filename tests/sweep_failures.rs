@@ -3,9 +3,7 @@
 //! re-run follows the engine's `fixed_step()` capability, and malformed run directories are
 //! data errors that keep their path.
 
-mod common;
-
-use common::sweep::{ok, prsm, read, run_cpu, setup, text, SPEC};
+use crate::common::sweep::{ok, prsm, read, run_cpu, setup, text, SPEC};
 use prsm::batch::CpuEngine;
 use prsm::spec::Spec;
 use prsm::sweep::{run_ids, Plan};

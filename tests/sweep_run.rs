@@ -2,9 +2,7 @@
 //! output for any thread count, batch size and sharding; resume after a stop; the step check's
 //! dt/2 re-run; and every bad input exits with code 2, names the key and writes nothing.
 
-mod common;
-
-use common::sweep::{ok, prsm, read, run_cpu, setup, text, SPEC};
+use crate::common::sweep::{ok, prsm, read, run_cpu, setup, text, SPEC};
 use prsm::batch::CpuEngine;
 use prsm::spec::Spec;
 use prsm::sweep::{run_ids, Plan};
