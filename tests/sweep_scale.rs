@@ -89,7 +89,14 @@ fn hundred_thousand_instances_stream_in_flat_memory() {
         s
     );
     assert_eq!(big["completed"], 100_000);
-    assert_eq!(big["status_counts"]["ok"], 100_000);
+    // One cycle at 100 kHz is implausible on purpose (it keeps the run short): the flanks never
+    // meet, so most instances are `implausible` (a negative δ_max), none failed or diverged.
+    let counts = big["status_counts"].as_object().unwrap();
+    let finished: u64 = ["ok", "implausible"]
+        .iter()
+        .map(|k| counts.get(*k).and_then(|v| v.as_u64()).unwrap_or(0))
+        .sum();
+    assert_eq!(finished, 100_000, "{counts:?}");
     assert!(
         b < s + GROWTH_MARGIN_KIB,
         "peak RSS grew from {s} KiB to {b} KiB for 10x the instances"
