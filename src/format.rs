@@ -219,3 +219,13 @@ mod tests {
         assert_eq!(cell_key("all"), "all");
     }
 }
+
+/// `n` and `noun`, plural unless `n` is 1: `1 instance`, `18 instances` (the text of every
+/// count prsm writes, so that none reads `1 instances`).
+pub fn count(n: u64, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}

@@ -361,3 +361,45 @@ fn a_meaningless_result_is_implausible_not_ok() {
         .unwrap();
     assert!(status.ends_with(" ok"), "{out}");
 }
+
+#[test]
+fn generated_text_has_no_placeholder_or_misnamed_file() {
+    // An unknown key is wrong whatever its value: no `= (given)`.
+    let (dir, _) = setup("scenario = \"harmonic\"\n[model]\nclearence = 1e-5\n");
+    let (code, err) = fails(dir.path(), &["simulate", "spec.toml"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("model.clearence: unknown key; did you mean `clearance`?"),
+        "{err}"
+    );
+    assert!(!err.contains("(given)"), "{err}");
+    // A run directory that is not there is named, not its manifest.
+    let (code, err) = fails(dir.path(), &["stats", "nothere"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("nothere: no such run directory"), "{err}");
+    assert!(!err.contains("manifest.json"), "{err}");
+    // Stopped before any batch: nothing kept, said so (not "after 0 of 18 … all written").
+    let (dir, _) = setup(SPEC);
+    let o = run_cpu(dir.path(), "r", &["--max-batches", "0"]);
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("interrupted before any of the 18 instances finished: nothing kept in r"),
+        "{err}"
+    );
+    // Stopped with every finished instance in id order: one count, the file named.
+    // (The first batches hold the cells' error checks: a few are needed before rows finish.)
+    let o = run_cpu(
+        dir.path(),
+        "q",
+        &["--max-batches", "4", "--batch-size", "3"],
+    );
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("interrupted after")
+            && (err.contains(" of 18 instances, all in q/instances.csv")
+                || err.contains("held in pending.csv")),
+        "{err}"
+    );
+}

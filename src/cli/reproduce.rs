@@ -86,10 +86,9 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             continue;
         }
         println!(
-            "{}: {} instance{} on {} in {:.1} s",
+            "{}: {} on {} in {:.1} s",
             case.name(),
-            r.instances,
-            if r.instances == 1 { "" } else { "s" },
+            prsm::format::count(r.instances, "instance"),
             r.backend,
             r.wall_s
         );

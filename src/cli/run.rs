@@ -267,9 +267,9 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             } => format!("batches of about {seconds} s (at most {max_instances} instances)"),
         };
         eprintln!(
-            "{}: {} instances{shard}, {batches}, {} backend: {}",
+            "{}: {}{shard}, {batches}, {} backend: {}",
             spec.name,
-            prepared.plan.total,
+            prsm::format::count(prepared.plan.total, "instance"),
             engine.name(),
             engine.describe()
         );
@@ -313,8 +313,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             .map(|(k, v)| format!("{k} {v}"))
             .collect();
         eprintln!(
-            "{} instances ({}), {} compared at half their step; {} s, {} instance-steps/s, peak RSS {} MiB",
-            m.completed,
+            "{} ({}), {} compared at half their step; {} s, {} instance-steps/s, peak RSS {} MiB",
+            prsm::format::count(m.completed, "instance"),
             counts.join(", "),
             m.reruns,
             prsm::format::number(m.timings.wall_s),

@@ -289,8 +289,8 @@ pub fn status_section(m: &Manifest) -> String {
         })
         .collect();
     format!(
-        "<section id=\"status\"><h2>Status counts</h2>\n<p>{} instances compared with a run at half their step (the error check and the step check, docs/accuracy.md).</p>\n{}</section>\n",
-        m.reruns,
+        "<section id=\"status\"><h2>Status counts</h2>\n<p>{} compared with a run at half their step (the error check and the step check, docs/accuracy.md).</p>\n{}</section>\n",
+        crate::format::count(m.reruns, "instance"),
         table_html(&["status", "instances", "share"], &rows)
     )
 }

@@ -145,14 +145,14 @@ fn case_section(s: &mut String, r: &CaseReport) {
     let _ = writeln!(s, "## {} — {}\n", r.case.name(), r.title);
     let _ = writeln!(
         s,
-        "Spec: [`{0}/spec.toml`]({0}/spec.toml) ({1}). {2} instances on {3}, {4:.1} s.\n",
+        "Spec: [`{0}/spec.toml`]({0}/spec.toml) ({1}). {2} on {3}, {4:.1} s.\n",
         r.case.name(),
         if r.quick {
             format!("the `--quick` reduction of `sweeps/{}.toml`", r.case.name())
         } else {
             format!("`sweeps/{}.toml`", r.case.name())
         },
-        r.instances,
+        crate::format::count(r.instances, "instance"),
         r.backend,
         r.wall_s
     );

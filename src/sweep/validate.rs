@@ -374,9 +374,9 @@ impl ValidationReport {
     /// The table a person reads.
     pub fn table(&self) -> String {
         let mut s = format!(
-            "{} vs reference on {} instances (tolerance {}; backend {} s, reference {} s)\n",
+            "{} vs reference on {} (tolerance {}; backend {} s, reference {} s)\n",
             self.backend,
-            self.instances.len(),
+            crate::format::count(self.instances.len() as u64, "instance"),
             crate::format::percent(self.tolerance),
             crate::format::sig(self.backend_s, 3),
             crate::format::sig(self.reference_s, 3)
