@@ -183,6 +183,16 @@ pub fn percent(v: f64) -> String {
     format!("{} %", sig(v * 100.0, 3))
 }
 
+/// `n` and `noun`, plural unless `n` is 1: `1 instance`, `18 instances` (the text of every
+/// count prsm writes, so that none reads `1 instances`).
+pub fn count(n: u64, noun: &str) -> String {
+    if n == 1 {
+        format!("1 {noun}")
+    } else {
+        format!("{n} {noun}s")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -217,15 +227,5 @@ mod tests {
             "frequency = 769.6 Hz, clearance = 0.02 mm"
         );
         assert_eq!(cell_key("all"), "all");
-    }
-}
-
-/// `n` and `noun`, plural unless `n` is 1: `1 instance`, `18 instances` (the text of every
-/// count prsm writes, so that none reads `1 instances`).
-pub fn count(n: u64, noun: &str) -> String {
-    if n == 1 {
-        format!("1 {noun}")
-    } else {
-        format!("{n} {noun}s")
     }
 }
