@@ -200,7 +200,8 @@ fn stats_with_a_target_refreshes_the_page_with_the_answer_in_display_units() {
         .lines()
         .find(|l| l.contains("µm") && l.contains("every grid value meets"))
         .unwrap_or_else(|| panic!("no answer in µm:\n{stdout}"));
-    let answer = answer[answer.find("≥ ").unwrap()..].trim();
+    // The last `≥`: the requirement column before it reads `dyn_stiffness ≥ 10 N/µm` too.
+    let answer = answer[answer.rfind("≥ ").unwrap()..].trim();
     assert!(answer.starts_with("≥ 1.1 µm"), "{answer}");
     let html = page();
     let s = unescape(section(&html, "summary"));

@@ -244,6 +244,12 @@ fn key_cells(axes: &[String], key: &[String]) -> Vec<String> {
         .collect()
 }
 
+/// A requirement as the terminal shows it: in the metric's display unit (`dyn_stiffness ≥ 80
+/// N/µm`), as the report does; `all` and anything else as it is.
+fn shown(text: &str) -> String {
+    Requirement::parse_expr(text).map_or_else(|_| text.to_string(), |r| r.display())
+}
+
 /// The yield table for the eye: one row per cell and requirement.
 fn print_yield(o: &mut String, by: &[String], rows: &[YieldRow]) {
     *o += "\nyield (pass = status ok or step_limited and the value meets the requirement; not ok counts as a failure):\n";
@@ -265,7 +271,7 @@ fn print_yield(o: &mut String, by: &[String], rows: &[YieldRow]) {
         .map(|r| {
             let mut f = key_cells(by, &r.key);
             f.extend([
-                r.requirement.clone(),
+                shown(&r.requirement),
                 r.n.to_string(),
                 r.n_pass.to_string(),
                 r.n_not_ok.to_string(),
@@ -297,7 +303,7 @@ fn print_tolerance(
         .iter()
         .map(|r| {
             let mut f = key_cells(others, &r.key);
-            f.push(r.requirement.clone());
+            f.push(shown(&r.requirement));
             f.push(r.text(axis));
             f
         })

@@ -273,7 +273,7 @@ pub fn compare(
             .iter()
             .zip(plan.values(first))
             .filter(|(a, _)| plan.axes.iter().any(|x| x.key.name == **a && x.is_grid()))
-            .map(|(a, v)| format!("{a}={}", crate::format::number(v)))
+            .map(|(a, v)| format!("{a} = {}", crate::format::quantity(a, v)))
             .collect::<Vec<_>>()
             .join(", ");
         for (k, uncertainty) in flagged {
