@@ -37,21 +37,26 @@ pub struct Cli {
 enum Command {
     /// Run the single instance a spec describes and print its metrics.
     Simulate(simulate::Args),
-    /// Print derived quantities (--model), natural modes (--modes).
+    /// Print every parameter and derived quantity (--model), the static equilibrium and natural
+    /// modes (--modes), or the GPU adapters (--adapters).
     Info(info::Args),
     /// Run a sweep: instances.csv, summary.csv, manifest.json and more in the output directory.
     Run(run::Args),
-    /// Print and write the statistics of a finished run directory.
+    /// Print and write the statistics of a finished run directory; with --require and --target,
+    /// the yield and the largest tolerance that meets the target.
     Stats(stats::Args),
     /// Sobol' indices or Morris screening of a sobol or morris run: DIR/sensitivity.csv and SVG.
     Sensitivity(sensitivity::Args),
-    /// Compare a backend against the reference on a sample of a sweep.
+    /// Compare a backend against the reference on a sample of a sweep (exit 1 above the
+    /// tolerance).
     Validate(validate::Args),
     /// Join shard outputs and recompute the statistics.
     Merge(merge::Args),
-    /// SVG plot of a metric or probe channel from a run directory.
+    /// SVG plot of a run directory in display units: a metric or probe channel against an axis,
+    /// a map (--map), a Bode diagram (--bode) or a bifurcation diagram (--bifurcation).
     Plot(plot::Args),
-    /// Throughput of each backend on the same harmonic workload.
+    /// Throughput of each backend on a uniform harmonic batch and on the Monte Carlo preset, in
+    /// one run, with the percent of the measured peak.
     Bench(bench::Args),
     /// Run the seed paper's cases and compare: DIR/<case>/ (CSV + SVG) and DIR/README.md.
     Reproduce(reproduce::Args),
