@@ -193,6 +193,18 @@ pub fn count(n: u64, noun: &str) -> String {
     }
 }
 
+/// The grouping axes' values of a table row (as instances.csv writes them) in each axis's
+/// display unit; a value that is no number as it is. The terminal and the report alike.
+pub fn key_cells(axes: &[String], key: &[String]) -> Vec<String> {
+    axes.iter()
+        .zip(key)
+        .map(|(a, k)| match k.parse::<f64>() {
+            Ok(v) => number(v * display_unit(a).map_or(1.0, |d| d.factor)),
+            Err(_) => k.clone(),
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -331,35 +331,38 @@ fn merge_writes_one_line_end_whatever_a_shard_was_saved_with() {
     ok(&prsm(d, &["stats", "m"]));
 }
 
+/// The status `prsm simulate` prints for the spec `body` on the cpu backend.
+fn status_of(body: &str) -> String {
+    let (dir, _) = setup(body);
+    let o = prsm(dir.path(), &["simulate", "spec.toml", "--backend", "cpu"]);
+    ok(&o);
+    let out = text(&o.stdout);
+    let line = out.lines().find(|l| l.trim_start().starts_with("status"));
+    line.unwrap_or_else(|| panic!("no status line: {out}"))
+        .split_whitespace()
+        .nth(1)
+        .unwrap_or_default()
+        .to_string()
+}
+
 #[test]
 fn a_meaningless_result_is_implausible_not_ok() {
     // 20 m meant as 20 µm, let through on purpose: the flanks never touch, the nut swings
     // further than a thread pitch.
-    let (dir, _) = setup(
-        "allow_implausible = true\nscenario = \"harmonic\"\n[model]\nclearance = 20\n\
-         [harmonic]\nsettle_cycles = 2\nmeasure_cycles = 1\n",
+    let run = "[harmonic]\nsettle_cycles = 2\nmeasure_cycles = 1\n";
+    assert_eq!(
+        status_of(&format!(
+            "allow_implausible = true\nscenario = \"harmonic\"\n[model]\nclearance = 20\n{run}"
+        )),
+        "implausible"
     );
-    let o = prsm(dir.path(), &["simulate", "spec.toml", "--backend", "cpu"]);
-    ok(&o);
-    let out = text(&o.stdout);
-    let status = out
-        .lines()
-        .find(|l| l.trim_start().starts_with("status"))
-        .unwrap();
-    assert!(status.ends_with("implausible"), "{out}");
     // The same model with its clearance in the unit meant is ok.
-    let (dir, _) = setup(
-        "scenario = \"harmonic\"\n[model]\nclearance = \"20 um\"\n\
-         [harmonic]\nsettle_cycles = 2\nmeasure_cycles = 1\n",
+    assert_eq!(
+        status_of(&format!(
+            "scenario = \"harmonic\"\n[model]\nclearance = \"20 um\"\n{run}"
+        )),
+        "ok"
     );
-    let o = prsm(dir.path(), &["simulate", "spec.toml", "--backend", "cpu"]);
-    ok(&o);
-    let out = text(&o.stdout);
-    let status = out
-        .lines()
-        .find(|l| l.trim_start().starts_with("status"))
-        .unwrap();
-    assert!(status.ends_with(" ok"), "{out}");
 }
 
 #[test]

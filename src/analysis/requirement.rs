@@ -131,6 +131,12 @@ impl Requirement {
         )
     }
 
+    /// A requirement as yield.csv writes it (`metric>=threshold`), for the eye
+    /// ([`Requirement::display`]); anything else (`all`) as it is.
+    pub fn shown(text: &str) -> String {
+        Requirement::parse_expr(text).map_or_else(|_| text.to_string(), |r| r.display())
+    }
+
     /// `metric>=threshold` as in yield.csv (the threshold in Rust's shortest round-trip form).
     pub fn text(&self) -> String {
         format!("{}{}{:e}", self.metric, self.op.symbol(), self.threshold)

@@ -126,6 +126,35 @@ pub struct YieldRow {
     pub worst: Option<Worst>,
 }
 
+impl YieldRow {
+    /// Headers of [`YieldRow::cells`].
+    pub const COLUMNS: [&'static str; 6] = [
+        "requirement",
+        "n",
+        "pass",
+        "not ok",
+        "yield",
+        "95 % interval",
+    ];
+
+    /// The row's counts as a person reads them, the terminal's table and the report's alike.
+    pub fn cells(&self, requirement: String) -> [String; 6] {
+        use crate::format::percent;
+        [
+            requirement,
+            self.n.to_string(),
+            self.n_pass.to_string(),
+            self.n_not_ok.to_string(),
+            percent(self.yield_),
+            format!(
+                "{} – {}",
+                percent(self.interval.lo),
+                percent(self.interval.hi)
+            ),
+        ]
+    }
+}
+
 struct Cell {
     key: Vec<String>,
     n: u64,

@@ -2,7 +2,7 @@
 
 use super::UsageError;
 use prsm::analysis::{self, tolerance, yield_table, Requirement, ToleranceRow, YieldRow};
-use prsm::format::{axis_label, display_unit, number, percent, DisplayUnit};
+use prsm::format::{axis_label, display_unit, key_cells, number, percent, DisplayUnit};
 use prsm::output::{tables, Manifest};
 use prsm::suggest::unknown_name;
 use std::path::PathBuf;
@@ -232,53 +232,22 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     Ok(0)
 }
 
-/// The axis values of a row for the eye, each in its axis's display unit (the header names it);
-/// the CSV files keep every digit.
-fn key_cells(axes: &[String], key: &[String]) -> Vec<String> {
-    axes.iter()
-        .zip(key)
-        .map(|(a, k)| match k.parse::<f64>() {
-            Ok(v) => number(v * display_unit(a).map_or(1.0, |d| d.factor)),
-            Err(_) => k.clone(),
-        })
-        .collect()
-}
-
-/// A requirement as the terminal shows it: in the metric's display unit (`dyn_stiffness ≥ 80
-/// N/µm`), as the report does; `all` and anything else as it is.
-fn shown(text: &str) -> String {
-    Requirement::parse_expr(text).map_or_else(|_| text.to_string(), |r| r.display())
-}
-
 /// The yield table for the eye: one row per cell and requirement.
 fn print_yield(o: &mut String, by: &[String], rows: &[YieldRow]) {
     *o += "\nyield (pass = status ok or step_limited and the value meets the requirement; not ok counts as a failure):\n";
     let mut h: Vec<String> = by.iter().map(|b| axis_label(b)).collect();
     h.extend(
-        [
-            "requirement",
-            "n",
-            "pass",
-            "not ok",
-            "yield",
-            "95 % interval",
-            "worst instance",
-        ]
-        .map(String::from),
+        YieldRow::COLUMNS
+            .iter()
+            .chain(&["worst instance"])
+            .map(|c| c.to_string()),
     );
     let body: Vec<Vec<String>> = rows
         .iter()
         .map(|r| {
             let mut f = key_cells(by, &r.key);
-            f.extend([
-                shown(&r.requirement),
-                r.n.to_string(),
-                r.n_pass.to_string(),
-                r.n_not_ok.to_string(),
-                percent(r.yield_),
-                format!("{} – {}", percent(r.interval.lo), percent(r.interval.hi)),
-                r.worst.as_ref().map_or("-".into(), |w| w.instance.clone()),
-            ]);
+            f.extend(r.cells(Requirement::shown(&r.requirement)));
+            f.push(r.worst.as_ref().map_or("-".into(), |w| w.instance.clone()));
             f
         })
         .collect();
@@ -303,7 +272,7 @@ fn print_tolerance(
         .iter()
         .map(|r| {
             let mut f = key_cells(others, &r.key);
-            f.push(shown(&r.requirement));
+            f.push(Requirement::shown(&r.requirement));
             f.push(r.text(axis));
             f
         })

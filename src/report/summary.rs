@@ -126,13 +126,11 @@ pub fn cell_text(by: &[String], key: &[String]) -> String {
 }
 
 /// A yield row's requirement for the eye: `dyn_stiffness ≥ 80 N/µm`, `all requirements`.
-pub fn requirement_text(reqs: &[Requirement], text: &str) -> String {
+pub fn requirement_text(text: &str) -> String {
     if text == ALL {
         return "all requirements".into();
     }
-    reqs.iter()
-        .find(|r| r.text() == text)
-        .map_or(text.to_string(), Requirement::display)
+    Requirement::shown(text)
 }
 
 fn requirements(a: &Answers) -> String {
@@ -145,7 +143,7 @@ fn requirements(a: &Answers) -> String {
         .map(|name| {
             let (n, pass, worst) = totals(&a.rows, name);
             vec![
-                requirement_text(&a.reqs, name),
+                requirement_text(name),
                 format!("{pass} of {n}"),
                 worst.map_or("-".into(), |w| {
                     format!(
@@ -191,7 +189,7 @@ fn tolerance(a: &Answers) -> String {
                     Err(_) => v.clone(),
                 })
                 .collect();
-            f.push(requirement_text(&a.reqs, &r.requirement));
+            f.push(requirement_text(&r.requirement));
             f.push(r.text(&t.axis));
             f
         })

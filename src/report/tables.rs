@@ -6,9 +6,9 @@ use super::answers::{read_optional, Answers};
 use super::html::{csv_links, escape, table_html};
 use super::summary::requirement_text;
 use super::verdict::truthy;
-use crate::analysis::{TOLERANCE_FILE, YIELD_FILE};
+use crate::analysis::{YieldRow, TOLERANCE_FILE, YIELD_FILE};
 use crate::error::Result;
-use crate::format::{axis_label, cell, number, percent, quantity};
+use crate::format::{axis_label, cell, key_cells, number, percent, quantity};
 use crate::output::Manifest;
 use crate::plot::{factor, Table};
 use std::path::Path;
@@ -16,17 +16,6 @@ use std::path::Path;
 /// Rows of a table shown before the rest is left to its CSV file (a page of a 10 000-cell
 /// sweep would not open, let alone print).
 pub const MAX_ROWS: usize = 500;
-
-/// The axis values of a row in their display units (the header names them).
-fn key_cells(axes: &[String], key: &[String]) -> Vec<String> {
-    axes.iter()
-        .zip(key)
-        .map(|(a, v)| match v.parse::<f64>() {
-            Ok(x) => number(x * factor(a)),
-            Err(_) => v.clone(),
-        })
-        .collect()
-}
 
 /// "… N more rows in F" when a table was cut at [`MAX_ROWS`].
 fn more(total: usize, file: &str) -> String {
@@ -47,18 +36,10 @@ pub fn yield_section(dir: &Path, a: &Answers) -> String {
     o += "<p>Pass: status ok or step_limited, and the value meets the requirement. Instances without valid metrics (not ok) count as failures. Interval: Wilson 95 %. Worst: the instance least inside the requirement, with its value and its margin relative to the threshold.</p>\n";
     let mut header: Vec<String> = a.by.iter().map(|b| axis_label(b)).collect();
     header.extend(
-        [
-            "requirement",
-            "n",
-            "pass",
-            "not ok",
-            "yield",
-            "95 % interval",
-            "worst instance",
-            "worst value",
-            "worst margin",
-        ]
-        .map(String::from),
+        YieldRow::COLUMNS
+            .iter()
+            .chain(&["worst instance", "worst value", "worst margin"])
+            .map(|c| c.to_string()),
     );
     let rows: Vec<Vec<String>> = a
         .rows
@@ -71,14 +52,7 @@ pub fn yield_section(dir: &Path, a: &Answers) -> String {
                 .iter()
                 .find(|q| q.text() == r.requirement)
                 .map(|q| q.metric.as_str());
-            f.extend([
-                requirement_text(&a.reqs, &r.requirement),
-                r.n.to_string(),
-                r.n_pass.to_string(),
-                r.n_not_ok.to_string(),
-                percent(r.yield_),
-                format!("{} – {}", percent(r.interval.lo), percent(r.interval.hi)),
-            ]);
+            f.extend(r.cells(requirement_text(&r.requirement)));
             match &r.worst {
                 Some(w) => f.extend([
                     w.instance.clone(),
