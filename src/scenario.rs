@@ -434,6 +434,20 @@ impl Scenario {
     /// Drive at time (k + c)·dt computed as the GPU kernel does, in precision `T`: time from the
     /// integer step index, the sine phase from k mod (steps per period) (docs/model.md §11).
     pub fn drive_at<T: Real>(&self, g: &Grid, k: u64, c: f64) -> Drive<T> {
+        let p = self.drive_parts_at::<T>(g, k, c);
+        Drive {
+            omega_in: p.omega_in,
+            load: match self {
+                Scenario::Speed(_) => p.load_mean,
+                Scenario::Harmonic(_) => p.load_amplitude * p.phase.sin(),
+            },
+            window: p.window,
+        }
+    }
+
+    /// [`Scenario::drive_at`] before its sine: a lane engine takes the sines of all its lanes
+    /// at once (load = mean + amplitude · sin phase).
+    pub fn drive_parts_at<T: Real>(&self, g: &Grid, k: u64, c: f64) -> DriveParts<T> {
         let window = if k >= g.window_start {
             T::one()
         } else {
@@ -449,23 +463,42 @@ impl Scenario {
                         T::c(s.omega) * x * x * (T::c(3.0) - T::c(2.0) * x)
                     }
                 };
-                Drive {
+                DriveParts {
                     omega_in: omega,
-                    load: T::c(s.load),
+                    load_mean: T::c(s.load),
+                    load_amplitude: T::zero(),
+                    phase: T::zero(),
                     window,
                 }
             }
             Scenario::Harmonic(h) => {
                 let m = g.period_steps;
                 let phase = T::c(2.0 * PI) * (T::c((k % m) as f64) + T::c(c)) / T::c(m as f64);
-                Drive {
+                DriveParts {
                     omega_in: T::zero(),
-                    load: T::c(h.load_amplitude) * phase.sin(),
+                    load_mean: T::zero(),
+                    load_amplitude: T::c(h.load_amplitude),
+                    phase,
                     window,
                 }
             }
         }
     }
+}
+
+/// The drive at one instant before its sine ([`Scenario::drive_parts_at`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriveParts<T> {
+    /// Screw input speed ω_in, rad/s.
+    pub omega_in: T,
+    /// Constant part of the load, N.
+    pub load_mean: T,
+    /// Amplitude of the sinusoidal load, N.
+    pub load_amplitude: T,
+    /// Phase of the sinusoidal load, rad.
+    pub phase: T,
+    /// 1 inside the metric window, 0 outside.
+    pub window: T,
 }
 
 fn speed_profile(s: &SpeedCase, t: f64) -> f64 {

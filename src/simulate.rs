@@ -142,6 +142,12 @@ impl Instance {
         })
     }
 
+    /// True when a clearance is negative (interference): the far flank of a thread can then
+    /// touch, which the lane engines and the GPU kernel leave out of batches without it.
+    pub fn interferes(&self) -> bool {
+        self.clearances.values.iter().any(|&c| c < 0.0)
+    }
+
     /// True when the instance's measuring window is placed as it runs (a harmonic run without
     /// `settle_cycles`): a run of it at another step may settle differently.
     pub fn settles_itself(&self) -> bool {

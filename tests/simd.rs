@@ -1,17 +1,45 @@
-//! The SIMD CPU engine (`cpu-simd`, `cpu-simd-f32`) against the scalar `cpu` backend.
+//! The SIMD CPU engine (`cpu-simd`, `cpu-simd-f32`), validated as the GPU kernel is: its
+//! right-hand side against the scalar f64 one over random states, its runs against the scalar
+//! `cpu` engine of the same precision and against the RKF45 reference; and its own outcomes bit
+//! for bit the same whatever the lane, the batch order or the instruction set.
 //!
-//! Every lane runs the scalar IEEE operations of its instance in the scalar order, so the
-//! parity asked of it is the strictest one: every metric and probe sample bit for bit the
-//! scalar engine's of the same precision (tighter than any tolerance of tests/gpu.rs,
-//! tests/solver.rs or tests/model.rs), whatever the lane, the batch order or the instruction set.
+//! It has the kernel's structure (the flank sums of every thread, fused multiply-adds, exp,
+//! tanh and sin as polynomials), so it agrees with the scalar engines to rounding, not bit for
+//! bit.
 
+use crate::gpu_support::{random_case, rel, same_outcome};
 use prsm::batch::{BatchRun, CpuEngine, Engine, Precision};
-use prsm::model::{Clearances, Params};
+use prsm::model::{rhs, Clearances, Layout, Params, Plant, Slot};
 use prsm::observe::{Channel, Status};
 use prsm::scenario::{HarmonicCase, Profile, Scenario, SpeedCase, StepChoice};
-use prsm::simd::{Isa, SimdEngine};
-use prsm::simulate::{Instance, Outcome};
+use prsm::simd::{eval_rhs, Isa, SimdEngine};
+use prsm::simulate::{run_reference, Instance, Outcome};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+/// One right-hand side in f32 against f64, scaled by the derivative's RMS over the set: a
+/// handful of f32 ulps of the largest term entering a sum (tests/gpu.rs RHS_TOL, the kernel's).
+const RHS_TOL_F32: f64 = 1e-4;
+/// The same in f64: the flank sums differ from the scalar ones in order and fusing only.
+const RHS_TOL_F64: f64 = 1e-12;
+/// A run in f64 against the scalar `cpu` engine: rounding of a different order of operations,
+/// accumulated over ~10^4 steps of a damped system.
+const RUN_TOL_F64: f64 = 1e-7;
+/// A run in f32 against the scalar `cpu-f32` engine (tests/gpu.rs TRAJECTORY_TOL, the kernel's).
+const RUN_TOL_F32: f64 = 1e-3;
+/// Against the adaptive f64 reference away from resonance: the fixed step's truncation error
+/// plus rounding (tests/gpu.rs REFERENCE_TOL).
+const REFERENCE_TOL: f64 = 1e-2;
+/// Largest acceptable energy residual (docs/model.md §7 marks 1e-2 as diverged).
+const RESIDUAL_MAX: f64 = 2e-3;
+
+fn run_tol(precision: Precision) -> f64 {
+    match precision {
+        Precision::F64 => RUN_TOL_F64,
+        Precision::F32 => RUN_TOL_F32,
+    }
+}
 
 fn harmonic(params: Params, cycles: (u32, u32), frequency: f64, seed: u64) -> Instance {
     let c = Clearances::drawn(&params, seed, 0);
@@ -81,43 +109,37 @@ fn run(e: &dyn Engine, batch: &[Instance]) -> Vec<Outcome> {
     e.run_batch(batch, &|_| {}).expect("batch runs")
 }
 
-/// Same status, every metric and every probe sample bit for bit.
-fn identical(what: &str, got: &Outcome, want: &Outcome) {
-    let (g, w) = (&got.metrics, &want.metrics);
-    assert_eq!(g.status, w.status, "{what}: status");
-    assert_eq!(g.evaluations, w.evaluations, "{what}: evaluations");
-    for ((k, a), (_, b)) in g.values().into_iter().zip(w.values()) {
-        assert_eq!(
-            a.to_bits(),
-            b.to_bits(),
-            "{what}: {k} = {a:e}, scalar {b:e}"
-        );
-    }
-    assert_eq!(
-        got.probes.channels, want.probes.channels,
-        "{what}: channels"
-    );
-    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(
-        bits(&got.probes.times),
-        bits(&want.probes.times),
-        "{what}: probe times"
-    );
-    for (c, (a, b)) in got
-        .probes
-        .values
-        .iter()
-        .zip(&want.probes.values)
-        .enumerate()
-    {
-        assert_eq!(bits(a), bits(b), "{what}: probe channel {c}");
-    }
-}
-
-fn all_identical(what: &str, got: &[Outcome], want: &[Outcome]) {
+/// Same status, step count, every metric and probe sample bit for bit (`tol` 0), else within
+/// `tol`. Compared within a tolerance, the energy residual's probe series is left out: it is a
+/// rounding measure itself (E − E0 − W over A), whose samples differ by their own size between
+/// two orders of operations; its bound is checked on its own.
+fn agree(what: &str, got: &[Outcome], want: &[Outcome], tol: f64) {
     assert_eq!(got.len(), want.len(), "{what}: outcomes");
     for (k, (g, w)) in got.iter().zip(want).enumerate() {
-        identical(&format!("{what} instance {k}"), g, w);
+        assert_eq!(
+            g.metrics.steps, w.metrics.steps,
+            "{what} instance {k}: steps"
+        );
+        let (mut g, mut w) = (g.clone(), w.clone());
+        if tol > 0.0 {
+            for o in [&mut g, &mut w] {
+                if let Some(c) = o
+                    .probes
+                    .channels
+                    .iter()
+                    .position(|&c| c == Channel::EnergyResidual)
+                {
+                    let v = o.probes.values.remove(c);
+                    o.probes.channels.remove(c);
+                    let worst = v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                    assert!(
+                        worst < RESIDUAL_MAX,
+                        "{what} instance {k}: residual {worst:e}"
+                    );
+                }
+            }
+        }
+        same_outcome(&format!("{what} instance {k}"), &g, &w, tol);
     }
 }
 
@@ -138,13 +160,156 @@ fn the_mixed_batch_has_interference_and_different_lengths() {
 }
 
 #[test]
-fn every_metric_is_the_scalar_cpu_one_bit_for_bit_in_f64_and_f32() {
+fn every_metric_agrees_with_the_scalar_cpu_engine_in_f64_and_f32() {
     let batch = mixed();
     for precision in [Precision::F64, Precision::F32] {
         let want = run(&CpuEngine { precision }, &batch);
         let got = run(&SimdEngine::new(precision), &batch);
         assert!(want.iter().all(|o| o.metrics.status == Status::Ok));
-        all_identical(&format!("{precision:?}"), &got, &want);
+        agree(&format!("{precision:?}"), &got, &want, run_tol(precision));
+    }
+}
+
+/// The lane right-hand side (both precisions, both instruction sets) against the scalar f64 one
+/// over random states: open, closed and interfering contacts, one to 16 rollers, 1 to 64
+/// threads (tests/gpu.rs `rhs_parity_random_states` for the kernel).
+#[test]
+fn rhs_parity_random_states() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2025);
+    let cases: Vec<_> = (0..600).map(|k| random_case(&mut rng, k)).collect();
+    let items: Vec<_> = cases.iter().map(|(i, y, d)| (i, y.clone(), *d)).collect();
+    let kind = |l: Layout, k: usize| l.slot(k).expect("inside the state").kind();
+    let want: Vec<_> = cases
+        .iter()
+        .map(|(inst, y, d)| {
+            let plant: Plant<f64> = inst.plant().unwrap();
+            let mut dy = vec![0.0; y.len()];
+            let aux = rhs(&plant, d, y, &mut dy);
+            (dy, aux)
+        })
+        .collect();
+    assert!(
+        cases.iter().filter(|(i, _, _)| i.interferes()).count() > 100,
+        "the set must cover interference"
+    );
+    let mut sum = [0.0f64; Slot::KINDS];
+    let mut cnt = [0usize; Slot::KINDS];
+    for ((inst, _, _), (dy, _)) in cases.iter().zip(&want) {
+        let l = Layout::new(inst.params.rollers as usize);
+        for (k, v) in dy.iter().enumerate() {
+            sum[kind(l, k)] += v * v;
+            cnt[kind(l, k)] += 1;
+        }
+    }
+    let rms: Vec<f64> = sum
+        .iter()
+        .zip(&cnt)
+        .map(|(s, &c)| (s / c.max(1) as f64).sqrt())
+        .collect();
+    let aux_fields = |a: &prsm::model::Aux<f64>| {
+        [
+            a.friction,
+            a.input_torque,
+            a.force_sr,
+            a.force_rn,
+            a.penetration_sr,
+            a.penetration_rn,
+            a.power_in,
+        ]
+    };
+    let mut aux_rms = [0.0f64; 7];
+    for (_, a) in &want {
+        for (s, v) in aux_rms.iter_mut().zip(aux_fields(a)) {
+            *s += v * v / want.len() as f64;
+        }
+    }
+    let aux_rms = aux_rms.map(f64::sqrt);
+    for (precision, tol) in [(Precision::F32, RHS_TOL_F32), (Precision::F64, RHS_TOL_F64)] {
+        for isa in [Isa::Baseline, Isa::detect()] {
+            let got = eval_rhs(precision, isa, &items).unwrap();
+            let mut worst = (0.0f64, String::new());
+            for (n, (((inst, _, _), (dy, aux)), g)) in cases.iter().zip(&want).zip(&got).enumerate()
+            {
+                let l = Layout::new(inst.params.rollers as usize);
+                for k in 0..dy.len() {
+                    let err = (g.dy[k] - dy[k]).abs() / (dy[k].abs() + rms[kind(l, k)]);
+                    if err > worst.0 {
+                        worst = (err, format!("case {n} dy[{}]", l.name(k)));
+                    }
+                }
+                for (j, (gv, cv)) in aux_fields(&g.aux)
+                    .into_iter()
+                    .zip(aux_fields(aux))
+                    .enumerate()
+                {
+                    let err = (gv - cv).abs() / (cv.abs() + aux_rms[j]);
+                    if err > worst.0 {
+                        worst = (err, format!("case {n} aux[{j}] {gv:e} vs {cv:e}"));
+                    }
+                }
+            }
+            eprintln!(
+                "{precision:?} {isa:?}: worst scaled difference {:.3e} at {}",
+                worst.0, worst.1
+            );
+            assert!(
+                worst.0 <= tol,
+                "{precision:?} {isa:?}: {:e} > {tol:e} at {}",
+                worst.0,
+                worst.1
+            );
+        }
+    }
+}
+
+/// The f32 lane engine against the RKF45 reference away from resonance, and its energy
+/// residual (tests/gpu.rs `gpu_against_reference_and_energy_residual` for the kernel).
+#[test]
+fn f32_lanes_against_reference_and_energy_residual() {
+    let imperfect = Params {
+        error_sd: 0.44e-6,
+        ..Params::default()
+    };
+    let mut sp = speed(imperfect.clone(), 0.06, Profile::Ramp);
+    if let Scenario::Speed(s) = &mut sp.scenario {
+        s.load = 1600.0;
+    }
+    let batch = vec![harmonic(imperfect, (3, 2), 200.0, 7), sp];
+    let got = run(&SimdEngine::new(Precision::F32), &batch);
+    for (inst, g) in batch.iter().zip(&got) {
+        let r = run_reference(inst).expect("reference runs");
+        let gv: std::collections::HashMap<_, _> = g.metrics.values().into_iter().collect();
+        for (k, want) in r.metrics.values() {
+            if ![
+                "dyn_stiffness",
+                "x_amp",
+                "delta_max",
+                "nut_velocity_ss",
+                "friction_ss",
+                "response_time",
+            ]
+            .contains(&k)
+            {
+                continue;
+            }
+            let d = rel(gv[k], want, 1e-30);
+            eprintln!(
+                "{:<9} {k:<16} {:>14.7e} reference {want:>14.7e} rel {d:.2e}",
+                inst.scenario.name(),
+                gv[k]
+            );
+            assert!(
+                d <= REFERENCE_TOL,
+                "{}: {k} {} vs {want}",
+                inst.scenario.name(),
+                gv[k]
+            );
+        }
+        assert!(
+            g.metrics.energy_residual < RESIDUAL_MAX,
+            "energy residual {}",
+            g.metrics.energy_residual
+        );
     }
 }
 
@@ -175,7 +340,7 @@ fn lanes_refill_from_the_queue_whatever_the_batch_size() {
         },
         &batch,
     );
-    all_identical("refill", &got, &want);
+    agree("refill", &got, &want, RUN_TOL_F32);
     for (o, inst) in got.iter().zip(&batch) {
         assert_eq!(
             o.metrics.steps,
@@ -188,24 +353,27 @@ fn lanes_refill_from_the_queue_whatever_the_batch_size() {
 #[test]
 fn outcomes_do_not_depend_on_batch_order_lane_or_instruction_set() {
     let batch = mixed();
-    let e = SimdEngine::new(Precision::F64);
-    let base = run(&e, &batch);
-    let mut reversed = batch.clone();
-    reversed.reverse();
-    let mut back = run(&e, &reversed);
-    back.reverse();
-    all_identical("reversed", &back, &base);
-    // The first instance alone, then behind six copies of the longest one (another lane).
-    let mut crowd = vec![batch[6].clone(); 6];
-    crowd.push(batch[0].clone());
-    let alone = run(&e, &batch[..1]);
-    let crowded = run(&e, &crowd);
-    identical("alone vs crowded", &crowded[6], &alone[0]);
-    let baseline = SimdEngine {
-        isa: Isa::Baseline,
-        ..e
-    };
-    all_identical("baseline build", &run(&baseline, &batch), &base);
+    for precision in [Precision::F64, Precision::F32] {
+        let e = SimdEngine::new(precision);
+        let base = run(&e, &batch);
+        let mut reversed = batch.clone();
+        reversed.reverse();
+        let mut back = run(&e, &reversed);
+        back.reverse();
+        agree("reversed", &back, &base, 0.0);
+        // The first instance alone, then behind six copies of the longest one (another lane).
+        let mut crowd = vec![batch[6].clone(); 6];
+        crowd.push(batch[0].clone());
+        let alone = run(&e, &batch[..1]);
+        let crowded = run(&e, &crowd);
+        agree("alone vs crowded", &crowded[6..], &alone, 0.0);
+        // The portable lanes against the AVX registers: the same operations, the same bits.
+        let baseline = SimdEngine {
+            isa: Isa::Baseline,
+            ..e
+        };
+        agree("baseline build", &run(&baseline, &batch), &base, 0.0);
+    }
 }
 
 #[test]
@@ -216,7 +384,7 @@ fn a_failing_instance_fails_alone_and_cancel_interrupts() {
     let got = run(&e, &batch);
     let want = run(&CpuEngine::default(), &batch);
     assert_eq!(got[2].metrics.status, Status::Failed);
-    all_identical("with a failure", &got, &want);
+    agree("with a failure", &got, &want, RUN_TOL_F64);
     let cancel = AtomicBool::new(true);
     let r = e.run_batch_until(&batch, &|_| {}, &cancel).unwrap();
     assert!(matches!(r, BatchRun::Interrupted));

@@ -306,11 +306,6 @@ fn class_and_settle_length_are_identical_across_threads_shards_and_cpu_simd() {
             "a against {other}"
         );
     }
-    // cpu-simd is bit-identical to cpu: the whole file agrees.
-    assert_eq!(
-        read(d.join("a/instances.csv")),
-        read(d.join("v/instances.csv"))
-    );
     // The per-cell table of classes.
     let r = String::from_utf8(read(d.join("a/responses.csv"))).unwrap();
     assert!(

@@ -122,6 +122,70 @@ pub fn interface_sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> 
     }
 }
 
+/// How the right-hand side forms an interface's flank sums ([`super::rhs::rhs_with`]).
+pub trait FlankSums {
+    /// Flank sums of one interface at approach `z` (m) and rate `z_dot` (m/s), over
+    /// `clearances` sorted ascending.
+    fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> FlankSum<T>;
+}
+
+/// [`interface_sum`]: both flanks of the leading threads with a negative clearance, z's side of
+/// the rest up to the first thread no lane touches, in the order of the loop of docs/model.md
+/// §4 (the scalar CPU paths and the reference).
+#[derive(Debug, Clone, Copy)]
+pub struct Leading;
+
+impl FlankSums for Leading {
+    #[inline(always)]
+    fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> FlankSum<T> {
+        interface_sum(k, c, z, z_dot, clearances)
+    }
+}
+
+/// The GPU kernel's algorithm (shaders/model.wgsl `interface_sum`): z's side of every thread
+/// and, with `INTERFERENCE`, the far side of every thread, with no branch and no early exit,
+/// the damped force fused (`mul_add`). The same sums as [`Leading`] up to rounding: an open
+/// flank adds exactly +0, and without a negative clearance the far side never touches (the
+/// batch of a lane engine is specialised to `INTERFERENCE = false` only when no instance has
+/// one). For lane vectors, which run every lane to the end anyway.
+#[derive(Debug, Clone, Copy)]
+pub struct Every<const INTERFERENCE: bool>;
+
+impl<const INTERFERENCE: bool> FlankSums for Every<INTERFERENCE> {
+    #[inline(always)]
+    fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> FlankSum<T> {
+        let zero = T::zero();
+        let az = z.abs();
+        let pos = z.ge(zero);
+        // The z-side flank closes at +σ c ż, the far one at −σ c ż (σ = sign z).
+        let cz = T::select(pos, c * z_dot, -(c * z_dot));
+        let (mut fa, mut ea, mut fb, mut eb) = (zero, zero, zero, zero);
+        for &cj in clearances {
+            let d = az - cj;
+            let dp = d.positive();
+            let kd = k * dp;
+            let s = dp.sqrt();
+            // K δ^{3/2}: exactly +0 for an open flank (kd = +0), which the force must mask (ż
+            // may push).
+            ea += kd * s;
+            fa += T::select(d.gt(zero), kd.mul_add(s, cz).positive(), zero);
+            if INTERFERENCE {
+                let d = -az - cj;
+                let dp = d.positive();
+                let kd = k * dp;
+                let s = dp.sqrt();
+                eb += kd * s;
+                fb += T::select(d.gt(zero), kd.mul_add(s, -cz).positive(), zero);
+            }
+        }
+        FlankSum {
+            force: T::select(pos, fa - fb, fb - fa),
+            magnitude: fa + fb,
+            elastic: T::select(pos, ea - eb, eb - ea),
+        }
+    }
+}
+
 /// Elastic energy stored in one interface's flanks at approach `z`, J: split as
 /// [`interface_sum`], the same sum as both flanks of every thread.
 #[inline(always)]

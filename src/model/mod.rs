@@ -13,9 +13,10 @@ pub mod real;
 pub mod rhs;
 
 pub use clearance::{Clearances, Interface};
+pub use contact::{Every, FlankSums, Leading};
 pub use derived::Derived;
 pub use layout::{Layout, Slot};
 pub use params::{Params, MAX_ROLLERS, MAX_THREADS, PARAMS};
 pub use plant::{Plant, PlantConstants};
 pub use real::{Real, Value};
-pub use rhs::{energy, nut_displacement, rhs, Aux, Drive};
+pub use rhs::{energy, nut_displacement, rhs, rhs_with, Aux, Drive};

@@ -57,6 +57,21 @@ pub trait Value:
     /// Whether `m` holds in any lane.
     fn any(m: Self::Mask) -> bool;
 
+    /// self · a + b. One float rounds the product and the sum apart (the order the scalar
+    /// paths have always had, so their bits stay); a vector of lanes fuses them (one rounding:
+    /// a multiply-add instruction where the CPU has one).
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        self * a + b
+    }
+    /// self where self > 0, else +0 (NaN included): max(x, 0) without the NaN-aware max's
+    /// extra instructions.
+    #[inline(always)]
+    fn positive(self) -> Self {
+        let zero = Self::zero();
+        Self::select(self.gt(zero), self, zero)
+    }
+
     /// 0.
     #[inline(always)]
     fn zero() -> Self {

@@ -7,7 +7,7 @@
 //! adds the same terms and exact zeros. `rhs_parity_random_states` in tests/gpu.rs proves they
 //! agree.
 
-use super::contact::{interface_energy, interface_sum};
+use super::contact::{interface_energy, FlankSums, Leading};
 use super::friction::{lugre, rolling_torque, stribeck};
 use super::plant::Plant;
 use super::real::Value;
@@ -51,9 +51,21 @@ fn block<T>(p: &Plant<T>, k: usize, i: usize) -> &[T] {
     &p.clearances[start..start + p.threads]
 }
 
-/// Evaluates dy = f(y) for the drive `d` and returns the auxiliary outputs.
+/// Evaluates dy = f(y) for the drive `d` and returns the auxiliary outputs (the flank sums of
+/// [`Leading`], as every scalar path forms them).
 #[inline(always)]
 pub fn rhs<T: Value>(p: &Plant<T>, d: &Drive<T>, y: &[T], dy: &mut [T]) -> Aux<T> {
+    rhs_with::<T, Leading>(p, d, y, dy)
+}
+
+/// [`rhs`] with the flank sums of `F` (the lane engines use the kernel's, `contact::Every`).
+#[inline(always)]
+pub fn rhs_with<T: Value, F: FlankSums>(
+    p: &Plant<T>,
+    d: &Drive<T>,
+    y: &[T],
+    dy: &mut [T],
+) -> Aux<T> {
     let l = p.layout;
     let n = l.rollers;
     let zero = T::zero();
@@ -83,8 +95,8 @@ pub fn rhs<T: Value>(p: &Plant<T>, d: &Drive<T>, y: &[T], dy: &mut [T]) -> Aux<T
         let zd_sr = v_ri - v_s - p.a * omega;
         let zd_rn = v_n - v_ri;
         let (c_sr, c_rn) = (block(p, 0, i), block(p, 1, i));
-        let sr = interface_sum(p.k_sr, p.c_sr, z_sr, zd_sr, c_sr);
-        let rn = interface_sum(p.k_rn, p.c_rn, z_rn, zd_rn, c_rn);
+        let sr = F::sum(p.k_sr, p.c_sr, z_sr, zd_sr, c_sr);
+        let rn = F::sum(p.k_rn, p.c_rn, z_rn, zd_rn, c_rn);
         pen_sr = pen_sr.max(z_sr.abs() - c_sr[0]);
         pen_rn = pen_rn.max(z_rn.abs() - c_rn[0]);
 

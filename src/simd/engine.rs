@@ -2,13 +2,18 @@
 //! a lane from the batch's queue (longest instance first) as soon as its instance ends, so a
 //! short instance never waits for a long one. Each lane has its own step, step count, drive and
 //! observer; the lanes share only the arithmetic of the right-hand side and the RK4 step.
+//!
+//! The right-hand side has the GPU kernel's structure: the flank sums of `contact::Every`
+//! (every thread, no branch), specialised per queue to the interference it needs, and the
+//! drive's sines, the Stribeck exp and the rolling tanh of all lanes at once.
 
 use super::lanes::Lanes;
 use super::pack::{lanes_of, set_lane};
 use crate::batch::{failure, BatchRun, Progress};
 use crate::error::Result;
-use crate::model::{energy, rhs, Aux, Drive, Plant, Real, Value};
+use crate::model::{energy, rhs_with, Aux, Drive, Every, FlankSums, Plant, Real, Value};
 use crate::observe::{Observer, Status};
+use crate::scenario::DriveParts;
 use crate::simulate::{finish_rk4, Instance, Outcome, PointObserver, Rk4End};
 use crate::solver::rk4::Derivative;
 use crate::solver::{Rk4, Stage};
@@ -20,7 +25,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 pub enum Isa {
     /// What every CPU of the target has (SSE2 on x86-64).
     Baseline,
-    /// AVX2 (x86-64), detected at run time.
+    /// AVX2 with FMA (x86-64), detected at run time.
     Avx2,
 }
 
@@ -28,17 +33,26 @@ impl Isa {
     /// The widest this CPU runs.
     pub fn detect() -> Isa {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
             return Isa::Avx2;
         }
         Isa::Baseline
+    }
+
+    /// `self` where this CPU has it, else [`Isa::Baseline`].
+    pub fn available(self) -> Isa {
+        match self {
+            Isa::Avx2 if Isa::detect() == Isa::Avx2 => Isa::Avx2,
+            _ => Isa::Baseline,
+        }
     }
 
     /// Name in the engine's description.
     pub fn name(self) -> &'static str {
         match self {
             Isa::Baseline => "baseline",
-            Isa::Avx2 => "AVX2",
+            Isa::Avx2 => "AVX2+FMA",
         }
     }
 }
@@ -69,6 +83,10 @@ pub(crate) fn run_lanes<V: Lanes>(
     progress: Progress<'_>,
     cancel: &AtomicBool,
 ) -> Result<BatchRun> {
+    assert!(
+        V::supported(),
+        "lane type built on a CPU without its instructions"
+    );
     let mut shapes: Vec<(usize, usize)> = batch
         .iter()
         .map(|i| (i.derived.rollers, i.derived.threads))
@@ -91,9 +109,18 @@ pub(crate) fn run_lanes<V: Lanes>(
         let workers = rayon::current_num_threads()
             .min(q.order.len().div_ceil(V::LANES))
             .max(1);
+        // The far flanks only where some instance of the queue has a negative clearance (the
+        // GPU's KernelFeatures::interference).
+        let interference = q.order.iter().any(|&i| batch[i].interferes());
         let done: Vec<Finished> = (0..workers)
             .into_par_iter()
-            .map(|_| worker::<V>(&q, isa, progress, cancel))
+            .map(|_| {
+                if interference {
+                    worker::<V, Every<true>>(&q, isa, progress, cancel)
+                } else {
+                    worker::<V, Every<false>>(&q, isa, progress, cancel)
+                }
+            })
             .collect::<Result<_>>()?;
         for part in done {
             let Some(part) = part else {
@@ -110,7 +137,7 @@ pub(crate) fn run_lanes<V: Lanes>(
         .map_or(BatchRun::Interrupted, BatchRun::Complete))
 }
 
-fn worker<V: Lanes>(
+fn worker<V: Lanes, F: FlankSums>(
     q: &Queue<'_>,
     isa: Isa,
     progress: Progress<'_>,
@@ -118,24 +145,28 @@ fn worker<V: Lanes>(
 ) -> Result<Finished> {
     match isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 if std::arch::is_x86_feature_detected!("avx2") => {
-            // SAFETY: the CPU has AVX2, checked just above.
-            unsafe { work_avx2::<V>(q, progress, cancel) }
+        Isa::Avx2
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma") =>
+        {
+            // SAFETY: the CPU has AVX2 and FMA, checked just above.
+            unsafe { work_avx2::<V, F>(q, progress, cancel) }
         }
-        _ => work::<V>(q, progress, cancel),
+        _ => work::<V, F>(q, progress, cancel),
     }
 }
 
-/// [`work`] built for AVX2: the lane loops of the inlined right-hand side become 256-bit
-/// instructions. Same operations, so the same bits as the baseline build.
+/// [`work`] built for AVX2 with FMA: the lane loops of the inlined right-hand side become
+/// 256-bit instructions and `mul_add` one instruction. Same operations, so the same bits as
+/// the baseline build (whose `mul_add` is the correctly rounded library call).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn work_avx2<V: Lanes>(
+#[target_feature(enable = "avx2,fma")]
+unsafe fn work_avx2<V: Lanes, F: FlankSums>(
     q: &Queue<'_>,
     progress: Progress<'_>,
     cancel: &AtomicBool,
 ) -> Result<Finished> {
-    work::<V>(q, progress, cancel)
+    work::<V, F>(q, progress, cancel)
 }
 
 /// The instance in one lane.
@@ -191,6 +222,14 @@ fn extract<V: Lanes>(y: &[V], l: usize, out: &mut [V::Scalar]) {
     }
 }
 
+/// Every lane of `y`, state-major: `out[s * LANES + l]` is lane `l` of `y[s]`.
+#[inline(always)]
+fn transpose<V: Lanes>(y: &[V], out: &mut [V::Scalar]) {
+    for (o, v) in out.chunks_exact_mut(V::LANES).zip(y) {
+        v.write_lanes(o);
+    }
+}
+
 /// Lane `l` of the auxiliary outputs.
 #[inline(always)]
 fn aux_lane<V: Lanes>(a: &Aux<V>, l: usize) -> Aux<V::Scalar> {
@@ -230,14 +269,17 @@ fn finish<S: Real>(mut a: Active<'_, S>, y: &[S], dy: &mut [S], status: Status) 
 
 /// The right-hand side of every lane at one stage, and the step point's observation of each
 /// active lane at the first stage.
-struct Stages<'s, 'a, V: Lanes> {
+struct Stages<'s, 'a, V: Lanes, F> {
     active: &'s mut [Option<Active<'a, V::Scalar>>],
     plant: &'s Plant<V>,
-    drives: &'s mut [Drive<V::Scalar>],
+    drives: &'s mut [DriveParts<V::Scalar>],
     ys: &'s mut [V::Scalar],
+    /// Scratch for every lane's state ([`transpose`]).
+    all: &'s mut [V::Scalar],
+    flanks: std::marker::PhantomData<F>,
 }
 
-impl<V: Lanes> Derivative<V> for Stages<'_, '_, V> {
+impl<V: Lanes, F: FlankSums> Derivative<V> for Stages<'_, '_, V, F> {
     // Inlined into `work`, so that the right-hand side is built for `work_avx2`'s instruction
     // set too.
     #[inline(always)]
@@ -245,32 +287,40 @@ impl<V: Lanes> Derivative<V> for Stages<'_, '_, V> {
         let c = stage.fraction();
         for (d, a) in self.drives.iter_mut().zip(self.active.iter()) {
             if let Some(a) = a {
-                *d = a.inst.scenario.drive_at(&a.points.grid, a.k, c);
+                *d = a.inst.scenario.drive_parts_at(&a.points.grid, a.k, c);
             }
         }
         let drives = &*self.drives;
+        let lanes = |f: fn(&DriveParts<V::Scalar>) -> V::Scalar| V::from_fn(|l| f(&drives[l]));
+        let phase = lanes(|d| d.phase);
         let drive = Drive {
-            omega_in: V::from_fn(|l| drives[l].omega_in),
-            load: V::from_fn(|l| drives[l].load),
-            window: V::from_fn(|l| drives[l].window),
+            omega_in: lanes(|d| d.omega_in),
+            load: lanes(|d| d.load_amplitude).mul_add(phase.sin(), lanes(|d| d.load_mean)),
+            window: lanes(|d| d.window),
         };
-        let aux = rhs(self.plant, &drive, y, dy);
+        let aux = rhs_with::<V, F>(self.plant, &drive, y, dy);
         if stage == Stage::Start {
-            observe_lanes(self.active, y, &aux, self.ys);
+            observe_lanes(self.active, y, &aux, self.ys, self.all);
         }
     }
 }
 
-/// The step point of every active lane, through the scalar observer of its instance.
+/// The step point of every active lane, through the scalar observer of its instance. Inlined
+/// into `work`, so that the lane moves are built for its instruction set.
+#[inline(always)]
 fn observe_lanes<V: Lanes>(
     active: &mut [Option<Active<'_, V::Scalar>>],
     y: &[V],
     aux: &Aux<V>,
     ys: &mut [V::Scalar],
+    all: &mut [V::Scalar],
 ) {
+    transpose(y, all);
     for (l, a) in active.iter_mut().enumerate() {
         if let Some(a) = a {
-            extract(y, l, ys);
+            for (s, v) in ys.iter_mut().enumerate() {
+                *v = all[s * V::LANES + l];
+            }
             let aux = aux_lane(aux, l);
             a.points
                 .observe(a.inst, &a.plant, a.k, ys, &aux, &mut a.obs);
@@ -280,18 +330,26 @@ fn observe_lanes<V: Lanes>(
 
 /// One worker's loop: fill free lanes, step every lane once, retire the lanes that ended.
 #[inline(always)]
-fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) -> Result<Finished> {
+fn work<V: Lanes, F: FlankSums>(
+    q: &Queue<'_>,
+    progress: Progress<'_>,
+    cancel: &AtomicBool,
+) -> Result<Finished> {
     let n = V::LANES;
     let mut out = Vec::new();
     let mut vec: Option<Vector<'_, V>> = None;
     let mut ys: Vec<V::Scalar> = Vec::new();
     let mut dys: Vec<V::Scalar> = Vec::new();
+    let mut all: Vec<V::Scalar> = Vec::new();
     // Idle lanes keep the last drive they had: any finite one serves.
+    let z = V::Scalar::zero();
     let mut drives = vec![
-        Drive {
-            omega_in: V::Scalar::zero(),
-            load: V::Scalar::zero(),
-            window: V::Scalar::zero(),
+        DriveParts {
+            omega_in: z,
+            load_mean: z,
+            load_amplitude: z,
+            phase: z,
+            window: z,
         };
         n
     ];
@@ -316,6 +374,7 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
                     let len = ready.y0.len();
                     ys = vec![V::Scalar::zero(); len];
                     dys = ys.clone();
+                    all = vec![V::Scalar::zero(); len * n];
                     Vector {
                         active: (0..n).map(|_| None).collect(),
                         plant: lanes_of(&ready.lane.plant),
@@ -350,11 +409,13 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
             dt,
             rk,
         } = v;
-        let mut f = Stages {
+        let mut f = Stages::<V, F> {
             active,
             plant,
             drives: &mut drives,
             ys: &mut ys,
+            all: &mut all,
+            flanks: std::marker::PhantomData,
         };
         rk.step_with(*dt, y, &mut f);
         let bad = V::nonfinite_lanes(y);

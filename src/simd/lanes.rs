@@ -3,11 +3,12 @@
 //!
 //! A [`Pack`] is a plain array and every operation a loop over its lanes, written so that the
 //! compiler turns it into vector instructions of whatever width the calling function is built
-//! for (`super::engine` builds its hot loop once for the baseline and once for AVX2). Each lane
-//! computes exactly the scalar IEEE operation, so a lane's instance gets the bits the scalar
-//! code gives it; exp and tanh (two per right-hand side) call the scalar functions lane by lane
-//! for the same reason.
+//! for (`super::engine` builds its hot loop once for the baseline and once for AVX2 with FMA).
+//! Each lane computes one IEEE operation per operation, the same on every instruction set:
+//! `mul_add` is fused everywhere (one instruction with FMA, a correctly rounded library call
+//! without), and exp and tanh are the polynomials of [`super::math`], not libm's calls.
 
+use super::math::{self, Bits};
 use crate::model::{Real, Value};
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
@@ -30,6 +31,15 @@ pub trait Lanes: Value {
     fn set_lane(&mut self, i: usize, v: Self::Scalar);
     /// Bit `l` set where lane `l` of some value of `y` is infinite or NaN.
     fn nonfinite_lanes(y: &[Self]) -> u64;
+    /// sin of every lane ([`math::sin`]).
+    fn sin(self) -> Self;
+    /// Writes lane `i` to `out[i]` (`out.len() == LANES`).
+    fn write_lanes(self, out: &mut [Self::Scalar]);
+    /// Whether this CPU runs the type's instructions (the engine asserts it before building
+    /// one; a portable type runs everywhere).
+    fn supported() -> bool {
+        true
+    }
 }
 
 macro_rules! binary {
@@ -99,11 +109,20 @@ macro_rules! lanes_of {
             }
             #[inline(always)]
             fn exp(self) -> Self {
-                self.map(<$s>::exp)
+                math::exp(self)
             }
             #[inline(always)]
             fn tanh(self) -> Self {
-                self.map(<$s>::tanh)
+                math::tanh(self)
+            }
+            #[inline(always)]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                Pack(std::array::from_fn(|i| self.0[i].mul_add(a.0[i], b.0[i])))
+            }
+            #[inline(always)]
+            fn positive(self) -> Self {
+                // The compare-and-select form the compiler turns into one max instruction.
+                self.map(|x| if x > 0.0 { x } else { 0.0 })
             }
             #[inline(always)]
             fn abs(self) -> Self {
@@ -146,7 +165,24 @@ macro_rules! lanes_of {
 lanes_of!(f64, u64);
 lanes_of!(f32, u32);
 
-impl<S: Real, const N: usize> Lanes for Pack<S, N>
+impl<S: Real + Bits, const N: usize> Bits for Pack<S, N>
+where
+    Pack<S, N>: Value,
+{
+    const MANTISSA: u32 = S::MANTISSA;
+    #[inline(always)]
+    fn scale_pow2(self, shifted: Self) -> Self {
+        Pack(std::array::from_fn(|i| self.0[i].scale_pow2(shifted.0[i])))
+    }
+    #[inline(always)]
+    fn quadrant(shifted: Self, s: Self, c: Self) -> Self {
+        Pack(std::array::from_fn(|i| {
+            S::quadrant(shifted.0[i], s.0[i], c.0[i])
+        }))
+    }
+}
+
+impl<S: Real + Bits, const N: usize> Lanes for Pack<S, N>
 where
     Pack<S, N>: Value,
 {
@@ -176,6 +212,14 @@ where
             .enumerate()
             .fold(0, |m, (l, &b)| m | (u64::from(b) << l))
     }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        math::sin(self)
+    }
+    #[inline(always)]
+    fn write_lanes(self, out: &mut [S]) {
+        out.copy_from_slice(&self.0);
+    }
 }
 
 /// f64 lanes of the `cpu-simd` backend: eight, two 256-bit registers under AVX2 (on this
@@ -189,19 +233,32 @@ pub type F32s = Pack<f32, 8>;
 mod tests {
     use super::*;
 
-    /// Every lane computes what the scalar computes, bit for bit, NaN and zeros included.
+    /// Every lane computes what the scalar computes, bit for bit, NaN and zeros included; exp,
+    /// tanh and sin are the lane polynomials, lane by lane, and mul_add is fused.
     #[test]
     fn lanes_are_the_scalar_operations() {
         type F64s = Pack<f64, 4>;
         type Op = (&'static str, fn(f64, f64) -> f64, fn(F64s, F64s) -> F64s);
         let a = Pack([1.5f64, -0.0, f64::NAN, 3e-310]);
         let b = Pack([2.0f64, 0.0, 1.0, -7.0]);
-        let ops: [Op; 5] = [
+        let ops: [Op; 9] = [
             ("max", |x, y| Value::max(x, y), |x, y| x.max(y)),
             ("min", |x, y| Value::min(x, y), |x, y| x.min(y)),
             ("div", |x, y| x / y, |x, y| x / y),
             ("sqrt", |x, _| Value::sqrt(x), |x, _| x.sqrt()),
-            ("exp", |x, _| Value::exp(x), |x, _| x.exp()),
+            ("exp", |x, _| math::exp(x), |x, _| x.exp()),
+            ("tanh", |x, _| math::tanh(x), |x, _| x.tanh()),
+            ("sin", |x, _| math::sin(x), |x, _| Lanes::sin(x)),
+            (
+                "mul_add",
+                |x, y| x.mul_add(y, 0.25),
+                |x, y| Value::mul_add(x, y, F64s::c(0.25)),
+            ),
+            (
+                "positive",
+                |x, _| if x > 0.0 { x } else { 0.0 },
+                |x, _| Value::positive(x),
+            ),
         ];
         for (name, s, v) in ops {
             let r = v(a, b);

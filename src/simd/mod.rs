@@ -7,11 +7,16 @@
 //! instance's outcome is bit for bit the `cpu` backend's of the same precision, whatever lane,
 //! worker or batch order it ran in, and whichever instruction set ([`Isa`]) was detected.
 
+#[cfg(target_arch = "x86_64")]
+pub mod avx;
 pub mod engine;
+pub mod eval;
 pub mod lanes;
+pub mod math;
 pub mod pack;
 
 pub use engine::Isa;
+pub use eval::{eval_rhs, LaneRhs};
 pub use lanes::{F32s, F64s, Lanes, Pack};
 
 use crate::batch::{BatchHint, BatchRun, Engine, Precision, Progress};
@@ -44,9 +49,13 @@ impl SimdEngine {
 
     /// Lanes per vector.
     pub fn lanes(&self) -> usize {
-        match self.precision {
-            Precision::F64 => F64s::LANES,
-            Precision::F32 => F32s::LANES,
+        match (self.precision, self.isa) {
+            #[cfg(target_arch = "x86_64")]
+            (Precision::F64, Isa::Avx2) => avx::F64x4::LANES,
+            #[cfg(target_arch = "x86_64")]
+            (Precision::F32, Isa::Avx2) => avx::F32x8::LANES,
+            (Precision::F64, _) => F64s::LANES,
+            (Precision::F32, _) => F32s::LANES,
         }
     }
 }
@@ -73,9 +82,18 @@ impl Engine for SimdEngine {
         progress: Progress<'_>,
         cancel: &AtomicBool,
     ) -> Result<BatchRun> {
-        match self.precision {
-            Precision::F64 => engine::run_lanes::<F64s>(batch, self.isa, progress, cancel),
-            Precision::F32 => engine::run_lanes::<F32s>(batch, self.isa, progress, cancel),
+        let isa = self.isa.available();
+        match (self.precision, isa) {
+            #[cfg(target_arch = "x86_64")]
+            (Precision::F64, Isa::Avx2) => {
+                engine::run_lanes::<avx::F64x4>(batch, isa, progress, cancel)
+            }
+            #[cfg(target_arch = "x86_64")]
+            (Precision::F32, Isa::Avx2) => {
+                engine::run_lanes::<avx::F32x8>(batch, isa, progress, cancel)
+            }
+            (Precision::F64, _) => engine::run_lanes::<F64s>(batch, isa, progress, cancel),
+            (Precision::F32, _) => engine::run_lanes::<F32s>(batch, isa, progress, cancel),
         }
     }
     fn fixed_step(&self) -> bool {

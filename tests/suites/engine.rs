@@ -6,6 +6,8 @@
 
 #[path = "../common/mod.rs"]
 mod common;
+#[path = "../gpu_support/mod.rs"]
+mod gpu_support;
 
 #[path = "../harmonic.rs"]
 mod harmonic;

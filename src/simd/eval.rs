@@ -1,0 +1,79 @@
+//! One right-hand side of the lane engines at given states, for the parity tests: what the
+//! GPU's debug entry point (`GpuEngine::eval_rhs`) is for the kernel.
+
+use super::engine::Isa;
+use super::lanes::Lanes;
+use super::pack::lanes_of;
+use crate::batch::Precision;
+use crate::error::Result;
+use crate::model::{rhs_with, Aux, Drive, Every, FlankSums, Real};
+use crate::simulate::Instance;
+
+/// dy and the auxiliary outputs of one evaluation, widened to f64.
+#[derive(Debug, Clone)]
+pub struct LaneRhs {
+    /// dy in the instance's layout.
+    pub dy: Vec<f64>,
+    /// The auxiliary outputs.
+    pub aux: Aux<f64>,
+}
+
+/// The lane engine's right-hand side (`precision`, instruction set `isa` where this CPU has
+/// it) at state `y` under drive `d`, for each item. Each item fills every lane of one vector.
+pub fn eval_rhs(
+    precision: Precision,
+    isa: Isa,
+    items: &[(&Instance, Vec<f64>, Drive<f64>)],
+) -> Result<Vec<LaneRhs>> {
+    items
+        .iter()
+        .map(|(inst, y, d)| {
+            let isa = isa.available();
+            match (precision, isa) {
+                #[cfg(target_arch = "x86_64")]
+                (Precision::F64, Isa::Avx2) => one::<super::avx::F64x4>(inst, y, d),
+                #[cfg(target_arch = "x86_64")]
+                (Precision::F32, Isa::Avx2) => one::<super::avx::F32x8>(inst, y, d),
+                (Precision::F64, _) => one::<super::F64s>(inst, y, d),
+                (Precision::F32, _) => one::<super::F32s>(inst, y, d),
+            }
+        })
+        .collect()
+}
+
+fn one<V: Lanes>(inst: &Instance, y: &[f64], d: &Drive<f64>) -> Result<LaneRhs> {
+    assert!(
+        V::supported(),
+        "lane type built on a CPU without its instructions"
+    );
+    if inst.interferes() {
+        one_with::<V, Every<true>>(inst, y, d)
+    } else {
+        one_with::<V, Every<false>>(inst, y, d)
+    }
+}
+
+fn one_with<V: Lanes, F: FlankSums>(inst: &Instance, y: &[f64], d: &Drive<f64>) -> Result<LaneRhs> {
+    let plant = lanes_of::<V>(&inst.plant::<V::Scalar>()?);
+    let yv: Vec<V> = y.iter().map(|&v| V::c(v)).collect();
+    let dv = Drive {
+        omega_in: V::c(d.omega_in),
+        load: V::c(d.load),
+        window: V::c(d.window),
+    };
+    let mut dy = vec![V::zero(); y.len()];
+    let a = rhs_with::<V, F>(&plant, &dv, &yv, &mut dy);
+    let w = |v: V| v.lane(0).f64();
+    Ok(LaneRhs {
+        dy: dy.into_iter().map(w).collect(),
+        aux: Aux {
+            friction: w(a.friction),
+            input_torque: w(a.input_torque),
+            force_sr: w(a.force_sr),
+            force_rn: w(a.force_rn),
+            penetration_sr: w(a.penetration_sr),
+            penetration_rn: w(a.penetration_rn),
+            power_in: w(a.power_in),
+        },
+    })
+}
