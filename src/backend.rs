@@ -1,10 +1,12 @@
 //! Backend selection: `auto`, `gpu`, `cpu`, `cpu-f32`, `cpu-simd`, `cpu-simd-f32` or
 //! `reference`, and which GPU adapter(s).
 //!
-//! `auto`'s rule, deterministic (no timing): the `gpu` backend when a GPU engine can be built,
-//! else `cpu-simd`, the fastest CPU backend in f64 (its outcomes are bit for bit `cpu`'s). The
-//! library reports and never prints: [`open`] returns the engine with the reason `auto` fell
-//! back to the CPU, and the binary prints it.
+//! `auto`'s rule, deterministic (no timing): the `gpu` backend when a GPU engine can be built on
+//! a hardware adapter; `cpu-simd-f32` when the only adapter is a software one (Mesa's lavapipe
+//! or llvmpipe: the same f32 precision, and the CPU lanes run faster than a software adapter on
+//! the same CPU, docs/performance.md); else `cpu-simd`, the fastest CPU backend in f64. The
+//! library reports and never prints: [`open`] returns the engine with the reason `auto` took
+//! the CPU, and the binary prints it.
 
 use crate::batch::{CpuEngine, Engine, Precision, ReferenceEngine};
 use crate::error::{PrsmError, Result};
@@ -78,7 +80,8 @@ fn gpu(choice: &AdapterChoice) -> Result<std::result::Result<Box<dyn Engine>, Gp
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum BackendKind {
-    /// `gpu` when an adapter exists, else `cpu-simd` (with a one-line notice naming why).
+    /// `gpu` on a hardware adapter, `cpu-simd-f32` on a software one, else `cpu-simd` (with a
+    /// one-line notice naming why).
     Auto,
     /// The WGSL RK4 kernel through wgpu.
     Gpu,
@@ -86,7 +89,7 @@ pub enum BackendKind {
     Cpu,
     /// The CPU RK4 in f32, the GPU kernel's CPU twin: one instance (`prsm simulate`) only.
     CpuF32,
-    /// The CPU RK4 (f64) on SIMD lanes across all cores, bit for bit `cpu`'s outcomes.
+    /// The CPU RK4 (f64) on SIMD lanes across all cores, the GPU kernel's structure.
     CpuSimd,
     /// The CPU RK4 in f32 on SIMD lanes across all cores.
     CpuSimdF32,
@@ -124,13 +127,13 @@ impl BackendKind {
     pub fn summary(self) -> &'static str {
         match self {
             BackendKind::Auto => {
-                "`gpu` when an adapter exists, else `cpu-simd` (with a notice naming why)"
+                "`gpu` on a hardware adapter, `cpu-simd-f32` on a software one, else `cpu-simd` (with a notice naming why)"
             }
             BackendKind::Gpu => "the WGSL RK4 kernel (f32) through wgpu",
             BackendKind::Cpu => "the CPU RK4 (f64) across all cores",
             BackendKind::CpuF32 => "the CPU RK4 (f32), the GPU kernel's CPU twin",
             BackendKind::CpuSimd => {
-                "the CPU RK4 (f64) on SIMD lanes across all cores, the same outcomes as `cpu`"
+                "the CPU RK4 (f64) on SIMD lanes across all cores"
             }
             BackendKind::CpuSimdF32 => "the CPU RK4 (f32) on SIMD lanes across all cores",
             BackendKind::Reference => "the adaptive RKF45 reference (f64)",
@@ -175,22 +178,39 @@ impl std::str::FromStr for BackendKind {
     }
 }
 
-/// Why `auto` runs on the CPU: no GPU engine could be built.
+/// Why `auto` runs on the CPU.
+#[derive(Debug)]
+pub enum Why {
+    /// No GPU engine could be built.
+    NoGpu(GpuError),
+    /// The only adapters are software ones (their names).
+    Software(String),
+}
+
+/// Why `auto` runs on the CPU, and on which backend.
 #[derive(Debug)]
 pub struct Fallback {
     /// The backend `auto` took instead.
     pub backend: BackendKind,
-    /// Why the GPU engine could not be built.
-    pub reason: GpuError,
+    /// Why.
+    pub reason: Why,
 }
 
 impl std::fmt::Display for Fallback {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "using the {} backend (the fastest CPU one in f64): {}",
-            self.backend, self.reason
-        )
+        match &self.reason {
+            Why::NoGpu(e) => write!(
+                f,
+                "using the {} backend (the fastest CPU one in f64): {e}",
+                self.backend
+            ),
+            Why::Software(names) => write!(
+                f,
+                "using the {} backend: the only GPU adapter is a software one ({names}); the CPU \
+                 lanes integrate in f32 as it does, faster (--backend gpu runs on it anyway)",
+                self.backend
+            ),
+        }
     }
 }
 
@@ -234,13 +254,24 @@ pub fn open(kind: BackendKind, adapter: Option<&str>) -> Result<Selection> {
         BackendKind::Reference => Box::new(ReferenceEngine),
         BackendKind::Gpu => gpu(&choice)??,
         BackendKind::Auto => match gpu(&choice)? {
-            Ok(g) => g,
-            Err(reason) => {
+            Ok(g) => match g.software_adapter() {
+                None => g,
+                Some(names) => {
+                    return Ok(Selection {
+                        engine: simd(Precision::F32),
+                        fallback: Some(Fallback {
+                            backend: BackendKind::CpuSimdF32,
+                            reason: Why::Software(names),
+                        }),
+                    })
+                }
+            },
+            Err(e) => {
                 return Ok(Selection {
                     engine: simd(Precision::F64),
                     fallback: Some(Fallback {
                         backend: BackendKind::CpuSimd,
-                        reason,
+                        reason: Why::NoGpu(e),
                     }),
                 })
             }
@@ -310,11 +341,21 @@ mod tests {
     fn the_fallback_notice_names_the_backend_and_why() {
         let f = Fallback {
             backend: BackendKind::CpuSimd,
-            reason: GpuError::Readback("x".into()),
+            reason: Why::NoGpu(GpuError::Readback("x".into())),
         };
         assert_eq!(
             f.to_string(),
             "using the cpu-simd backend (the fastest CPU one in f64): GPU readback failed: x"
+        );
+        let f = Fallback {
+            backend: BackendKind::CpuSimdF32,
+            reason: Why::Software("llvmpipe (LLVM 15.0.6, 256 bits)".into()),
+        };
+        assert_eq!(
+            f.to_string(),
+            "using the cpu-simd-f32 backend: the only GPU adapter is a software one (llvmpipe \
+             (LLVM 15.0.6, 256 bits)); the CPU lanes integrate in f32 as it does, faster \
+             (--backend gpu runs on it anyway)"
         );
     }
 }

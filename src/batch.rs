@@ -165,6 +165,12 @@ pub trait Engine: Send + Sync {
         progress: Progress<'_>,
         cancel: &AtomicBool,
     ) -> Result<BatchRun>;
+    /// The software adapter(s) a GPU engine runs on (Mesa's lavapipe or llvmpipe), by name;
+    /// `None` for a hardware GPU and for every CPU engine. `auto` takes the CPU f32 lanes
+    /// instead of such an adapter ([`crate::backend::open`]).
+    fn software_adapter(&self) -> Option<String> {
+        None
+    }
     /// True when the engine integrates at the instance's fixed grid step (RK4), so that a
     /// `diverged` status (the energy residual, docs/model.md §7) may be cured by a run at dt/2;
     /// false for an adaptive integrator, whose `diverged` means its own step control gave up.

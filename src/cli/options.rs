@@ -27,7 +27,8 @@ impl AdapterOpt {
 /// `--backend` and `--adapter`: the engine a batch command runs on.
 #[derive(Debug, Clone, clap::Args)]
 pub struct EngineOpts {
-    /// Backend to run on (auto: gpu when an adapter exists, else cpu-simd, with a notice).
+    /// Backend to run on (auto: gpu on a hardware adapter, cpu-simd-f32 on a software one, else
+    /// cpu-simd, with a notice).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: BackendArg,
     #[command(flatten)]

@@ -395,6 +395,9 @@ impl Engine for GpuEngine {
     fn name(&self) -> &'static str {
         "gpu"
     }
+    fn software_adapter(&self) -> Option<String> {
+        self.is_cpu_adapter().then(|| self.ctx.info.name.clone())
+    }
     fn check_settings(&self) -> Result<()> {
         self.clearance_layout().map(|_| ())
     }

@@ -62,6 +62,11 @@ impl Engine for MultiGpuEngine {
     fn name(&self) -> &'static str {
         "gpu"
     }
+    fn software_adapter(&self) -> Option<String> {
+        let names: Option<Vec<String>> =
+            self.engines.iter().map(|e| e.software_adapter()).collect();
+        names.map(|n| n.join(", "))
+    }
     fn check_settings(&self) -> Result<()> {
         self.engines.iter().try_for_each(|e| e.check_settings())
     }

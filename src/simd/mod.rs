@@ -1,11 +1,14 @@
 //! The SIMD CPU engine (`cpu-simd`, `cpu-simd-f32`): the generic right-hand side and RK4 step
-//! of `crate::model` and `crate::solver` run on lane vectors ([`lanes::Pack`]), several
-//! instances per vector, one vector per worker thread, lanes refilled from a longest-first
-//! queue as their instances end ([`engine`]).
+//! of `crate::model` and `crate::solver` run on lane vectors, several instances per vector, one
+//! vector per worker thread, lanes refilled from a longest-first queue as their instances end
+//! ([`engine`]). The lanes are AVX registers ([`avx`]) on x86-64 with AVX2 and FMA, else the
+//! portable [`lanes::Pack`].
 //!
-//! Every lane computes the scalar IEEE operations of its instance in the scalar order, so an
-//! instance's outcome is bit for bit the `cpu` backend's of the same precision, whatever lane,
-//! worker or batch order it ran in, and whichever instruction set ([`Isa`]) was detected.
+//! The right-hand side has the GPU kernel's structure (docs/model.md §13): the flank sums of
+//! every thread without a branch (`contact::Every`), fused multiply-adds, exp, tanh and sin as
+//! lane polynomials ([`math`]). It agrees with the scalar `cpu` backend of the same precision to
+//! rounding (tests/simd.rs), and an instance's outcome is the same bits whatever lane, worker or
+//! batch order it ran in, and whichever instruction set ([`Isa`]) was detected.
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx;
@@ -24,9 +27,9 @@ use crate::error::Result;
 use crate::simulate::Instance;
 use std::sync::atomic::AtomicBool;
 
-/// Throughput of the SIMD engine over the scalar `cpu` one, roughly (measured on a 2-core AVX-512
-/// Xeon: 2–3× in f64, 4–6× in f32): its batches hold that many times the scalar engine's
-/// instance-steps, so each takes about 0.7–2 s per thread.
+/// Throughput of the SIMD engine over the scalar `cpu` one, roughly (measured on a 2-core AMD
+/// EPYC: 4× in f64, 8–9× in f32, docs/performance.md): its batches hold that many times the
+/// scalar engine's instance-steps, so each takes about 1–2 s per thread.
 const SPEEDUP_OVER_SCALAR: u64 = 4;
 
 /// The SIMD CPU RK4 backend.
