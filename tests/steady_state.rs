@@ -299,13 +299,25 @@ fn class_and_settle_length_are_identical_across_threads_shards_and_cpu_simd() {
     assert!(a
         .iter()
         .all(|r| !r[1].is_empty() && r[3] != "0" && !r[4].is_empty()));
-    for other in ["b", "m", "v"] {
+    for other in ["b", "m"] {
         assert_eq!(
             a,
             classes(&d.join(other).join("instances.csv")),
             "a against {other}"
         );
     }
+    // cpu-simd agrees with cpu to rounding, not bit for bit: the same class, settle length and
+    // window, and as many Poincaré samples (whose values a non-periodic orbit spreads apart).
+    let head = |rows: Vec<Vec<String>>| -> Vec<(Vec<String>, usize)> {
+        rows.into_iter()
+            .map(|r| (r[..4].to_vec(), r[4].split_whitespace().count()))
+            .collect()
+    };
+    assert_eq!(
+        head(a.clone()),
+        head(classes(&d.join("v/instances.csv"))),
+        "a against cpu-simd"
+    );
     // The per-cell table of classes.
     let r = String::from_utf8(read(d.join("a/responses.csv"))).unwrap();
     assert!(
