@@ -3,8 +3,10 @@
 // It follows src/model/{contact,friction,rhs}.rs operation for operation, with one deliberate
 // exception: `interface_sum` and `interface_energy` evaluate z's side of every thread and, in a
 // kernel built for interference, the opposite side of every thread, branch-free (described at
-// `interface_sum`), where the CPU gives both sides only to the leading threads with negative
-// clearance, z's side to the rest, and stops at the first thread that cannot touch. Both give
+// `interface_sum`), where the scalar CPU paths (contact.rs `Leading`) give both sides only to
+// the leading threads with negative clearance, z's side to the rest, and stop at the first
+// thread that cannot touch; the CPU lane engines use this kernel's algorithm (contact.rs
+// `Every`, with a fused multiply-add for the damped force). Both give
 // the same sums up to rounding; `rhs_parity_random_states` in tests/gpu.rs checks the GPU's
 // right-hand side against the CPU's over open, closed and interfering contacts.
 //
@@ -94,8 +96,8 @@ fn theta_in(p: Instance, k: u32) -> f32 {
 // different algorithm) over the clearances
 // cl[base .. base + T], ascending, of one (interface, roller) block.
 //
-// Deliberately not the CPU's algorithm (tests/gpu.rs rhs_parity_random_states proves they agree).
-// The CPU gives both flanks to the leading threads with c_j < 0 only, z's side to the rest, and
+// Deliberately not the scalar CPU's algorithm (tests/gpu.rs rhs_parity_random_states proves they
+// agree; contact.rs `Every` is this one for the CPU lanes). The scalar CPU gives both flanks to the leading threads with c_j < 0 only, z's side to the rest, and
 // stops at the first c_j >= |z|. Here, for SIMD lanes that all run to the end anyway: with
 // δa = |z| − c_j (the flank on z's side) and δb = −|z| − c_j (the other one, which can touch only
 // where c_j < 0, i.e. interference), every thread's z-side flank is evaluated branch-free with one

@@ -8,11 +8,12 @@
 //! and on llvmpipe).
 
 use crate::gpu_support::{
-    engine_with, engines, harmonic, imperfect, random_case, rel, run, same_outcome, speed,
+    aux_fields, engine_with, engines, harmonic, imperfect, random_case, rel, rms_by_kind,
+    rms_columns, run, same_outcome, slot_kind, speed,
 };
 use prsm::batch::{CpuEngine, Precision};
 use prsm::gpu::{ClearanceLayout, GpuConfig};
-use prsm::model::{rhs, Drive, Layout, Params, Plant, Slot};
+use prsm::model::{rhs, Drive, Layout, Params, Plant};
 use prsm::observe::{Channel, Metrics};
 use prsm::scenario::{Scenario, StepChoice};
 use prsm::simulate::{run_reference, run_rk4, Instance, Outcome};
@@ -173,11 +174,6 @@ fn first_harmonic_parity() {
     }
 }
 
-/// Kind of state entry k (for per-kind magnitude scales).
-fn kind(l: Layout, k: usize) -> usize {
-    l.slot(k).expect("inside the state").kind()
-}
-
 #[test]
 fn rhs_parity_random_states() {
     let gpus = engines(GpuConfig::default());
@@ -223,40 +219,16 @@ fn rhs_parity_random_states() {
         "the random set must cover every contact regime"
     );
     // Per-kind RMS magnitude of each derivative over the set.
-    let mut sum = [0.0f64; Slot::KINDS];
-    let mut cnt = [0usize; Slot::KINDS];
-    for ((inst, _, _), (dy, _, _)) in cases.iter().zip(&want) {
-        let l = Layout::new(inst.params.rollers as usize);
-        for (k, v) in dy.iter().enumerate() {
-            sum[kind(l, k)] += v * v;
-            cnt[kind(l, k)] += 1;
-        }
-    }
-    let rms: Vec<f64> = sum
-        .iter()
-        .zip(&cnt)
-        .map(|(s, &c)| (s / c.max(1) as f64).sqrt())
-        .collect();
-    let aux_fields = |a: &prsm::model::Aux<f64>| {
-        [
-            a.friction,
-            a.input_torque,
-            a.force_sr,
-            a.force_rn,
-            a.penetration_sr,
-            a.penetration_rn,
-            a.power_in,
-        ]
-    };
-    let mut aux_rms = [0.0f64; 8];
-    for (_, a, e) in &want {
-        for (s, v) in aux_rms
-            .iter_mut()
-            .zip(aux_fields(a).into_iter().chain([*e]))
-        {
-            *s += v * v / want.len() as f64;
-        }
-    }
+    let rms = rms_by_kind(
+        cases
+            .iter()
+            .zip(&want)
+            .map(|((inst, _, _), (dy, _, _))| (inst.params.rollers as usize, dy.as_slice())),
+    );
+    let aux_rms = rms_columns(want.iter().map(|(_, a, e)| {
+        let f = aux_fields(a);
+        std::array::from_fn::<f64, 8, _>(|j| if j < 7 { f[j] } else { *e })
+    }));
     for (layout, gpu) in &gpus {
         let got = gpu.eval_rhs(&items).expect("eval runs");
         let mut worst = (0.0f64, String::new());
@@ -264,7 +236,7 @@ fn rhs_parity_random_states() {
         {
             let l = Layout::new(inst.params.rollers as usize);
             for k in 0..dy.len() {
-                let err = (g.dy[k] - dy[k]).abs() / (dy[k].abs() + rms[kind(l, k)]);
+                let err = (g.dy[k] - dy[k]).abs() / (dy[k].abs() + rms[slot_kind(l, k)]);
                 if err > worst.0 {
                     worst = (
                         err,
@@ -283,7 +255,7 @@ fn rhs_parity_random_states() {
                 .zip(aux_fields(aux).into_iter().chain([*e]))
                 .enumerate()
             {
-                let err = (gv - cv).abs() / (cv.abs() + aux_rms[j].sqrt());
+                let err = (gv - cv).abs() / (cv.abs() + aux_rms[j]);
                 if err > worst.0 {
                     worst = (
                         err,

@@ -7,9 +7,11 @@
 //! tanh and sin as polynomials), so it agrees with the scalar engines to rounding, not bit for
 //! bit.
 
-use crate::gpu_support::{random_case, rel, same_outcome};
+use crate::gpu_support::{
+    aux_fields, random_case, rel, rms_by_kind, rms_columns, same_outcome, slot_kind,
+};
 use prsm::batch::{BatchRun, CpuEngine, Engine, Precision};
-use prsm::model::{rhs, Clearances, Layout, Params, Plant, Slot};
+use prsm::model::{rhs, Clearances, Layout, Params, Plant};
 use prsm::observe::{Channel, Status};
 use prsm::scenario::{HarmonicCase, Profile, Scenario, SpeedCase, StepChoice};
 use prsm::simd::{eval_rhs, Isa, SimdEngine};
@@ -178,7 +180,6 @@ fn rhs_parity_random_states() {
     let mut rng = ChaCha8Rng::seed_from_u64(2025);
     let cases: Vec<_> = (0..600).map(|k| random_case(&mut rng, k)).collect();
     let items: Vec<_> = cases.iter().map(|(i, y, d)| (i, y.clone(), *d)).collect();
-    let kind = |l: Layout, k: usize| l.slot(k).expect("inside the state").kind();
     let want: Vec<_> = cases
         .iter()
         .map(|(inst, y, d)| {
@@ -192,38 +193,13 @@ fn rhs_parity_random_states() {
         cases.iter().filter(|(i, _, _)| i.interferes()).count() > 100,
         "the set must cover interference"
     );
-    let mut sum = [0.0f64; Slot::KINDS];
-    let mut cnt = [0usize; Slot::KINDS];
-    for ((inst, _, _), (dy, _)) in cases.iter().zip(&want) {
-        let l = Layout::new(inst.params.rollers as usize);
-        for (k, v) in dy.iter().enumerate() {
-            sum[kind(l, k)] += v * v;
-            cnt[kind(l, k)] += 1;
-        }
-    }
-    let rms: Vec<f64> = sum
-        .iter()
-        .zip(&cnt)
-        .map(|(s, &c)| (s / c.max(1) as f64).sqrt())
-        .collect();
-    let aux_fields = |a: &prsm::model::Aux<f64>| {
-        [
-            a.friction,
-            a.input_torque,
-            a.force_sr,
-            a.force_rn,
-            a.penetration_sr,
-            a.penetration_rn,
-            a.power_in,
-        ]
-    };
-    let mut aux_rms = [0.0f64; 7];
-    for (_, a) in &want {
-        for (s, v) in aux_rms.iter_mut().zip(aux_fields(a)) {
-            *s += v * v / want.len() as f64;
-        }
-    }
-    let aux_rms = aux_rms.map(f64::sqrt);
+    let rms = rms_by_kind(
+        cases
+            .iter()
+            .zip(&want)
+            .map(|((inst, _, _), (dy, _))| (inst.params.rollers as usize, dy.as_slice())),
+    );
+    let aux_rms = rms_columns(want.iter().map(|(_, a)| aux_fields(a)));
     for (precision, tol) in [(Precision::F32, RHS_TOL_F32), (Precision::F64, RHS_TOL_F64)] {
         for isa in [Isa::Baseline, Isa::detect()] {
             let got = eval_rhs(precision, isa, &items).unwrap();
@@ -232,7 +208,7 @@ fn rhs_parity_random_states() {
             {
                 let l = Layout::new(inst.params.rollers as usize);
                 for k in 0..dy.len() {
-                    let err = (g.dy[k] - dy[k]).abs() / (dy[k].abs() + rms[kind(l, k)]);
+                    let err = (g.dy[k] - dy[k]).abs() / (dy[k].abs() + rms[slot_kind(l, k)]);
                     if err > worst.0 {
                         worst = (err, format!("case {n} dy[{}]", l.name(k)));
                     }

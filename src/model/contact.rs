@@ -142,6 +142,21 @@ impl FlankSums for Leading {
     }
 }
 
+/// One flank of [`Every`] at penetration `d` closing at `cz` (c ż with the flank's sign):
+/// (force, elastic part). K δ^{3/2} is exactly +0 for an open flank (K · max(d, 0) = +0), which
+/// the force must mask (ż may push).
+#[inline(always)]
+fn every_flank<T: Value>(k: T, d: T, cz: T) -> (T, T) {
+    let zero = T::zero();
+    let dp = d.positive();
+    let kd = k * dp;
+    let s = dp.sqrt();
+    (
+        T::select(d.gt(zero), kd.mul_add(s, cz).positive(), zero),
+        kd * s,
+    )
+}
+
 /// The GPU kernel's algorithm (shaders/model.wgsl `interface_sum`): z's side of every thread
 /// and, with `INTERFERENCE`, the far side of every thread, with no branch and no early exit,
 /// the damped force fused (`mul_add`). The same sums as [`Leading`] up to rounding: an open
@@ -161,21 +176,13 @@ impl<const INTERFERENCE: bool> FlankSums for Every<INTERFERENCE> {
         let cz = T::select(pos, c * z_dot, -(c * z_dot));
         let (mut fa, mut ea, mut fb, mut eb) = (zero, zero, zero, zero);
         for &cj in clearances {
-            let d = az - cj;
-            let dp = d.positive();
-            let kd = k * dp;
-            let s = dp.sqrt();
-            // K δ^{3/2}: exactly +0 for an open flank (kd = +0), which the force must mask (ż
-            // may push).
-            ea += kd * s;
-            fa += T::select(d.gt(zero), kd.mul_add(s, cz).positive(), zero);
+            let (f, e) = every_flank(k, az - cj, cz);
+            fa += f;
+            ea += e;
             if INTERFERENCE {
-                let d = -az - cj;
-                let dp = d.positive();
-                let kd = k * dp;
-                let s = dp.sqrt();
-                eb += kd * s;
-                fb += T::select(d.gt(zero), kd.mul_add(s, -cz).positive(), zero);
+                let (f, e) = every_flank(k, -az - cj, -cz);
+                fb += f;
+                eb += e;
             }
         }
         FlankSum {

@@ -1,11 +1,12 @@
 //! The right-hand side (docs/model.md §6) and the energy terms (§7), generic over the number
 //! type: one float (f32, f64) or a vector of lanes (`crate::simd`), branch-free.
-//! `shaders/model.wgsl` follows it operation for operation, except inside the flank sums: here
-//! only the leading threads with a negative clearance get both flanks and the loop stops at the
-//! first thread no lane can touch (contact.rs `interface_sum`), while the WGSL evaluates z's side
-//! of every thread and, in its interference kernel, the opposite flank of every thread, which
-//! adds the same terms and exact zeros. `rhs_parity_random_states` in tests/gpu.rs proves they
-//! agree.
+//! `shaders/model.wgsl` follows it operation for operation, except inside the flank sums, which
+//! are a type parameter of [`rhs_with`] (contact.rs `FlankSums`). The scalar paths ([`rhs`],
+//! `Leading`) give both flanks only to the leading threads with a negative clearance and stop
+//! at the first thread no lane can touch; the WGSL, and the lane engines with `Every`, evaluate
+//! z's side of every thread and, where some clearance is negative, the opposite flank of every
+//! thread, which adds the same terms and exact zeros. `rhs_parity_random_states` in tests/gpu.rs
+//! and tests/simd.rs proves they agree.
 
 use super::contact::{interface_energy, FlankSums, Leading};
 use super::friction::{lugre, rolling_torque, stribeck};

@@ -33,8 +33,7 @@ impl Isa {
     /// The widest this CPU runs.
     pub fn detect() -> Isa {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
+        if super::avx::avx2_fma() {
             return Isa::Avx2;
         }
         Isa::Baseline
@@ -145,10 +144,7 @@ fn worker<V: Lanes, F: FlankSums>(
 ) -> Result<Finished> {
     match isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma") =>
-        {
+        Isa::Avx2 if super::avx::avx2_fma() => {
             // SAFETY: the CPU has AVX2 and FMA, checked just above.
             unsafe { work_avx2::<V, F>(q, progress, cancel) }
         }
@@ -276,14 +272,18 @@ struct Stages<'s, 'a, V: Lanes, F> {
     ys: &'s mut [V::Scalar],
     /// Scratch for every lane's state ([`transpose`]).
     all: &'s mut [V::Scalar],
+    /// The drive of the step's first Mid stage, which the second one reuses.
+    mid: Option<Drive<V>>,
     flanks: std::marker::PhantomData<F>,
 }
 
-impl<V: Lanes, F: FlankSums> Derivative<V> for Stages<'_, '_, V, F> {
-    // Inlined into `work`, so that the right-hand side is built for `work_avx2`'s instruction
-    // set too.
+impl<V: Lanes, F> Stages<'_, '_, V, F> {
+    /// Every lane's drive at `stage` of its current step.
     #[inline(always)]
-    fn eval(&mut self, stage: Stage, y: &[V], dy: &mut [V]) {
+    fn drive(&mut self, stage: Stage) -> Drive<V> {
+        if let (Stage::Mid, Some(d)) = (stage, self.mid) {
+            return d;
+        }
         let c = stage.fraction();
         for (d, a) in self.drives.iter_mut().zip(self.active.iter()) {
             if let Some(a) = a {
@@ -298,6 +298,19 @@ impl<V: Lanes, F: FlankSums> Derivative<V> for Stages<'_, '_, V, F> {
             load: lanes(|d| d.load_amplitude).mul_add(phase.sin(), lanes(|d| d.load_mean)),
             window: lanes(|d| d.window),
         };
+        if stage == Stage::Mid {
+            self.mid = Some(drive);
+        }
+        drive
+    }
+}
+
+impl<V: Lanes, F: FlankSums> Derivative<V> for Stages<'_, '_, V, F> {
+    // Inlined into `work`, so that the right-hand side is built for `work_avx2`'s instruction
+    // set too.
+    #[inline(always)]
+    fn eval(&mut self, stage: Stage, y: &[V], dy: &mut [V]) {
+        let drive = self.drive(stage);
         let aux = rhs_with::<V, F>(self.plant, &drive, y, dy);
         if stage == Stage::Start {
             observe_lanes(self.active, y, &aux, self.ys, self.all);
@@ -415,6 +428,7 @@ fn work<V: Lanes, F: FlankSums>(
             drives: &mut drives,
             ys: &mut ys,
             all: &mut all,
+            mid: None,
             flanks: std::marker::PhantomData,
         };
         rk.step_with(*dt, y, &mut f);

@@ -27,17 +27,7 @@ pub fn eval_rhs(
 ) -> Result<Vec<LaneRhs>> {
     items
         .iter()
-        .map(|(inst, y, d)| {
-            let isa = isa.available();
-            match (precision, isa) {
-                #[cfg(target_arch = "x86_64")]
-                (Precision::F64, Isa::Avx2) => one::<super::avx::F64x4>(inst, y, d),
-                #[cfg(target_arch = "x86_64")]
-                (Precision::F32, Isa::Avx2) => one::<super::avx::F32x8>(inst, y, d),
-                (Precision::F64, _) => one::<super::F64s>(inst, y, d),
-                (Precision::F32, _) => one::<super::F32s>(inst, y, d),
-            }
-        })
+        .map(|(inst, y, d)| with_lanes!(precision, isa, V => one::<V>(inst, y, d)))
         .collect()
 }
 

@@ -50,6 +50,17 @@ const INV_FACTORIAL: [f64; 19] = {
     c
 };
 
+/// 1/k! for k = 0..N: the terms of e^r.
+const fn taylor<const N: usize>() -> [f64; N] {
+    let mut c = [0.0f64; N];
+    let mut k = 0;
+    while k < N {
+        c[k] = INV_FACTORIAL[k];
+        k += 1;
+    }
+    c
+}
+
 /// (−1)^k / (2k + o)! for k = 0..n: the terms of sin r / r (o = 1) and cos r (o = 0) in r².
 const fn alternating<const N: usize>(o: usize) -> [f64; N] {
     let mut c = [0.0f64; N];
@@ -99,32 +110,8 @@ fn consts<T: Bits>() -> Consts {
 
 /// Terms of the exp polynomial: |r| <= ln2/2 = 0.347, so r^8/8! (f32) and r^14/14! (f64) are
 /// below a tenth of an ulp.
-const EXP_F32: [f64; 8] = [
-    INV_FACTORIAL[0],
-    INV_FACTORIAL[1],
-    INV_FACTORIAL[2],
-    INV_FACTORIAL[3],
-    INV_FACTORIAL[4],
-    INV_FACTORIAL[5],
-    INV_FACTORIAL[6],
-    INV_FACTORIAL[7],
-];
-const EXP_F64: [f64; 14] = [
-    INV_FACTORIAL[0],
-    INV_FACTORIAL[1],
-    INV_FACTORIAL[2],
-    INV_FACTORIAL[3],
-    INV_FACTORIAL[4],
-    INV_FACTORIAL[5],
-    INV_FACTORIAL[6],
-    INV_FACTORIAL[7],
-    INV_FACTORIAL[8],
-    INV_FACTORIAL[9],
-    INV_FACTORIAL[10],
-    INV_FACTORIAL[11],
-    INV_FACTORIAL[12],
-    INV_FACTORIAL[13],
-];
+const EXP_F32: [f64; 8] = taylor::<8>();
+const EXP_F64: [f64; 14] = taylor::<14>();
 /// sin r / r and cos r in r², |r| <= π/4: the first terms left out (r^11/11!, r^12/12! in
 /// f32; r^19/19!, r^18/18! in f64) are below a tenth of an ulp.
 const SIN_F32: [f64; 5] = alternating::<5>(1);

@@ -10,6 +10,34 @@
 //! rounding (tests/simd.rs), and an instance's outcome is the same bits whatever lane, worker or
 //! batch order it ran in, and whichever instruction set ([`Isa`]) was detected.
 
+/// Evaluates `$body` with the type `$v` the lanes of `$precision` on the instruction set
+/// `$isa` where this CPU has it: the AVX registers with AVX2 and FMA, else the portable lanes.
+/// The one place that maps the two to a lane type.
+macro_rules! with_lanes {
+    ($precision:expr, $isa:expr, $v:ident => $body:expr) => {
+        match ($precision, $isa.available()) {
+            #[cfg(target_arch = "x86_64")]
+            ($crate::batch::Precision::F64, $crate::simd::Isa::Avx2) => {
+                type $v = $crate::simd::avx::F64x4;
+                $body
+            }
+            #[cfg(target_arch = "x86_64")]
+            ($crate::batch::Precision::F32, $crate::simd::Isa::Avx2) => {
+                type $v = $crate::simd::avx::F32x8;
+                $body
+            }
+            ($crate::batch::Precision::F64, _) => {
+                type $v = $crate::simd::F64s;
+                $body
+            }
+            ($crate::batch::Precision::F32, _) => {
+                type $v = $crate::simd::F32s;
+                $body
+            }
+        }
+    };
+}
+
 #[cfg(target_arch = "x86_64")]
 pub mod avx;
 pub mod engine;
@@ -52,14 +80,7 @@ impl SimdEngine {
 
     /// Lanes per vector.
     pub fn lanes(&self) -> usize {
-        match (self.precision, self.isa) {
-            #[cfg(target_arch = "x86_64")]
-            (Precision::F64, Isa::Avx2) => avx::F64x4::LANES,
-            #[cfg(target_arch = "x86_64")]
-            (Precision::F32, Isa::Avx2) => avx::F32x8::LANES,
-            (Precision::F64, _) => F64s::LANES,
-            (Precision::F32, _) => F32s::LANES,
-        }
+        with_lanes!(self.precision, self.isa, V => V::LANES)
     }
 }
 
@@ -75,7 +96,7 @@ impl Engine for SimdEngine {
             "CPU RK4 ({}), {} lanes ({}), {} threads",
             self.precision.name(),
             self.lanes(),
-            self.isa.name(),
+            self.isa.available().name(),
             rayon::current_num_threads()
         )
     }
@@ -86,18 +107,7 @@ impl Engine for SimdEngine {
         cancel: &AtomicBool,
     ) -> Result<BatchRun> {
         let isa = self.isa.available();
-        match (self.precision, isa) {
-            #[cfg(target_arch = "x86_64")]
-            (Precision::F64, Isa::Avx2) => {
-                engine::run_lanes::<avx::F64x4>(batch, isa, progress, cancel)
-            }
-            #[cfg(target_arch = "x86_64")]
-            (Precision::F32, Isa::Avx2) => {
-                engine::run_lanes::<avx::F32x8>(batch, isa, progress, cancel)
-            }
-            (Precision::F64, _) => engine::run_lanes::<F64s>(batch, isa, progress, cancel),
-            (Precision::F32, _) => engine::run_lanes::<F32s>(batch, isa, progress, cancel),
-        }
+        with_lanes!(self.precision, isa, V => engine::run_lanes::<V>(batch, isa, progress, cancel))
     }
     fn fixed_step(&self) -> bool {
         true

@@ -10,7 +10,7 @@
 
 use prsm::batch::Engine;
 use prsm::gpu::{ClearanceLayout, GpuConfig, GpuContext, GpuEngine};
-use prsm::model::{Clearances, Drive, Layout, Params};
+use prsm::model::{Aux, Clearances, Drive, Layout, Params, Slot};
 use prsm::scenario::{HarmonicCase, Profile, Scenario, SpeedCase, StepChoice};
 use prsm::simulate::{Instance, Outcome};
 use rand::RngExt;
@@ -177,6 +177,54 @@ pub fn random_case(rng: &mut ChaCha8Rng, case: u64) -> (Instance, Vec<f64>, Driv
         window: if rng.random::<bool>() { 1.0 } else { 0.0 },
     };
     (inst, y, d)
+}
+
+/// The auxiliary outputs in the order of [`Aux`]'s fields, for comparisons field by field.
+pub fn aux_fields(a: &Aux<f64>) -> [f64; 7] {
+    [
+        a.friction,
+        a.input_torque,
+        a.force_sr,
+        a.force_rn,
+        a.penetration_sr,
+        a.penetration_rn,
+        a.power_in,
+    ]
+}
+
+/// Kind of state entry k (for per-kind magnitude scales).
+pub fn slot_kind(l: Layout, k: usize) -> usize {
+    l.slot(k).expect("inside the state").kind()
+}
+
+/// RMS magnitude of each kind of state derivative (`Slot::kind`) over `dys`, each a
+/// (rollers, dy) pair: the scale a parity test measures a derivative's error on.
+pub fn rms_by_kind<'a>(dys: impl IntoIterator<Item = (usize, &'a [f64])>) -> Vec<f64> {
+    let mut sum = [0.0f64; Slot::KINDS];
+    let mut cnt = [0usize; Slot::KINDS];
+    for (rollers, dy) in dys {
+        let l = Layout::new(rollers);
+        for (k, v) in dy.iter().enumerate() {
+            sum[slot_kind(l, k)] += v * v;
+            cnt[slot_kind(l, k)] += 1;
+        }
+    }
+    sum.iter()
+        .zip(&cnt)
+        .map(|(s, &c)| (s / c.max(1) as f64).sqrt())
+        .collect()
+}
+
+/// RMS of each column over `rows`.
+pub fn rms_columns<const N: usize>(rows: impl ExactSizeIterator<Item = [f64; N]>) -> [f64; N] {
+    let n = rows.len().max(1) as f64;
+    let mut s = [0.0f64; N];
+    for r in rows {
+        for (s, v) in s.iter_mut().zip(r) {
+            *s += v * v / n;
+        }
+    }
+    s.map(f64::sqrt)
 }
 
 /// `got` equals `want`: bit for bit when `tol` is 0, else every metric within `tol` (relative)
