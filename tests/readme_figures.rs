@@ -154,31 +154,7 @@ fn the_machine_and_the_verdict_of_the_table_are_the_committed_run() {
     for (r, m) in &cases {
         let threads = number(m, &["threads"]);
         fragments.push(format!("with {threads} cores"));
-        assert_eq!(
-            r.backend, "gpu",
-            "{}: the README says auto picked gpu",
-            r.case
-        );
-        let adapter = &r.adapter;
-        // "Mesa 22.3.6 lavapipe ("llvmpipe (LLVM 15.0.6, 256 bits)", Vulkan), f32": the words
-        // of the adapter string the README quotes.
-        let mesa = adapter
-            .split("Mesa ")
-            .nth(1)
-            .and_then(|v| v.split_whitespace().next())
-            .unwrap_or_else(|| panic!("{}: no Mesa version in {adapter}", r.case));
-        let device = adapter
-            .split(" on ")
-            .nth(1)
-            .and_then(|v| v.split(" (Vulkan").next())
-            .unwrap_or_else(|| panic!("{}: no device in {adapter}", r.case));
-        let precision = adapter
-            .split(['(', ','])
-            .nth(1)
-            .unwrap_or_else(|| panic!("{}: no precision in {adapter}", r.case));
-        fragments.push(format!(
-            "auto picked the `gpu` backend on Mesa {mesa} lavapipe (\"{device}\", Vulkan), {precision}:"
-        ));
+        fragments.push(picked(r));
         let v = r
             .validation
             .as_ref()
@@ -194,6 +170,41 @@ fn the_machine_and_the_verdict_of_the_table_are_the_committed_run() {
         text,
         &fragments,
     );
+}
+
+/// The README's words for the backend `auto` picked in the case `r`: the gpu path with the
+/// adapter it names, or a CPU backend with its description.
+fn picked(r: &CaseReport) -> String {
+    let adapter = &r.adapter;
+    if r.backend != "gpu" {
+        return format!("auto picked the `{}` backend ({adapter}):", r.backend);
+    }
+    // "Mesa 22.3.6 lavapipe ("llvmpipe (LLVM 15.0.6, 256 bits)", Vulkan), f32": the words of the
+    // adapter string the README quotes.
+    let mesa = adapter
+        .split("Mesa ")
+        .nth(1)
+        .and_then(|v| v.split_whitespace().next())
+        .unwrap_or_else(|| panic!("{}: no Mesa version in {adapter}", r.case));
+    let device = adapter
+        .split(" on ")
+        .nth(1)
+        .and_then(|v| v.split(" (Vulkan").next())
+        .unwrap_or_else(|| panic!("{}: no device in {adapter}", r.case));
+    let precision = adapter
+        .split(['(', ','])
+        .nth(1)
+        .unwrap_or_else(|| panic!("{}: no precision in {adapter}", r.case));
+    format!("auto picked the `gpu` backend on Mesa {mesa} lavapipe (\"{device}\", Vulkan), {precision}:")
+}
+
+/// The Quick start's words for where the committed run ran: lavapipe, or the CPU backend.
+fn ran_on(r: &CaseReport) -> String {
+    if r.backend == "gpu" {
+        "with lavapipe".to_string()
+    } else {
+        format!("with the `{}` backend", r.backend)
+    }
 }
 
 /// The finding of `report` whose claim starts with `claim`.
@@ -319,7 +330,8 @@ fn the_quick_start_run_time_is_the_committed_run() {
         "README's Quick start",
         text,
         &[format!(
-            "It takes about {minutes} {unit} on {threads} cores with lavapipe"
+            "It takes about {minutes} {unit} on {threads} cores {}",
+            ran_on(&cases[0].0)
         )],
     );
 }
