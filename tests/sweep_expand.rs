@@ -454,3 +454,67 @@ load_amplitude = {{ uniform = [8000.0, 16000.0] }}
     );
     assert_eq!(morris.notices().len(), 1);
 }
+
+/// Three of GRID's cells, listed as points in another order.
+const POINTS: &str = r#"
+scenario = "harmonic"
+[harmonic]
+settle_cycles = 1
+measure_cycles = 1
+[sweep]
+mode = "points"
+draws = 2
+[sweep.axes]
+frequency = [10000.0, 100.0, 100.0]
+clearance = [1e-5, 4e-5, 1e-5]
+"#;
+
+#[test]
+fn points_are_the_grid_cells_of_their_values() {
+    let g = plan(GRID);
+    let p = plan(POINTS);
+    assert_eq!(p.mode, Mode::Points);
+    assert_eq!((p.cells, p.total), (3, 6));
+    // GRID's cell of (clearance index, frequency index), as its ids count them.
+    let grid_cell = |c: u64, f: u64| c * 3 + f;
+    for (k, cell) in [grid_cell(0, 2), grid_cell(3, 0), grid_cell(0, 0)]
+        .into_iter()
+        .enumerate()
+    {
+        for d in 0..2 {
+            let (pid, gid) = (k as u64 * 2 + d, cell * 2 + d);
+            assert_eq!(p.locate(pid).cell, k as u64);
+            assert_eq!(p.locate(pid).draw, d);
+            let (pi, gi) = (p.instance(pid).unwrap(), g.instance(gid).unwrap());
+            // Log-spaced grid values are computed, listed ones parsed: equal to rounding.
+            let (pv, gv) = (p.values(pid), g.values(gid));
+            assert_eq!(pv[0], gv[0]);
+            assert!((pv[1] - gv[1]).abs() <= 1e-12 * gv[1], "{pv:?} vs {gv:?}");
+            assert_eq!(
+                format!("{:?}", pi.clearances),
+                format!("{:?}", gi.clearances),
+                "point {k} draw {d}: the grid cell's machining-error pattern"
+            );
+        }
+    }
+}
+
+#[test]
+fn points_refuse_unequal_lists_and_distributions() {
+    let e = plan_err(
+        "scenario = \"harmonic\"\n[sweep]\nmode = \"points\"\n[sweep.axes]\nclearance = [1e-5, 2e-5]\nfrequency = [100.0]\n",
+    );
+    assert!(
+        e.contains("sweep.axes.frequency")
+            && e.contains("1 values")
+            && e.contains("clearance has 2"),
+        "{e}"
+    );
+    let e = plan_err(
+        "scenario = \"harmonic\"\n[sweep]\nmode = \"points\"\n[sweep.axes]\nerror_sd = { uniform = [0.0, 1e-6] }\n",
+    );
+    assert!(
+        e.contains("sweep.axes.error_sd") && e.contains("points take lists"),
+        "{e}"
+    );
+}

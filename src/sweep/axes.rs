@@ -302,13 +302,19 @@ fn pair(key: &str, v: &Value, si: &str) -> Result<(f64, f64)> {
     }
 }
 
-/// Parses `[sweep.axes] raw = value` for a sweep whose mode allows distributions or not.
-pub fn parse_axis(
-    scenario: ScenarioKind,
-    raw: &str,
-    v: &Value,
-    random_allowed: bool,
-) -> Result<Axis> {
+/// What a sweep's mode lets an axis hold.
+#[derive(Debug, Clone, Copy)]
+pub struct AxisRules {
+    /// Distributions (random axes): every mode but grid and points.
+    pub random: bool,
+    /// A value listed twice: only with `mode = "points"`, whose lists are zipped into points
+    /// (two points may share a clearance); in a grid a value names a cell, so twice is a slip.
+    pub repeats: bool,
+}
+
+/// Parses `[sweep.axes] raw = value` under the sweep mode's [`AxisRules`].
+pub fn parse_axis(scenario: ScenarioKind, raw: &str, v: &Value, rules: AxisRules) -> Result<Axis> {
+    let random_allowed = rules.random;
     let key = resolve_key(scenario, raw)?;
     let si = key.unit();
     let at = format!("sweep.axes.{raw}");
@@ -445,7 +451,7 @@ pub fn parse_axis(
                     if !random_allowed {
                         return Err(PrsmError::invalid(
                             at,
-                            format!("a {dist} distribution needs sweep.mode = \"monte-carlo\", \"lhs\", \"sobol\" or \"morris\""),
+                            format!("a {dist} distribution needs sweep.mode = \"monte-carlo\", \"lhs\", \"sobol\" or \"morris\" (grid and points take lists)"),
                             dist,
                         ));
                     }
@@ -508,7 +514,8 @@ pub fn parse_axis(
     if let AxisValues::Grid(vals) = &values {
         let mut sorted = vals.clone();
         sorted.sort_by(f64::total_cmp);
-        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+        let repeat = sorted.windows(2).find(|w| w[0] == w[1]);
+        if let Some(w) = repeat.filter(|_| !rules.repeats) {
             return Err(PrsmError::invalid(
                 at,
                 "repeats a value: each value names one grid cell",

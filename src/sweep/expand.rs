@@ -22,7 +22,7 @@
 //! thread): the same draw is the same error pattern at every other axis value. With a pattern
 //! per sample, sample s is draw s in every cell: the grid cells still share their patterns.
 
-use super::axes::{parse_axis, resolve_key, Axis, AxisValues, Settings};
+use super::axes::{parse_axis, resolve_key, Axis, AxisRules, AxisValues, Settings};
 use super::sampling::{axis_key, uniform, Permutation};
 use crate::error::{PrsmError, Result};
 use crate::model::params::unknown_key;
@@ -54,6 +54,11 @@ pub enum Mode {
     Sobol,
     /// Morris screening: `trajectories` trajectories of `k + 1` rows each.
     Morris,
+    /// Listed points: every axis a list of the same length `n`, zipped rather than crossed,
+    /// so cell `k` holds value `k` of each list: `n` cells, each exactly the grid cell with
+    /// those values (the same instances, draws and step check). The design of an optimiser
+    /// or of another tool's sample (`prsm.evaluate` in Python).
+    Points,
 }
 
 impl Mode {
@@ -65,6 +70,7 @@ impl Mode {
             Mode::Lhs => "lhs",
             Mode::Sobol => "sobol",
             Mode::Morris => "morris",
+            Mode::Points => "points",
         }
     }
 }
@@ -82,7 +88,7 @@ const SWEEP_KEYS: &[&str] = &[
     "dummy",
 ];
 /// Mode names, as in the spec.
-const MODES: &[&str] = &["grid", "monte-carlo", "lhs", "sobol", "morris"];
+const MODES: &[&str] = &["grid", "monte-carlo", "lhs", "sobol", "morris", "points"];
 
 /// Where an instance sits in the sweep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -146,8 +152,12 @@ fn positive_integer(key: &str, v: &Value) -> Result<u64> {
 }
 
 /// The value index of each grid axis (`lens[k]` its length; `None` for a random axis, index 0)
-/// in grid cell `cell`: the last grid axis varies fastest.
-pub fn grid_digits(cell: u64, lens: &[Option<u64>]) -> Vec<u64> {
+/// in grid cell `cell`: the last grid axis varies fastest; with `mode = "points"`, whose lists
+/// are zipped, every index is `cell`.
+pub fn grid_digits(mode: Mode, cell: u64, lens: &[Option<u64>]) -> Vec<u64> {
+    if mode == Mode::Points {
+        return vec![cell; lens.len()];
+    }
     let mut idx = vec![0u64; lens.len()];
     let mut rest = cell;
     for (k, len) in lens.iter().enumerate().rev() {
@@ -157,6 +167,26 @@ pub fn grid_digits(cell: u64, lens: &[Option<u64>]) -> Vec<u64> {
         }
     }
     idx
+}
+
+/// The number of points of a `mode = "points"` sweep: the common length of its lists (1 with
+/// no axes, the base instance).
+fn points_len(axes: &[Axis]) -> Result<u64> {
+    let Some(first) = axes.first() else {
+        return Ok(1);
+    };
+    match axes.iter().find(|a| a.len() != first.len()) {
+        None => Ok(first.len()),
+        Some(a) => Err(PrsmError::invalid(
+            format!("sweep.axes.{}", a.key.name),
+            format!(
+                "must have as many values as every other axis with mode = \"points\", which pairs value k of each list into point k ({} has {})",
+                first.key.name,
+                first.len()
+            ),
+            format!("{} values", a.len()),
+        )),
+    }
 }
 
 impl Plan {
@@ -178,10 +208,11 @@ impl Plan {
                 "lhs" => Mode::Lhs,
                 "sobol" => Mode::Sobol,
                 "morris" => Mode::Morris,
+                "points" => Mode::Points,
                 other => {
                     return Err(
                         unknown_key("sweep.mode", other, MODES.iter().copied()).with_rule(
-                            "must be \"grid\", \"monte-carlo\", \"lhs\", \"sobol\" or \"morris\"",
+                            "must be \"grid\", \"monte-carlo\", \"lhs\", \"sobol\", \"morris\" or \"points\"",
                             other,
                         ),
                     )
@@ -213,7 +244,7 @@ impl Plan {
             ));
         }
         let samples = match (mode, table.get("samples")) {
-            (Mode::Grid, _) => 1,
+            (Mode::Grid | Mode::Points, _) => 1,
             // The design's rows, known once the axes are.
             (Mode::Sobol | Mode::Morris, _) => 1,
             (_, Some(v)) => positive_integer("sweep.samples", v)?,
@@ -225,7 +256,7 @@ impl Plan {
                 ))
             }
         };
-        let random_allowed = mode != Mode::Grid;
+        let random_allowed = !matches!(mode, Mode::Grid | Mode::Points);
         let mut axes = Vec::new();
         if let Some(v) = table.get("axes") {
             let t = v.as_table().ok_or_else(|| {
@@ -236,7 +267,11 @@ impl Plan {
                 )
             })?;
             for (raw, v) in t {
-                let axis = parse_axis(spec.scenario, raw, v, random_allowed)?;
+                let rules = AxisRules {
+                    random: random_allowed,
+                    repeats: mode == Mode::Points,
+                };
+                let axis = parse_axis(spec.scenario, raw, v, rules)?;
                 if let Some(prev) = axes.iter().find(|a: &&Axis| a.key == axis.key) {
                     return Err(PrsmError::invalid(
                         format!("sweep.axes.{raw}"),
@@ -329,9 +364,12 @@ impl Plan {
                 "(none)",
             ));
         }
-        let cells = axes
-            .iter()
-            .try_fold(1u64, |acc, a| acc.checked_mul(a.len()));
+        let cells = if mode == Mode::Points {
+            Some(points_len(&axes)?)
+        } else {
+            axes.iter()
+                .try_fold(1u64, |acc, a| acc.checked_mul(a.len()))
+        };
         let total = cells
             .and_then(|c| c.checked_mul(samples))
             .and_then(|p| p.checked_mul(draws));
@@ -469,7 +507,7 @@ impl Plan {
             .iter()
             .map(|a| a.is_grid().then(|| a.len()))
             .collect();
-        let idx = grid_digits(cell, &lens);
+        let idx = grid_digits(self.mode, cell, &lens);
         let row = self.design.as_ref().map(|d| (d, d.unit(sample)));
         self.axes
             .iter()

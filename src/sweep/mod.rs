@@ -14,7 +14,7 @@
 //!
 //! ```toml
 //! [sweep]
-//! mode = "grid"            # "grid" (default) | "monte-carlo" | "lhs"
+//! mode = "grid"            # "grid" (default) | "monte-carlo" | "lhs" | "points" (sobol and morris: crate::sensitivity)
 //! draws = 16               # machining-error draws per point (docs/model.md §10), default 1
 //! samples = 1000           # points per grid cell, required for monte-carlo and lhs
 //! order = ["frequency", "clearance"]   # optional: axis order (default: alphabetical)
@@ -26,6 +26,9 @@
 //! roller_length = { normal = [0.045, 0.0005] }      # [mean, sd]
 //! damping_sr = { lognormal = [10.0, 0.5] }          # [median, sigma of ln x]
 //! ```
+//!
+//! `mode = "points"` zips the lists instead of crossing them: every axis a list of the same
+//! length n, point k taking value k of each, n cells each exactly the grid cell of its values.
 //!
 //! Keys may be bare (`frequency`) or qualified (`harmonic.frequency`). Lists, `log` and `linear`
 //! make grid axes, whose Cartesian product is the set of cells; distributions make random axes,

@@ -12,7 +12,7 @@
 //!   number parsing, the grid axes' values those of the id's cell, and the rows per status
 //!   those the manifest counts.
 
-use super::expand::grid_digits;
+use super::expand::{grid_digits, Mode};
 use super::shard::Shard;
 use crate::error::{PrsmError, Result};
 use crate::observe::steady::Response;
@@ -224,6 +224,11 @@ fn check_rows(path: &Path, m: &Manifest, len: u64) -> Result<u64> {
         .map(|g| g.as_ref().map(|v| v.len() as u64))
         .collect();
     let per_cell = m.draws.max(1) * m.samples.max(1);
+    let mode = if m.mode == Mode::Points.name() {
+        Mode::Points
+    } else {
+        Mode::Grid
+    };
     let shard = Shard::from(m.shard);
     let file = std::fs::File::open(path).map_err(|e| PrsmError::io(path, e))?;
     let mut r = csv::ReaderBuilder::new()
@@ -290,7 +295,7 @@ fn check_rows(path: &Path, m: &Manifest, len: u64) -> Result<u64> {
             };
             return Err(at(line, what));
         }
-        let digits = grid_digits(id / per_cell, &lens);
+        let digits = grid_digits(mode, id / per_cell, &lens);
         for (k, values) in grid.iter().enumerate() {
             let Some(values) = values else { continue };
             let c = 2 + k;
