@@ -142,6 +142,25 @@ fn run_each(
         .map_or(BatchRun::Interrupted, BatchRun::Complete))
 }
 
+/// The most worker threads the CPU engines take (`--threads`, Python's `threads=`). Each is an
+/// OS thread with its own stack, started at once: 100 000 of them exhaust memory and the
+/// process table long before any work, and no machine prsm runs on has more than a few hundred
+/// cores to keep them busy.
+pub const MAX_WORKER_THREADS: usize = 1024;
+
+/// Checks a worker thread count against 1..=[`MAX_WORKER_THREADS`].
+pub fn check_worker_threads(n: usize) -> Result<()> {
+    if (1..=MAX_WORKER_THREADS).contains(&n) {
+        Ok(())
+    } else {
+        Err(PrsmError::invalid(
+            "--threads",
+            format!("must be between 1 and {MAX_WORKER_THREADS}"),
+            n,
+        ))
+    }
+}
+
 /// A batch integrator.
 pub trait Engine: Send + Sync {
     /// Short backend name (`gpu`, `cpu`, `reference`).

@@ -73,20 +73,10 @@ fn prepared_done(out: &std::path::Path) -> Option<u64> {
         .map(|m| m.completed)
 }
 
-/// The most worker threads `--threads` takes. Each thread is an OS thread with its own stack,
-/// started at once: 100 000 of them exhaust memory and the process table long before any work,
-/// and no machine prsm runs on has more than a few hundred cores to keep them busy.
-pub const MAX_THREADS: usize = 1024;
-
 /// Sets the worker thread count, once per process.
 pub fn set_threads(threads: Option<usize>) -> anyhow::Result<()> {
     if let Some(n) = threads {
-        if n == 0 || n > MAX_THREADS {
-            return Err(UsageError(format!(
-                "--threads = {n}: must be between 1 and {MAX_THREADS}"
-            ))
-            .into());
-        }
+        prsm::batch::check_worker_threads(n)?;
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()

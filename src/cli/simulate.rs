@@ -69,31 +69,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         let mut obj = serde_json::Map::new();
         obj.insert("name".into(), spec.name.clone().into());
         obj.insert("scenario".into(), inst.scenario.name().into());
-        obj.insert(
-            "backend".into(),
-            format!("{backend:?}").to_lowercase().into(),
-        );
-        obj.insert("status".into(), m.status.name().into());
-        for (k, v) in m.values() {
-            obj.insert(
-                k.into(),
-                serde_json::Number::from_f64(v).map_or(serde_json::Value::Null, Into::into),
-            );
-        }
-        if let Some(st) = &m.steady {
-            obj.insert("response".into(), st.response.name().into());
-            obj.insert("settled".into(), st.settled.into());
-            obj.insert("measured".into(), st.measured.into());
-            obj.insert("window_tol".into(), st.tol.into());
-            for (k, e) in &st.errors {
-                obj.insert(
-                    prsm::output::csv::window_error_column(k),
-                    serde_json::Number::from_f64(*e).map_or(serde_json::Value::Null, Into::into),
-                );
-            }
-        }
-        obj.insert("evaluations".into(), m.evaluations.into());
-        obj.insert("rejected".into(), m.rejected.into());
+        obj.insert("backend".into(), backend.name().into());
+        obj.extend(prsm::output::record::metrics(m));
         obj.insert("wall_s".into(), wall.into());
         println!("{}", serde_json::to_string_pretty(&obj)?);
     } else {

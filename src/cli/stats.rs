@@ -1,10 +1,9 @@
 //! `prsm stats`: prints the statistics of a run directory again and writes them as CSV.
 
-use super::UsageError;
-use prsm::analysis::{self, tolerance, yield_table, Requirement, ToleranceRow, YieldRow};
+use prsm::analysis::{Requirement, ToleranceRow, YieldRow};
 use prsm::format::{axis_label, display_unit, key_cells, number, percent, DisplayUnit};
-use prsm::output::{tables, Manifest};
-use prsm::suggest::unknown_name;
+use prsm::output::tables;
+use prsm::sweep::stats::{compute, StatsOptions};
 use std::path::PathBuf;
 
 /// Rows printed before the rest is left to the CSV file.
@@ -42,61 +41,20 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         prsm::output::guard::check_output("--out", o)?;
     }
     let _lock = super::lock::existing(&a.dir, prsm::output::lock::Access::Write)?;
-    let m = Manifest::read(&a.dir)?;
-    let axes = m.axis_names();
-    for x in &a.metric {
-        if !m.metrics.contains(x) {
-            return Err(unknown_name(
-                "--metric",
-                "metric",
-                x,
-                m.metrics.iter().map(String::as_str),
-            )
-            .into());
-        }
-    }
-    let custom = a.by.is_some() || !a.metric.is_empty();
-    let by: Vec<String> = match &a.by {
-        Some(b) => b.iter().filter(|s| !s.is_empty()).cloned().collect(),
-        None => m.grid_axes(),
+    let opts = StatsOptions {
+        metrics: a.metric.clone(),
+        by: a.by.clone(),
+        out: a.out.clone(),
+        require: a.require.clone(),
+        target: a.target,
+        tolerance_axis: a.tolerance_axis.clone(),
+        trust: a.verify.trust(),
     };
-    for b in &by {
-        if !axes.contains(b) {
-            return Err(unknown_name("--by", "axis", b, axes.iter().map(String::as_str)).into());
-        }
+    let r = compute(&a.dir, &opts)?;
+    for n in &r.notes {
+        eprintln!("note: {n}");
     }
-    let given = a
-        .require
-        .iter()
-        .map(|r| Requirement::parse_expr(r))
-        .collect::<prsm::Result<Vec<_>>>()?;
-    let reqs = analysis::requirements_of(&m, &given)?;
-    if let Some(t) = a.target {
-        analysis::check_target(t)?;
-        if reqs.is_empty() {
-            return Err(UsageError(
-                "--target needs requirements: --require METRIC>=VALUE or a [requirements] table in the spec".into(),
-            )
-            .into());
-        }
-    } else if a.tolerance_axis.is_some() {
-        return Err(UsageError("--tolerance-axis applies with --target".into()).into());
-    }
-    let tol_axis = match a.target {
-        Some(_) => Some(analysis::tolerance_axis(
-            &m,
-            &by,
-            a.tolerance_axis.as_deref(),
-        )?),
-        None => None,
-    };
-    let metrics = if a.metric.is_empty() {
-        m.metrics.clone()
-    } else {
-        a.metric.clone()
-    };
-    a.verify.check(&a.dir, &m)?;
-    let t = tables::compute(&a.dir.join("instances.csv"), &axes, &by, &metrics)?;
+    let (m, by, t) = (&r.manifest, &r.by, &r.tables);
     let mut o = String::new();
     if m.state != "complete" {
         o += &format!(
@@ -187,46 +145,13 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             .collect();
         print_table(&mut o, &h, &rows);
     }
-    // Write.
-    let written = if custom {
-        let name = if by.is_empty() {
-            "all".to_string()
-        } else {
-            by.join("+")
-        };
-        let path = a
-            .out
-            .clone()
-            .unwrap_or_else(|| a.dir.join(format!("summary_by_{name}.csv")));
-        t.write_summary(&path)?;
-        vec![path.display().to_string()]
-    } else if let Some(path) = &a.out {
-        t.write_summary(path)?;
-        vec![path.display().to_string()]
-    } else {
-        t.write_all(&a.dir)?
-            .into_iter()
-            .map(|f| a.dir.join(f).display().to_string())
-            .collect()
-    };
-    let mut written = written;
-    if !reqs.is_empty() {
-        let rows = yield_table::compute(&a.dir.join("instances.csv"), &by, &reqs)?;
-        print_yield(&mut o, &by, &rows);
-        let path = a.dir.join(analysis::YIELD_FILE);
-        yield_table::write(&path, &by, &rows)?;
-        written.push(path.display().to_string());
-        if let (Some(target), Some(axis)) = (a.target, &tol_axis) {
-            let answers = tolerance::allocate(&by, &yield_table::combined(&rows), axis, target);
-            let others: Vec<String> = by.iter().filter(|b| *b != axis).cloned().collect();
-            print_tolerance(&mut o, &others, axis, target, &answers);
-            let path = a.dir.join(analysis::TOLERANCE_FILE);
-            tolerance::write(&path, &others, axis, target, &answers)?;
-            written.push(path.display().to_string());
-        }
+    if let Some(rows) = &r.yields {
+        print_yield(&mut o, by, rows);
     }
-    // A page of the run shows these tables: written again, it does not go stale.
-    written.extend(prsm::report::refresh(&a.dir)?.map(|p| p.display().to_string()));
+    if let Some(ans) = &r.tolerance {
+        print_tolerance(&mut o, &ans.others, &ans.axis, ans.target, &ans.rows);
+    }
+    let written: Vec<String> = r.written.iter().map(|p| p.display().to_string()).collect();
     o += &format!("\nwrote {}\n", written.join(", "));
     print_out(&o);
     Ok(0)

@@ -28,6 +28,10 @@ pub const STATUS_COLUMNS: &[&str] = &[
     "window_tol",
     "poincare",
 ];
+/// The [`STATUS_COLUMNS`] that hold text: the status, the response class, and the Poincaré
+/// samples (numbers joined by spaces). Every other column of `instances.csv` is a number (an
+/// empty field where a run has none), which is how Python's DataFrames type them.
+pub const TEXT_COLUMNS: &[&str] = &["status", "response", "poincare"];
 /// Suffix of the per-metric numerical-error columns after the metrics (`x_amp_error`, …): the
 /// relative change of the metric between the reported step and half of it, for the instances
 /// the error check compared (NaN for the others, `inf` where one of the two runs failed).

@@ -6,6 +6,7 @@ pub mod guard;
 pub mod lease;
 pub mod lock;
 pub mod manifest;
+pub mod record;
 pub mod seal;
 pub mod tables;
 

@@ -8,7 +8,7 @@
 //! [`schedule::check`], the refinements, and the [`Finished`] instances it hands out);
 //! [`batch`] (a list of ids through the stream); [`validate`](mod@validate);
 //! [`prepare`](mod@prepare) and [`workload`]; [`runner`]; [`verify`] (a run's rows against its
-//! manifest); [`merge`](mod@merge) joins finished runs. The sweep writes through [`crate::output`], which knows nothing of sweeps.
+//! manifest); [`stats`](mod@stats) (`prsm stats` on a finished run); [`merge`](mod@merge) joins finished runs. The sweep writes through [`crate::output`], which knows nothing of sweeps.
 //!
 //! # The `[sweep]` section
 //!
@@ -51,6 +51,7 @@ pub mod sampling;
 pub mod schedule;
 pub mod shard;
 mod staging;
+pub mod stats;
 pub mod validate;
 pub mod verify;
 pub mod workload;

@@ -25,9 +25,10 @@ use std::io::Read;
 use std::path::Path;
 
 /// How far a command trusts a run's `instances.csv`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Trust {
     /// Check it against the manifest (the default).
+    #[default]
     Verify,
     /// Use it as it is (`--unverified`: a file edited on purpose).
     AsIs,
