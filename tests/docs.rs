@@ -35,6 +35,10 @@ const PRSM: &str = env!("CARGO_BIN_EXE_prsm");
 /// the full (minute-long) main job, spec files, formulas, Kubernetes manifests.
 const NOT_RUN: &[&str] = &["sh", "toml", "text", "yaml"];
 
+/// The language of the code blocks that python/tests/test_docs.py runs (docs/python.md's
+/// examples, through the installed Python package): run, but not by this test.
+const RUN_BY_PYTEST: &str = "python";
+
 /// Longest one documented command may take. The slowest, `prsm validate` of docs/cluster.md, takes
 /// about 7 s on 2 cores with lavapipe; the margin covers a CI machine shared with other builds.
 const COMMAND_TIMEOUT: Duration = Duration::from_secs(180);
@@ -138,9 +142,15 @@ fn every_code_block_is_run_or_marked_not_run() {
                         b.attrs.join(" ")
                     ));
                 }
+            } else if b.lang == RUN_BY_PYTEST {
+                if !read(Path::new("python/tests/test_docs.py")).contains(&rel.display().to_string()) {
+                    problems.push(format!(
+                        "{at}: a `{RUN_BY_PYTEST}` block outside the files python/tests/test_docs.py runs"
+                    ));
+                }
             } else if !NOT_RUN.contains(&b.lang.as_str()) {
                 problems.push(format!(
-                    "{at}: block of language `{}`: use `console` (run by this test) or one of {NOT_RUN:?} (not run)",
+                    "{at}: block of language `{}`: use `console` (run by this test), `{RUN_BY_PYTEST}` (run by python/tests/test_docs.py) or one of {NOT_RUN:?} (not run)",
                     b.lang
                 ));
             } else if b.file().is_some() && b.lang != "toml" {

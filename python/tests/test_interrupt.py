@@ -1,0 +1,81 @@
+"""The GIL is released while the engine runs, and Ctrl-C (KeyboardInterrupt) stops it
+promptly, leaving a resumable run directory."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+import prsm
+from conftest import BACKEND
+
+#: Long enough that it is still running when the signal comes: 2000 instances (minutes).
+LONG = """
+name = "long"
+scenario = "harmonic"
+[model]
+error_sd = 0.44e-6
+[harmonic]
+frequency = 200.0
+measure_cycles = 4
+[sweep]
+draws = 1000
+[sweep.axes]
+clearance = [1e-5, 2e-5]
+"""
+
+#: How soon after the signal the call must return: the engine drops the batch in flight
+#: within about a second (the runner's promise); the rest is slack for a loaded CI machine.
+PROMPT_S = 3.0
+
+
+def test_keyboard_interrupt_stops_promptly_and_can_resume(tmp_path):
+    out = tmp_path / "long"
+    sent = {}
+
+    def interrupt() -> None:
+        sent["at"] = time.monotonic()
+        os.kill(os.getpid(), signal.SIGINT)
+
+    timer = threading.Timer(1.5, interrupt)
+    timer.start()
+    with pytest.raises(KeyboardInterrupt):
+        prsm.run(LONG, backend=BACKEND, out=out, progress=False, threads=1)
+    took = time.monotonic() - sent["at"]
+    assert took < PROMPT_S, f"returned {took:.2f} s after the signal"
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["state"] != "complete"
+    assert manifest["completed"] < 2000
+    # The directory resumes: the run continues after its last finished batch.
+    resumed = prsm.run(LONG, backend=BACKEND, out=out, progress=False, resume=True, _max_batches=1)
+    assert resumed.manifest["completed"] >= manifest["completed"]
+
+
+def test_python_threads_run_while_the_engine_works(grid_spec):
+    ticks = []
+    done = threading.Event()
+
+    def count() -> None:
+        while not done.is_set():
+            ticks.append(time.monotonic())
+            time.sleep(0.001)
+
+    t = threading.Thread(target=count)
+    t.start()
+    try:
+        start = time.monotonic()
+        prsm.run(grid_spec, backend=BACKEND, progress=False)
+        end = time.monotonic()
+    finally:
+        done.set()
+        t.join()
+    during = [x for x in ticks if start < x < end]
+    # With the GIL held for the whole run, the thread could not tick at all in between.
+    assert len(during) >= 10, (len(during), end - start)
+    gaps = [b - a for a, b in zip(during, during[1:])]
+    assert max(gaps, default=0) < 0.5, f"the thread stalled for {max(gaps):.2f} s"
