@@ -143,7 +143,9 @@ fn every_code_block_is_run_or_marked_not_run() {
                     ));
                 }
             } else if b.lang == RUN_BY_PYTEST {
-                if !read(Path::new("python/tests/test_docs.py")).contains(&rel.display().to_string()) {
+                if !read(Path::new("python/tests/test_docs.py"))
+                    .contains(&rel.display().to_string())
+                {
                     problems.push(format!(
                         "{at}: a `{RUN_BY_PYTEST}` block outside the files python/tests/test_docs.py runs"
                     ));

@@ -261,7 +261,9 @@ def evaluate(
     replaced (``mode = "points"``, docs/sweeps.md).
 
     Returns one row per point and draw, in order: ``point`` (the row of ``points``), then the
-    columns of ``instances.csv``. :func:`point_yield` gives each point's yield.
+    columns of ``instances.csv``; ``.attrs["manifest"]`` is the run's manifest (its backend and
+    timings) and ``.attrs["notices"]`` what it said. :func:`point_yield` gives each point's
+    yield.
     """
     spec = as_spec(spec)
     cols = _columns(points)
@@ -272,8 +274,11 @@ def evaluate(
         spec.toml, spec._default_name, spec.base_dir, list(cols), [c.tolist() for c in cols.values()], int(d)
     )
     points_spec = Spec._from_text(text, spec._default_name, spec.base_dir)
-    frame = run(points_spec, backend=backend, progress=progress, threads=threads, adapter=adapter).instances
+    done = run(points_spec, backend=backend, progress=progress, threads=threads, adapter=adapter)
+    frame = done.instances
     frame.insert(0, "point", (frame["instance"] // int(d)).astype("int64"))
+    frame.attrs["manifest"] = done.manifest
+    frame.attrs["notices"] = done.notices
     return frame
 
 

@@ -19,7 +19,7 @@ def _plain(x: Any) -> Any:
 
 
 class Spec:
-    """A prsm spec (docs/spec.md): a scenario, its model, an optional ``[sweep]``.
+    """A prsm spec: a scenario, its model (docs/model.md), an optional ``[sweep]`` (docs/sweeps.md).
 
     ``Spec(source)`` takes a path (``str`` or ``os.PathLike``) to a TOML file, TOML text (a
     ``str`` holding a newline or ``=``), or a dict of the same tables. It is checked at once, as

@@ -120,3 +120,9 @@ def test_adapters_is_a_list_of_dicts():
     assert isinstance(a, list)
     for ad in a:
         assert {"index", "name", "backend", "device_type"} <= set(ad)
+
+
+def test_threads_are_per_call_and_do_not_change_the_numbers(grid_spec):
+    one = prsm.run(grid_spec, backend=BACKEND, progress=False, threads=1).instances
+    two = prsm.run(grid_spec, backend=BACKEND, progress=False, threads=2).instances
+    pd.testing.assert_frame_equal(one, two)

@@ -78,7 +78,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         .iter()
         .map(|r| {
             let s = &r.summary;
-            let mut f: Vec<String> = key_cells(&by, &r.key);
+            let mut f: Vec<String> = key_cells(by, &r.key);
             let unit = display_unit(&r.metric).unwrap_or(DisplayUnit {
                 unit: "",
                 factor: 1.0,
@@ -133,7 +133,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             .iter()
             .map(|r| {
                 let s = &r.summary;
-                let mut f: Vec<String> = key_cells(&by, &r.key);
+                let mut f: Vec<String> = key_cells(by, &r.key);
                 f.push(s.n.to_string());
                 f.extend(
                     [s.mean, s.std, s.p05, s.p50, s.p95]
