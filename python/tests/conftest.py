@@ -11,8 +11,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 
-#: A 12-instance harmonic grid that runs in about a second on the CPU lanes: 3 clearances × 2
-#: frequencies × 2 machining-error draws, 2 measured periods.
+#: A 12-instance harmonic grid, cheap on the CPU lanes: 3 clearances × 2 frequencies × 2
+#: machining-error draws, 3 periods settled (fixed, not the automatic settling) and 2 measured.
 GRID = """
 name = "pygrid"
 scenario = "harmonic"
@@ -21,6 +21,7 @@ seed = 7
 error_sd = 0.44e-6
 [harmonic]
 load_amplitude = 8000.0
+settle_cycles = 3
 measure_cycles = 2
 [sweep]
 draws = 2

@@ -12,7 +12,7 @@ import time
 import pytest
 
 import prsm
-from conftest import BACKEND
+from conftest import BACKEND, GRID
 
 #: Long enough that it is still running when the signal comes: 2000 instances (minutes).
 LONG = """
@@ -56,7 +56,11 @@ def test_keyboard_interrupt_stops_promptly_and_can_resume(tmp_path):
     assert resumed.manifest["completed"] >= manifest["completed"]
 
 
-def test_python_threads_run_while_the_engine_works(grid_spec):
+def test_python_threads_run_while_the_engine_works(tmp_path):
+    # GRID with the automatic settling: seconds of engine time, long enough that a held GIL
+    # would show as a stall of the thread far beyond its ticks.
+    spec = tmp_path / "slow.toml"
+    spec.write_text(GRID.replace("settle_cycles = 3\n", ""))
     ticks = []
     done = threading.Event()
 
@@ -69,13 +73,17 @@ def test_python_threads_run_while_the_engine_works(grid_spec):
     t.start()
     try:
         start = time.monotonic()
-        prsm.run(grid_spec, backend=BACKEND, progress=False)
+        run = prsm.run(spec, backend=BACKEND, progress=False)
         end = time.monotonic()
     finally:
         done.set()
         t.join()
+    engine_s = run.manifest["timings"]["simulate_s"]
+    assert engine_s > 1.0, f"the run took only {engine_s:.2f} s: too short to tell"
+    # A thread that sleeps 1 ms between ticks ticks about engine_s / 1 ms times; with the GIL
+    # held while the engine works it could tick only before and after (a handful of times).
     during = [x for x in ticks if start < x < end]
-    # With the GIL held for the whole run, the thread could not tick at all in between.
-    assert len(during) >= 10, (len(during), end - start)
-    gaps = [b - a for a, b in zip(during, during[1:])]
-    assert max(gaps, default=0) < 0.5, f"the thread stalled for {max(gaps):.2f} s"
+    assert len(during) > 100 * engine_s, (len(during), engine_s)
+    edges = [start] + during + [end]
+    stall = max(b - a for a, b in zip(edges, edges[1:]))
+    assert stall < 0.25 * engine_s, f"the thread stalled for {stall:.2f} s"

@@ -90,8 +90,12 @@ def test_stats_tolerance_and_report(grid_spec, tmp_path):
     assert set(t) >= {"summary_by_clearance", "yield", "tolerance"}
     y = t["yield"]
     assert list(y["clearance"]) == [1e-5, 2e-5, 3e-5]
-    # The CLI's numbers: every draw of the smallest clearance passes, none of the largest.
-    assert y["yield"].iloc[0] == 1.0 and y["yield"].iloc[-1] == 0.0
+    # The yield counted by hand from the rows: status ok (every one here) and within the limit.
+    df = run.instances
+    assert set(df["status"]) == {"ok"}
+    by_hand = (df["delta_max"] <= 2e-5).groupby(df["clearance"]).mean()
+    assert list(y["yield"]) == list(by_hand), (list(y["yield"]), list(by_hand))
+    assert list(y["n"]) == [4.0, 4.0, 4.0]
     assert (tmp_path / "r" / "tolerance.csv").is_file()
     page = run.report()
     assert Path(page).name == "report.html" and Path(page).stat().st_size > 1000
