@@ -31,9 +31,10 @@ class Run:
             whose files were read into memory and removed.
         manifest: ``manifest.json`` as a dict.
         instances: ``instances.csv`` as a DataFrame, one row per instance in id order.
-        summary: ``summary.csv`` as a DataFrame (None when the run wrote none).
+        summary: ``summary.csv`` as a DataFrame (None when the run wrote none), read on
+            first use.
         probes: ``probes.csv`` (columns instance, t, channel, value) when the spec asks for
-            probes, else None.
+            probes, else None; read on first use.
         backend: the engine that ran it (``auto`` resolved).
         notices: what the run said the user should know (``auto``'s fallback, a spec choice).
         complete: False for a run stopped early; ``prsm.run(spec, out=dir, resume=True)``
@@ -50,13 +51,33 @@ class Run:
         self.notices: List[str] = list(_notices) + list(notes)
         self.backend: str = self.manifest.get("backend", "")
         self.complete: bool = self.manifest.get("state") == "complete"
-        d = Path(dir)
-        self.instances: pd.DataFrame = _frames.instances(d / "instances.csv")
-        self.summary: Optional[pd.DataFrame] = _read(d / "summary.csv")
-        probes = d / "probes.csv"
-        self.probes: Optional[pd.DataFrame] = (
-            _frames.table(probes) if probes.exists() else None
-        )
+        self._path = Path(dir)
+        self.instances: pd.DataFrame = _frames.instances(self._source("instances.csv"))
+        self._tables: Dict[str, Optional[pd.DataFrame]] = {}
+
+    def _source(self, name: str) -> "Optional[_frames.Source]":
+        """A file of the run: its bytes when held in memory, else its path; None if absent."""
+        if self._files is not None:
+            return self._files.get(name)
+        p = self._path / name
+        return p if p.exists() else None
+
+    def _table(self, name: str) -> Optional[pd.DataFrame]:
+        """A table of the run, read on first use."""
+        if name not in self._tables:
+            src = self._source(name)
+            self._tables[name] = None if src is None else _frames.table(src)
+        return self._tables[name]
+
+    @property
+    def summary(self) -> Optional[pd.DataFrame]:
+        """``summary.csv`` (None when the run wrote none)."""
+        return self._table("summary.csv")
+
+    @property
+    def probes(self) -> Optional[pd.DataFrame]:
+        """``probes.csv`` (instance, t, channel, value) when the spec asks for probes."""
+        return self._table("probes.csv")
 
     @contextlib.contextmanager
     def _directory(self) -> Iterator[Path]:
@@ -123,10 +144,6 @@ class Run:
     def __repr__(self) -> str:
         where = self.dir if self.dir is not None else "in memory"
         return f"<prsm.Run {self.manifest.get('name')!r}: {len(self.instances)} instances, {where}>"
-
-
-def _read(path: Path) -> Optional[pd.DataFrame]:
-    return _frames.table(path) if path.exists() else None
 
 
 def _tables(written: Sequence[str]) -> Dict[str, pd.DataFrame]:

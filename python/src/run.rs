@@ -15,6 +15,7 @@ use prsm::PrsmError;
 use pyo3::prelude::*;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError};
 use std::sync::Mutex;
 use std::time::Duration;
 
@@ -146,10 +147,15 @@ pub fn run(
     let stop = AtomicBool::new(false);
     let (result, signal) = py.detach(|| {
         std::thread::scope(|s| {
-            let worker = s.spawn(|| work(&request, &shared, &stop));
+            // The worker drops `ended` when it returns (or unwinds): the wait ends at once,
+            // not at the next poll, which a one-point evaluate would feel.
+            let (ended, ends) = mpsc::channel::<()>();
+            let worker = s.spawn(|| {
+                let _ended = ended;
+                work(&request, &shared, &stop)
+            });
             let mut signal: Option<PyErr> = None;
-            while !worker.is_finished() {
-                std::thread::sleep(POLL);
+            while ends.recv_timeout(POLL) == Err(RecvTimeoutError::Timeout) {
                 let tick = Python::attach(|py| -> PyResult<()> {
                     if let Some(cb) = &progress {
                         let message = shared
