@@ -1,9 +1,10 @@
 """The figures of docs/python.md's "Performance" section, measured back to back in one process:
 
 1. throughput: `prsm.evaluate` on N points (default 4096) against `prsm run` of the same points
-   (the same `mode = "points"` spec, written to a file, run by the CLI binary), on one backend:
-   the CLI's instance-steps/s from its manifest, evaluate's from its end-to-end wall time (CSV
-   reading included) and the same instance-step count;
+   (the same `mode = "points"` spec, written to a file, run by the CLI binary), on one backend,
+   interleaved four times in alternating order: the CLI's instance-steps/s from its manifest, evaluate's from its
+   end-to-end wall time (CSV reading included) and the same instance-step count, and the ratio
+   of the best of each;
 2. overhead: a one-point `prsm.evaluate`, cold (the first call of the process on that backend:
    it opens the engine) and warm (the median of the next calls), as wall time minus the
    engine's own time for the run (the manifest's `simulate_s`).
@@ -47,34 +48,54 @@ def points(n: int) -> dict:
     return {"clearance": rng.uniform(1e-5, 3e-5, n), "load_amplitude": rng.uniform(4000.0, 16000.0, n)}
 
 
-def throughput(n: int, backend: str, binary: Path) -> dict:
+def throughput(n: int, backend: str, binary: Path, rounds: int = 4) -> dict:
+    """CLI and evaluate interleaved `rounds` times, in alternating order, the best of each
+    compared: the machine's rate drifts by tens of percent between minutes (the same engine in
+    two runs a minute apart was seen 10 % apart), and interleaving exposes both to it."""
     spec = prsm.Spec(SPEC)
     pts = points(n)
     text = prsm._prsm.points_spec(spec.toml, spec._default_name, spec.base_dir, list(pts),
                                   [v.tolist() for v in pts.values()], 1)
+    cli_rates, ours, engine_rates = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp, "points.toml")
         path.write_text(text)
-        t = time.monotonic()
-        subprocess.run([str(binary), "run", str(path), "--out", str(Path(tmp, "cli")),
-                        "--backend", backend, "--quiet"], check=True)
-        cli_wall = time.monotonic() - t
-        cli = json.loads(Path(tmp, "cli", "manifest.json").read_text())
-    t = time.monotonic()
-    rows = prsm.evaluate(spec, pts, backend=backend)
-    wall = time.monotonic() - t
-    steps = cli["timings"]["instance_steps"]
-    assert rows.attrs["manifest"]["timings"]["instance_steps"] == steps, "the same instances"
-    ours = steps / wall
+        def by_cli(r: int) -> int:
+            out = Path(tmp, f"cli{r}")
+            subprocess.run([str(binary), "run", str(path), "--out", str(out),
+                            "--backend", backend, "--quiet"], check=True)
+            timings = json.loads(Path(out, "manifest.json").read_text())["timings"]
+            cli_rates.append(timings["instance_steps_per_s"])
+            return timings["instance_steps"]
+
+        def by_evaluate() -> int:
+            t = time.monotonic()
+            rows = prsm.evaluate(spec, pts, backend=backend)
+            wall = time.monotonic() - t
+            timings = rows.attrs["manifest"]["timings"]
+            ours.append(timings["instance_steps"] / wall)
+            engine_rates.append(timings["instance_steps_per_s"])
+            used.append(rows.attrs["manifest"]["backend"])
+            return timings["instance_steps"]
+
+        used: list = []
+        for r in range(rounds):
+            # Alternate which goes first, so that a drift favours neither.
+            if r % 2 == 0:
+                steps = by_cli(r)
+                assert by_evaluate() == steps, "the same instances"
+            else:
+                steps = by_evaluate()
+                assert by_cli(r) == steps, "the same instances"
     return {
         "points": n,
-        "backend": rows.attrs["manifest"]["backend"],
+        "backend": used[0],
         "instance_steps": steps,
-        "cli_process_wall_s": cli_wall,
-        "cli_instance_steps_per_s": cli["timings"]["instance_steps_per_s"],
-        "evaluate_wall_s": wall,
+        "rounds": rounds,
+        "cli_instance_steps_per_s": cli_rates,
         "evaluate_instance_steps_per_s": ours,
-        "ratio": ours / cli["timings"]["instance_steps_per_s"],
+        "evaluate_engine_instance_steps_per_s": engine_rates,
+        "ratio_of_best": max(ours) / max(cli_rates),
     }
 
 
@@ -99,6 +120,17 @@ def overhead(backend: str, repeats: int = 10) -> dict:
     }
 
 
+def cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=4096)
@@ -107,10 +139,12 @@ def main() -> None:
                     help="backends whose one-point overhead to measure [default: the --backend, and gpu]")
     ap.add_argument("--binary", type=Path, default=REPO / "target" / "release" / "prsm")
     a = ap.parse_args()
+    # The overheads first: their cold call must be the process's first on its backend.
+    costs = [overhead(b) for b in (a.overhead_backend or [a.backend, "gpu"])]
     out = {
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores",
+        "machine": f"{cpu_model()}, {os.cpu_count()} cores",
+        "overhead": costs,
         "throughput": throughput(a.points, a.backend, a.binary),
-        "overhead": [overhead(b) for b in (a.overhead_backend or [a.backend, "gpu"])],
     }
     print(json.dumps(out, indent=2))
 
