@@ -12,6 +12,7 @@ use crate::batch::{CpuEngine, Engine, Precision, ReferenceEngine};
 use crate::error::{PrsmError, Result};
 use crate::gpu::{GpuConfig, GpuContext, GpuEngine, GpuError, MultiGpuEngine};
 use crate::simd::SimdEngine;
+use crate::simulate::{run_reference, run_rk4, Instance, Outcome};
 use std::sync::Arc;
 
 /// What `--adapter` names.
@@ -281,6 +282,24 @@ pub fn open(kind: BackendKind, adapter: Option<&str>) -> Result<Selection> {
         engine,
         fallback: None,
     })
+}
+
+/// Runs one instance with its probe series on `kind`, one of [`BackendKind::ONE_INSTANCE`]
+/// (`prsm simulate`, Python's `prsm.simulate`); any other backend is a user error naming them.
+pub fn simulate(kind: BackendKind, inst: &Instance) -> Result<Outcome> {
+    match kind {
+        BackendKind::Reference => run_reference(inst),
+        BackendKind::Cpu => run_rk4::<f64>(inst),
+        BackendKind::CpuF32 => run_rk4::<f32>(inst),
+        other => {
+            let names: Vec<&str> = BackendKind::ONE_INSTANCE.iter().map(|k| k.name()).collect();
+            Err(PrsmError::invalid(
+                "--backend",
+                format!("`prsm simulate` runs on {}", names.join(", ")),
+                other,
+            ))
+        }
+    }
 }
 
 #[cfg(test)]

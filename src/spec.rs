@@ -215,18 +215,37 @@ fn case_section<C>(section: &str, t: &Table, keys: &[CaseKey<C>], case: &mut C) 
 impl Spec {
     /// Reads and parses the spec at `path`.
     pub fn from_file(path: &Path) -> Result<Self> {
+        Ok(Self::read(path)?.0)
+    }
+
+    /// Reads and parses the spec at `path`; returns it with its text, the name a spec without
+    /// `name` takes (the file's stem) and the directory its relative paths start from, with
+    /// which [`Spec::parse_of`] parses the text again (Python's `prsm.evaluate` does, with
+    /// another `[sweep]`).
+    pub fn read(path: &Path) -> Result<(Self, String, String, PathBuf)> {
         let text = crate::input::read_text(path, crate::input::SPEC_MAX_BYTES, "spec file")?;
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "prsm".into());
         let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        Self::parse(&text, &stem, &base).map_err(|e| match e {
-            PrsmError::Spec { message, .. } => PrsmError::Spec {
+        let spec = Self::parse_of(&text, &stem, &base, Some(path))?;
+        Ok((spec, text, stem, base))
+    }
+
+    /// [`Spec::parse`] of text read from `file`, whose name its syntax errors then carry.
+    pub fn parse_of(
+        text: &str,
+        default_name: &str,
+        base_dir: &Path,
+        file: Option<&Path>,
+    ) -> Result<Self> {
+        Self::parse(text, default_name, base_dir).map_err(|e| match (e, file) {
+            (PrsmError::Spec { message, .. }, Some(path)) => PrsmError::Spec {
                 path: path.display().to_string(),
                 message,
             },
-            other => other,
+            (other, _) => other,
         })
     }
 

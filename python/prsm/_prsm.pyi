@@ -12,7 +12,7 @@ def load_spec(
 
 def points_spec(
     text: str, name: str, base_dir: str, keys: List[str], columns: List[List[float]], draws: int
-) -> str:
+) -> str:  # draws is checked by the sweep's own rule (sweep.draws)
     """The spec's text with `[sweep]` replaced by `mode = "points"` over these columns."""
 
 def run(
@@ -42,16 +42,16 @@ def stats(
     target: Optional[float],
     tolerance_axis: Optional[str],
     unverified: bool,
-) -> List[str]:
-    """`prsm stats`; returns the paths written."""
+) -> Tuple[List[str], List[str]]:
+    """`prsm stats`; returns the paths written and the check's notes."""
 
 def sensitivity(
     dir: str, metrics: List[str], second_order: bool, resamples: int, chart: bool, unverified: bool
-) -> List[str]:
-    """`prsm sensitivity`; returns the paths written."""
+) -> Tuple[List[str], List[str]]:
+    """`prsm sensitivity`; returns the paths written and the check's notes."""
 
-def report(dir: str, unverified: bool) -> str:
-    """`prsm report`; returns the page's path."""
+def report(dir: str, unverified: bool) -> Tuple[str, List[str]]:
+    """`prsm report`; returns the page's path and the check's notes."""
 
 def yield_of(instances: str, by: List[str], require: List[str], out: str) -> None:
     """The yield of a CSV of rows grouped by `by`, written to `out` (yield.csv's columns)."""
@@ -66,3 +66,6 @@ def adapters() -> str:
 
 def text_columns() -> List[str]:
     """The columns of instances.csv that hold text."""
+
+def lock_files() -> List[str]:
+    """The files of a run directory's lock, which are no part of the run."""

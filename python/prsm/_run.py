@@ -19,8 +19,6 @@ from ._errors import SpecError
 from ._spec import Spec, SpecLike, as_spec
 
 PathLike = Union[str, "os.PathLike[str]"]
-#: The lock file prsm keeps in a run directory while a command works in it.
-_LOCK = ".lock"
 
 
 class Run:
@@ -79,6 +77,10 @@ class Run:
         """``probes.csv`` (instance, t, channel, value) when the spec asks for probes."""
         return self._table("probes.csv")
 
+    def _note(self, notes: Sequence[str]) -> None:
+        """What a check of the rows said (an unverified file, say): kept in ``notices``."""
+        self.notices.extend(n for n in notes if n not in self.notices)
+
     @contextlib.contextmanager
     def _directory(self) -> Iterator[Path]:
         """The run's directory; for a run held in memory, a temporary copy of it."""
@@ -109,10 +111,11 @@ class Run:
         apply. They are written into ``dir`` as the CLI writes them.
         """
         with self._directory() as d:
-            written = _prsm.stats(
+            written, notes = _prsm.stats(
                 os.fspath(d), list(metric or []), None if by is None else list(by),
                 list(require or []), target, tolerance_axis, self._unverified,
             )
+            self._note(notes)
             return _tables(written)
 
     def sensitivity(
@@ -126,17 +129,20 @@ class Run:
         or ``"morris"`` run, with ``resamples`` bootstrap resamples per 95 % interval.
         Returns ``sensitivity`` (and ``sensitivity_s2`` with ``second_order``)."""
         with self._directory() as d:
-            written = _prsm.sensitivity(
+            written, notes = _prsm.sensitivity(
                 os.fspath(d), list(metric or []), second_order, resamples, chart,
                 self._unverified,
             )
+            self._note(notes)
             return _tables(written)
 
     def report(self) -> Union[Path, str]:
         """``prsm report``: the run as one HTML page. Returns the path of ``report.html``,
         or for a run held in memory the page itself."""
         with self._directory() as d:
-            page = Path(_prsm.report(os.fspath(d), self._unverified))
+            path, notes = _prsm.report(os.fspath(d), self._unverified)
+            self._note(notes)
+            page = Path(path)
             if self._files is not None:
                 return page.read_text()
             return page
@@ -151,7 +157,8 @@ def _tables(written: Sequence[str]) -> Dict[str, pd.DataFrame]:
 
 
 def _snapshot(dir: Path) -> Dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in dir.iterdir() if p.is_file() and p.name != _LOCK}
+    lock = set(_prsm.lock_files())
+    return {p.name: p.read_bytes() for p in dir.iterdir() if p.is_file() and p.name not in lock}
 
 
 def open(dir: PathLike, unverified: bool = False) -> Run:  # noqa: A001 (the CLI's word)
@@ -237,23 +244,12 @@ def _columns(points: Points) -> Dict[str, np.ndarray]:
         raise TypeError(f"points must be a DataFrame or a dict of arrays, not {type(points).__name__}")
     if not cols:
         raise SpecError("points has no columns: give one per sweep-axis key", key="points")
-    lengths = {k: len(v) for k, v in cols.items()}
-    first = next(iter(cols))
-    for k, n in lengths.items():
-        if n != lengths[first]:
-            raise SpecError(
-                f"points[{k!r}] has {n} values where points[{first!r}] has {lengths[first]}: "
-                "every key needs one value per point",
-                key=k, value=f"{n} values", allowed=f"{lengths[first]} values",
-            )
-    if lengths[first] == 0:
-        raise SpecError("points holds no point", key="points", value="0 points", allowed=">= 1 point")
     out = {}
     for k, v in cols.items():
         try:
             out[k] = np.asarray(v, dtype="float64")
         except (TypeError, ValueError):
-            raise SpecError(f"points[{k!r}] must hold numbers", key=k, value=str(v[:3])) from None
+            raise SpecError(f"points[{k!r}] must hold numbers", key=f"points[{k!r}]", value=str(v[:3])) from None
     return out
 
 
@@ -285,18 +281,40 @@ def evaluate(
     spec = as_spec(spec)
     cols = _columns(points)
     d = spec.draws if draws is None else draws
-    if not isinstance(d, (int, np.integer)) or isinstance(d, bool) or d < 1:
-        raise SpecError(f"draws = {d!r}: must be an integer >= 1", key="draws", value=repr(d), allowed=">= 1")
-    text = _prsm.points_spec(
-        spec.toml, spec._default_name, spec.base_dir, list(cols), [c.tolist() for c in cols.values()], int(d)
-    )
-    points_spec = Spec._from_text(text, spec._default_name, spec.base_dir)
-    done = run(points_spec, backend=backend, progress=progress, threads=threads, adapter=adapter)
+    if not isinstance(d, (int, np.integer)) or isinstance(d, bool):
+        raise SpecError(f"draws = {d!r}: must be an integer", key="draws", value=repr(d), allowed="an integer >= 1")
+    try:
+        text = _prsm.points_spec(
+            spec.toml, spec._default_name, spec.base_dir, list(cols),
+            [c.tolist() for c in cols.values()], int(d),
+        )
+        points_spec = Spec._from_text(text, spec._default_name, spec.base_dir)
+        done = run(points_spec, backend=backend, progress=progress, threads=threads, adapter=adapter)
+    except SpecError as e:
+        raise _as_points_error(e, list(cols)) from None
     frame = done.instances
     frame.insert(0, "point", (frame["instance"] // int(d)).astype("int64"))
     frame.attrs["manifest"] = done.manifest
     frame.attrs["notices"] = done.notices
     return frame
+
+
+def _as_points_error(e: SpecError, keys: List[str]) -> SpecError:
+    """An error of the points spec, named as the caller wrote it: `sweep.axes.K` (and the
+    `sweep.order` that lists the keys) is `points[K]`, `sweep.draws` is `draws`."""
+    key = e.key or ""
+    name = None
+    if key.startswith("sweep.axes."):
+        name = key[len("sweep.axes."):].split(".")[0]
+    elif key == "sweep.order" and e.value in keys:
+        name = e.value
+    if name is not None:
+        new_key = f"points[{name!r}]"
+        message = str(e).replace(f"sweep.axes.{name}", new_key, 1).replace("sweep.order", new_key, 1)
+        return SpecError(message, key=new_key, value=e.value, allowed=e.allowed, path=e.path)
+    if key == "sweep.draws":
+        return SpecError(str(e).replace("sweep.draws", "draws", 1), key="draws", value=e.value, allowed=e.allowed)
+    return e
 
 
 def point_yield(rows: pd.DataFrame, require: Union[str, Sequence[str]], by: Union[str, Sequence[str]] = "point") -> pd.DataFrame:

@@ -39,8 +39,11 @@ class Spec:
         if isinstance(source, Spec):
             self.__dict__.update(source.__dict__)
             return
+        # A str is a path when it names a file, or when it cannot be TOML (no line break, no
+        # `=`: a missing file's name, which the library's error then names).
         if isinstance(source, os.PathLike) or (
-            isinstance(source, str) and "\n" not in source and "=" not in source
+            isinstance(source, str)
+            and (os.path.isfile(source) or ("\n" not in source and "=" not in source))
         ):
             kind, value = "path", os.fspath(source)
         elif isinstance(source, str):

@@ -14,8 +14,9 @@ fn keyword(param: &str) -> String {
     }
 }
 
-/// Converts `e`. A user error carries its key, the value given and the rule the value broke
-/// (the allowed range or values) as attributes; a spec or clearances file error its path.
+/// Converts `e`. Bad input carries its key, the value given and the rule the value broke (the
+/// allowed range or values) as attributes, a spec or clearances file error its path; a
+/// failure of a file or a run directory in use (`RunError`) the path involved.
 pub fn to_py(e: PrsmError) -> PyErr {
     Python::attach(|py| match build(py, &e) {
         Ok(err) => err,
@@ -26,7 +27,10 @@ pub fn to_py(e: PrsmError) -> PyErr {
 fn build(py: Python<'_>, e: &PrsmError) -> PyResult<PyErr> {
     let errors = py.import("prsm._errors")?;
     let fields = PyDict::new(py);
-    let class = if e.is_user_error() && !e.is_io_failure() {
+    // A run directory in use is no bad input: the same call succeeds once the holder is done.
+    let bad_input =
+        e.is_user_error() && !e.is_io_failure() && !matches!(e, PrsmError::Locked { .. });
+    let class = if bad_input {
         match e {
             PrsmError::InvalidParameter { param, rule, value } => {
                 fields.set_item("key", keyword(param))?;
@@ -41,6 +45,15 @@ fn build(py: Python<'_>, e: &PrsmError) -> PyResult<PyErr> {
         }
         errors.getattr("SpecError")?
     } else {
+        match e {
+            PrsmError::Io { path, .. }
+            | PrsmError::Csv { path, .. }
+            | PrsmError::Json { path, .. }
+            | PrsmError::Plot { path, .. }
+            | PrsmError::DataFile { path, .. } => fields.set_item("path", path)?,
+            PrsmError::Locked { dir, .. } => fields.set_item("path", dir)?,
+            _ => {}
+        }
         errors.getattr("RunError")?
     };
     let message = match e {

@@ -1,6 +1,7 @@
 //! `prsm._prsm`: the native half of the Python package `prsm` (python/prsm/), a thin layer over
 //! the prsm library. The public API, its docstrings and the DataFrames are in Python; this
-//! module only calls the library, with the GIL released while it works.
+//! module calls the library, with the GIL released while it works, and writes the one thing
+//! the library has no call for: the `mode = "points"` sweep table of `prsm.evaluate`.
 
 mod engine;
 mod errors;
@@ -14,6 +15,15 @@ use pyo3::prelude::*;
 #[pyfunction]
 fn text_columns() -> Vec<&'static str> {
     prsm::output::csv::TEXT_COLUMNS.to_vec()
+}
+
+/// The files of a run directory's lock, which are no part of the run.
+#[pyfunction]
+fn lock_files() -> Vec<&'static str> {
+    vec![
+        prsm::output::lock::LOCK_FILE,
+        prsm::output::lease::LEASE_FILE,
+    ]
 }
 
 #[pymodule]
@@ -30,5 +40,6 @@ fn _prsm(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(study::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(study::adapters, m)?)?;
     m.add_function(wrap_pyfunction!(text_columns, m)?)?;
+    m.add_function(wrap_pyfunction!(lock_files, m)?)?;
     Ok(())
 }

@@ -8,7 +8,7 @@
 use crate::engine;
 use crate::errors::{run_error, to_py};
 use crate::spec::Source;
-use prsm::output::lock::{Access, RunLock};
+use prsm::output::lock::{wait_from_env, Access, RunLock, RESUME_LOCK_WAIT};
 use prsm::progress::ProgressSink;
 use prsm::sweep::{execute, prepare, RunOptions};
 use prsm::PrsmError;
@@ -62,23 +62,70 @@ struct Request {
     max_batches: Option<u64>,
 }
 
+/// Removes `dir` when it holds nothing but the lock's files: a directory this call created
+/// for a run that failed before writing anything.
+fn abandon(dir: &std::path::Path) {
+    let only_lock = std::fs::read_dir(dir).is_ok_and(|entries| {
+        entries
+            .flatten()
+            .all(|e| prsm::output::lock::is_lock_file(&e.file_name()))
+    });
+    if only_lock {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
 /// What a finished (or stopped) run says, as JSON for Python.
 fn work(r: &Request, shared: &Shared, stop: &AtomicBool) -> PyResult<serde_json::Value> {
-    let fail = |e: PrsmError| to_py(e);
+    // Every argument is checked before the directory is touched, as the CLI does.
+    let pool = match r.threads {
+        None => None,
+        Some(n) => {
+            prsm::batch::check_worker_threads(n).map_err(to_py)?;
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .map_err(|e| to_py(PrsmError::invalid("--threads", e.to_string(), n)))?,
+            )
+        }
+    };
     let opened = engine::get(&r.backend, r.adapter.as_deref())?;
-    let (_, plan) = r.source.plan().map_err(fail)?;
-    std::fs::create_dir_all(&r.out).map_err(|e| fail(PrsmError::io(&r.out, e)))?;
-    let lock = RunLock::acquire(&r.out, Access::Write, "python: prsm.run", Duration::ZERO)
-        .map_err(fail)?;
+    let (_, plan) = r.source.plan().map_err(to_py)?;
+    let created = !r.out.exists();
+    std::fs::create_dir_all(&r.out).map_err(|e| to_py(PrsmError::io(&r.out, e)))?;
+    // A resume waits for the run it continues, which may still be dying (as `prsm run
+    // --resume` does); PRSM_LOCK_WAIT overrides both waits.
+    let wait = wait_from_env(if r.resume {
+        RESUME_LOCK_WAIT
+    } else {
+        Duration::ZERO
+    });
+    let lock =
+        match wait.and_then(|w| RunLock::acquire(&r.out, Access::Write, "python: prsm.run", w)) {
+            Ok(l) => l,
+            Err(e) => {
+                if created {
+                    abandon(&r.out);
+                }
+                return Err(to_py(e));
+            }
+        };
     let mut opts = RunOptions::new(&r.out);
     opts.force = r.force;
     opts.resume = r.resume;
     opts.max_batches = r.max_batches;
     let engine = opened.engine.as_ref();
+    let prepared_ok = AtomicBool::new(false);
     let body = || -> prsm::Result<serde_json::Value> {
         let prepared = prepare(plan, opts, engine)?;
+        prepared_ok.store(true, Ordering::Relaxed);
         let report = execute(prepared, engine, stop, shared)?;
-        prsm::analysis::write_yield_for_run(&r.out)?;
+        // The spec's [requirements] answered, as `prsm run` answers them: for a complete run
+        // only (a stopped one would hold a table of part of its rows).
+        if !report.interrupted {
+            prsm::analysis::write_yield_for_run(&r.out)?;
+        }
         let mut notices: Vec<String> = opened.notice.iter().cloned().collect();
         notices.extend(
             shared
@@ -94,19 +141,15 @@ fn work(r: &Request, shared: &Shared, stop: &AtomicBool) -> PyResult<serde_json:
             "notices": notices,
         }))
     };
-    let result = match r.threads {
+    let result = match &pool {
         None => body(),
-        Some(n) => {
-            prsm::batch::check_worker_threads(n).map_err(fail)?;
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map_err(|e| fail(PrsmError::invalid("--threads", e.to_string(), n)))?;
-            pool.install(body)
-        }
+        Some(pool) => pool.install(body),
     };
     drop(lock);
-    result.map_err(fail)
+    if result.is_err() && !prepared_ok.load(Ordering::Relaxed) && created {
+        abandon(&r.out);
+    }
+    result.map_err(to_py)
 }
 
 /// Runs the spec into `out`; returns the run's JSON description. `progress(done, total,
@@ -156,8 +199,9 @@ pub fn run(
             });
             let mut signal: Option<PyErr> = None;
             while ends.recv_timeout(POLL) == Err(RecvTimeoutError::Timeout) {
+                let stopping = signal.is_some();
                 let tick = Python::attach(|py| -> PyResult<()> {
-                    if let Some(cb) = &progress {
+                    if let Some(cb) = progress.as_ref().filter(|_| !stopping) {
                         let message = shared
                             .message
                             .lock()
@@ -175,8 +219,10 @@ pub fn run(
                     py.check_signals()
                 });
                 if let Err(e) = tick {
-                    // Stop and wait for the run to end on a batch boundary; the first error
-                    // (KeyboardInterrupt, or the progress callback's) is what Python sees.
+                    // Stop and wait for the run to end on a batch boundary, within about a
+                    // second: the first error (KeyboardInterrupt, or the progress callback's)
+                    // is what Python sees. A second Ctrl-C changes nothing: a library call cannot
+                    // end the process as the CLI's second Ctrl-C does.
                     stop.store(true, Ordering::SeqCst);
                     signal.get_or_insert(e);
                 }

@@ -23,13 +23,7 @@ pub struct Source {
 impl Source {
     /// Parses and expands the spec: every error `prsm run` reports before it starts a run.
     pub fn plan(&self) -> prsm::Result<(Spec, Plan)> {
-        let spec = Spec::parse(&self.text, &self.name, &self.base_dir).map_err(|e| match e {
-            PrsmError::Spec { message, .. } if self.path.is_some() => PrsmError::Spec {
-                path: self.path.as_ref().expect("checked").display().to_string(),
-                message,
-            },
-            other => other,
-        })?;
+        let spec = Spec::parse_of(&self.text, &self.name, &self.base_dir, self.path.as_deref())?;
         let plan = Plan::new(&spec)?;
         Ok((spec, plan))
     }
@@ -49,14 +43,11 @@ fn source(
     match kind {
         "path" => {
             let path = Path::new(value);
-            let text = prsm::input::read_text(path, prsm::input::SPEC_MAX_BYTES, "spec file")?;
-            let name = path
-                .file_stem()
-                .map_or_else(|| INLINE.into(), |s| s.to_string_lossy().into_owned());
+            let (_, text, name, dir) = Spec::read(path)?;
             Ok(Source {
                 text,
                 name,
-                base_dir: base(path.parent().unwrap_or(Path::new(""))),
+                base_dir: base(&dir),
                 path: Some(path.to_path_buf()),
             })
         }
@@ -130,7 +121,7 @@ pub fn points_spec(
     base_dir: &str,
     keys: Vec<String>,
     columns: Vec<Vec<f64>>,
-    draws: u64,
+    draws: i64,
 ) -> PyResult<String> {
     let src = Source {
         text: text.to_string(),
@@ -163,10 +154,8 @@ pub fn points_spec(
     }
     let mut sweep = Table::new();
     sweep.insert("mode".into(), Value::String("points".into()));
-    sweep.insert(
-        "draws".into(),
-        Value::Integer(draws.min(i64::MAX as u64) as i64),
-    );
+    // Checked by the sweep's own rule (`sweep.draws`, which Python names `draws`).
+    sweep.insert("draws".into(), Value::Integer(draws));
     sweep.insert(
         "order".into(),
         Value::Array(keys.iter().cloned().map(Value::String).collect()),

@@ -8,21 +8,13 @@ use prsm::analysis::{yield_table, Requirement};
 use prsm::backend::BackendKind;
 use prsm::output::lock::{Access, RunLock};
 use prsm::output::Manifest;
-use prsm::simulate::{run_reference, run_rk4, Outcome};
+use prsm::simulate::Outcome;
 use prsm::sweep::stats::{compute, StatsOptions};
 use prsm::sweep::verify::{self, Trust};
 use prsm::PrsmError;
 use pyo3::prelude::*;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
-
-fn trust(unverified: bool) -> Trust {
-    if unverified {
-        Trust::AsIs
-    } else {
-        Trust::Verify
-    }
-}
 
 /// Locks a run directory for a command of `what` (`Run.stats`, …): one writer at a time.
 fn lock(dir: &Path, access: Access, what: &str) -> prsm::Result<RunLock> {
@@ -39,7 +31,7 @@ pub fn open_run(py: Python<'_>, dir: String, unverified: bool) -> PyResult<(Stri
         let dir = PathBuf::from(dir);
         let _lock = lock(&dir, Access::Read, "prsm.open").py_err()?;
         let m = Manifest::read(&dir).py_err()?;
-        let notes = verify::instances(&dir, &m, trust(unverified))
+        let notes = verify::instances(&dir, &m, Trust::unverified(unverified))
             .py_err()?
             .notes;
         let json = serde_json::to_string(&m).expect("a manifest serializes");
@@ -47,7 +39,7 @@ pub fn open_run(py: Python<'_>, dir: String, unverified: bool) -> PyResult<(Stri
     })
 }
 
-/// `prsm stats`; returns the files written.
+/// `prsm stats`; returns the files written and the check's notes.
 #[pyfunction]
 #[pyo3(signature = (dir, metrics, by, require, target, tolerance_axis, unverified))]
 #[allow(clippy::too_many_arguments)]
@@ -60,7 +52,7 @@ pub fn stats(
     target: Option<f64>,
     tolerance_axis: Option<String>,
     unverified: bool,
-) -> PyResult<Vec<String>> {
+) -> PyResult<(Vec<String>, Vec<String>)> {
     py.detach(|| {
         let dir = PathBuf::from(dir);
         let _lock = lock(&dir, Access::Write, "Run.stats").py_err()?;
@@ -71,14 +63,15 @@ pub fn stats(
             require,
             target,
             tolerance_axis,
-            trust: trust(unverified),
+            trust: Trust::unverified(unverified),
         };
         let r = compute(&dir, &opts).py_err()?;
-        Ok(r.written.iter().map(|p| p.display().to_string()).collect())
+        let written = r.written.iter().map(|p| p.display().to_string()).collect();
+        Ok((written, r.notes))
     })
 }
 
-/// `prsm sensitivity`; returns the files written.
+/// `prsm sensitivity`; returns the files written and the check's notes.
 #[pyfunction]
 pub fn sensitivity(
     py: Python<'_>,
@@ -88,42 +81,36 @@ pub fn sensitivity(
     resamples: usize,
     chart: bool,
     unverified: bool,
-) -> PyResult<Vec<String>> {
-    use prsm::sensitivity::{analysis, chart as charts, table, Options};
+) -> PyResult<(Vec<String>, Vec<String>)> {
     py.detach(|| {
         let dir = PathBuf::from(dir);
         let _lock = lock(&dir, Access::Write, "Run.sensitivity").py_err()?;
-        let m = Manifest::read(&dir).py_err()?;
-        verify::instances(&dir, &m, trust(unverified)).py_err()?;
-        let opts = Options {
+        let opts = prsm::sensitivity::Options {
             metrics,
             second_order,
             resamples,
         };
-        let r = analysis::analyze_run(&dir, &opts).py_err()?;
-        let mut written = table::write_all(&r, &dir).py_err()?;
-        if chart {
-            written.extend(charts::write_all(&r, &dir).py_err()?);
-        }
-        if prsm::report::refresh(&dir).py_err()?.is_some() {
-            written.push(prsm::report::REPORT_FILE.to_string());
-        }
-        Ok(written
+        let out =
+            prsm::sweep::stats::sensitivity(&dir, &opts, chart, Trust::unverified(unverified))
+                .py_err()?;
+        let written = out
+            .written
             .iter()
             .map(|f| dir.join(f).display().to_string())
-            .collect())
+            .collect();
+        Ok((written, out.notes))
     })
 }
 
-/// `prsm report`; returns the page's path.
+/// `prsm report`; returns the page's path and the check's notes.
 #[pyfunction]
-pub fn report(py: Python<'_>, dir: String, unverified: bool) -> PyResult<String> {
+pub fn report(py: Python<'_>, dir: String, unverified: bool) -> PyResult<(String, Vec<String>)> {
     py.detach(|| {
         let dir = PathBuf::from(dir);
         let _lock = lock(&dir, Access::Write, "Run.report").py_err()?;
-        let m = Manifest::read(&dir).py_err()?;
-        verify::instances(&dir, &m, trust(unverified)).py_err()?;
-        Ok(prsm::report::write(&dir).py_err()?.display().to_string())
+        let (page, notes) =
+            prsm::sweep::stats::report(&dir, Trust::unverified(unverified)).py_err()?;
+        Ok((page.display().to_string(), notes))
     })
 }
 
@@ -176,20 +163,7 @@ pub fn simulate(
         let kind: BackendKind = backend.parse().py_err()?;
         let inst = spec.instance(draw).py_err()?;
         let started = std::time::Instant::now();
-        let out: Outcome = match kind {
-            BackendKind::Reference => run_reference(&inst),
-            BackendKind::Cpu => run_rk4::<f64>(&inst),
-            BackendKind::CpuF32 => run_rk4::<f32>(&inst),
-            other => {
-                let names: Vec<&str> = BackendKind::ONE_INSTANCE.iter().map(|k| k.name()).collect();
-                Err(PrsmError::invalid(
-                    "--backend",
-                    format!("simulate runs one instance on {}", names.join(", ")),
-                    other,
-                ))
-            }
-        }
-        .py_err()?;
+        let out: Outcome = prsm::backend::simulate(kind, &inst).py_err()?;
         let mut obj = serde_json::Map::new();
         obj.insert("name".into(), spec.name.clone().into());
         obj.insert("scenario".into(), inst.scenario.name().into());

@@ -40,13 +40,23 @@ def test_arguments_are_checked_like_the_cli_options(grid_spec):
     with pytest.raises(prsm.SpecError) as e:
         prsm.run(grid_spec, backend="vulkan", progress=False)
     assert e.value.key == "backend" and "cpu-simd-f32" in str(e.value)
+
+def test_evaluate_names_the_points_as_the_caller_wrote_them(grid_spec):
     with pytest.raises(prsm.SpecError) as e:
         prsm.evaluate(grid_spec, {"clearance": [1e-5, 2e-5], "frequency": [100.0]}, backend=BACKEND)
-    assert e.value.key == "frequency"
+    assert e.value.key == "points['frequency']", e.value.key
+    assert "clearance has 2" in str(e.value) and e.value.value == "1 values"
     with pytest.raises(prsm.SpecError) as e:
         prsm.evaluate(grid_spec, {"clearanse": [1e-5]}, backend=BACKEND)
-    assert e.value.key == "sweep.order" or e.value.key.startswith("sweep.axes.clearanse")
-    assert "clearance" in str(e.value)
+    assert e.value.key == "points['clearanse']", e.value.key
+    assert "did you mean `clearance`" in str(e.value)
+    with pytest.raises(prsm.SpecError) as e:
+        prsm.evaluate(grid_spec, {"clearance": [2e-5, -1e-5]}, backend=BACKEND)
+    assert e.value.key == "model.clearance" and e.value.allowed.startswith("must be >= 0")
+    assert "at sweep point 1 (clearance = -1e-5)" in e.value.allowed, "the point, by its row"
+    with pytest.raises(prsm.SpecError) as e:
+        prsm.evaluate(grid_spec, {"clearance": [1e-5]}, backend=BACKEND, draws=0)
+    assert e.value.key == "draws" and e.value.allowed == "must be >= 1"
 
 
 def test_missing_file_is_a_spec_error():

@@ -14,6 +14,7 @@ def test_evaluate_equals_run_on_the_same_points(grid_spec):
     # Cells out of order, one twice, as an optimiser's population may hold them.
     points = pd.DataFrame({"frequency": [1000.0, 500.0, 1000.0, 500.0], "clearance": [3e-5, 1e-5, 3e-5, 2e-5]})
     got = prsm.evaluate(grid_spec, points, backend=BACKEND)
+    assert got["point"].dtype == "int64"
     assert list(got["point"]) == [0, 0, 1, 1, 2, 2, 3, 3]
     assert list(got["draw"]) == [0, 1] * 4
     same = [c for c in grid.columns if c != "instance"]
@@ -40,3 +41,11 @@ def test_point_yield(grid_spec):
     passes = (got["delta_max"] <= 2e-5).groupby(got["point"]).sum()
     assert list(y["n_pass"]) == list(passes.astype(float))
     assert (y["wilson95_lo"] <= y["yield"]).all() and (y["yield"] <= y["wilson95_hi"]).all()
+
+
+def test_an_integer_key_takes_whole_floats(grid_spec):
+    # numpy hands an optimiser's integer variable over as floats; `rollers` is an integer key.
+    got = prsm.evaluate(grid_spec, {"clearance": [1e-5, 1e-5], "frequency": [500.0, 500.0],
+                                    "rollers": np.array([3.0, 4.0])}, backend=BACKEND, draws=1)
+    assert list(got["rollers"]) == [3.0, 4.0]
+    assert got["dyn_stiffness"].iloc[0] != got["dyn_stiffness"].iloc[1]

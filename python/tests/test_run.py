@@ -30,10 +30,18 @@ def test_run_equals_the_cli_csvs(prsm_bin, grid_spec, tmp_path):
     cli_run(prsm_bin, grid_spec, cli)
     run = prsm.run(grid_spec, backend=BACKEND, progress=False)
     assert run.dir is None and run.complete and run.backend == BACKEND
+    # Every CSV the CLI wrote, byte for byte (the engine is deterministic), and nothing more.
+    csvs = sorted(p.name for p in cli.glob("*.csv"))
+    assert csvs == sorted(n for n in run._files if n.endswith(".csv"))
+    assert {"instances.csv", "summary.csv"} <= set(csvs)
+    for name in csvs:
+        assert run._files[name] == (cli / name).read_bytes(), name
+    # And the DataFrames hold what the files do.
+    assert len(run.instances) == 12
     for name, ours in [("instances", run.instances), ("summary", run.summary)]:
         theirs = pd.read_csv(cli / f"{name}.csv")
         assert list(ours.columns) == list(theirs.columns), name
-        assert len(ours) == len(theirs) == (12 if name == "instances" else len(theirs))
+        assert len(ours) == len(theirs), name
         for c in ours.columns:
             a, b = ours[c], theirs[c]
             if types.is_numeric_dtype(a) and not types.is_bool_dtype(a):
@@ -107,16 +115,24 @@ def test_stats_tolerance_and_report(grid_spec, tmp_path):
 def test_simulate_matches_the_cli(prsm_bin, grid_spec):
     import json
 
-    metrics, probes = prsm.simulate(grid_spec, draw=1, backend="cpu")
+    spec = grid_spec.parent / "probed.toml"
+    spec.write_text(grid_spec.read_text() + '[output]\nprobes = ["nut_velocity", "friction_force"]\nprobe_samples = 50\n')
+    metrics, probes = prsm.simulate(spec, draw=1, backend="cpu")
+    csv = grid_spec.parent / "probes.csv"
     out = subprocess.run(
-        [str(prsm_bin), "simulate", str(grid_spec), "--draw", "1", "--backend", "cpu", "--json"],
+        [str(prsm_bin), "simulate", str(spec), "--draw", "1", "--backend", "cpu", "--json",
+         "--probes", str(csv)],
         check=True, capture_output=True, text=True,
     ).stdout
     cli = json.loads(out)
+    assert metrics.keys() - {"draw"} == cli.keys()
     for k, v in cli.items():
         if k != "wall_s":
             assert metrics[k] == v, k
-    assert list(probes.columns) == ["t", "channel", "value"]
+    theirs = pd.read_csv(csv)
+    assert list(probes.columns) == list(theirs.columns) == ["t", "channel", "value"]
+    assert len(probes) > 50 and set(probes["channel"]) == {"nut_velocity", "friction_force"}
+    pd.testing.assert_frame_equal(probes, theirs, check_dtype=False)
 
 
 def test_adapters_is_a_list_of_dicts():

@@ -62,11 +62,7 @@ pub struct VerifyOpt {
 impl VerifyOpt {
     /// The trust this option asks for.
     pub fn trust(&self) -> prsm::sweep::verify::Trust {
-        if self.unverified {
-            prsm::sweep::verify::Trust::AsIs
-        } else {
-            prsm::sweep::verify::Trust::Verify
-        }
+        prsm::sweep::verify::Trust::unverified(self.unverified)
     }
 
     /// Checks `dir`'s `instances.csv` against `m` before anything is computed from it, and

@@ -12,9 +12,10 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
     let _lock = super::lock::existing(&a.dir, prsm::output::lock::Access::Write)?;
-    a.verify
-        .check(&a.dir, &prsm::output::Manifest::read(&a.dir)?)?;
-    let path = prsm::report::write(&a.dir)?;
+    let (path, notes) = prsm::sweep::stats::report(&a.dir, a.verify.trust())?;
+    for n in notes {
+        eprintln!("note: {n}");
+    }
     println!("wrote {}", path.display());
     Ok(0)
 }

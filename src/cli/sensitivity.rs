@@ -1,6 +1,6 @@
 //! `prsm sensitivity`: Sobol' indices or Morris statistics of a sobol or morris run directory.
 
-use prsm::sensitivity::{analysis, chart, table, Options};
+use prsm::sensitivity::{table, Options};
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -30,9 +30,11 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         resamples: a.resamples,
     };
     let _lock = super::lock::existing(&a.dir, prsm::output::lock::Access::Write)?;
-    a.verify
-        .check(&a.dir, &prsm::output::Manifest::read(&a.dir)?)?;
-    let r = analysis::analyze_run(&a.dir, &opts)?;
+    let out = prsm::sweep::stats::sensitivity(&a.dir, &opts, !a.no_chart, a.verify.trust())?;
+    for n in &out.notes {
+        eprintln!("note: {n}");
+    }
+    let r = &out.analysis;
     if r.state != "complete" {
         println!(
             "note: {} is {}: the missing rows drop their base points or trajectories",
@@ -52,14 +54,8 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             bad.join(", ")
         );
     }
-    print!("{}", table::render(&r));
-    let mut written = table::write_all(&r, &a.dir)?;
-    if !a.no_chart {
-        written.extend(chart::write_all(&r, &a.dir)?);
-    }
-    if prsm::report::refresh(&a.dir)?.is_some() {
-        written.push(prsm::report::REPORT_FILE.to_string());
-    }
+    print!("{}", table::render(r));
+    let written = &out.written;
     println!("wrote {} in {}", written.join(", "), a.dir.display());
     Ok(0)
 }

@@ -1,10 +1,9 @@
 //! `prsm simulate`: one instance on the CPU RK4 or the reference path.
 
 use super::backend::{BackendKind, OneInstanceArg};
-use super::UsageError;
 use anyhow::Context;
 use prsm::observe::ProbeSeries;
-use prsm::simulate::{run_reference, run_rk4, Outcome};
+use prsm::simulate::Outcome;
 use prsm::spec::Spec;
 use std::path::{Path, PathBuf};
 
@@ -46,20 +45,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     }
     let started = std::time::Instant::now();
     let backend = a.backend.0;
-    let out: Outcome = match backend {
-        BackendKind::Reference => run_reference(&inst)?,
-        BackendKind::Cpu => run_rk4::<f64>(&inst)?,
-        BackendKind::CpuF32 => run_rk4::<f32>(&inst)?,
-        // Not among BackendKind::ONE_INSTANCE, so clap has refused it already.
-        other => {
-            let names: Vec<&str> = BackendKind::ONE_INSTANCE.iter().map(|k| k.name()).collect();
-            return Err(UsageError(format!(
-                "--backend {other}: `prsm simulate` runs on {}",
-                names.join(", ")
-            ))
-            .into());
-        }
-    };
+    let out: Outcome = prsm::backend::simulate(backend, &inst)?;
     let wall = started.elapsed().as_secs_f64();
     if let Some(path) = &a.probes {
         write_probes(path, &out.probes).with_context(|| format!("writing {}", path.display()))?;

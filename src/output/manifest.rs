@@ -7,6 +7,10 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
+/// The `mode` of a sweep of listed points (`crate::sweep::Mode::Points` is named by it), whose
+/// axes are zipped, not crossed: the one mode a reader of a manifest reads otherwise.
+pub const POINTS_MODE: &str = "points";
+
 /// One axis as recorded.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AxisRecord {

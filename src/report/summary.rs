@@ -49,6 +49,18 @@ pub fn what_was_run(m: &Manifest) -> String {
     let axes: Vec<String> = m.axes.iter().map(axis_text).collect();
     let over = if axes.is_empty() {
         "a single point".to_string()
+    } else if m.mode == crate::output::manifest::POINTS_MODE {
+        // Zipped lists, not crossed, and in the caller's order (their first and last are no
+        // range): the points and the keys they set.
+        format!(
+            "{} listed points of {}",
+            m.cells,
+            m.axes
+                .iter()
+                .map(|a| a.key.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
     } else {
         format!("{} over {}", m.mode, axes.join(" × "))
     };

@@ -62,6 +62,21 @@ pub enum Mode {
 }
 
 impl Mode {
+    /// Every mode, in the order messages list them.
+    pub const ALL: [Mode; 6] = [
+        Mode::Grid,
+        Mode::MonteCarlo,
+        Mode::Lhs,
+        Mode::Sobol,
+        Mode::Morris,
+        Mode::Points,
+    ];
+
+    /// The mode named `name` as in the spec (and a run's manifest).
+    pub fn parse(name: &str) -> Option<Mode> {
+        Mode::ALL.into_iter().find(|m| m.name() == name)
+    }
+
     /// Name as in the spec.
     pub fn name(self) -> &'static str {
         match self {
@@ -70,7 +85,7 @@ impl Mode {
             Mode::Lhs => "lhs",
             Mode::Sobol => "sobol",
             Mode::Morris => "morris",
-            Mode::Points => "points",
+            Mode::Points => crate::output::manifest::POINTS_MODE,
         }
     }
 }
@@ -87,8 +102,6 @@ const SWEEP_KEYS: &[&str] = &[
     "error_pattern",
     "dummy",
 ];
-/// Mode names, as in the spec.
-const MODES: &[&str] = &["grid", "monte-carlo", "lhs", "sobol", "morris", "points"];
 
 /// Where an instance sits in the sweep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -202,20 +215,12 @@ impl Plan {
         }
         let mode = match table.get("mode") {
             None => Mode::Grid,
-            Some(Value::String(s)) => match s.as_str() {
-                "grid" => Mode::Grid,
-                "monte-carlo" => Mode::MonteCarlo,
-                "lhs" => Mode::Lhs,
-                "sobol" => Mode::Sobol,
-                "morris" => Mode::Morris,
-                "points" => Mode::Points,
-                other => {
-                    return Err(
-                        unknown_key("sweep.mode", other, MODES.iter().copied()).with_rule(
-                            "must be \"grid\", \"monte-carlo\", \"lhs\", \"sobol\", \"morris\" or \"points\"",
-                            other,
-                        ),
-                    )
+            Some(Value::String(s)) => match Mode::parse(s) {
+                Some(m) => m,
+                None => {
+                    let names = Mode::ALL.map(Mode::name);
+                    return Err(unknown_key("sweep.mode", s, names.into_iter())
+                        .with_rule(&crate::scenario::keys::choice_rule(&names), s));
                 }
             },
             Some(other) => {

@@ -179,3 +179,47 @@ pub fn compute(dir: &Path, opts: &StatsOptions) -> Result<StatsOutcome> {
         written,
     })
 }
+
+/// What [`sensitivity`] found and wrote.
+#[derive(Debug)]
+pub struct SensitivityOutcome {
+    /// The indices or statistics, per cell and metric.
+    pub analysis: crate::sensitivity::analysis::RunAnalysis,
+    /// What the verification of `instances.csv` says the user should know.
+    pub notes: Vec<String>,
+    /// Files written (names in the directory), in order.
+    pub written: Vec<String>,
+}
+
+/// `prsm sensitivity` as a library call: the Sobol' indices or Morris statistics of a sobol or
+/// morris run in `dir`, their tables, with `charts` their SVG bar charts, and the run's page
+/// refreshed when it has one. The caller holds the directory's lock.
+pub fn sensitivity(
+    dir: &Path,
+    opts: &crate::sensitivity::Options,
+    charts: bool,
+    trust: Trust,
+) -> Result<SensitivityOutcome> {
+    use crate::sensitivity::{analysis::analyze_run, chart, table};
+    let notes = verify::instances(dir, &Manifest::read(dir)?, trust)?.notes;
+    let analysis = analyze_run(dir, opts)?;
+    let mut written = table::write_all(&analysis, dir)?;
+    if charts {
+        written.extend(chart::write_all(&analysis, dir)?);
+    }
+    if crate::report::refresh(dir)?.is_some() {
+        written.push(crate::report::REPORT_FILE.to_string());
+    }
+    Ok(SensitivityOutcome {
+        analysis,
+        notes,
+        written,
+    })
+}
+
+/// `prsm report` as a library call: the run in `dir` as one HTML page, after the check of its
+/// rows; returns the page's path and the check's notes. The caller holds the directory's lock.
+pub fn report(dir: &Path, trust: Trust) -> Result<(PathBuf, Vec<String>)> {
+    let notes = verify::instances(dir, &Manifest::read(dir)?, trust)?.notes;
+    Ok((crate::report::write(dir)?, notes))
+}

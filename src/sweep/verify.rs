@@ -34,6 +34,17 @@ pub enum Trust {
     AsIs,
 }
 
+impl Trust {
+    /// The trust of a command given `--unverified` (Python's `unverified=`) or not.
+    pub fn unverified(as_is: bool) -> Trust {
+        if as_is {
+            Trust::AsIs
+        } else {
+            Trust::Verify
+        }
+    }
+}
+
 /// What the check found in a file it accepted.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Verified {
@@ -225,11 +236,9 @@ fn check_rows(path: &Path, m: &Manifest, len: u64) -> Result<u64> {
         .map(|g| g.as_ref().map(|v| v.len() as u64))
         .collect();
     let per_cell = m.draws.max(1) * m.samples.max(1);
-    let mode = if m.mode == Mode::Points.name() {
-        Mode::Points
-    } else {
-        Mode::Grid
-    };
+    // Only the points mode reads its cells otherwise; an unknown name is a foreign manifest,
+    // whose rows the checks below refuse on their own.
+    let mode = Mode::parse(&m.mode).unwrap_or(Mode::Grid);
     let shard = Shard::from(m.shard);
     let file = std::fs::File::open(path).map_err(|e| PrsmError::io(path, e))?;
     let mut r = csv::ReaderBuilder::new()
