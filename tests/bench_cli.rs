@@ -83,6 +83,20 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
             _ => "cpu-f64",
         };
         assert_eq!(r["peak"], expected_peak, "{b}");
+        // The gpu path on a software adapter is also held against the CPU it runs on.
+        let software = r["hardware"].as_str().unwrap().contains("llvmpipe");
+        if b == "gpu" && software {
+            assert!(r["software_adapter"].is_string(), "{b}: {r}");
+            let cpu = positive(&r["cpu_f32_peak_gflops"], "cpu_f32_peak_gflops");
+            assert_eq!(r["cpu_f32_peak_gflops"], doc["peaks"]["cpu_f32"]["gflops"]);
+            let share = positive(&r["percent_of_cpu_f32_peak"], "percent_of_cpu_f32_peak");
+            assert!((share - 100.0 * gflops / cpu).abs() <= 1e-9 * share, "{b}");
+        } else {
+            assert!(
+                r["software_adapter"].is_null() && r["percent_of_cpu_f32_peak"].is_null(),
+                "{b}"
+            );
+        }
     }
 }
 
