@@ -2,7 +2,7 @@
 //! the output folder, a corrupt shard fails `merge` before anything is written, a killed run
 //! resumes to byte-identical files, and `--force` removes exactly what prsm wrote before.
 
-use crate::common::sweep::{ok, prsm, read, run_cpu, setup, text, SPEC};
+use crate::common::sweep::{edit_field, ok, prsm, read, run_cpu, setup, text, unseal, SPEC};
 use std::path::Path;
 
 /// The entries of `dir`, sorted.
@@ -260,25 +260,6 @@ fn a_full_disk_exits_74_and_a_bad_path_exits_2() {
 }
 
 /// Edits field `col` of line `line` (1-based, the header is 1) of `path` to `value`.
-fn edit_field(path: &Path, line: usize, col: &str, value: &str) {
-    let t = text(&read(path));
-    let mut lines: Vec<String> = t.lines().map(str::to_string).collect();
-    let c = lines[0].split(',').position(|h| h == col).unwrap();
-    let mut f: Vec<&str> = lines[line - 1].split(',').collect();
-    f[c] = value;
-    lines[line - 1] = f.join(",");
-    std::fs::write(path, lines.join("\n") + "\n").unwrap();
-}
-
-/// Removes the seal from `dir`'s manifest, as in a directory written before prsm sealed them:
-/// the rows alone must then give the damage away.
-fn unseal(dir: &Path) {
-    let p = dir.join("manifest.json");
-    let mut m: serde_json::Value = serde_json::from_slice(&read(&p)).unwrap();
-    m.as_object_mut().unwrap().remove("seal");
-    std::fs::write(&p, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
-}
-
 #[test]
 fn stats_report_plot_and_merge_refuse_damaged_rows_naming_the_line() {
     let (dir, _) = setup(SPEC);

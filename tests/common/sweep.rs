@@ -75,3 +75,23 @@ pub fn run_cpu(dir: &Path, out: &str, extra: &[&str]) -> Output {
     args.extend_from_slice(extra);
     prsm(dir, &args)
 }
+
+/// Sets column `col` of line `line` (1-based, the header is line 1) of a CSV file to `value`.
+pub fn edit_field(path: &Path, line: usize, col: &str, value: &str) {
+    let t = text(&read(path));
+    let mut lines: Vec<String> = t.lines().map(str::to_string).collect();
+    let c = lines[0].split(',').position(|h| h == col).unwrap();
+    let mut f: Vec<&str> = lines[line - 1].split(',').collect();
+    f[c] = value;
+    lines[line - 1] = f.join(",");
+    std::fs::write(path, lines.join("\n") + "\n").unwrap();
+}
+
+/// Removes the seal from `dir`'s manifest, as in a directory written before prsm sealed them:
+/// the rows alone must then give the damage away.
+pub fn unseal(dir: &Path) {
+    let p = dir.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&read(&p)).unwrap();
+    m.as_object_mut().unwrap().remove("seal");
+    std::fs::write(&p, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+}

@@ -33,6 +33,8 @@ mod reproduce;
 mod sensitivity;
 #[path = "../sweep_failures.rs"]
 mod sweep_failures;
+#[path = "../sweep_points.rs"]
+mod sweep_points;
 #[path = "../sweep_run.rs"]
 mod sweep_run;
 #[path = "../sweep_scale.rs"]
