@@ -53,12 +53,9 @@ fn listed_points_give_their_grid_cells_rows_and_pass_the_checks() {
             "point {cell:?}: its grid cell's row"
         );
     }
-    // In the order listed: the first point's three draws first.
+    // In the order listed: point 0 (3000 Hz) first; the columns alphabetical, as in a grid.
     let first = points_csv.lines().nth(1).unwrap();
-    assert!(
-        first.starts_with("0,0,1.1e-6,3e3,") || first.starts_with("0,0,3e3,1.1e-6,"),
-        "{first}"
-    );
+    assert!(first.starts_with("0,0,1.1e-6,3e3,"), "{first}");
     // Every command that reads the rows checks them against the manifest first.
     let o = prsm(d, &["stats", "points"]);
     ok(&o);
