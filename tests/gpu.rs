@@ -9,7 +9,7 @@
 
 use crate::gpu_support::{
     aux_fields, engine_with, engines, harmonic, imperfect, random_case, rel, rms_by_kind,
-    rms_columns, run, same_outcome, slot_kind, speed,
+    rms_columns, run, same_outcome, slot_kind, speed, COMPARED_METRICS,
 };
 use prsm::batch::{CpuEngine, Precision};
 use prsm::gpu::{ClearanceLayout, GpuConfig};
@@ -301,14 +301,7 @@ fn gpu_against_reference_and_energy_residual() {
         let g = run(gpu, &batch);
         for ((n, inst), r) in batch.iter().enumerate().zip(&refs) {
             let (gm, rm) = (&g[n].metrics, &r.metrics);
-            let keys = [
-                "dyn_stiffness",
-                "x_amp",
-                "delta_max",
-                "nut_velocity_ss",
-                "friction_ss",
-                "response_time",
-            ];
+            let keys = COMPARED_METRICS;
             let gv: std::collections::HashMap<_, _> = gm.values().into_iter().collect();
             for (k, want) in rm.values() {
                 if !keys.contains(&k) {

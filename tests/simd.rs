@@ -9,6 +9,7 @@
 
 use crate::gpu_support::{
     aux_fields, random_case, rel, rms_by_kind, rms_columns, same_outcome, slot_kind,
+    COMPARED_METRICS,
 };
 use prsm::batch::{BatchRun, CpuEngine, Engine, Precision};
 use prsm::model::{rhs, Clearances, Layout, Params, Plant};
@@ -256,16 +257,7 @@ fn f32_lanes_against_reference_and_energy_residual() {
         let r = run_reference(inst).expect("reference runs");
         let gv: std::collections::HashMap<_, _> = g.metrics.values().into_iter().collect();
         for (k, want) in r.metrics.values() {
-            if ![
-                "dyn_stiffness",
-                "x_amp",
-                "delta_max",
-                "nut_velocity_ss",
-                "friction_ss",
-                "response_time",
-            ]
-            .contains(&k)
-            {
+            if !COMPARED_METRICS.contains(&k) {
                 continue;
             }
             let d = rel(gv[k], want, 1e-30);

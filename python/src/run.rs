@@ -8,7 +8,7 @@
 use crate::engine;
 use crate::errors::{run_error, to_py};
 use crate::spec::Source;
-use prsm::output::lock::{wait_from_env, Access, RunLock, RESUME_LOCK_WAIT};
+use prsm::output::lock::{OutputLock, RESUME_LOCK_WAIT};
 use prsm::progress::ProgressSink;
 use prsm::sweep::{execute, prepare, RunOptions};
 use prsm::PrsmError;
@@ -62,19 +62,6 @@ struct Request {
     max_batches: Option<u64>,
 }
 
-/// Removes `dir` when it holds nothing but the lock's files: a directory this call created
-/// for a run that failed before writing anything.
-fn abandon(dir: &std::path::Path) {
-    let only_lock = std::fs::read_dir(dir).is_ok_and(|entries| {
-        entries
-            .flatten()
-            .all(|e| prsm::output::lock::is_lock_file(&e.file_name()))
-    });
-    if only_lock {
-        let _ = std::fs::remove_dir_all(dir);
-    }
-}
-
 /// What a finished (or stopped) run says, as JSON for Python.
 fn work(r: &Request, shared: &Shared, stop: &AtomicBool) -> PyResult<serde_json::Value> {
     // Every argument is checked before the directory is touched, as the CLI does.
@@ -92,25 +79,14 @@ fn work(r: &Request, shared: &Shared, stop: &AtomicBool) -> PyResult<serde_json:
     };
     let opened = engine::get(&r.backend, r.adapter.as_deref())?;
     let (_, plan) = r.source.plan().map_err(to_py)?;
-    let created = !r.out.exists();
-    std::fs::create_dir_all(&r.out).map_err(|e| to_py(PrsmError::io(&r.out, e)))?;
     // A resume waits for the run it continues, which may still be dying (as `prsm run
     // --resume` does); PRSM_LOCK_WAIT overrides both waits.
-    let wait = wait_from_env(if r.resume {
+    let wait = if r.resume {
         RESUME_LOCK_WAIT
     } else {
         Duration::ZERO
-    });
-    let lock =
-        match wait.and_then(|w| RunLock::acquire(&r.out, Access::Write, "python: prsm.run", w)) {
-            Ok(l) => l,
-            Err(e) => {
-                if created {
-                    abandon(&r.out);
-                }
-                return Err(to_py(e));
-            }
-        };
+    };
+    let lock = OutputLock::take(&r.out, wait, "python: prsm.run").map_err(to_py)?;
     let mut opts = RunOptions::new(&r.out);
     opts.force = r.force;
     opts.resume = r.resume;
@@ -145,9 +121,11 @@ fn work(r: &Request, shared: &Shared, stop: &AtomicBool) -> PyResult<serde_json:
         None => body(),
         Some(pool) => pool.install(body),
     };
-    drop(lock);
-    if result.is_err() && !prepared_ok.load(Ordering::Relaxed) && created {
-        abandon(&r.out);
+    // A run that failed before writing leaves no directory it created (as the CLI's).
+    if result.is_err() && !prepared_ok.load(Ordering::Relaxed) {
+        lock.abandon();
+    } else {
+        drop(lock);
     }
     result.map_err(to_py)
 }

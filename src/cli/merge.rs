@@ -22,7 +22,7 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
-    let lock = super::lock::OutputLock::take(&a.out, std::time::Duration::ZERO)?;
+    let lock = super::lock::output(&a.out, std::time::Duration::ZERO)?;
     // The shards are read whole: none may be written meanwhile (--out is refused as a shard
     // by the merge itself, so it is not locked twice here).
     let out = a.out.canonicalize().ok();

@@ -183,7 +183,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
     } else {
         std::time::Duration::ZERO
     };
-    let lock = super::lock::OutputLock::take(&out, wait)?;
+    let lock = super::lock::output(&out, wait)?;
     let prepared = match prepare(plan, opts, engine.as_ref()) {
         Ok(p) => p,
         Err(e) => {

@@ -208,6 +208,20 @@ impl Manifest {
             .collect()
     }
 
+    /// Checks that every name of `given` (the value of `option`) is a metric of this run;
+    /// an unknown one is a user error naming the nearest.
+    pub fn check_metrics(&self, option: &str, given: &[String]) -> Result<()> {
+        match given.iter().find(|x| !self.metrics.contains(x)) {
+            None => Ok(()),
+            Some(x) => Err(crate::suggest::unknown_name(
+                option,
+                "metric",
+                x,
+                self.metrics.iter().map(String::as_str),
+            )),
+        }
+    }
+
     /// Reads `dir/manifest.json`.
     pub fn read(dir: &Path) -> Result<Manifest> {
         // A directory that is not there is what the user got wrong, not its manifest.

@@ -19,7 +19,6 @@ use super::morris::Effects;
 use crate::error::{PrsmError, Result};
 use crate::output::manifest::Manifest;
 use crate::stats::counts_in_statistics;
-use crate::suggest::unknown_name;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -311,16 +310,7 @@ pub fn analyze_run(dir: &Path, opts: &Options) -> Result<RunAnalysis> {
             m.shard.count,
         ));
     }
-    for x in &opts.metrics {
-        if !m.metrics.contains(x) {
-            return Err(unknown_name(
-                "--metric",
-                "metric",
-                x,
-                m.metrics.iter().map(String::as_str),
-            ));
-        }
-    }
+    m.check_metrics("--metric", &opts.metrics)?;
     if opts.second_order
         && !matches!(
             design.method,

@@ -66,16 +66,7 @@ pub struct StatsOutcome {
 pub fn compute(dir: &Path, opts: &StatsOptions) -> Result<StatsOutcome> {
     let m = Manifest::read(dir)?;
     let axes = m.axis_names();
-    for x in &opts.metrics {
-        if !m.metrics.contains(x) {
-            return Err(unknown_name(
-                "--metric",
-                "metric",
-                x,
-                m.metrics.iter().map(String::as_str),
-            ));
-        }
-    }
+    m.check_metrics("--metric", &opts.metrics)?;
     let custom = opts.by.is_some() || !opts.metrics.is_empty();
     let by: Vec<String> = match &opts.by {
         Some(b) => b.iter().filter(|s| !s.is_empty()).cloned().collect(),

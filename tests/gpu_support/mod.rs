@@ -99,6 +99,16 @@ pub fn imperfect() -> Params {
 }
 
 /// Relative difference, with `floor` guarding values near zero.
+/// The metrics the integrator tests compare against the reference (speed and harmonic).
+pub const COMPARED_METRICS: [&str; 6] = [
+    "dyn_stiffness",
+    "x_amp",
+    "delta_max",
+    "nut_velocity_ss",
+    "friction_ss",
+    "response_time",
+];
+
 pub fn rel(a: f64, b: f64, floor: f64) -> f64 {
     (a - b).abs() / b.abs().max(floor)
 }
