@@ -312,18 +312,33 @@ impl PointObserver {
         aux: &Aux<T>,
         obs: &mut Observer,
     ) {
+        let theta = inst.scenario.theta_at::<T>(&self.grid, k);
+        let s = sample(plant, y, aux, theta);
+        let e0 = self.e0;
+        self.observe_sample(k, s, obs, || running_residual(plant, y, e0));
+    }
+
+    /// [`Self::observe`] of the point whose observables are `s` (its `energy_residual`
+    /// unset): `residual` gives the running energy residual of the point's state, called only
+    /// where a probe or the end of a load period needs it. The lane engines hand over a lane's
+    /// observables without moving its whole state out of the vectors.
+    pub fn observe_sample(
+        &mut self,
+        k: u64,
+        mut s: Sample,
+        obs: &mut Observer,
+        residual: impl FnOnce() -> f64,
+    ) {
         let grid = &self.grid;
         let mut probes = 0;
         while self.next_probe < self.sched.samples && self.sched.step_of(self.next_probe) == k {
             self.next_probe += 1;
             probes += 1;
         }
-        let theta = inst.scenario.theta_at::<T>(grid, k);
-        let mut s = sample(plant, y, aux, theta);
         let m = grid.period_steps;
         let boundary = m > 0 && k > 0 && k.is_multiple_of(m);
         if (probes > 0 && obs.wants_energy()) || (boundary && obs.wants_period_energy()) {
-            s.energy_residual = running_residual(plant, y, self.e0);
+            s.energy_residual = residual();
         }
         obs.observe(grid.time(k), &s, boundary, probes > 0);
         for _ in 1..probes {

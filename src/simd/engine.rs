@@ -11,10 +11,12 @@ use super::lanes::Lanes;
 use super::pack::{lanes_of, set_lane};
 use crate::batch::{failure, BatchRun, Progress};
 use crate::error::Result;
-use crate::model::{energy, rhs_with, Aux, Drive, Every, FlankSums, Plant, Real, Value};
-use crate::observe::{Observer, Status};
+use crate::model::{
+    energy, nut_displacement, rhs_with, Aux, Drive, Every, FlankSums, Plant, Real, Value,
+};
+use crate::observe::{Observer, Sample, Status};
 use crate::scenario::DriveParts;
-use crate::simulate::{finish_rk4, Instance, Outcome, PointObserver, Rk4End};
+use crate::simulate::{finish_rk4, running_residual, Instance, Outcome, PointObserver, Rk4End};
 use crate::solver::rk4::Derivative;
 use crate::solver::{Rk4, Stage};
 use rayon::prelude::*;
@@ -218,28 +220,6 @@ fn extract<V: Lanes>(y: &[V], l: usize, out: &mut [V::Scalar]) {
     }
 }
 
-/// Every lane of `y`, state-major: `out[s * LANES + l]` is lane `l` of `y[s]`.
-#[inline(always)]
-fn transpose<V: Lanes>(y: &[V], out: &mut [V::Scalar]) {
-    for (o, v) in out.chunks_exact_mut(V::LANES).zip(y) {
-        v.write_lanes(o);
-    }
-}
-
-/// Lane `l` of the auxiliary outputs.
-#[inline(always)]
-fn aux_lane<V: Lanes>(a: &Aux<V>, l: usize) -> Aux<V::Scalar> {
-    Aux {
-        friction: a.friction.lane(l),
-        input_torque: a.input_torque.lane(l),
-        force_sr: a.force_sr.lane(l),
-        force_rn: a.force_rn.lane(l),
-        penetration_sr: a.penetration_sr.lane(l),
-        penetration_rn: a.penetration_rn.lane(l),
-        power_in: a.power_in.lane(l),
-    }
-}
-
 /// The end of [`crate::simulate::run_rk4`] for the instance of lane state `y` (scalar).
 fn finish<S: Real>(mut a: Active<'_, S>, y: &[S], dy: &mut [S], status: Status) -> Outcome {
     // A harmonic run whose window closed before the end of its grid has no final point.
@@ -313,30 +293,69 @@ impl<V: Lanes, F: FlankSums> Derivative<V> for Stages<'_, '_, V, F> {
         let drive = self.drive(stage);
         let aux = rhs_with::<V, F>(self.plant, &drive, y, dy);
         if stage == Stage::Start {
-            observe_lanes(self.active, y, &aux, self.ys, self.all);
+            observe_lanes(self.active, self.plant, y, &aux, self.ys, self.all);
         }
     }
 }
 
-/// The step point of every active lane, through the scalar observer of its instance. Inlined
-/// into `work`, so that the lane moves are built for its instruction set.
+/// The observables of a step point ([`crate::observe::Sample`]) in the order
+/// [`observe_lanes`] writes them, lane-major per observable.
+const OBSERVABLES: usize = 9;
+
+/// The step point of every active lane, through the scalar observer of its instance. The
+/// observables are formed on the vectors, with the scalar `sample`'s operations, and moved out
+/// lane by lane; a lane's whole state is moved out only where its observer needs the energy.
+/// Inlined into `work`, so that the lane moves are built for its instruction set.
 #[inline(always)]
 fn observe_lanes<V: Lanes>(
     active: &mut [Option<Active<'_, V::Scalar>>],
+    plant: &Plant<V>,
     y: &[V],
     aux: &Aux<V>,
     ys: &mut [V::Scalar],
     all: &mut [V::Scalar],
 ) {
-    transpose(y, all);
-    for (l, a) in active.iter_mut().enumerate() {
+    let l = plant.layout;
+    let theta = V::from_fn(|i| match &active[i] {
+        Some(a) => a.inst.scenario.theta_at(&a.points.grid, a.k),
+        None => V::Scalar::zero(),
+    });
+    let values = [
+        nut_displacement(plant, y, theta),
+        y[l.v_n()],
+        aux.friction,
+        y[1],
+        aux.input_torque,
+        aux.force_sr,
+        aux.force_rn,
+        aux.penetration_sr,
+        aux.penetration_rn,
+    ];
+    let n = V::LANES;
+    let lanes = &mut all[..OBSERVABLES * n];
+    for (o, v) in lanes.chunks_exact_mut(n).zip(values) {
+        v.write_lanes(o);
+    }
+    for (i, a) in active.iter_mut().enumerate() {
         if let Some(a) = a {
-            for (s, v) in ys.iter_mut().enumerate() {
-                *v = all[s * V::LANES + l];
-            }
-            let aux = aux_lane(aux, l);
-            a.points
-                .observe(a.inst, &a.plant, a.k, ys, &aux, &mut a.obs);
+            let v = |j: usize| lanes[j * n + i].f64();
+            let s = Sample {
+                x_n: v(0),
+                v_n: v(1),
+                friction: v(2),
+                omega_s: v(3),
+                torque: v(4),
+                force_sr: v(5),
+                force_rn: v(6),
+                pen_sr: v(7),
+                pen_rn: v(8),
+                energy_residual: f64::NAN,
+            };
+            let (plant, e0) = (&a.plant, a.points.e0);
+            a.points.observe_sample(a.k, s, &mut a.obs, || {
+                extract(y, i, ys);
+                running_residual(plant, ys, e0)
+            });
         }
     }
 }
@@ -387,7 +406,7 @@ fn work<V: Lanes, F: FlankSums>(
                     let len = ready.y0.len();
                     ys = vec![V::Scalar::zero(); len];
                     dys = ys.clone();
-                    all = vec![V::Scalar::zero(); len * n];
+                    all = vec![V::Scalar::zero(); len.max(OBSERVABLES) * n];
                     Vector {
                         active: (0..n).map(|_| None).collect(),
                         plant: lanes_of(&ready.lane.plant),
