@@ -10,8 +10,8 @@ use serde::Serialize;
 mod harmonic;
 mod status;
 pub mod steady;
-pub use harmonic::FirstHarmonic;
 use harmonic::HarmonicIntegral;
+pub use harmonic::{FirstHarmonic, LoadPhase};
 pub use status::{judge, Status};
 use steady::{PeriodRecord, Steady, SteadyConfig, SteadyReport};
 
@@ -137,6 +137,9 @@ pub struct Sample {
     pub pen_rn: f64,
     /// Running energy residual (only filled at probe points).
     pub energy_residual: f64,
+    /// (sin ωt, cos ωt) of a harmonic load at the point, where the caller has them (the lane
+    /// engines' [`LoadPhase`]); `None`: the observer takes them from t.
+    pub load_phase: Option<(f64, f64)>,
 }
 
 impl Sample {
@@ -352,7 +355,7 @@ impl Observer {
             if h.is_first() {
                 start_period(tr, s);
             }
-            h.add(tr, t, s.x_n);
+            h.add(tr, t, s.x_n, s.load_phase);
             tr.x_min = tr.x_min.min(s.x_n);
             tr.x_max = tr.x_max.max(s.x_n);
             tr.pen_sr_period = tr.pen_sr_period.max(s.pen_sr);

@@ -268,6 +268,7 @@ fn sample<T: Real>(plant: &Plant<T>, y: &[T], aux: &Aux<T>, theta_in: T) -> Samp
         pen_sr: aux.penetration_sr.f64(),
         pen_rn: aux.penetration_rn.f64(),
         energy_residual: f64::NAN,
+        load_phase: None,
     }
 }
 

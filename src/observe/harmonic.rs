@@ -3,7 +3,7 @@
 //! shaders/rk4.wgsl `observe_point`).
 
 use super::Trackers;
-use crate::scenario::Scenario;
+use crate::scenario::{Grid, Scenario};
 
 /// The first harmonic of x_N over the measuring window (docs/model.md §9), from the two
 /// integrals every path accumulates: X1 = (2/T_w) ∫ x_N e^{−iωt} dt = (2/T_w)(C − iS).
@@ -78,10 +78,17 @@ impl HarmonicIntegral {
         self.prev.is_none()
     }
 
-    /// Adds the panel from the previous point to the point (t, x_N).
-    pub(super) fn add(&mut self, tr: &mut Trackers<f64>, t: f64, x_n: f64) {
+    /// Adds the panel from the previous point to the point (t, x_N); `phase` is (sin ωt,
+    /// cos ωt) where the caller has it.
+    pub(super) fn add(
+        &mut self,
+        tr: &mut Trackers<f64>,
+        t: f64,
+        x_n: f64,
+        phase: Option<(f64, f64)>,
+    ) {
         // The phase from t in f64: within ~1e-9 rad even 10^6 periods into a run.
-        let (sin, cos) = (self.omega * t).sin_cos();
+        let (sin, cos) = phase.unwrap_or_else(|| (self.omega * t).sin_cos());
         let p = HarmonicPoint {
             t,
             cos: x_n * cos,
@@ -104,5 +111,95 @@ impl HarmonicIntegral {
             }),
             Scenario::Speed(_) => None,
         }
+    }
+}
+
+/// (sin ωt, cos ωt) at the successive step points of a harmonic grid, by rotation instead of a
+/// sine and a cosine per point: a step advances the phase by 2π/m (the grid has m = `period_steps`
+/// steps per load period), and each period starts again at exactly (0, 1), so the rounding of
+/// at most m − 1 rotations (~m · 1e-16) is all the error. The lane engines use it; the scalar
+/// paths keep `sin_cos` of ωt, so their bits do not change.
+#[derive(Debug, Clone, Copy)]
+pub struct LoadPhase {
+    period_steps: u64,
+    /// (sin, cos) of one step's phase advance.
+    step: (f64, f64),
+    /// (sin, cos) at the next step point.
+    next: (f64, f64),
+    /// Index of the next step point.
+    k: u64,
+}
+
+impl LoadPhase {
+    /// The phase at step 0 of `grid` for a harmonic scenario (none for speed runs).
+    pub fn of(scenario: &Scenario, grid: &Grid) -> Option<Self> {
+        match scenario {
+            Scenario::Harmonic(_) if grid.period_steps > 0 => Some(LoadPhase {
+                period_steps: grid.period_steps,
+                step: (std::f64::consts::TAU / grid.period_steps as f64).sin_cos(),
+                next: (0.0, 1.0),
+                k: 0,
+            }),
+            _ => None,
+        }
+    }
+
+    /// (sin ωt, cos ωt) at step point `k`, the one after the last asked for (0 first).
+    pub fn at(&mut self, k: u64) -> (f64, f64) {
+        debug_assert_eq!(
+            k, self.k,
+            "the load phase advances one step point at a time"
+        );
+        let now = if k.is_multiple_of(self.period_steps) {
+            (0.0, 1.0)
+        } else {
+            self.next
+        };
+        let (s, c) = now;
+        let (sd, cd) = self.step;
+        self.next = (s * cd + c * sd, c * cd - s * sd);
+        self.k = k + 1;
+        now
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::HarmonicCase;
+
+    /// The rotation against `sin_cos` of ωt over three periods of an awkward step count: the
+    /// rounding of m rotations, ~m · 1e-16, not more; each period starts at exactly (0, 1).
+    #[test]
+    fn the_rotated_load_phase_is_the_sine_and_cosine_of_omega_t() {
+        let case = HarmonicCase::default();
+        let m = 977;
+        let period = 1.0 / case.frequency;
+        let grid = Grid {
+            dt: period / m as f64,
+            steps: 3 * m,
+            window_start: 0,
+            window_end: 3 * m,
+            period_steps: m,
+            delta_star_sr: 1e-6,
+            delta_star_rn: 1e-6,
+        };
+        let scenario = Scenario::Harmonic(case.clone());
+        let mut phase = LoadPhase::of(&scenario, &grid).expect("a harmonic scenario");
+        let omega = std::f64::consts::TAU * case.frequency;
+        let mut worst: f64 = 0.0;
+        for k in 0..grid.steps {
+            let (s, c) = phase.at(k);
+            if k % m == 0 {
+                assert_eq!((s, c), (0.0, 1.0), "step {k} starts a period");
+            }
+            let (s0, c0) = (omega * grid.time(k)).sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+        }
+        // ωt itself is rounded to ~1e-16 · 6π in f64; m rotations add ~m · 1e-16.
+        assert!(worst < 1e-12, "largest difference {worst:e}");
+        assert!(worst > 0.0, "the rotation cannot equal sin_cos everywhere");
+        let speed = Scenario::Speed(Default::default());
+        assert!(LoadPhase::of(&speed, &grid).is_none());
     }
 }

@@ -14,7 +14,7 @@ use crate::error::Result;
 use crate::model::{
     energy, nut_displacement, rhs_with, Aux, Drive, Every, FlankSums, Plant, Real, Value,
 };
-use crate::observe::{Observer, Sample, Status};
+use crate::observe::{LoadPhase, Observer, Sample, Status};
 use crate::scenario::DriveParts;
 use crate::simulate::{finish_rk4, running_residual, Instance, Outcome, PointObserver, Rk4End};
 use crate::solver::rk4::Derivative;
@@ -174,6 +174,8 @@ struct Active<'a, S> {
     plant: Plant<S>,
     points: PointObserver,
     obs: Observer,
+    /// The load's phase at the step points (harmonic runs).
+    phase: Option<LoadPhase>,
     /// Steps taken.
     k: u64,
 }
@@ -205,6 +207,7 @@ fn prepare<S: Real>(index: usize, inst: &Instance) -> Result<Ready<'_, S>> {
             inst,
             points: PointObserver::new(inst, grid, e0)?,
             obs: Observer::new(&inst.scenario, &inst.probes),
+            phase: LoadPhase::of(&inst.scenario, &grid),
             plant,
             k: 0,
         },
@@ -350,6 +353,7 @@ fn observe_lanes<V: Lanes>(
                 pen_sr: v(7),
                 pen_rn: v(8),
                 energy_residual: f64::NAN,
+                load_phase: a.phase.as_mut().map(|p| p.at(a.k)),
             };
             let (plant, e0) = (&a.plant, a.points.e0);
             a.points.observe_sample(a.k, s, &mut a.obs, || {
