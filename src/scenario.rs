@@ -473,7 +473,7 @@ impl Scenario {
             }
             Scenario::Harmonic(h) => {
                 let m = g.period_steps;
-                let phase = T::c(2.0 * PI) * (T::c((k % m) as f64) + T::c(c)) / T::c(m as f64);
+                let phase = load_phase(T::c((k % m) as f64), T::c(c), T::c(m as f64));
                 DriveParts {
                     omega_in: T::zero(),
                     load_mean: T::zero(),
@@ -484,6 +484,14 @@ impl Scenario {
             }
         }
     }
+}
+
+/// The harmonic load's phase 2π (i + c) / m at stage fraction `c` of the step whose index in
+/// its load period is `i`, with `m` steps per period: the one formula of the scalar drive
+/// ([`Scenario::drive_parts_at`]) and of the lane engines' (`crate::simd::drive`).
+#[inline(always)]
+pub fn load_phase<T: crate::model::Value>(i: T, c: T, m: T) -> T {
+    T::c(2.0 * PI) * (i + c) / m
 }
 
 /// The drive at one instant before its sine ([`Scenario::drive_parts_at`]).

@@ -7,6 +7,7 @@
 //! (every thread, no branch), specialised per queue to the interference it needs, and the
 //! drive's sines, the Stribeck exp and the rolling tanh of all lanes at once.
 
+use super::drive::LaneDrive;
 use super::lanes::Lanes;
 use super::pack::{lanes_of, set_lane};
 use crate::batch::{failure, BatchRun, Progress};
@@ -187,6 +188,7 @@ struct Vector<'a, V: Lanes> {
     y: Vec<V>,
     dt: V,
     rk: Rk4<V>,
+    drive: LaneDrive<V>,
 }
 
 /// What `prepare` gives: an instance ready for a lane, with its initial state.
@@ -252,6 +254,8 @@ struct Stages<'s, 'a, V: Lanes, F> {
     active: &'s mut [Option<Active<'a, V::Scalar>>],
     plant: &'s Plant<V>,
     drives: &'s mut [DriveParts<V::Scalar>],
+    /// The vectors' drive, taken where it holds every lane.
+    lane_drive: &'s LaneDrive<V>,
     ys: &'s mut [V::Scalar],
     /// Scratch for every lane's state ([`transpose`]).
     all: &'s mut [V::Scalar],
@@ -268,6 +272,13 @@ impl<V: Lanes, F> Stages<'_, '_, V, F> {
             return d;
         }
         let c = stage.fraction();
+        if self.lane_drive.on_vectors() {
+            let drive = self.lane_drive.at(c);
+            if stage == Stage::Mid {
+                self.mid = Some(drive);
+            }
+            return drive;
+        }
         for (d, a) in self.drives.iter_mut().zip(self.active.iter()) {
             if let Some(a) = a {
                 *d = a.inst.scenario.drive_parts_at(&a.points.grid, a.k, c);
@@ -417,6 +428,7 @@ fn work<V: Lanes, F: FlankSums>(
                         y: vec![V::zero(); len],
                         dt: V::zero(),
                         rk: Rk4::new(len),
+                        drive: LaneDrive::new(),
                     }
                 });
                 set_lane(&mut v.plant, l, &ready.lane.plant);
@@ -428,6 +440,7 @@ fn work<V: Lanes, F: FlankSums>(
                     out.push((i, finish(ready.lane, &ready.y0, &mut dys, Status::Ok)));
                     progress(1);
                 } else {
+                    v.drive.start(l, &inst.scenario, &ready.lane.points.grid);
                     v.active[l] = Some(ready.lane);
                 }
             }
@@ -444,17 +457,20 @@ fn work<V: Lanes, F: FlankSums>(
             y,
             dt,
             rk,
+            drive,
         } = v;
         let mut f = Stages::<V, F> {
             active,
             plant,
             drives: &mut drives,
+            lane_drive: drive,
             ys: &mut ys,
             all: &mut all,
             mid: None,
             flanks: std::marker::PhantomData,
         };
         rk.step_with(*dt, y, &mut f);
+        drive.advance();
         let bad = V::nonfinite_lanes(y);
         for (l, slot) in active.iter_mut().enumerate() {
             let Some(a) = slot else { continue };
@@ -467,6 +483,7 @@ fn work<V: Lanes, F: FlankSums>(
                 continue;
             };
             let a = slot.take().expect("an active lane");
+            drive.retire(l);
             extract(y, l, &mut ys);
             out.push((a.index, finish(a, &ys, &mut dys, status)));
             progress(1);

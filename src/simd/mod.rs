@@ -40,6 +40,7 @@ macro_rules! with_lanes {
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx;
+mod drive;
 pub mod engine;
 pub mod eval;
 pub mod lanes;
