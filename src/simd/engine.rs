@@ -78,7 +78,8 @@ impl Queue<'_> {
 type Finished = Option<Vec<(usize, Outcome)>>;
 
 /// Runs `batch` on lane vectors `V` across the rayon threads. Instances of different shapes
-/// (rollers, threads) never share a vector: each shape runs as its own queue.
+/// (rollers, threads), or with and without interference, never share a vector: each runs as
+/// its own queue.
 pub(crate) fn run_lanes<V: Lanes>(
     batch: &[Instance],
     isa: Isa,
@@ -89,16 +90,18 @@ pub(crate) fn run_lanes<V: Lanes>(
         V::supported(),
         "lane type built on a CPU without its instructions"
     );
-    let mut shapes: Vec<(usize, usize)> = batch
-        .iter()
-        .map(|i| (i.derived.rollers, i.derived.threads))
-        .collect();
-    shapes.sort_unstable();
-    shapes.dedup();
+    // One queue per shape (rollers, threads) and interference: the far flanks only for the
+    // instances with a negative clearance (the GPU's KernelFeatures::interference, which it
+    // also chooses per instance), so that a few interfering instances do not double the flank
+    // work of the rest.
+    let key = |i: &Instance| (i.derived.rollers, i.derived.threads, i.interferes());
+    let mut queues: Vec<(usize, usize, bool)> = batch.iter().map(key).collect();
+    queues.sort_unstable();
+    queues.dedup();
     let mut outs: Vec<Option<Outcome>> = vec![None; batch.len()];
-    for shape in shapes {
+    for queue in queues {
         let mut order: Vec<(u64, usize)> = (0..batch.len())
-            .filter(|&i| (batch[i].derived.rollers, batch[i].derived.threads) == shape)
+            .filter(|&i| key(&batch[i]) == queue)
             .map(|i| (batch[i].expected_steps(), i))
             .collect();
         // Longest first (ties by position): the last lanes to run are the short ones.
@@ -111,9 +114,7 @@ pub(crate) fn run_lanes<V: Lanes>(
         let workers = rayon::current_num_threads()
             .min(q.order.len().div_ceil(V::LANES))
             .max(1);
-        // The far flanks only where some instance of the queue has a negative clearance (the
-        // GPU's KernelFeatures::interference).
-        let interference = q.order.iter().any(|&i| batch[i].interferes());
+        let interference = queue.2;
         let done: Vec<Finished> = (0..workers)
             .into_par_iter()
             .map(|_| {
