@@ -166,6 +166,8 @@ pub fn energy<T: Value>(p: &Plant<T>, y: &[T]) -> T {
 }
 
 /// Nut displacement x_N = x_S + z_SR,1 + z_RN,1 + a (θ_in − φ), m (docs/model.md §6).
+/// Inlined, so that the lane engines build it for their instruction set.
+#[inline(always)]
 pub fn nut_displacement<T: Value>(p: &Plant<T>, y: &[T], theta_in: T) -> T {
     let l = p.layout;
     y[2] + y[l.z_sr(0)] + y[l.z_rn(0)] + p.a * (theta_in - y[0])

@@ -331,10 +331,16 @@ fn observe_lanes<V: Lanes>(
     all: &mut [V::Scalar],
 ) {
     let l = plant.layout;
-    let theta = V::from_fn(|i| match &active[i] {
-        Some(a) => a.inst.scenario.theta_at(&a.points.grid, a.k),
-        None => V::Scalar::zero(),
-    });
+    // θ_in is 0 in a harmonic run; a lane move only for the others.
+    let mut theta = V::zero();
+    for (i, a) in active.iter().enumerate() {
+        if let Some(a) = a {
+            let t: V::Scalar = a.inst.scenario.theta_at(&a.points.grid, a.k);
+            if t.f64().to_bits() != 0 {
+                theta.set_lane(i, t);
+            }
+        }
+    }
     let values = [
         nut_displacement(plant, y, theta),
         y[l.v_n()],

@@ -36,7 +36,13 @@ fn round_shifted<T: Bits>(v: T) -> (T, T) {
 /// Horner's rule for Σ c_k x^k, the coefficients lowest first.
 #[inline(always)]
 fn horner<T: Value>(x: T, c: &[f64]) -> T {
-    c.iter().rev().fold(T::zero(), |p, &ck| p * x + T::c(ck))
+    // A loop, not `fold`: the fold's closure was left out of line, where a lane type's
+    // operations are calls without the caller's instruction set.
+    let mut p = T::zero();
+    for &ck in c.iter().rev() {
+        p = p * x + T::c(ck);
+    }
+    p
 }
 
 /// Taylor coefficients 1/k! for k = 0..=18.
