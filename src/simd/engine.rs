@@ -12,9 +12,7 @@ use super::lanes::Lanes;
 use super::pack::{lanes_of, set_lane};
 use crate::batch::{failure, BatchRun, Progress};
 use crate::error::Result;
-use crate::model::{
-    energy, nut_displacement, rhs_with, Aux, Drive, Every, FlankSums, Plant, Real, Value,
-};
+use crate::model::{energy, nut_displacement, rhs_with, Aux, Drive, Every, Plant, Real, Value};
 use crate::observe::{LoadPhase, Observer, Sample, Status};
 use crate::scenario::DriveParts;
 use crate::simulate::{finish_rk4, running_residual, Instance, Outcome, PointObserver, Rk4End};
@@ -90,12 +88,13 @@ pub(crate) fn run_lanes<V: Lanes>(
         V::supported(),
         "lane type built on a CPU without its instructions"
     );
-    // One queue per shape (rollers, threads) and interference: the far flanks only for the
-    // instances with a negative clearance (the GPU's KernelFeatures::interference, which it
-    // also chooses per instance), so that a few interfering instances do not double the flank
-    // work of the rest.
-    let key = |i: &Instance| (i.derived.rollers, i.derived.threads, i.interferes());
-    let mut queues: Vec<(usize, usize, bool)> = batch.iter().map(key).collect();
+    // One queue per shape (rollers, threads). Interference is a vector's, not the queue's:
+    // a vector evaluates the far flanks only while one of its lanes holds an instance with a
+    // negative clearance (the GPU's KernelFeatures::interference, chosen per instance there),
+    // so that a few interfering instances neither double the flank work of the rest nor run as
+    // a small queue of their own after it, bound by its longest instance on one thread.
+    let key = |i: &Instance| (i.derived.rollers, i.derived.threads);
+    let mut queues: Vec<(usize, usize)> = batch.iter().map(key).collect();
     queues.sort_unstable();
     queues.dedup();
     let mut outs: Vec<Option<Outcome>> = vec![None; batch.len()];
@@ -114,16 +113,9 @@ pub(crate) fn run_lanes<V: Lanes>(
         let workers = rayon::current_num_threads()
             .min(q.order.len().div_ceil(V::LANES))
             .max(1);
-        let interference = queue.2;
         let done: Vec<Finished> = (0..workers)
             .into_par_iter()
-            .map(|_| {
-                if interference {
-                    worker::<V, Every<true>>(&q, isa, progress, cancel)
-                } else {
-                    worker::<V, Every<false>>(&q, isa, progress, cancel)
-                }
-            })
+            .map(|_| worker::<V>(&q, isa, progress, cancel))
             .collect::<Result<_>>()?;
         for part in done {
             let Some(part) = part else {
@@ -140,7 +132,7 @@ pub(crate) fn run_lanes<V: Lanes>(
         .map_or(BatchRun::Interrupted, BatchRun::Complete))
 }
 
-fn worker<V: Lanes, F: FlankSums>(
+fn worker<V: Lanes>(
     q: &Queue<'_>,
     isa: Isa,
     progress: Progress<'_>,
@@ -150,9 +142,9 @@ fn worker<V: Lanes, F: FlankSums>(
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 if super::avx::avx2_fma() => {
             // SAFETY: the CPU has AVX2 and FMA, checked just above.
-            unsafe { work_avx2::<V, F>(q, progress, cancel) }
+            unsafe { work_avx2::<V>(q, progress, cancel) }
         }
-        _ => work::<V, F>(q, progress, cancel),
+        _ => work::<V>(q, progress, cancel),
     }
 }
 
@@ -161,12 +153,12 @@ fn worker<V: Lanes, F: FlankSums>(
 /// the baseline build (whose `mul_add` is the correctly rounded library call).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn work_avx2<V: Lanes, F: FlankSums>(
+unsafe fn work_avx2<V: Lanes>(
     q: &Queue<'_>,
     progress: Progress<'_>,
     cancel: &AtomicBool,
 ) -> Result<Finished> {
-    work::<V, F>(q, progress, cancel)
+    work::<V>(q, progress, cancel)
 }
 
 /// The instance in one lane.
@@ -190,6 +182,8 @@ struct Vector<'a, V: Lanes> {
     dt: V,
     rk: Rk4<V>,
     drive: LaneDrive<V>,
+    /// Bit l set while lane l holds an instance with a negative clearance.
+    interfering: u64,
 }
 
 /// What `prepare` gives: an instance ready for a lane, with its initial state.
@@ -251,7 +245,7 @@ fn finish<S: Real>(mut a: Active<'_, S>, y: &[S], dy: &mut [S], status: Status) 
 
 /// The right-hand side of every lane at one stage, and the step point's observation of each
 /// active lane at the first stage.
-struct Stages<'s, 'a, V: Lanes, F> {
+struct Stages<'s, 'a, V: Lanes> {
     active: &'s mut [Option<Active<'a, V::Scalar>>],
     plant: &'s Plant<V>,
     drives: &'s mut [DriveParts<V::Scalar>],
@@ -262,10 +256,11 @@ struct Stages<'s, 'a, V: Lanes, F> {
     all: &'s mut [V::Scalar],
     /// The drive of the step's first Mid stage, which the second one reuses.
     mid: Option<Drive<V>>,
-    flanks: std::marker::PhantomData<F>,
+    /// Whether some lane holds an instance with a negative clearance: the far flanks then.
+    interference: bool,
 }
 
-impl<V: Lanes, F> Stages<'_, '_, V, F> {
+impl<V: Lanes> Stages<'_, '_, V> {
     /// Every lane's drive at `stage` of its current step.
     #[inline(always)]
     fn drive(&mut self, stage: Stage) -> Drive<V> {
@@ -300,13 +295,17 @@ impl<V: Lanes, F> Stages<'_, '_, V, F> {
     }
 }
 
-impl<V: Lanes, F: FlankSums> Derivative<V> for Stages<'_, '_, V, F> {
+impl<V: Lanes> Derivative<V> for Stages<'_, '_, V> {
     // Inlined into `work`, so that the right-hand side is built for `work_avx2`'s instruction
     // set too.
     #[inline(always)]
     fn eval(&mut self, stage: Stage, y: &[V], dy: &mut [V]) {
         let drive = self.drive(stage);
-        let aux = rhs_with::<V, F>(self.plant, &drive, y, dy);
+        let aux = if self.interference {
+            rhs_with::<V, Every<true>>(self.plant, &drive, y, dy)
+        } else {
+            rhs_with::<V, Every<false>>(self.plant, &drive, y, dy)
+        };
         if stage == Stage::Start {
             observe_lanes(self.active, self.plant, y, &aux, self.ys, self.all);
         }
@@ -384,11 +383,7 @@ fn observe_lanes<V: Lanes>(
 
 /// One worker's loop: fill free lanes, step every lane once, retire the lanes that ended.
 #[inline(always)]
-fn work<V: Lanes, F: FlankSums>(
-    q: &Queue<'_>,
-    progress: Progress<'_>,
-    cancel: &AtomicBool,
-) -> Result<Finished> {
+fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) -> Result<Finished> {
     let n = V::LANES;
     let mut out = Vec::new();
     let mut vec: Option<Vector<'_, V>> = None;
@@ -436,6 +431,7 @@ fn work<V: Lanes, F: FlankSums>(
                         dt: V::zero(),
                         rk: Rk4::new(len),
                         drive: LaneDrive::new(),
+                        interfering: 0,
                     }
                 });
                 set_lane(&mut v.plant, l, &ready.lane.plant);
@@ -448,6 +444,8 @@ fn work<V: Lanes, F: FlankSums>(
                     progress(1);
                 } else {
                     v.drive.start(l, &inst.scenario, &ready.lane.points.grid);
+                    v.interfering &= !(1 << l);
+                    v.interfering |= u64::from(inst.interferes()) << l;
                     v.active[l] = Some(ready.lane);
                 }
             }
@@ -465,8 +463,9 @@ fn work<V: Lanes, F: FlankSums>(
             dt,
             rk,
             drive,
+            interfering,
         } = v;
-        let mut f = Stages::<V, F> {
+        let mut f = Stages::<V> {
             active,
             plant,
             drives: &mut drives,
@@ -474,7 +473,7 @@ fn work<V: Lanes, F: FlankSums>(
             ys: &mut ys,
             all: &mut all,
             mid: None,
-            flanks: std::marker::PhantomData,
+            interference: *interfering != 0,
         };
         rk.step_with(*dt, y, &mut f);
         drive.advance();
@@ -491,6 +490,7 @@ fn work<V: Lanes, F: FlankSums>(
             };
             let a = slot.take().expect("an active lane");
             drive.retire(l);
+            *interfering &= !(1 << l);
             extract(y, l, &mut ys);
             out.push((a.index, finish(a, &ys, &mut dys, status)));
             progress(1);
