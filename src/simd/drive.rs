@@ -59,14 +59,19 @@ impl<V: Lanes> LaneDrive<V> {
         self.scalar == 0
     }
 
+    /// The load's phase at stage fraction `c` of every lane's current step.
+    #[inline(always)]
+    fn phase(&self, c: f64) -> V {
+        load_phase(self.index, V::c(c), self.period_steps)
+    }
+
     /// The drive at stage fraction `c` of every lane's current step.
     #[inline(always)]
     pub(super) fn at(&self, c: f64) -> Drive<V> {
         let zero = V::zero();
-        let phase = load_phase(self.index, V::c(c), self.period_steps);
         Drive {
             omega_in: zero,
-            load: self.amplitude.mul_add(phase.sin(), zero),
+            load: self.amplitude.mul_add(self.phase(c).sin(), zero),
             window: V::c(1.0),
         }
     }
@@ -76,5 +81,59 @@ impl<V: Lanes> LaneDrive<V> {
     pub(super) fn advance(&mut self) {
         let next = self.index + V::c(1.0);
         self.index = V::select(next.ge(self.period_steps), V::zero(), next);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::HarmonicCase;
+    use crate::simd::F32s;
+
+    /// Lanes started at different steps, over more than two periods of an odd step count, at
+    /// each stage: the vectors' phase has the bits of the scalar drive's, including the wrap at
+    /// each period's end, and a speed run sends the vector to the scalar drive.
+    #[test]
+    fn the_lane_phase_has_the_bits_of_the_scalar_drive() {
+        let m = 37;
+        let grid = Grid {
+            dt: 1.0 / (200.0 * m as f64),
+            steps: 3 * m,
+            window_start: 0,
+            window_end: 3 * m,
+            period_steps: m,
+            delta_star_sr: 1e-6,
+            delta_star_rn: 1e-6,
+        };
+        let harmonic = Scenario::Harmonic(HarmonicCase::default());
+        let mut d = LaneDrive::<F32s>::new();
+        let lanes = F32s::LANES;
+        // Lane l starts at step 5 l; `start` is the step each lane's instance began.
+        let start: Vec<u64> = (0..lanes as u64).map(|l| 5 * l).collect();
+        for k in 0..2 * m + 11 {
+            for (l, &s) in start.iter().enumerate() {
+                if k == s {
+                    d.start(l, &harmonic, &grid);
+                }
+            }
+            assert!(d.on_vectors());
+            for c in [0.0, 0.5, 1.0] {
+                let phase = d.phase(c);
+                for (l, &s) in start.iter().enumerate().filter(|(_, &s)| s <= k) {
+                    let want = harmonic.drive_parts_at::<f32>(&grid, k - s, c).phase;
+                    assert_eq!(
+                        phase.lane(l).to_bits(),
+                        want.to_bits(),
+                        "lane {l}, step {} of its run, stage {c}",
+                        k - s
+                    );
+                }
+            }
+            d.advance();
+        }
+        d.start(2, &Scenario::Speed(Default::default()), &grid);
+        assert!(!d.on_vectors());
+        d.retire(2);
+        assert!(d.on_vectors());
     }
 }

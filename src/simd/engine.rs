@@ -4,7 +4,7 @@
 //! observer; the lanes share only the arithmetic of the right-hand side and the RK4 step.
 //!
 //! The right-hand side has the GPU kernel's structure: the flank sums of `contact::Every`
-//! (every thread, no branch), specialised per queue to the interference it needs, and the
+//! (every thread, no branch), specialised per vector to the interference its lanes need, and the
 //! drive's sines, the Stribeck exp and the rolling tanh of all lanes at once.
 
 use super::drive::LaneDrive;
@@ -76,8 +76,7 @@ impl Queue<'_> {
 type Finished = Option<Vec<(usize, Outcome)>>;
 
 /// Runs `batch` on lane vectors `V` across the rayon threads. Instances of different shapes
-/// (rollers, threads), or with and without interference, never share a vector: each runs as
-/// its own queue.
+/// (rollers, threads) never share a vector: each shape runs as its own queue.
 pub(crate) fn run_lanes<V: Lanes>(
     batch: &[Instance],
     isa: Isa,
@@ -252,8 +251,8 @@ struct Stages<'s, 'a, V: Lanes> {
     /// The vectors' drive, taken where it holds every lane.
     lane_drive: &'s LaneDrive<V>,
     ys: &'s mut [V::Scalar],
-    /// Scratch for every lane's state ([`transpose`]).
-    all: &'s mut [V::Scalar],
+    /// Scratch for the step point's observables, [`OBSERVABLES`] × LANES.
+    observables: &'s mut [V::Scalar],
     /// The drive of the step's first Mid stage, which the second one reuses.
     mid: Option<Drive<V>>,
     /// Whether some lane holds an instance with a negative clearance: the far flanks then.
@@ -268,13 +267,20 @@ impl<V: Lanes> Stages<'_, '_, V> {
             return d;
         }
         let c = stage.fraction();
-        if self.lane_drive.on_vectors() {
-            let drive = self.lane_drive.at(c);
-            if stage == Stage::Mid {
-                self.mid = Some(drive);
-            }
-            return drive;
+        let drive = if self.lane_drive.on_vectors() {
+            self.lane_drive.at(c)
+        } else {
+            self.scalar_drive(c)
+        };
+        if stage == Stage::Mid {
+            self.mid = Some(drive);
         }
+        drive
+    }
+
+    /// [`Self::drive`] through each lane's scalar `drive_parts_at` (speed runs).
+    #[inline(always)]
+    fn scalar_drive(&mut self, c: f64) -> Drive<V> {
         for (d, a) in self.drives.iter_mut().zip(self.active.iter()) {
             if let Some(a) = a {
                 *d = a.inst.scenario.drive_parts_at(&a.points.grid, a.k, c);
@@ -283,15 +289,11 @@ impl<V: Lanes> Stages<'_, '_, V> {
         let drives = &*self.drives;
         let lanes = |f: fn(&DriveParts<V::Scalar>) -> V::Scalar| V::from_fn(|l| f(&drives[l]));
         let phase = lanes(|d| d.phase);
-        let drive = Drive {
+        Drive {
             omega_in: lanes(|d| d.omega_in),
             load: lanes(|d| d.load_amplitude).mul_add(phase.sin(), lanes(|d| d.load_mean)),
             window: lanes(|d| d.window),
-        };
-        if stage == Stage::Mid {
-            self.mid = Some(drive);
         }
-        drive
     }
 }
 
@@ -307,7 +309,25 @@ impl<V: Lanes> Derivative<V> for Stages<'_, '_, V> {
             rhs_with::<V, Every<false>>(self.plant, &drive, y, dy)
         };
         if stage == Stage::Start {
-            observe_lanes(self.active, self.plant, y, &aux, self.ys, self.all);
+            // θ_in is 0 in a harmonic run: lanes of it only where some lane is not one.
+            let theta = if self.lane_drive.on_vectors() {
+                V::zero()
+            } else {
+                let active = &*self.active;
+                V::from_fn(|i| match &active[i] {
+                    Some(a) => a.inst.scenario.theta_at(&a.points.grid, a.k),
+                    None => V::Scalar::zero(),
+                })
+            };
+            observe_lanes(
+                self.active,
+                self.plant,
+                y,
+                theta,
+                &aux,
+                self.ys,
+                self.observables,
+            );
         }
     }
 }
@@ -316,7 +336,7 @@ impl<V: Lanes> Derivative<V> for Stages<'_, '_, V> {
 /// [`observe_lanes`] writes them, lane-major per observable.
 const OBSERVABLES: usize = 9;
 
-/// The step point of every active lane, through the scalar observer of its instance. The
+/// The step point of every active lane at θ_in `theta`, through the scalar observer of its instance. The
 /// observables are formed on the vectors, with the scalar `sample`'s operations, and moved out
 /// lane by lane; a lane's whole state is moved out only where its observer needs the energy.
 /// Inlined into `work`, so that the lane moves are built for its instruction set.
@@ -325,21 +345,12 @@ fn observe_lanes<V: Lanes>(
     active: &mut [Option<Active<'_, V::Scalar>>],
     plant: &Plant<V>,
     y: &[V],
+    theta: V,
     aux: &Aux<V>,
     ys: &mut [V::Scalar],
-    all: &mut [V::Scalar],
+    observables: &mut [V::Scalar],
 ) {
     let l = plant.layout;
-    // θ_in is 0 in a harmonic run; a lane move only for the others.
-    let mut theta = V::zero();
-    for (i, a) in active.iter().enumerate() {
-        if let Some(a) = a {
-            let t: V::Scalar = a.inst.scenario.theta_at(&a.points.grid, a.k);
-            if t.f64().to_bits() != 0 {
-                theta.set_lane(i, t);
-            }
-        }
-    }
     let values = [
         nut_displacement(plant, y, theta),
         y[l.v_n()],
@@ -352,7 +363,7 @@ fn observe_lanes<V: Lanes>(
         aux.penetration_rn,
     ];
     let n = V::LANES;
-    let lanes = &mut all[..OBSERVABLES * n];
+    let lanes = &mut observables[..OBSERVABLES * n];
     for (o, v) in lanes.chunks_exact_mut(n).zip(values) {
         v.write_lanes(o);
     }
@@ -389,7 +400,7 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
     let mut vec: Option<Vector<'_, V>> = None;
     let mut ys: Vec<V::Scalar> = Vec::new();
     let mut dys: Vec<V::Scalar> = Vec::new();
-    let mut all: Vec<V::Scalar> = Vec::new();
+    let mut observables = vec![V::Scalar::zero(); OBSERVABLES * n];
     // Idle lanes keep the last drive they had: any finite one serves.
     let z = V::Scalar::zero();
     let mut drives = vec![
@@ -423,7 +434,6 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
                     let len = ready.y0.len();
                     ys = vec![V::Scalar::zero(); len];
                     dys = ys.clone();
-                    all = vec![V::Scalar::zero(); len.max(OBSERVABLES) * n];
                     Vector {
                         active: (0..n).map(|_| None).collect(),
                         plant: lanes_of(&ready.lane.plant),
@@ -471,7 +481,7 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
             drives: &mut drives,
             lane_drive: drive,
             ys: &mut ys,
-            all: &mut all,
+            observables: &mut observables,
             mid: None,
             interference: *interfering != 0,
         };
