@@ -1,5 +1,6 @@
 //! `prsm bench` as a user runs it: `--json` keeps its keys and adds the measured peaks, the
-//! percent of peak per backend and the heterogeneous workload; `--no-peak` leaves the percent
+//! percent of peak per backend, the square-root bound of the lane engines and the
+//! heterogeneous workload; `--no-peak` leaves the percent
 //! out; a bad `--peak-seconds` is a
 //! user error. Speed is never asserted.
 
@@ -44,6 +45,14 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
         positive(&doc["peaks"][p]["gflops"], p);
         assert_eq!(doc["peaks"][p]["check"]["ok"], true, "{p}");
     }
+    for p in ["sqrt_f32", "sqrt_f64"] {
+        positive(&doc["peaks"][p]["gsqrt_per_s"], p);
+        positive(&doc["peaks"][p]["lanes"], p);
+        assert_eq!(doc["peaks"][p]["check"]["ok"], true, "{p}");
+    }
+    // The flank evaluations of one instance-step: 4 stages x 2 interfaces x rollers x threads.
+    let w = &doc["workloads"][0];
+    let flanks = 8.0 * positive(&w["rollers"], "rollers") * positive(&w["threads"], "threads");
     let results = doc["results"].as_array().expect("results");
     assert!(!results.is_empty());
     let backends: Vec<&str> = results
@@ -97,6 +106,32 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
                 "{b}"
             );
         }
+        // The engines that take a square root per flank on the CPU's vectors are held against
+        // the measured square roots; no engine runs past that bound.
+        let sqrt_peak = match b {
+            "cpu-simd-f32" => Some("sqrt_f32"),
+            "cpu-simd" => Some("sqrt_f64"),
+            "gpu" if software => Some("sqrt_f32"),
+            _ => None,
+        };
+        if let Some(p) = sqrt_peak.filter(|_| r["workload"] == "uniform") {
+            let bound = positive(&r["sqrt_bound_instance_steps_per_s"], "sqrt bound");
+            let roots = positive(&doc["peaks"][p]["gsqrt_per_s"], p) * 1e9;
+            assert!(
+                (bound - roots / flanks).abs() <= 1e-9 * bound,
+                "{b}: {bound}"
+            );
+            let pct = positive(&r["percent_of_sqrt_bound"], "percent_of_sqrt_bound");
+            let rate = positive(&r["instance_steps_per_s"], "rate");
+            assert!((pct - 100.0 * rate / bound).abs() <= 1e-9 * pct, "{b}");
+            assert!(pct < 100.0, "{b} above its square-root bound: {pct} %");
+        } else if sqrt_peak.is_none() {
+            assert!(
+                r["sqrt_bound_instance_steps_per_s"].is_null()
+                    && r["percent_of_sqrt_bound"].is_null(),
+                "{b}: {r}"
+            );
+        }
     }
 }
 
@@ -132,6 +167,10 @@ fn bench_text_names_the_peak_and_percent() {
         "200",
         "--backend",
         "cpu",
+        "--backend",
+        "cpu-simd-f32",
+        "--workload",
+        "uniform",
         "--peak-seconds",
         "0.02",
     ]);
@@ -141,6 +180,13 @@ fn bench_text_names_the_peak_and_percent() {
         out.contains("f64") && out.contains("% peak") && out.contains("[peak cpu-f64]"),
         "{out}"
     );
+    // The lane engine's line under its row; the scalar engine has none.
+    assert!(out.contains("square roots: f32"), "{out}");
+    assert!(
+        out.contains("cpu-simd-f32: ") && out.contains("% of the square-root bound"),
+        "{out}"
+    );
+    assert!(!out.contains("  cpu: "), "{out}");
 }
 
 #[test]

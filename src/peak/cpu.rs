@@ -109,6 +109,8 @@ struct KernelRun {
     sum: f64,
     /// Independent values updated per iteration (chains × lanes).
     values: u64,
+    /// Values per vector register (1 for the portable kernels).
+    lanes: u32,
 }
 
 /// Flops of one update x ← a x + b: a multiply and an add (one FMA where fused).
@@ -165,6 +167,7 @@ macro_rules! x86_kernel {
             KernelRun {
                 sum,
                 values: (C * L) as u64,
+                lanes: L as u32,
             }
         }
     };
@@ -246,6 +249,59 @@ x86_kernel!(
     |x, a, b| _mm_add_pd(_mm_mul_pd(x, a), b)
 );
 
+// The square-root kernels: x ← √(x + b), b = 1, whose fixed point is the golden ratio φ (every
+// iterate in [1, φ], the mantissa full: no operand a divider could take a short cut on). Each
+// iterate waits for its square root (latency about 14 cycles, one every 3–5 on current x86
+// cores): 12 chains keep the unit busy. The multiplier is unused.
+#[cfg(target_arch = "x86_64")]
+x86_kernel!(
+    avx2_sqrt_f32,
+    "avx2,fma",
+    f32,
+    8,
+    12,
+    _mm256_set1_ps,
+    _mm256_loadu_ps,
+    _mm256_storeu_ps,
+    |x, _a, b| _mm256_sqrt_ps(_mm256_add_ps(x, b))
+);
+#[cfg(target_arch = "x86_64")]
+x86_kernel!(
+    avx2_sqrt_f64,
+    "avx2,fma",
+    f64,
+    4,
+    12,
+    _mm256_set1_pd,
+    _mm256_loadu_pd,
+    _mm256_storeu_pd,
+    |x, _a, b| _mm256_sqrt_pd(_mm256_add_pd(x, b))
+);
+#[cfg(target_arch = "x86_64")]
+x86_kernel!(
+    sse2_sqrt_f32,
+    "sse2",
+    f32,
+    4,
+    12,
+    _mm_set1_ps,
+    _mm_loadu_ps,
+    _mm_storeu_ps,
+    |x, _a, b| _mm_sqrt_ps(_mm_add_ps(x, b))
+);
+#[cfg(target_arch = "x86_64")]
+x86_kernel!(
+    sse2_sqrt_f64,
+    "sse2",
+    f64,
+    2,
+    12,
+    _mm_set1_pd,
+    _mm_loadu_pd,
+    _mm_storeu_pd,
+    |x, _a, b| _mm_sqrt_pd(_mm_add_pd(x, b))
+);
+
 /// Chains of the portable kernel.
 const SCALAR_CHAINS: usize = 8;
 
@@ -266,6 +322,40 @@ where
     KernelRun {
         sum: acc.iter().map(|&v| v.into()).sum(),
         values: SCALAR_CHAINS as u64,
+        lanes: 1,
+    }
+}
+
+/// The portable square-root kernel: [`SCALAR_CHAINS`] chains of x ← √(x + b).
+fn scalar_sqrt<T: Sqrt>(iters: u64, b: T) -> KernelRun {
+    let mut acc = [T::from_f64(0.0); SCALAR_CHAINS];
+    for (k, v) in acc.iter_mut().enumerate() {
+        *v = black_box(T::from_f64(start(k, SCALAR_CHAINS)));
+    }
+    for _ in 0..iters {
+        for v in acc.iter_mut() {
+            *v = (*v + b).sqrt();
+        }
+    }
+    KernelRun {
+        sum: acc.iter().map(|&v| v.into()).sum(),
+        values: SCALAR_CHAINS as u64,
+        lanes: 1,
+    }
+}
+
+/// A float with a square root (for the portable square-root kernel).
+trait Sqrt: Copy + std::ops::Add<Output = Self> + Into<f64> + FromF64 {
+    fn sqrt(self) -> Self;
+}
+impl Sqrt for f32 {
+    fn sqrt(self) -> Self {
+        f32::sqrt(self)
+    }
+}
+impl Sqrt for f64 {
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
     }
 }
 
@@ -311,6 +401,108 @@ fn run_kernel(isa: Isa, precision: Precision, iters: u64) -> KernelRun {
     }
 }
 
+/// Addend of the square-root recurrence x ← √(x + b): its fixed point is φ = (1 + √5) / 2.
+pub const SQRT_RECURRENCE_B: f64 = 1.0;
+
+/// Runs square-root kernel `isa` at `precision` for `iters` iterations on this thread (the
+/// AVX-512 kernel is the AVX2 one: the lane engines never run wider).
+///
+/// # Panics
+/// When `isa` is not [`Isa::available`] (callers check first).
+fn run_sqrt_kernel(isa: Isa, precision: Precision, iters: u64) -> KernelRun {
+    assert!(isa.available(), "{isa} kernel on a processor without it");
+    let b = black_box(SQRT_RECURRENCE_B);
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: the processor has the kernel's target feature (asserted above; AVX-512F
+    // implies AVX2 and FMA).
+    unsafe {
+        match (isa, precision) {
+            (Isa::Avx512 | Isa::Avx2Fma, Precision::F32) => {
+                return avx2_sqrt_f32(iters, 0.0, b as f32)
+            }
+            (Isa::Avx512 | Isa::Avx2Fma, Precision::F64) => return avx2_sqrt_f64(iters, 0.0, b),
+            (Isa::Sse2, Precision::F32) => return sse2_sqrt_f32(iters, 0.0, b as f32),
+            (Isa::Sse2, Precision::F64) => return sse2_sqrt_f64(iters, 0.0, b),
+            (Isa::Scalar, _) => {}
+        }
+    }
+    match precision {
+        Precision::F32 => scalar_sqrt(iters, b as f32),
+        Precision::F64 => scalar_sqrt(iters, b),
+    }
+}
+
+/// What the square-root chains sum to after `iters` ≥ 64 updates: φ per value. From x₀ in
+/// [0, 1) the distance to φ shrinks by 1 / (2φ) ≈ 0.31 per update, below 10⁻³² after 64. So
+/// the check proves that each chain computed the recurrence, not how many times (which the
+/// recurrence forgets); the compiler cannot skip the loop, which has no closed form it knows.
+fn expected_sqrt_sum(values: u64) -> f64 {
+    values as f64 * (1.0 + 5f64.sqrt()) / 2.0
+}
+
+/// A timed kernel: `threads` threads run `run(iters)` at once, calibrated to about `seconds`
+/// in [`REPEATS`] repeats; each repeat's sum is checked against `expected(values, iters)`.
+/// Returns the iterations, the best repeat's wall time and check, and the kernel's shape (its
+/// last run: `sum` is that thread's).
+fn time_kernel(
+    name: &str,
+    threads: usize,
+    seconds: f64,
+    tolerance: f64,
+    run: impl Fn(u64) -> KernelRun + Sync,
+    expected: impl Fn(u64, u64) -> f64,
+) -> Result<Timed, PeakError> {
+    // Calibrate on one thread: double the iterations until a run is long enough to time.
+    let mut iters = 1024u64;
+    let per_iter = loop {
+        let t0 = Instant::now();
+        let r = run(iters);
+        let dt = t0.elapsed().as_secs_f64();
+        black_box(r.sum);
+        if dt >= CALIBRATION_SECONDS.min(seconds) || iters >= 1 << 40 {
+            break dt / iters as f64;
+        }
+        iters *= 2;
+    };
+    let repeat_s = seconds.max(1e-3) / f64::from(REPEATS);
+    let iters = ((repeat_s / per_iter.max(1e-12)) as u64).max(1024);
+    let mut best: Option<Timed> = None;
+    for _ in 0..REPEATS {
+        let t0 = Instant::now();
+        let runs: Vec<KernelRun> = std::thread::scope(|s| {
+            let hs: Vec<_> = (0..threads).map(|_| s.spawn(|| run(iters))).collect();
+            hs.into_iter()
+                .map(|h| h.join().expect("peak kernel thread"))
+                .collect()
+        });
+        let wall = t0.elapsed().as_secs_f64();
+        let values = runs[0].values;
+        let check = Check::new(
+            runs.iter().map(|r| r.sum).sum(),
+            threads as f64 * expected(values, iters),
+            tolerance,
+        );
+        check.ensure(name)?;
+        if best.as_ref().is_none_or(|b| wall < b.seconds) {
+            best = Some(Timed {
+                iterations: iters,
+                seconds: wall,
+                check,
+                shape: runs[0],
+            });
+        }
+    }
+    Ok(best.expect("at least one repeat"))
+}
+
+/// A timed kernel's best repeat ([`time_kernel`]).
+struct Timed {
+    iterations: u64,
+    seconds: f64,
+    check: Check,
+    shape: KernelRun,
+}
+
 /// The measured peak of one precision.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct CpuPeak {
@@ -326,7 +518,7 @@ pub struct CpuPeak {
     pub seconds: f64,
     /// Achieved throughput of the best repeat, GFLOP/s (10⁹ flop/s; an FMA counts 2).
     pub gflops: f64,
-    /// The result check of the last repeat.
+    /// The result check of the best repeat.
     pub check: Check,
 }
 
@@ -343,54 +535,24 @@ pub fn measure_isa(
         return Err(PeakError::Unsupported(isa.name()));
     }
     let threads = threads.max(1);
-    // Calibrate on one thread: double the iterations until a run is long enough to time.
-    let mut iters = 1024u64;
-    let per_iter = loop {
-        let t0 = Instant::now();
-        let run = run_kernel(isa, precision, iters);
-        let dt = t0.elapsed().as_secs_f64();
-        black_box(run.sum);
-        if dt >= CALIBRATION_SECONDS.min(seconds) || iters >= 1 << 40 {
-            break dt / iters as f64;
-        }
-        iters *= 2;
-    };
-    let repeat_s = seconds.max(1e-3) / f64::from(REPEATS);
-    let iters = ((repeat_s / per_iter.max(1e-12)) as u64).max(1024);
-    let mut best: Option<CpuPeak> = None;
-    for _ in 0..REPEATS {
-        let t0 = Instant::now();
-        let runs: Vec<KernelRun> = std::thread::scope(|s| {
-            let hs: Vec<_> = (0..threads)
-                .map(|_| s.spawn(move || run_kernel(isa, precision, iters)))
-                .collect();
-            hs.into_iter()
-                .map(|h| h.join().expect("peak kernel thread"))
-                .collect()
-        });
-        let wall = t0.elapsed().as_secs_f64();
-        let values = runs[0].values;
-        let check = Check::new(
-            runs.iter().map(|r| r.sum).sum(),
-            threads as f64 * expected_sum(values, iters),
-            check_tolerance(precision),
-        );
-        check.ensure(&format!("cpu {isa} {} peak kernel", precision.name()))?;
-        let flops = (threads as u64 * iters * values * FLOPS_PER_UPDATE) as f64;
-        let peak = CpuPeak {
-            isa,
-            precision: precision.name(),
-            threads,
-            iterations: iters,
-            seconds: wall,
-            gflops: flops / wall / 1e9,
-            check,
-        };
-        if best.as_ref().is_none_or(|b| peak.gflops > b.gflops) {
-            best = Some(peak);
-        }
-    }
-    Ok(best.expect("at least one repeat"))
+    let t = time_kernel(
+        &format!("cpu {isa} {} peak kernel", precision.name()),
+        threads,
+        seconds,
+        check_tolerance(precision),
+        |iters| run_kernel(isa, precision, iters),
+        expected_sum,
+    )?;
+    let flops = (threads as u64 * t.iterations * t.shape.values * FLOPS_PER_UPDATE) as f64;
+    Ok(CpuPeak {
+        isa,
+        precision: precision.name(),
+        threads,
+        iterations: t.iterations,
+        seconds: t.seconds,
+        gflops: flops / t.seconds / 1e9,
+        check: t.check,
+    })
 }
 
 /// Relative tolerance of the kernel's sum: each iterate's rounding error stays below
@@ -406,4 +568,62 @@ pub(super) fn check_tolerance(p: Precision) -> f64 {
 /// [`measure_isa`] with the widest kernel here ([`Isa::detect`]).
 pub fn measure(precision: Precision, threads: usize, seconds: f64) -> Result<CpuPeak, PeakError> {
     measure_isa(Isa::detect(), precision, threads, seconds)
+}
+
+/// The measured square-root throughput of one precision: how many square roots per second the
+/// machine's threads deliver at the lane engines' width. Every flank of an RK4 stage takes one
+/// (δ^{3/2} = δ √δ), so it bounds the flank evaluations, and the instance-steps, a lane engine
+/// can reach (docs/performance.md).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SqrtCeiling {
+    /// Kernel used: AVX2 where the processor has it (the lane engines' width, on AVX-512
+    /// processors too), else SSE2, else the portable loop.
+    pub isa: Isa,
+    /// Precision measured (`f32` or `f64`).
+    pub precision: &'static str,
+    /// Values per vector square root.
+    pub lanes: u32,
+    /// Threads that ran the kernel at once.
+    pub threads: usize,
+    /// Iterations per thread of the timed run.
+    pub iterations: u64,
+    /// Wall time of the best timed repeat, s.
+    pub seconds: f64,
+    /// Square roots (values, not instructions) per second of the best repeat, in 10⁹.
+    pub gsqrt_per_s: f64,
+    /// The result check of the best repeat.
+    pub check: Check,
+}
+
+/// Measures the square-root ceiling at `precision` on `threads` threads at once, the timed run
+/// calibrated to about `seconds`. Fails when a repeat's sum is not the recurrence's.
+pub fn measure_sqrt(
+    precision: Precision,
+    threads: usize,
+    seconds: f64,
+) -> Result<SqrtCeiling, PeakError> {
+    let isa = [Isa::Avx2Fma, Isa::Sse2]
+        .into_iter()
+        .find(|i| i.available())
+        .unwrap_or(Isa::Scalar);
+    let threads = threads.max(1);
+    let t = time_kernel(
+        &format!("cpu {isa} {} square-root kernel", precision.name()),
+        threads,
+        seconds,
+        check_tolerance(precision),
+        |iters| run_sqrt_kernel(isa, precision, iters),
+        |values, _| expected_sqrt_sum(values),
+    )?;
+    let roots = (threads as u64 * t.iterations * t.shape.values) as f64;
+    Ok(SqrtCeiling {
+        isa,
+        precision: precision.name(),
+        lanes: t.shape.lanes,
+        threads,
+        iterations: t.iterations,
+        seconds: t.seconds,
+        gsqrt_per_s: roots / t.seconds / 1e9,
+        check: t.check,
+    })
 }

@@ -7,7 +7,7 @@
 pub mod cpu;
 pub mod flops;
 
-pub use cpu::{CpuPeak, Isa};
+pub use cpu::{CpuPeak, Isa, SqrtCeiling};
 pub use flops::{flops_per_step, StepFlops};
 
 /// A peak kernel's result against what it must be: the proof that the timed loop ran in full.

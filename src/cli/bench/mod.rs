@@ -11,7 +11,7 @@ mod workloads;
 use super::backend::{select, BackendArg, BackendKind};
 use super::options::AdapterOpt;
 use peaks::{PeakKind, Peaks};
-use prsm::batch::Engine;
+use prsm::batch::{Engine, Precision};
 use report::{print_json, print_text};
 use workloads::{workloads, Measured, WorkloadArg};
 
@@ -65,6 +65,10 @@ struct Row {
     /// The gpu path on a software adapter (lavapipe, llvmpipe): the adapter's name and the
     /// CPU's f32 peak, the hardware such an adapter runs on (none with `--no-peak`).
     on_cpu: Option<(String, Option<f64>)>,
+    /// Most instance-steps/s the square roots allow, for the backends that take one per flank
+    /// evaluation on the CPU's vectors: the lane engines and the gpu path on a software
+    /// adapter (none with `--no-peak`).
+    sqrt_bound: Option<f64>,
 }
 
 impl Row {
@@ -79,6 +83,34 @@ impl Row {
         let peak = self.on_cpu.as_ref().and_then(|(_, p)| *p)?;
         Some(100.0 * self.gflops / peak)
     }
+
+    /// Its rate as a share of [`Row::sqrt_bound`].
+    fn percent_of_sqrt_bound(&self) -> Option<f64> {
+        self.sqrt_bound
+            .map(|b| 100.0 * self.instance_steps_per_s / b)
+    }
+}
+
+/// The square-root bound of a backend on `w`, instance-steps/s: the measured square roots
+/// per second over the flank evaluations of one instance-step, one square root each, for the
+/// engines whose flank loops run on the CPU's vectors without an early exit (the lane engines,
+/// `contact::Every`; the WGSL kernel on a software adapter). An upper bound: a vector of
+/// instances with a negative clearance also takes the far flanks.
+fn sqrt_bound(
+    e: &dyn Engine,
+    kind: PeakKind,
+    peaks: &Peaks,
+    w: &workloads::Workload,
+) -> Option<f64> {
+    let precision = match (e.name(), kind) {
+        ("cpu-simd-f32", _) => Precision::F32,
+        ("cpu-simd", _) => Precision::F64,
+        ("gpu", PeakKind::Gpu) if e.software_adapter().is_some() => Precision::F32,
+        _ => return None,
+    };
+    peaks
+        .gsqrt_per_s(precision)
+        .map(|g| g * 1e9 / w.flank_evaluations_per_step() as f64)
 }
 
 pub fn run(a: Args) -> anyhow::Result<i32> {
@@ -132,7 +164,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                 backend: e.name().to_string(),
                 hardware: e.describe(),
                 instance_steps_per_s: rate,
-                flank_evaluations_per_s: rate * (4 * 2 * w.rollers * w.threads) as f64,
+                flank_evaluations_per_s: rate * w.flank_evaluations_per_step() as f64,
                 gflops: rate * w.flops_per_step as f64 / 1e9,
                 peak: kind,
                 peak_gflops: peaks.gflops(kind),
@@ -140,6 +172,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                     .software_adapter()
                     .filter(|_| kind == PeakKind::Gpu)
                     .map(|name| (name, peaks.gflops(PeakKind::CpuF32))),
+                sqrt_bound: sqrt_bound(e.as_ref(), kind, &peaks, w),
                 m,
             });
         }

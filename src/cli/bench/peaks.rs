@@ -2,13 +2,16 @@
 
 use super::Args;
 use prsm::batch::{Engine, Precision};
-use prsm::peak::CpuPeak;
+use prsm::peak::{CpuPeak, SqrtCeiling};
 
 /// The peaks measured in this run.
 #[derive(Default)]
 pub(super) struct Peaks {
     pub(super) cpu_f32: Option<CpuPeak>,
     pub(super) cpu_f64: Option<CpuPeak>,
+    /// The square-root ceilings, f32 and f64: what bounds the lane engines' flank loops.
+    pub(super) sqrt_f32: Option<SqrtCeiling>,
+    pub(super) sqrt_f64: Option<SqrtCeiling>,
     pub(super) gpu: Option<GpuPeaks>,
 }
 
@@ -72,6 +75,16 @@ impl Peaks {
                 threads,
                 a.peak_seconds,
             )?),
+            sqrt_f32: Some(prsm::peak::cpu::measure_sqrt(
+                Precision::F32,
+                threads,
+                a.peak_seconds,
+            )?),
+            sqrt_f64: Some(prsm::peak::cpu::measure_sqrt(
+                Precision::F64,
+                threads,
+                a.peak_seconds,
+            )?),
             gpu: None,
         };
         if kinds.contains(&PeakKind::Gpu) {
@@ -92,11 +105,23 @@ impl Peaks {
         Ok(p)
     }
 
+    /// Square roots per second (10⁹) at `precision`, where measured.
+    pub(super) fn gsqrt_per_s(&self, precision: Precision) -> Option<f64> {
+        match precision {
+            Precision::F32 => self.sqrt_f32.as_ref(),
+            Precision::F64 => self.sqrt_f64.as_ref(),
+        }
+        .map(|c| c.gsqrt_per_s)
+    }
+
     pub(super) fn json(&self) -> serde_json::Value {
         let cpu = |c: &Option<CpuPeak>| serde_json::to_value(c).unwrap_or_default();
+        let sqrt = |c: &Option<SqrtCeiling>| serde_json::to_value(c).unwrap_or_default();
         serde_json::json!({
             "cpu_f32": cpu(&self.cpu_f32),
             "cpu_f64": cpu(&self.cpu_f64),
+            "sqrt_f32": sqrt(&self.sqrt_f32),
+            "sqrt_f64": sqrt(&self.sqrt_f64),
             "gpu": self.gpu.as_ref().map(|g| serde_json::json!({
                 "gflops": g.gflops,
                 "adapters": g.adapters,

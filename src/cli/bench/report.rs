@@ -70,6 +70,8 @@ pub(super) fn print_json(
                 "software_adapter": r.on_cpu.as_ref().map(|(name, _)| name),
                 "cpu_f32_peak_gflops": r.on_cpu.as_ref().and_then(|(_, p)| *p),
                 "percent_of_cpu_f32_peak": r.percent_of_cpu_peak(),
+                "sqrt_bound_instance_steps_per_s": r.sqrt_bound,
+                "percent_of_sqrt_bound": r.percent_of_sqrt_bound(),
             })
         })
         .collect();
@@ -125,6 +127,12 @@ fn print_workloads(workloads: &[Workload], rows: &[Row], peaks: &Peaks) {
     } else {
         println!("peak (FMA kernels, an FMA = 2 flop): {}", parts.join("; "));
     }
+    if let (Some(s32), Some(s64)) = (&peaks.sqrt_f32, &peaks.sqrt_f64) {
+        println!(
+            "square roots: f32 {:.2}e9/s ({} lanes), f64 {:.2}e9/s ({} lanes) ({}, {} threads)",
+            s32.gsqrt_per_s, s32.lanes, s64.gsqrt_per_s, s64.lanes, s64.isa, s64.threads
+        );
+    }
     for w in workloads {
         println!("prsm bench {}: {}", w.name, w.description);
         println!(
@@ -166,6 +174,14 @@ fn print_workloads(workloads: &[Workload], rows: &[Row], peaks: &Peaks) {
                 println!(
                     "  {} on a software adapter ({name}): {own:.1} % of the adapter's ceiling, {cpu:.1} % of the CPU's f32 peak",
                     r.backend
+                );
+            }
+            if let (Some(bound), Some(pct)) = (r.sqrt_bound, r.percent_of_sqrt_bound()) {
+                println!(
+                    "  {}: {pct:.1} % of the square-root bound, {} instance-steps/s ({} flank square roots per instance-step)",
+                    r.backend,
+                    prsm::format::number(bound),
+                    w.flank_evaluations_per_step()
                 );
             }
         }

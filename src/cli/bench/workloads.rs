@@ -42,6 +42,14 @@ pub struct Workload {
     pub run: RunWorkload,
 }
 
+impl Workload {
+    /// Flank evaluations of one instance-step: one per thread, interface (screw–roller,
+    /// roller–nut), roller and RK4 stage (the far flanks of interference not counted).
+    pub fn flank_evaluations_per_step(&self) -> u64 {
+        prsm::peak::flops::STAGES * 2 * self.rollers * self.threads
+    }
+}
+
 /// The instances of the uniform workload: `n` draws of the default model, harmonic at the
 /// default 16 kN and 200 Hz, `steps` rounded up to whole periods (at least two).
 fn uniform_batch(n: usize, steps: u64) -> anyhow::Result<Vec<Instance>> {
