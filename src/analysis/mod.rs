@@ -35,12 +35,18 @@ pub const YIELD_FILE: &str = "yield.csv";
 /// File name of the tolerance answers in a run directory.
 pub const TOLERANCE_FILE: &str = "tolerance.csv";
 
-/// Grid axes with at least two values, in expansion order: the axes a tolerance or a plot can
-/// run along.
+/// Grid axes with at least two different values, in expansion order: the axes a tolerance or
+/// a plot can run along. A points sweep's axis holds one value per point, so an axis that is
+/// the same at every point is not varied however long its list.
 pub fn varied_grid_axes(m: &Manifest) -> Vec<String> {
     m.axes
         .iter()
-        .filter(|a| a.kind == "grid" && a.values.as_array().is_some_and(|v| v.len() > 1))
+        .filter(|a| {
+            a.kind == "grid"
+                && a.values
+                    .as_array()
+                    .is_some_and(|v| v.iter().any(|x| x != &v[0]))
+        })
         .map(|a| a.key.clone())
         .collect()
 }
@@ -121,4 +127,41 @@ pub fn write_yield_for_run(dir: &Path) -> Result<Option<std::path::PathBuf>> {
     let path = dir.join(YIELD_FILE);
     yield_table::write(&path, &by, &rows)?;
     Ok(Some(path))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::manifest::AxisRecord;
+
+    fn axis(key: &str, kind: &str, values: serde_json::Value) -> AxisRecord {
+        AxisRecord {
+            key: key.into(),
+            section: "model".into(),
+            kind: kind.into(),
+            values,
+        }
+    }
+
+    #[test]
+    fn an_axis_with_one_value_repeated_is_not_varied() {
+        let m = Manifest {
+            axes: vec![
+                axis("clearance", "grid", serde_json::json!([1e-5, 1e-5, 1e-5])),
+                axis(
+                    "frequency",
+                    "grid",
+                    serde_json::json!([100.0, 200.0, 100.0]),
+                ),
+                axis("load_amplitude", "grid", serde_json::json!([8000.0])),
+                axis(
+                    "error_sd",
+                    "random",
+                    serde_json::json!({"uniform": [0.0, 1e-6]}),
+                ),
+            ],
+            ..Manifest::default()
+        };
+        assert_eq!(varied_grid_axes(&m), ["frequency"]);
+    }
 }
