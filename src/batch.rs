@@ -190,6 +190,15 @@ pub trait Engine: Send + Sync {
     fn software_adapter(&self) -> Option<String> {
         None
     }
+    /// The precision of the square root that every flank evaluation takes on the CPU's vector
+    /// unit, for an engine that evaluates every flank of every thread there without an early
+    /// exit (`contact::Every`): `prsm bench` bounds its rate by the measured square roots
+    /// (docs/performance.md). The default: f32 for the WGSL kernel on a software adapter,
+    /// `None` for a hardware GPU and for the scalar CPU paths, which stop at the first open
+    /// thread; the lane engines give their own precision.
+    fn cpu_flank_sqrt(&self) -> Option<Precision> {
+        self.software_adapter().map(|_| Precision::F32)
+    }
     /// True when the engine integrates at the instance's fixed grid step (RK4), so that a
     /// `diverged` status (the energy residual, docs/model.md §7) may be cured by a run at dt/2;
     /// false for an adaptive integrator, whose `diverged` means its own step control gave up.

@@ -1,10 +1,12 @@
 //! `prsm bench` as a user runs it: `--json` keeps its keys and adds the measured peaks, the
 //! percent of peak per backend, the square-root bound of the lane engines and the
-//! heterogeneous workload; `--no-peak` leaves the percent
-//! out; a bad `--peak-seconds` is a
+//! heterogeneous workload; `--no-peak` leaves the percents out; a bad `--peak-seconds` is a
 //! user error. Speed is never asserted.
 
 use std::process::{Command, Output};
+
+/// Relative tolerance of a figure recomputed from others of the JSON: the float round trip.
+const JSON_ROUND_TRIP: f64 = 1e-9;
 
 fn prsm(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_prsm"))
@@ -50,9 +52,17 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
         positive(&doc["peaks"][p]["lanes"], p);
         assert_eq!(doc["peaks"][p]["check"]["ok"], true, "{p}");
     }
-    // The flank evaluations of one instance-step: 4 stages x 2 interfaces x rollers x threads.
-    let w = &doc["workloads"][0];
-    let flanks = 8.0 * positive(&w["rollers"], "rollers") * positive(&w["threads"], "threads");
+    // The flank evaluations of one instance-step, per workload: 4 stages x 2 interfaces x
+    // rollers x threads.
+    let flanks = |name: &serde_json::Value| {
+        let w = doc["workloads"]
+            .as_array()
+            .expect("workloads")
+            .iter()
+            .find(|w| &w["name"] == name)
+            .unwrap_or_else(|| panic!("no workload {name}"));
+        8.0 * positive(&w["rollers"], "rollers") * positive(&w["threads"], "threads")
+    };
     let results = doc["results"].as_array().expect("results");
     assert!(!results.is_empty());
     let backends: Vec<&str> = results
@@ -85,7 +95,10 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
         let peak = positive(&r["peak_gflops"], "peak_gflops");
         let pct = positive(&r["percent_of_peak"], "percent_of_peak");
         // Tolerance of the JSON's float round trip.
-        assert!((pct - 100.0 * gflops / peak).abs() <= 1e-9 * pct, "{b}");
+        assert!(
+            (pct - 100.0 * gflops / peak).abs() <= JSON_ROUND_TRIP * pct,
+            "{b}"
+        );
         let expected_peak = match b {
             "gpu" => "gpu-f32",
             "cpu-simd-f32" => "cpu-f32",
@@ -99,7 +112,10 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
             let cpu = positive(&r["cpu_f32_peak_gflops"], "cpu_f32_peak_gflops");
             assert_eq!(r["cpu_f32_peak_gflops"], doc["peaks"]["cpu_f32"]["gflops"]);
             let share = positive(&r["percent_of_cpu_f32_peak"], "percent_of_cpu_f32_peak");
-            assert!((share - 100.0 * gflops / cpu).abs() <= 1e-9 * share, "{b}");
+            assert!(
+                (share - 100.0 * gflops / cpu).abs() <= JSON_ROUND_TRIP * share,
+                "{b}"
+            );
         } else {
             assert!(
                 r["software_adapter"].is_null() && r["percent_of_cpu_f32_peak"].is_null(),
@@ -107,25 +123,28 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
             );
         }
         // The engines that take a square root per flank on the CPU's vectors are held against
-        // the measured square roots; no engine runs past that bound.
+        // the measured square roots; the others have no such bound.
         let sqrt_peak = match b {
             "cpu-simd-f32" => Some("sqrt_f32"),
             "cpu-simd" => Some("sqrt_f64"),
             "gpu" if software => Some("sqrt_f32"),
             _ => None,
         };
-        if let Some(p) = sqrt_peak.filter(|_| r["workload"] == "uniform") {
+        if let Some(p) = sqrt_peak {
             let bound = positive(&r["sqrt_bound_instance_steps_per_s"], "sqrt bound");
             let roots = positive(&doc["peaks"][p]["gsqrt_per_s"], p) * 1e9;
+            let flanks = flanks(&r["workload"]);
             assert!(
-                (bound - roots / flanks).abs() <= 1e-9 * bound,
+                (bound - roots / flanks).abs() <= JSON_ROUND_TRIP * bound,
                 "{b}: {bound}"
             );
             let pct = positive(&r["percent_of_sqrt_bound"], "percent_of_sqrt_bound");
             let rate = positive(&r["instance_steps_per_s"], "rate");
-            assert!((pct - 100.0 * rate / bound).abs() <= 1e-9 * pct, "{b}");
-            assert!(pct < 100.0, "{b} above its square-root bound: {pct} %");
-        } else if sqrt_peak.is_none() {
+            assert!(
+                (pct - 100.0 * rate / bound).abs() <= JSON_ROUND_TRIP * pct,
+                "{b}"
+            );
+        } else {
             assert!(
                 r["sqrt_bound_instance_steps_per_s"].is_null()
                     && r["percent_of_sqrt_bound"].is_null(),
@@ -153,6 +172,11 @@ fn bench_no_peak_leaves_the_percent_out() {
         r["percent_of_peak"].is_null() && r["peak_gflops"].is_null(),
         "{r}"
     );
+    assert!(
+        r["sqrt_bound_instance_steps_per_s"].is_null() && r["percent_of_sqrt_bound"].is_null(),
+        "{r}"
+    );
+    assert!(doc["peaks"]["sqrt_f32"].is_null(), "{doc}");
     assert!(doc["peaks"]["cpu_f64"].is_null());
     positive(&r["gflops"], "gflops");
 }

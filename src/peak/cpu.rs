@@ -27,7 +27,7 @@ const CALIBRATION_SECONDS: f64 = 0.02;
 /// other processes only ever slow a repeat down).
 const REPEATS: u32 = 3;
 
-/// An instruction set the FMA kernel runs on.
+/// An instruction set the FMA and square-root kernels run on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Isa {
@@ -251,8 +251,9 @@ x86_kernel!(
 
 // The square-root kernels: x ← √(x + b), b = 1, whose fixed point is the golden ratio φ (every
 // iterate in [1, φ], the mantissa full: no operand a divider could take a short cut on). Each
-// iterate waits for its square root (latency about 14 cycles, one every 3–5 on current x86
-// cores): 12 chains keep the unit busy. The multiplier is unused.
+// iterate waits for its square root (a latency of 14–20 cycles on current x86 cores, which
+// start one every 5 cycles in f32 and every 9 in f64 on the Zen 3 of docs/performance.md): 12
+// chains keep the unit busy. The multiplier is unused.
 #[cfg(target_arch = "x86_64")]
 x86_kernel!(
     avx2_sqrt_f32,
@@ -305,57 +306,22 @@ x86_kernel!(
 /// Chains of the portable kernel.
 const SCALAR_CHAINS: usize = 8;
 
-/// The portable kernel: [`SCALAR_CHAINS`] chains of one value (the compiler may vectorise them).
-fn scalar<T>(iters: u64, a: T, b: T) -> KernelRun
-where
-    T: Copy + std::ops::Mul<Output = T> + std::ops::Add<Output = T> + Into<f64> + FromF64,
-{
+/// The portable kernel: [`SCALAR_CHAINS`] chains of one value, each updated by `step` (the
+/// compiler may vectorise them).
+fn scalar<T: Copy + Into<f64> + FromF64>(iters: u64, step: impl Fn(T) -> T) -> KernelRun {
     let mut acc = [T::from_f64(0.0); SCALAR_CHAINS];
     for (k, v) in acc.iter_mut().enumerate() {
         *v = black_box(T::from_f64(start(k, SCALAR_CHAINS)));
     }
     for _ in 0..iters {
         for v in acc.iter_mut() {
-            *v = *v * a + b;
+            *v = step(*v);
         }
     }
     KernelRun {
         sum: acc.iter().map(|&v| v.into()).sum(),
         values: SCALAR_CHAINS as u64,
         lanes: 1,
-    }
-}
-
-/// The portable square-root kernel: [`SCALAR_CHAINS`] chains of x ← √(x + b).
-fn scalar_sqrt<T: Sqrt>(iters: u64, b: T) -> KernelRun {
-    let mut acc = [T::from_f64(0.0); SCALAR_CHAINS];
-    for (k, v) in acc.iter_mut().enumerate() {
-        *v = black_box(T::from_f64(start(k, SCALAR_CHAINS)));
-    }
-    for _ in 0..iters {
-        for v in acc.iter_mut() {
-            *v = (*v + b).sqrt();
-        }
-    }
-    KernelRun {
-        sum: acc.iter().map(|&v| v.into()).sum(),
-        values: SCALAR_CHAINS as u64,
-        lanes: 1,
-    }
-}
-
-/// A float with a square root (for the portable square-root kernel).
-trait Sqrt: Copy + std::ops::Add<Output = Self> + Into<f64> + FromF64 {
-    fn sqrt(self) -> Self;
-}
-impl Sqrt for f32 {
-    fn sqrt(self) -> Self {
-        f32::sqrt(self)
-    }
-}
-impl Sqrt for f64 {
-    fn sqrt(self) -> Self {
-        f64::sqrt(self)
     }
 }
 
@@ -396,16 +362,16 @@ fn run_kernel(isa: Isa, precision: Precision, iters: u64) -> KernelRun {
         }
     }
     match precision {
-        Precision::F32 => scalar(iters, a32, b32),
-        Precision::F64 => scalar(iters, a, b),
+        Precision::F32 => scalar(iters, |x: f32| x * a32 + b32),
+        Precision::F64 => scalar(iters, |x: f64| x * a + b),
     }
 }
 
 /// Addend of the square-root recurrence x ← √(x + b): its fixed point is φ = (1 + √5) / 2.
 pub const SQRT_RECURRENCE_B: f64 = 1.0;
 
-/// Runs square-root kernel `isa` at `precision` for `iters` iterations on this thread (the
-/// AVX-512 kernel is the AVX2 one: the lane engines never run wider).
+/// Runs square-root kernel `isa` at `precision` for `iters` iterations on this thread
+/// (`Isa::Avx512` runs the AVX2 kernel: [`measure_sqrt`]).
 ///
 /// # Panics
 /// When `isa` is not [`Isa::available`] (callers check first).
@@ -427,8 +393,11 @@ fn run_sqrt_kernel(isa: Isa, precision: Precision, iters: u64) -> KernelRun {
         }
     }
     match precision {
-        Precision::F32 => scalar_sqrt(iters, b as f32),
-        Precision::F64 => scalar_sqrt(iters, b),
+        Precision::F32 => {
+            let b = b as f32;
+            scalar(iters, |x: f32| (x + b).sqrt())
+        }
+        Precision::F64 => scalar(iters, |x: f64| (x + b).sqrt()),
     }
 }
 
@@ -442,8 +411,7 @@ fn expected_sqrt_sum(values: u64) -> f64 {
 
 /// A timed kernel: `threads` threads run `run(iters)` at once, calibrated to about `seconds`
 /// in [`REPEATS`] repeats; each repeat's sum is checked against `expected(values, iters)`.
-/// Returns the iterations, the best repeat's wall time and check, and the kernel's shape (its
-/// last run: `sum` is that thread's).
+/// Returns the best repeat ([`Timed`]).
 fn time_kernel(
     name: &str,
     threads: usize,
@@ -488,7 +456,8 @@ fn time_kernel(
                 iterations: iters,
                 seconds: wall,
                 check,
-                shape: runs[0],
+                values,
+                lanes: runs[0].lanes,
             });
         }
     }
@@ -500,7 +469,9 @@ struct Timed {
     iterations: u64,
     seconds: f64,
     check: Check,
-    shape: KernelRun,
+    /// Values each thread updates per iteration, and per vector register.
+    values: u64,
+    lanes: u32,
 }
 
 /// The measured peak of one precision.
@@ -543,7 +514,7 @@ pub fn measure_isa(
         |iters| run_kernel(isa, precision, iters),
         expected_sum,
     )?;
-    let flops = (threads as u64 * t.iterations * t.shape.values * FLOPS_PER_UPDATE) as f64;
+    let flops = (threads as u64 * t.iterations * t.values * FLOPS_PER_UPDATE) as f64;
     Ok(CpuPeak {
         isa,
         precision: precision.name(),
@@ -565,6 +536,17 @@ pub(super) fn check_tolerance(p: Precision) -> f64 {
     }
 }
 
+/// Relative tolerance of the square-root kernel's sum: every chain ends at the correctly
+/// rounded fixed point of x ← √(x + 1), within an ulp or two of φ (1e-7 in f32, 4e-16 in f64),
+/// and the sum of a few hundred such values in f64 adds nothing that matters; a kernel that
+/// computed anything else (a reciprocal root, a dropped add) is off by far more.
+fn sqrt_check_tolerance(p: Precision) -> f64 {
+    match p {
+        Precision::F32 => 1e-6,
+        Precision::F64 => 1e-13,
+    }
+}
+
 /// [`measure_isa`] with the widest kernel here ([`Isa::detect`]).
 pub fn measure(precision: Precision, threads: usize, seconds: f64) -> Result<CpuPeak, PeakError> {
     measure_isa(Isa::detect(), precision, threads, seconds)
@@ -576,8 +558,7 @@ pub fn measure(precision: Precision, threads: usize, seconds: f64) -> Result<Cpu
 /// can reach (docs/performance.md).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SqrtCeiling {
-    /// Kernel used: AVX2 where the processor has it (the lane engines' width, on AVX-512
-    /// processors too), else SSE2, else the portable loop.
+    /// Kernel used: the caller's (`prsm bench` passes the lane engines' instruction set).
     pub isa: Isa,
     /// Precision measured (`f32` or `f64`).
     pub precision: &'static str,
@@ -595,31 +576,39 @@ pub struct SqrtCeiling {
     pub check: Check,
 }
 
-/// Measures the square-root ceiling at `precision` on `threads` threads at once, the timed run
-/// calibrated to about `seconds`. Fails when a repeat's sum is not the recurrence's.
+/// Measures the square-root ceiling of kernel `isa` at `precision` on `threads` threads at
+/// once, the timed run calibrated to about `seconds`. There is no AVX-512 square-root kernel
+/// (the lane engines never run wider than AVX2): `Isa::Avx512` runs the AVX2 one and is
+/// reported as such. Fails when `isa` is not available here or a repeat's sum is not the
+/// recurrence's.
 pub fn measure_sqrt(
+    isa: Isa,
     precision: Precision,
     threads: usize,
     seconds: f64,
 ) -> Result<SqrtCeiling, PeakError> {
-    let isa = [Isa::Avx2Fma, Isa::Sse2]
-        .into_iter()
-        .find(|i| i.available())
-        .unwrap_or(Isa::Scalar);
+    if !isa.available() {
+        return Err(PeakError::Unsupported(isa.name()));
+    }
+    let isa = if isa == Isa::Avx512 {
+        Isa::Avx2Fma
+    } else {
+        isa
+    };
     let threads = threads.max(1);
     let t = time_kernel(
         &format!("cpu {isa} {} square-root kernel", precision.name()),
         threads,
         seconds,
-        check_tolerance(precision),
+        sqrt_check_tolerance(precision),
         |iters| run_sqrt_kernel(isa, precision, iters),
         |values, _| expected_sqrt_sum(values),
     )?;
-    let roots = (threads as u64 * t.iterations * t.shape.values) as f64;
+    let roots = (threads as u64 * t.iterations * t.values) as f64;
     Ok(SqrtCeiling {
         isa,
         precision: precision.name(),
-        lanes: t.shape.lanes,
+        lanes: t.lanes,
         threads,
         iterations: t.iterations,
         seconds: t.seconds,

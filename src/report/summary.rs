@@ -85,15 +85,19 @@ fn axis_text(a: &AxisRecord) -> String {
         .as_array()
         .map(|v| v.iter().filter_map(serde_json::Value::as_f64).collect())
         .unwrap_or_default();
-    match (a.kind.as_str(), values.first(), values.last()) {
-        ("grid", Some(lo), Some(hi)) if values.len() > 1 => format!(
+    // A points sweep's list is in point order and may repeat a value: its range is its least
+    // and greatest value, and one value at every point is a constant.
+    let lo = values.iter().copied().reduce(f64::min);
+    let hi = values.iter().copied().reduce(f64::max);
+    match (a.kind.as_str(), lo, hi) {
+        ("grid", Some(lo), Some(hi)) if lo != hi => format!(
             "{} ({} values, {} – {})",
             a.key,
             values.len(),
-            quantity(&a.key, *lo),
-            quantity(&a.key, *hi)
+            quantity(&a.key, lo),
+            quantity(&a.key, hi)
         ),
-        ("grid", Some(v), _) => format!("{} = {}", a.key, quantity(&a.key, *v)),
+        ("grid", Some(v), _) => format!("{} = {}", a.key, quantity(&a.key, v)),
         _ => format!("{} ({}: {})", a.key, a.kind, a.values),
     }
 }
@@ -213,4 +217,27 @@ fn tolerance(a: &Answers) -> String {
         percent(t.target),
         table_html(&h, &rows)
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(key: &str, values: serde_json::Value) -> AxisRecord {
+        AxisRecord {
+            key: key.into(),
+            section: "harmonic".into(),
+            kind: "grid".into(),
+            values,
+        }
+    }
+
+    #[test]
+    fn an_axis_reads_as_its_range_or_its_one_value() {
+        let f = axis_text(&grid("frequency", serde_json::json!([300.0, 100.0, 200.0])));
+        assert!(f.starts_with("frequency (3 values, 100"), "{f}");
+        assert!(f.contains("– 300"), "{f}");
+        let c = axis_text(&grid("frequency", serde_json::json!([150.0, 150.0])));
+        assert!(c.starts_with("frequency = 150"), "{c}");
+    }
 }

@@ -113,6 +113,9 @@ impl Engine for SimdEngine {
     fn fixed_step(&self) -> bool {
         true
     }
+    fn cpu_flank_sqrt(&self) -> Option<Precision> {
+        Some(self.precision)
+    }
     fn batch_hint(&self) -> BatchHint {
         let h = BatchHint::cpu_threads();
         BatchHint {

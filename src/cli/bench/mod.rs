@@ -11,7 +11,7 @@ mod workloads;
 use super::backend::{select, BackendArg, BackendKind};
 use super::options::AdapterOpt;
 use peaks::{PeakKind, Peaks};
-use prsm::batch::{Engine, Precision};
+use prsm::batch::Engine;
 use report::{print_json, print_text};
 use workloads::{workloads, Measured, WorkloadArg};
 
@@ -91,25 +91,13 @@ impl Row {
     }
 }
 
-/// The square-root bound of a backend on `w`, instance-steps/s: the measured square roots
-/// per second over the flank evaluations of one instance-step, one square root each, for the
-/// engines whose flank loops run on the CPU's vectors without an early exit (the lane engines,
-/// `contact::Every`; the WGSL kernel on a software adapter). An upper bound: a vector of
-/// instances with a negative clearance also takes the far flanks.
-fn sqrt_bound(
-    e: &dyn Engine,
-    kind: PeakKind,
-    peaks: &Peaks,
-    w: &workloads::Workload,
-) -> Option<f64> {
-    let precision = match (e.name(), kind) {
-        ("cpu-simd-f32", _) => Precision::F32,
-        ("cpu-simd", _) => Precision::F64,
-        ("gpu", PeakKind::Gpu) if e.software_adapter().is_some() => Precision::F32,
-        _ => return None,
-    };
+/// The square-root bound of an engine on `w`, instance-steps/s: the measured square roots per
+/// second over the flank evaluations of one instance-step, one square root each, for the
+/// engines that take them on the CPU's vectors ([`Engine::cpu_flank_sqrt`]). An upper bound:
+/// a vector of instances with a negative clearance also takes the far flanks.
+fn sqrt_bound(e: &dyn Engine, peaks: &Peaks, w: &workloads::Workload) -> Option<f64> {
     peaks
-        .gsqrt_per_s(precision)
+        .gsqrt_per_s(e.cpu_flank_sqrt()?)
         .map(|g| g * 1e9 / w.flank_evaluations_per_step() as f64)
 }
 
@@ -172,7 +160,7 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
                     .software_adapter()
                     .filter(|_| kind == PeakKind::Gpu)
                     .map(|name| (name, peaks.gflops(PeakKind::CpuF32))),
-                sqrt_bound: sqrt_bound(e.as_ref(), kind, &peaks, w),
+                sqrt_bound: sqrt_bound(e.as_ref(), &peaks, w),
                 m,
             });
         }

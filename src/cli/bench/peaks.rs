@@ -2,7 +2,7 @@
 
 use super::Args;
 use prsm::batch::{Engine, Precision};
-use prsm::peak::{CpuPeak, SqrtCeiling};
+use prsm::peak::{CpuPeak, Isa, SqrtCeiling};
 
 /// The peaks measured in this run.
 #[derive(Default)]
@@ -76,11 +76,13 @@ impl Peaks {
                 a.peak_seconds,
             )?),
             sqrt_f32: Some(prsm::peak::cpu::measure_sqrt(
+                lane_engines_isa(),
                 Precision::F32,
                 threads,
                 a.peak_seconds,
             )?),
             sqrt_f64: Some(prsm::peak::cpu::measure_sqrt(
+                lane_engines_isa(),
                 Precision::F64,
                 threads,
                 a.peak_seconds,
@@ -115,17 +117,30 @@ impl Peaks {
     }
 
     pub(super) fn json(&self) -> serde_json::Value {
-        let cpu = |c: &Option<CpuPeak>| serde_json::to_value(c).unwrap_or_default();
-        let sqrt = |c: &Option<SqrtCeiling>| serde_json::to_value(c).unwrap_or_default();
         serde_json::json!({
-            "cpu_f32": cpu(&self.cpu_f32),
-            "cpu_f64": cpu(&self.cpu_f64),
-            "sqrt_f32": sqrt(&self.sqrt_f32),
-            "sqrt_f64": sqrt(&self.sqrt_f64),
+            "cpu_f32": to_json(&self.cpu_f32),
+            "cpu_f64": to_json(&self.cpu_f64),
+            "sqrt_f32": to_json(&self.sqrt_f32),
+            "sqrt_f64": to_json(&self.sqrt_f64),
             "gpu": self.gpu.as_ref().map(|g| serde_json::json!({
                 "gflops": g.gflops,
                 "adapters": g.adapters,
             })),
         })
+    }
+}
+
+/// A measurement as JSON (`null` when not measured).
+fn to_json<T: serde::Serialize>(m: &Option<T>) -> serde_json::Value {
+    serde_json::to_value(m).unwrap_or_default()
+}
+
+/// The square-root kernel at the width the lane engines run (`prsm::simd::Isa`): AVX2 where
+/// they take it, else their baseline build, SSE2 on x86-64.
+fn lane_engines_isa() -> Isa {
+    match prsm::simd::Isa::detect() {
+        prsm::simd::Isa::Avx2 => Isa::Avx2Fma,
+        prsm::simd::Isa::Baseline if Isa::Sse2.available() => Isa::Sse2,
+        prsm::simd::Isa::Baseline => Isa::Scalar,
     }
 }
