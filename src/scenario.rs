@@ -250,6 +250,21 @@ pub struct Grid {
 }
 
 impl Grid {
+    /// A harmonic grid of `periods` load periods of `m` steps each at `frequency` Hz, the
+    /// window over all of it: the grid of the phase and drive unit tests.
+    #[cfg(test)]
+    pub(crate) fn of_periods(frequency: f64, m: u64, periods: u64) -> Grid {
+        Grid {
+            dt: 1.0 / (frequency * m as f64),
+            steps: periods * m,
+            window_start: 0,
+            window_end: periods * m,
+            period_steps: m,
+            delta_star_sr: 1e-6,
+            delta_star_rn: 1e-6,
+        }
+    }
+
     /// Time of step `k`, s.
     pub fn time(&self, k: u64) -> f64 {
         k as f64 * self.dt

@@ -9,7 +9,7 @@ use prsm::batch::Precision;
 use prsm::peak::flops::{
     PER_STATE_PER_STAGE, PER_STATE_UPDATE, ROLLER_STATES, SHAFT_STATES, STAGES,
 };
-use prsm::peak::{cpu, flops_per_step, Check, Isa, StepFlops};
+use prsm::peak::{cpu, flops_per_step, sqrt, Check, Isa, StepFlops};
 
 /// Seconds of each timed CPU measurement here: enough for the calibration to run its loop,
 /// short for CI.
@@ -57,7 +57,7 @@ fn cpu_peak_at_the_widest_kernel_uses_it() {
 fn sqrt_ceiling_of_every_supported_kernel_is_positive_and_as_wide_as_its_registers() {
     for isa in Isa::supported() {
         for (precision, name, bytes) in [(Precision::F32, "f32", 4), (Precision::F64, "f64", 8)] {
-            let c = cpu::measure_sqrt(isa, precision, 2, CPU_SECONDS)
+            let c = sqrt::measure(isa, precision, 2, CPU_SECONDS)
                 .unwrap_or_else(|e| panic!("{isa} {name}: {e}"));
             assert!(
                 c.gsqrt_per_s.is_finite() && c.gsqrt_per_s > 0.0,
@@ -74,7 +74,7 @@ fn sqrt_ceiling_of_every_supported_kernel_is_positive_and_as_wide_as_its_registe
         }
     }
     if let Some(isa) = Isa::ALL.into_iter().find(|i| !i.available()) {
-        let e = cpu::measure_sqrt(isa, Precision::F32, 1, CPU_SECONDS).unwrap_err();
+        let e = sqrt::measure(isa, Precision::F32, 1, CPU_SECONDS).unwrap_err();
         assert!(e.to_string().contains(isa.name()), "{e}");
     }
 }

@@ -174,16 +174,7 @@ mod tests {
     fn the_rotated_load_phase_is_the_sine_and_cosine_of_omega_t() {
         let case = HarmonicCase::default();
         let m = 977;
-        let period = 1.0 / case.frequency;
-        let grid = Grid {
-            dt: period / m as f64,
-            steps: 3 * m,
-            window_start: 0,
-            window_end: 3 * m,
-            period_steps: m,
-            delta_star_sr: 1e-6,
-            delta_star_rn: 1e-6,
-        };
+        let grid = Grid::of_periods(case.frequency, m, 3);
         let scenario = Scenario::Harmonic(case.clone());
         let mut phase = LoadPhase::of(&scenario, &grid).expect("a harmonic scenario");
         let omega = std::f64::consts::TAU * case.frequency;

@@ -9,6 +9,9 @@
 //! is bound by throughput, not latency. `a` and `b` pass through [`std::hint::black_box`] and the
 //! chains start from distinct values, so the compiler can neither fold a chain nor merge two;
 //! the chains' sum is returned and [`Check`]ed against the recurrence's closed form.
+//!
+//! The kernel macro, the portable loop and the timing ([`time_kernel`]) also serve the
+//! square-root ceiling ([`super::sqrt`]).
 
 use super::{Check, PeakError};
 use crate::batch::Precision;
@@ -104,20 +107,20 @@ impl std::fmt::Display for Isa {
 
 /// One run of a kernel: what it computed and how many values it updated.
 #[derive(Debug, Clone, Copy)]
-struct KernelRun {
+pub(super) struct KernelRun {
     /// Sum of every chain's final value (every lane), f64.
-    sum: f64,
+    pub(super) sum: f64,
     /// Independent values updated per iteration (chains × lanes).
-    values: u64,
+    pub(super) values: u64,
     /// Values per vector register (1 for the portable kernels).
-    lanes: u32,
+    pub(super) lanes: u32,
 }
 
 /// Flops of one update x ← a x + b: a multiply and an add (one FMA where fused).
 const FLOPS_PER_UPDATE: u64 = 2;
 
 /// Starting value of value `v` of `n`: distinct per chain and lane, in [0, 1).
-fn start(v: usize, n: usize) -> f64 {
+pub(super) fn start(v: usize, n: usize) -> f64 {
     v as f64 / n as f64
 }
 
@@ -138,7 +141,7 @@ macro_rules! x86_kernel {
      $storeu:ident, |$x:ident, $a:ident, $b:ident| $step:expr) => {
         $(#[$meta])*
         #[target_feature(enable = $feat)]
-        unsafe fn $name(iters: u64, a: $t, b: $t) -> KernelRun {
+        unsafe fn $name(iters: u64, a: $t, b: $t) -> $crate::peak::cpu::KernelRun {
             use std::arch::x86_64::*;
             const L: usize = $lanes;
             const C: usize = $chains;
@@ -148,9 +151,9 @@ macro_rules! x86_kernel {
             for (k, r) in acc.iter_mut().enumerate() {
                 let mut init = [0.0 as $t; L];
                 for (l, v) in init.iter_mut().enumerate() {
-                    *v = start(k * L + l, C * L) as $t;
+                    *v = $crate::peak::cpu::start(k * L + l, C * L) as $t;
                 }
-                *r = $loadu(black_box(init).as_ptr());
+                *r = $loadu(std::hint::black_box(init).as_ptr());
             }
             for _ in 0..iters {
                 for r in acc.iter_mut() {
@@ -164,7 +167,7 @@ macro_rules! x86_kernel {
                 $storeu(out.as_mut_ptr(), r);
                 sum += out.iter().map(|&v| v as f64).sum::<f64>();
             }
-            KernelRun {
+            $crate::peak::cpu::KernelRun {
                 sum,
                 values: (C * L) as u64,
                 lanes: L as u32,
@@ -172,6 +175,8 @@ macro_rules! x86_kernel {
         }
     };
 }
+#[cfg(target_arch = "x86_64")]
+pub(super) use x86_kernel;
 
 // 32 zmm registers: 16 chains and the two constants. The AVX-512 intrinsics and target feature
 // are stable since Rust 1.89, above the rust-version of Cargo.toml (1.85), which must be raised.
@@ -249,66 +254,15 @@ x86_kernel!(
     |x, a, b| _mm_add_pd(_mm_mul_pd(x, a), b)
 );
 
-// The square-root kernels: x ← √(x + b), b = 1, whose fixed point is the golden ratio φ (every
-// iterate in [1, φ], the mantissa full: no operand a divider could take a short cut on). Each
-// iterate waits for its square root (a latency of 14–20 cycles on current x86 cores, which
-// start one every 5 cycles in f32 and every 9 in f64 on the Zen 3 of docs/performance.md): 12
-// chains keep the unit busy. The multiplier is unused.
-#[cfg(target_arch = "x86_64")]
-x86_kernel!(
-    avx2_sqrt_f32,
-    "avx2,fma",
-    f32,
-    8,
-    12,
-    _mm256_set1_ps,
-    _mm256_loadu_ps,
-    _mm256_storeu_ps,
-    |x, _a, b| _mm256_sqrt_ps(_mm256_add_ps(x, b))
-);
-#[cfg(target_arch = "x86_64")]
-x86_kernel!(
-    avx2_sqrt_f64,
-    "avx2,fma",
-    f64,
-    4,
-    12,
-    _mm256_set1_pd,
-    _mm256_loadu_pd,
-    _mm256_storeu_pd,
-    |x, _a, b| _mm256_sqrt_pd(_mm256_add_pd(x, b))
-);
-#[cfg(target_arch = "x86_64")]
-x86_kernel!(
-    sse2_sqrt_f32,
-    "sse2",
-    f32,
-    4,
-    12,
-    _mm_set1_ps,
-    _mm_loadu_ps,
-    _mm_storeu_ps,
-    |x, _a, b| _mm_sqrt_ps(_mm_add_ps(x, b))
-);
-#[cfg(target_arch = "x86_64")]
-x86_kernel!(
-    sse2_sqrt_f64,
-    "sse2",
-    f64,
-    2,
-    12,
-    _mm_set1_pd,
-    _mm_loadu_pd,
-    _mm_storeu_pd,
-    |x, _a, b| _mm_sqrt_pd(_mm_add_pd(x, b))
-);
-
 /// Chains of the portable kernel.
 const SCALAR_CHAINS: usize = 8;
 
 /// The portable kernel: [`SCALAR_CHAINS`] chains of one value, each updated by `step` (the
 /// compiler may vectorise them).
-fn scalar<T: Copy + Into<f64> + FromF64>(iters: u64, step: impl Fn(T) -> T) -> KernelRun {
+pub(super) fn scalar<T: Copy + Into<f64> + FromF64>(
+    iters: u64,
+    step: impl Fn(T) -> T,
+) -> KernelRun {
     let mut acc = [T::from_f64(0.0); SCALAR_CHAINS];
     for (k, v) in acc.iter_mut().enumerate() {
         *v = black_box(T::from_f64(start(k, SCALAR_CHAINS)));
@@ -326,7 +280,7 @@ fn scalar<T: Copy + Into<f64> + FromF64>(iters: u64, step: impl Fn(T) -> T) -> K
 }
 
 /// Conversion from f64 (for the portable kernel's generic starting values).
-trait FromF64 {
+pub(super) trait FromF64 {
     fn from_f64(v: f64) -> Self;
 }
 impl FromF64 for f32 {
@@ -367,52 +321,10 @@ fn run_kernel(isa: Isa, precision: Precision, iters: u64) -> KernelRun {
     }
 }
 
-/// Addend of the square-root recurrence x ← √(x + b): its fixed point is φ = (1 + √5) / 2.
-pub const SQRT_RECURRENCE_B: f64 = 1.0;
-
-/// Runs square-root kernel `isa` at `precision` for `iters` iterations on this thread
-/// (`Isa::Avx512` runs the AVX2 kernel: [`measure_sqrt`]).
-///
-/// # Panics
-/// When `isa` is not [`Isa::available`] (callers check first).
-fn run_sqrt_kernel(isa: Isa, precision: Precision, iters: u64) -> KernelRun {
-    assert!(isa.available(), "{isa} kernel on a processor without it");
-    let b = black_box(SQRT_RECURRENCE_B);
-    #[cfg(target_arch = "x86_64")]
-    // SAFETY: the processor has the kernel's target feature (asserted above; AVX-512F
-    // implies AVX2 and FMA).
-    unsafe {
-        match (isa, precision) {
-            (Isa::Avx512 | Isa::Avx2Fma, Precision::F32) => {
-                return avx2_sqrt_f32(iters, 0.0, b as f32)
-            }
-            (Isa::Avx512 | Isa::Avx2Fma, Precision::F64) => return avx2_sqrt_f64(iters, 0.0, b),
-            (Isa::Sse2, Precision::F32) => return sse2_sqrt_f32(iters, 0.0, b as f32),
-            (Isa::Sse2, Precision::F64) => return sse2_sqrt_f64(iters, 0.0, b),
-            (Isa::Scalar, _) => {}
-        }
-    }
-    match precision {
-        Precision::F32 => {
-            let b = b as f32;
-            scalar(iters, |x: f32| (x + b).sqrt())
-        }
-        Precision::F64 => scalar(iters, |x: f64| (x + b).sqrt()),
-    }
-}
-
-/// What the square-root chains sum to after `iters` ≥ 64 updates: φ per value. From x₀ in
-/// [0, 1) the distance to φ shrinks by 1 / (2φ) ≈ 0.31 per update, below 10⁻³² after 64. So
-/// the check proves that each chain computed the recurrence, not how many times (which the
-/// recurrence forgets); the compiler cannot skip the loop, which has no closed form it knows.
-fn expected_sqrt_sum(values: u64) -> f64 {
-    values as f64 * (1.0 + 5f64.sqrt()) / 2.0
-}
-
 /// A timed kernel: `threads` threads run `run(iters)` at once, calibrated to about `seconds`
 /// in [`REPEATS`] repeats; each repeat's sum is checked against `expected(values, iters)`.
 /// Returns the best repeat ([`Timed`]).
-fn time_kernel(
+pub(super) fn time_kernel(
     name: &str,
     threads: usize,
     seconds: f64,
@@ -465,13 +377,13 @@ fn time_kernel(
 }
 
 /// A timed kernel's best repeat ([`time_kernel`]).
-struct Timed {
-    iterations: u64,
-    seconds: f64,
-    check: Check,
+pub(super) struct Timed {
+    pub(super) iterations: u64,
+    pub(super) seconds: f64,
+    pub(super) check: Check,
     /// Values each thread updates per iteration, and per vector register.
-    values: u64,
-    lanes: u32,
+    pub(super) values: u64,
+    pub(super) lanes: u32,
 }
 
 /// The measured peak of one precision.
@@ -536,83 +448,7 @@ pub(super) fn check_tolerance(p: Precision) -> f64 {
     }
 }
 
-/// Relative tolerance of the square-root kernel's sum: every chain ends at the correctly
-/// rounded fixed point of x ← √(x + 1), within an ulp or two of φ (1e-7 in f32, 4e-16 in f64),
-/// and the sum of a few hundred such values in f64 adds nothing that matters; a kernel that
-/// computed anything else (a reciprocal root, a dropped add) is off by far more.
-fn sqrt_check_tolerance(p: Precision) -> f64 {
-    match p {
-        Precision::F32 => 1e-6,
-        Precision::F64 => 1e-13,
-    }
-}
-
 /// [`measure_isa`] with the widest kernel here ([`Isa::detect`]).
 pub fn measure(precision: Precision, threads: usize, seconds: f64) -> Result<CpuPeak, PeakError> {
     measure_isa(Isa::detect(), precision, threads, seconds)
-}
-
-/// The measured square-root throughput of one precision: how many square roots per second the
-/// machine's threads deliver at the lane engines' width. Every flank of an RK4 stage takes one
-/// (δ^{3/2} = δ √δ), so it bounds the flank evaluations, and the instance-steps, a lane engine
-/// can reach (docs/performance.md).
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct SqrtCeiling {
-    /// Kernel used: the caller's (`prsm bench` passes the lane engines' instruction set).
-    pub isa: Isa,
-    /// Precision measured (`f32` or `f64`).
-    pub precision: &'static str,
-    /// Values per vector square root.
-    pub lanes: u32,
-    /// Threads that ran the kernel at once.
-    pub threads: usize,
-    /// Iterations per thread of the timed run.
-    pub iterations: u64,
-    /// Wall time of the best timed repeat, s.
-    pub seconds: f64,
-    /// Square roots (values, not instructions) per second of the best repeat, in 10⁹.
-    pub gsqrt_per_s: f64,
-    /// The result check of the best repeat.
-    pub check: Check,
-}
-
-/// Measures the square-root ceiling of kernel `isa` at `precision` on `threads` threads at
-/// once, the timed run calibrated to about `seconds`. There is no AVX-512 square-root kernel
-/// (the lane engines never run wider than AVX2): `Isa::Avx512` runs the AVX2 one and is
-/// reported as such. Fails when `isa` is not available here or a repeat's sum is not the
-/// recurrence's.
-pub fn measure_sqrt(
-    isa: Isa,
-    precision: Precision,
-    threads: usize,
-    seconds: f64,
-) -> Result<SqrtCeiling, PeakError> {
-    if !isa.available() {
-        return Err(PeakError::Unsupported(isa.name()));
-    }
-    let isa = if isa == Isa::Avx512 {
-        Isa::Avx2Fma
-    } else {
-        isa
-    };
-    let threads = threads.max(1);
-    let t = time_kernel(
-        &format!("cpu {isa} {} square-root kernel", precision.name()),
-        threads,
-        seconds,
-        sqrt_check_tolerance(precision),
-        |iters| run_sqrt_kernel(isa, precision, iters),
-        |values, _| expected_sqrt_sum(values),
-    )?;
-    let roots = (threads as u64 * t.iterations * t.values) as f64;
-    Ok(SqrtCeiling {
-        isa,
-        precision: precision.name(),
-        lanes: t.lanes,
-        threads,
-        iterations: t.iterations,
-        seconds: t.seconds,
-        gsqrt_per_s: roots / t.seconds / 1e9,
-        check: t.check,
-    })
 }

@@ -1,14 +1,17 @@
 //! How close prsm runs to the machine's limit: the measured floating-point peak of the CPU
-//! ([`cpu`]) and of a GPU adapter ([`crate::gpu::peak`]), and the flop count of one RK4 step of
-//! the kernel ([`flops`]), from which `prsm bench` reports GFLOP/s and the percent of peak.
+//! ([`cpu`]) and of a GPU adapter ([`crate::gpu::peak`]), the CPU's square-root throughput
+//! ([`sqrt`]), and the flop count of one RK4 step of the kernel ([`flops`]), from which `prsm
+//! bench` reports GFLOP/s, the percent of peak and the lane engines' square-root bound.
 //!
 //! docs/performance.md derives the flop count and says how to read the figures.
 
 pub mod cpu;
 pub mod flops;
+pub mod sqrt;
 
-pub use cpu::{CpuPeak, Isa, SqrtCeiling};
+pub use cpu::{CpuPeak, Isa};
 pub use flops::{flops_per_step, StepFlops};
+pub use sqrt::SqrtCeiling;
 
 /// A peak kernel's result against what it must be: the proof that the timed loop ran in full.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]

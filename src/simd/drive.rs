@@ -96,16 +96,9 @@ mod tests {
     #[test]
     fn the_lane_phase_has_the_bits_of_the_scalar_drive() {
         let m = 37;
-        let grid = Grid {
-            dt: 1.0 / (200.0 * m as f64),
-            steps: 3 * m,
-            window_start: 0,
-            window_end: 3 * m,
-            period_steps: m,
-            delta_star_sr: 1e-6,
-            delta_star_rn: 1e-6,
-        };
-        let harmonic = Scenario::Harmonic(HarmonicCase::default());
+        let case = HarmonicCase::default();
+        let grid = Grid::of_periods(case.frequency, m, 3);
+        let harmonic = Scenario::Harmonic(case);
         let mut d = LaneDrive::<F32s>::new();
         let lanes = F32s::LANES;
         // Lane l starts at step 5 l; `start` is the step each lane's instance began.

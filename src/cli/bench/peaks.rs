@@ -75,13 +75,13 @@ impl Peaks {
                 threads,
                 a.peak_seconds,
             )?),
-            sqrt_f32: Some(prsm::peak::cpu::measure_sqrt(
+            sqrt_f32: Some(prsm::peak::sqrt::measure(
                 lane_engines_isa(),
                 Precision::F32,
                 threads,
                 a.peak_seconds,
             )?),
-            sqrt_f64: Some(prsm::peak::cpu::measure_sqrt(
+            sqrt_f64: Some(prsm::peak::sqrt::measure(
                 lane_engines_isa(),
                 Precision::F64,
                 threads,
