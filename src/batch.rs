@@ -161,6 +161,24 @@ pub fn check_worker_threads(n: usize) -> Result<()> {
     }
 }
 
+/// Takes each run of a batch as it ends and names the runs that follow it in the same batch
+/// ([`Engine::run_batch_following`]): the sweep's stream asks for the next rung of a
+/// refinement as soon as the rung before it is back, instead of in its next batch.
+pub trait FollowUps: Sync {
+    /// The run tagged `tag` ended with `outcome`. The runs returned, each with a tag not used
+    /// before in this batch, join the batch. An error stops the batch and is its error.
+    fn ended(&self, tag: usize, outcome: Outcome) -> Result<Vec<(usize, Instance)>>;
+}
+
+/// How a batch with follow-ups ([`Engine::run_batch_following`]) ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Followed {
+    /// Every run, follow-ups included, ran and went to the [`FollowUps`].
+    Complete,
+    /// The cancel flag was seen first: the outcomes given so far are all there is.
+    Interrupted,
+}
+
 /// A batch integrator.
 pub trait Engine: Send + Sync {
     /// Short backend name (`gpu`, `cpu`, `reference`).
@@ -184,6 +202,41 @@ pub trait Engine: Send + Sync {
         progress: Progress<'_>,
         cancel: &AtomicBool,
     ) -> Result<BatchRun>;
+    /// Whether [`Engine::run_batch_following`] starts a follow-up while the rest of its batch
+    /// runs (the lane engines refill a lane from the batch's queue as its run ends). An engine
+    /// that runs a batch in lockstep (the GPU) says no: a follow-up there would run in a
+    /// sub-batch of its own, so the sweep's stream gives it to the next batch instead.
+    fn follows_up(&self) -> bool {
+        false
+    }
+    /// Runs `batch` (run `i` tagged `i`) and, as each run ends, hands its outcome to `follow`
+    /// and runs the follow-ups it names, until none is left. An outcome never depends on which
+    /// runs shared its batch. The default runs each generation of follow-ups as a batch of its
+    /// own after the one before ([`Engine::run_batch_until`]).
+    fn run_batch_following(
+        &self,
+        batch: &[Instance],
+        follow: &dyn FollowUps,
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<Followed> {
+        let mut tags: Vec<usize> = (0..batch.len()).collect();
+        let mut owned: Vec<Instance> = Vec::new();
+        let mut first = true;
+        while first || !owned.is_empty() {
+            let runs = if first { batch } else { &owned[..] };
+            let BatchRun::Complete(outs) = self.run_batch_until(runs, progress, cancel)? else {
+                return Ok(Followed::Interrupted);
+            };
+            let mut next = Vec::new();
+            for (&tag, outcome) in tags.iter().zip(outs) {
+                next.extend(follow.ended(tag, outcome)?);
+            }
+            (tags, owned) = next.into_iter().unzip();
+            first = false;
+        }
+        Ok(Followed::Complete)
+    }
     /// The software adapter(s) a GPU engine runs on (Mesa's lavapipe or llvmpipe), by name;
     /// `None` for a hardware GPU and for every CPU engine. `auto` takes the CPU f32 lanes
     /// instead of such an adapter ([`crate::backend::open`]).

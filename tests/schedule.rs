@@ -1,8 +1,10 @@
 //! The sweep's stream of batches (src/sweep/schedule.rs): whatever the batches, their sizes,
-//! the speculative first runs and the order of the ids, every instance's result is the same,
-//! byte for byte, and results come back in the order asked for.
+//! the speculative first runs, the follow-ups within a batch and the order of the ids, every
+//! instance's result is the same, byte for byte, and results come back in the order asked for.
 
-use prsm::batch::{CpuEngine, Engine};
+use prsm::batch::{BatchRun, CpuEngine, Engine, Precision, Progress};
+use prsm::simd::SimdEngine;
+use prsm::simulate::Instance;
 use prsm::spec::Spec;
 use prsm::sweep::budget::{BatchClock, Batching};
 use prsm::sweep::schedule::{run_all, Ids, Stream};
@@ -61,17 +63,46 @@ fn timed(fill: usize) -> BatchClock {
 /// Every position of the whole plan through a stream cut by `clock`; the speculative runs it
 /// had to run again.
 fn stream(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u64) {
+    let (out, reruns, _) = rounds(plan, e, clock);
+    (out, reruns)
+}
+
+/// [`stream`], with the number of rounds it took.
+fn rounds(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u64, usize) {
     let n = plan.total;
     let mut s = Stream::new(plan, e, Ids::Shard(Shard::default()), 0, n);
     let mut out = Vec::new();
+    let mut rounds = 0;
     while !s.is_done() {
         let r = s
             .round(clock, &|_| {}, &AtomicBool::new(false))
             .unwrap()
             .expect("never cancelled");
         out.extend(r.finished);
+        rounds += 1;
     }
-    (out, s.speculative_reruns)
+    (out, s.speculative_reruns, rounds)
+}
+
+/// An engine that takes no follow-ups within a batch (as the GPU): the stream gives them to
+/// its next batch.
+struct Lockstep<'a>(&'a dyn Engine);
+
+impl Engine for Lockstep<'_> {
+    fn name(&self) -> &'static str {
+        self.0.name()
+    }
+    fn describe(&self) -> String {
+        self.0.describe()
+    }
+    fn run_batch_until(
+        &self,
+        batch: &[Instance],
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> prsm::error::Result<BatchRun> {
+        self.0.run_batch_until(batch, progress, cancel)
+    }
 }
 
 #[test]
@@ -148,6 +179,34 @@ fn refined_first_runs_are_identical_in_any_schedule() {
     for size in [1, 4] {
         let (got, _) = stream(&plan, &e, &BatchClock::new(Batching::Fixed(size)));
         assert_eq!(key(&got), key(&want), "fixed batches of {size}");
+    }
+}
+
+#[test]
+fn refinements_climb_within_the_last_batch_on_the_lanes() {
+    let plan = plan(&SPEC.replace(
+        "step_factor = 0.5",
+        "step_factor = 0.5\nerror_check = \"all\"",
+    ));
+    let lanes = SimdEngine::new(Precision::F32);
+    assert!(lanes.follows_up() && !Lockstep(&lanes).follows_up());
+    let n = plan.total as usize;
+    for size in [n, n / 2] {
+        let clock = BatchClock::new(Batching::Fixed(size));
+        let (want, _, lockstep) = rounds(&plan, &Lockstep(&lanes), &clock);
+        let (got, _, followed) = rounds(&plan, &lanes, &clock);
+        assert_eq!(key(&got), key(&want), "batches of {size}");
+        // Without follow-ups, a ladder takes a batch per rung after its first run's; with
+        // them, the ladders of the last first runs climb within their batch.
+        if size == n {
+            assert!(lockstep >= 3, "one batch of {size}: {lockstep} rounds");
+            assert_eq!(followed, 1, "one batch of {size}");
+        } else {
+            assert!(
+                followed < lockstep,
+                "batches of {size}: {followed} rounds against {lockstep}"
+            );
+        }
     }
 }
 

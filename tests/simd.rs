@@ -11,7 +11,7 @@ use crate::gpu_support::{
     aux_fields, random_case, rel, rms_by_kind, rms_columns, same_outcome, slot_kind,
     COMPARED_METRICS,
 };
-use prsm::batch::{BatchRun, CpuEngine, Engine, Precision};
+use prsm::batch::{BatchRun, CpuEngine, Engine, FollowUps, Followed, Precision};
 use prsm::model::{rhs, Clearances, Layout, Params, Plant};
 use prsm::observe::{Channel, Status};
 use prsm::scenario::{HarmonicCase, Profile, Scenario, SpeedCase, StepChoice};
@@ -19,7 +19,9 @@ use prsm::simd::{eval_rhs, Isa, SimdEngine};
 use prsm::simulate::{run_reference, Instance, Outcome};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Mutex;
 
 /// One right-hand side in f32 against f64, scaled by the derivative's RMS over the set: a
 /// handful of f32 ulps of the largest term entering a sum (tests/gpu.rs RHS_TOL, the kernel's).
@@ -341,6 +343,114 @@ fn outcomes_do_not_depend_on_batch_order_lane_or_instruction_set() {
             ..e
         };
         agree("baseline build", &run(&baseline, &batch), &base, 0.0);
+    }
+}
+
+/// Follow-ups for a batch of `mixed()`: run `i` of the batch asks for instance (i + 3) mod 7
+/// of it (the three-roller one among them, of a shape of its own), and the first three
+/// follow-ups ask for one more each, the last one of them a failing instance. Outcomes by tag.
+struct Chain {
+    batch: Vec<Instance>,
+    asked: Mutex<Vec<Instance>>,
+    outcomes: Mutex<BTreeMap<usize, Outcome>>,
+}
+
+impl FollowUps for Chain {
+    fn ended(&self, tag: usize, outcome: Outcome) -> prsm::error::Result<Vec<(usize, Instance)>> {
+        let n = self.batch.len();
+        assert!(
+            self.outcomes.lock().unwrap().insert(tag, outcome).is_none(),
+            "run {tag} ended twice"
+        );
+        let mut asked = self.asked.lock().unwrap();
+        let next = match tag {
+            t if t < n => Some(self.batch[(t + 3) % n].clone()),
+            t if t < n + 3 => {
+                let mut i = self.batch[t - n].clone();
+                if t == n + 2 {
+                    i.probe_samples = 1; // below the 2 a probe schedule needs
+                }
+                Some(i)
+            }
+            _ => None,
+        };
+        Ok(next
+            .map(|i| {
+                asked.push(i.clone());
+                (n + asked.len() - 1, i)
+            })
+            .into_iter()
+            .collect())
+    }
+}
+
+/// An engine that runs its batches as given: the stream gives it follow-ups in its next batch.
+struct Lockstep<'a>(&'a dyn Engine);
+
+impl Engine for Lockstep<'_> {
+    fn name(&self) -> &'static str {
+        self.0.name()
+    }
+    fn describe(&self) -> String {
+        self.0.describe()
+    }
+    fn run_batch_until(
+        &self,
+        batch: &[Instance],
+        progress: prsm::batch::Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> prsm::error::Result<BatchRun> {
+        self.0.run_batch_until(batch, progress, cancel)
+    }
+}
+
+#[test]
+fn follow_ups_run_in_their_batch_with_the_bits_of_a_batch_of_their_own() {
+    let batch = mixed();
+    let lanes = [
+        SimdEngine::new(Precision::F64),
+        SimdEngine::new(Precision::F32),
+    ];
+    let cpu = CpuEngine::default();
+    // The lane engines start follow-ups among the batch's runs; the default (the scalar
+    // engine here) runs each generation as a batch of its own.
+    let engines: [&dyn Engine; 3] = [&lanes[0], &lanes[1], &Lockstep(&cpu)];
+    for e in engines {
+        let chain = Chain {
+            batch: batch.clone(),
+            asked: Mutex::new(Vec::new()),
+            outcomes: Mutex::new(BTreeMap::new()),
+        };
+        let ran = e
+            .run_batch_following(&batch, &chain, &|_| {}, &AtomicBool::new(false))
+            .unwrap();
+        assert_eq!(ran, Followed::Complete, "{}", e.name());
+        let asked = chain.asked.into_inner().unwrap();
+        assert_eq!(
+            asked.len(),
+            batch.len() + 3,
+            "two generations of follow-ups"
+        );
+        let all: Vec<Instance> = batch.iter().chain(&asked).cloned().collect();
+        let got: Vec<Outcome> = chain.outcomes.into_inner().unwrap().into_values().collect();
+        assert_eq!(got.len(), all.len(), "{}: every run ended once", e.name());
+        let failed = got.iter().filter(|o| o.metrics.status == Status::Failed);
+        assert_eq!(
+            failed.count(),
+            1,
+            "{}: the failing follow-up alone",
+            e.name()
+        );
+        agree(e.name(), &got, &run(e, &all), 0.0);
+    }
+    let chain = Chain {
+        batch: batch.clone(),
+        asked: Mutex::new(Vec::new()),
+        outcomes: Mutex::new(BTreeMap::new()),
+    };
+    for e in engines {
+        let r = e.run_batch_following(&batch, &chain, &|_| {}, &AtomicBool::new(true));
+        assert_eq!(r.unwrap(), Followed::Interrupted, "{}", e.name());
     }
 }
 

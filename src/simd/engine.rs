@@ -1,6 +1,6 @@
 //! The lane runner: each worker thread keeps one lane vector of instances in flight and refills
-//! a lane from the batch's queue (longest instance first) as soon as its instance ends, so a
-//! short instance never waits for a long one. Each lane has its own step, step count, drive and
+//! a lane from the batch's queue ([`super::queue`]: follow-ups, then the longest instance) as
+//! soon as its instance ends, so a short instance never waits for a long one. Each lane has its own step, step count, drive and
 //! observer; the lanes share only the arithmetic of the right-hand side and the RK4 step.
 //!
 //! The right-hand side has the GPU kernel's structure: the flank sums of `contact::Every`
@@ -10,7 +10,8 @@
 use super::drive::LaneDrive;
 use super::lanes::Lanes;
 use super::pack::{lanes_of, set_lane};
-use crate::batch::{failure, BatchRun, Progress};
+use super::queue::{lock, shape, Collect, Queue, Shape};
+use crate::batch::{failure, BatchRun, FollowUps, Followed, Progress};
 use crate::error::Result;
 use crate::model::{energy, nut_displacement, rhs_with, Aux, Drive, Every, Plant, Real, Value};
 use crate::observe::{LoadPhase, Observer, Sample, Status};
@@ -19,7 +20,9 @@ use crate::simulate::{finish_rk4, running_residual, Instance, Outcome, PointObse
 use crate::solver::rk4::Derivative;
 use crate::solver::{Rk4, Stage};
 use rayon::prelude::*;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::borrow::Cow;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 
 /// The instruction set the hot loop is built for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,74 +60,72 @@ impl Isa {
     }
 }
 
-/// One batch's instances in the order the lanes take them.
-struct Queue<'a> {
-    batch: &'a [Instance],
-    order: Vec<usize>,
-    next: AtomicUsize,
-}
+/// Outcomes of a worker went to the sink; `None` once the cancel flag was seen.
+type Worked = Option<()>;
 
-impl Queue<'_> {
-    fn pop(&self) -> Option<usize> {
-        self.order
-            .get(self.next.fetch_add(1, Ordering::Relaxed))
-            .copied()
-    }
-}
-
-/// Outcomes of a worker by batch position; `None` once the cancel flag was seen.
-type Finished = Option<Vec<(usize, Outcome)>>;
-
-/// Runs `batch` on lane vectors `V` across the rayon threads. Instances of different shapes
+/// Runs `batch` on lane vectors `V` across the rayon threads, each outcome to `sink` as its run
+/// ends and the follow-ups `sink` names in the same batch. Instances of different shapes
 /// (rollers, threads) never share a vector: each shape runs as its own queue.
 pub(crate) fn run_lanes<V: Lanes>(
+    batch: &[Instance],
+    isa: Isa,
+    sink: &dyn FollowUps,
+    progress: Progress<'_>,
+    cancel: &AtomicBool,
+) -> Result<Followed> {
+    assert!(
+        V::supported(),
+        "lane type built on a CPU without its instructions"
+    );
+    // One queue per shape. Interference is a vector's, not the queue's: a vector evaluates the
+    // far flanks only while one of its lanes holds an instance with a negative clearance (the
+    // GPU's KernelFeatures::interference, chosen per instance there), so that a few
+    // interfering instances neither double the flank work of the rest nor run as a small
+    // queue of their own after it, bound by its longest instance on one thread.
+    let mut shapes: Vec<Shape> = batch.iter().map(shape).collect();
+    shapes.sort_unstable();
+    shapes.dedup();
+    let other = Mutex::new(Vec::new());
+    let mut queues: Vec<Queue<'_>> = shapes
+        .into_iter()
+        .map(|s| Queue::new(s, batch, sink, &other))
+        .collect();
+    while !queues.is_empty() {
+        for q in &queues {
+            let workers = rayon::current_num_threads()
+                .min(q.len().max(q.waiting()).div_ceil(V::LANES))
+                .max(1);
+            let done: Vec<Worked> = (0..workers)
+                .into_par_iter()
+                .map(|_| worker::<V>(q, isa, progress, cancel))
+                .collect::<Result<_>>()?;
+            if done.iter().any(Option::is_none) {
+                return Ok(Followed::Interrupted);
+            }
+        }
+        // Follow-ups of a shape whose queue had ended: queues of their own.
+        let mut later = std::mem::take(&mut *lock(&other));
+        later.sort_by_key(|(_, i)| shape(i));
+        queues = later
+            .chunk_by(|a, b| shape(&a.1) == shape(&b.1))
+            .map(|runs| Queue::of_follow_ups(runs.to_vec(), sink, &other))
+            .collect();
+    }
+    Ok(Followed::Complete)
+}
+
+/// [`run_lanes`] without follow-ups: outcome `i` belongs to `batch[i]`.
+pub(crate) fn run_batch<V: Lanes>(
     batch: &[Instance],
     isa: Isa,
     progress: Progress<'_>,
     cancel: &AtomicBool,
 ) -> Result<BatchRun> {
-    assert!(
-        V::supported(),
-        "lane type built on a CPU without its instructions"
-    );
-    // One queue per shape (rollers, threads). Interference is a vector's, not the queue's:
-    // a vector evaluates the far flanks only while one of its lanes holds an instance with a
-    // negative clearance (the GPU's KernelFeatures::interference, chosen per instance there),
-    // so that a few interfering instances neither double the flank work of the rest nor run as
-    // a small queue of their own after it, bound by its longest instance on one thread.
-    let key = |i: &Instance| (i.derived.rollers, i.derived.threads);
-    let mut queues: Vec<(usize, usize)> = batch.iter().map(key).collect();
-    queues.sort_unstable();
-    queues.dedup();
-    let mut outs: Vec<Option<Outcome>> = vec![None; batch.len()];
-    for queue in queues {
-        let mut order: Vec<(u64, usize)> = (0..batch.len())
-            .filter(|&i| key(&batch[i]) == queue)
-            .map(|i| (batch[i].expected_steps(), i))
-            .collect();
-        // Longest first (ties by position): the last lanes to run are the short ones.
-        order.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-        let q = Queue {
-            batch,
-            order: order.into_iter().map(|(_, i)| i).collect(),
-            next: AtomicUsize::new(0),
-        };
-        let workers = rayon::current_num_threads()
-            .min(q.order.len().div_ceil(V::LANES))
-            .max(1);
-        let done: Vec<Finished> = (0..workers)
-            .into_par_iter()
-            .map(|_| worker::<V>(&q, isa, progress, cancel))
-            .collect::<Result<_>>()?;
-        for part in done {
-            let Some(part) = part else {
-                return Ok(BatchRun::Interrupted);
-            };
-            for (i, o) in part {
-                outs[i] = Some(o);
-            }
-        }
+    let sink = Collect(Mutex::new(vec![None; batch.len()]));
+    if run_lanes::<V>(batch, isa, &sink, progress, cancel)? == Followed::Interrupted {
+        return Ok(BatchRun::Interrupted);
     }
+    let outs = sink.0.into_inner().unwrap_or_else(|e| e.into_inner());
     Ok(outs
         .into_iter()
         .collect::<Option<Vec<_>>>()
@@ -136,7 +137,7 @@ fn worker<V: Lanes>(
     isa: Isa,
     progress: Progress<'_>,
     cancel: &AtomicBool,
-) -> Result<Finished> {
+) -> Result<Worked> {
     match isa {
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 if super::avx::avx2_fma() => {
@@ -156,14 +157,15 @@ unsafe fn work_avx2<V: Lanes>(
     q: &Queue<'_>,
     progress: Progress<'_>,
     cancel: &AtomicBool,
-) -> Result<Finished> {
+) -> Result<Worked> {
     work::<V>(q, progress, cancel)
 }
 
 /// The instance in one lane.
 struct Active<'a, S> {
-    index: usize,
-    inst: &'a Instance,
+    /// The run's tag in its batch.
+    tag: usize,
+    inst: Cow<'a, Instance>,
     plant: Plant<S>,
     points: PointObserver,
     obs: Observer,
@@ -191,24 +193,41 @@ struct Ready<'a, S> {
     y0: Vec<S>,
 }
 
-/// The start of [`crate::simulate::run_rk4`] for `inst`.
-fn prepare<S: Real>(index: usize, inst: &Instance) -> Result<Ready<'_, S>> {
-    let grid = inst.grid()?;
-    let plant = inst.plant::<S>()?;
-    let y0: Vec<S> = inst.initial_state()?.into_iter().map(S::c).collect();
-    let e0 = energy(&plant, &y0).f64();
-    Ok(Ready {
+/// The start of [`crate::simulate::run_rk4`] for `inst`: ready for a lane, or the outcome of
+/// an instance that fails before its first step (an error of the engine is the batch's).
+fn prepare<'a, S: Real>(tag: usize, inst: Cow<'a, Instance>) -> Result<Prepared<'a, S>> {
+    let parts = (|| {
+        let grid = inst.grid()?;
+        let plant = inst.plant::<S>()?;
+        let y0: Vec<S> = inst.initial_state()?.into_iter().map(S::c).collect();
+        let e0 = energy(&plant, &y0).f64();
+        let points = PointObserver::new(&inst, grid, e0)?;
+        Ok((grid, plant, y0, points))
+    })();
+    let (grid, plant, y0, points) = match parts {
+        Ok(p) => p,
+        Err(e) => return Ok(Prepared::Failed(Box::new(failure(&inst, e)?))),
+    };
+    Ok(Prepared::Ready(Ready {
         lane: Active {
-            index,
-            inst,
-            points: PointObserver::new(inst, grid, e0)?,
+            tag,
+            points,
             obs: Observer::new(&inst.scenario, &inst.probes),
             phase: LoadPhase::of(&inst.scenario, &grid),
             plant,
             k: 0,
+            inst,
         },
         y0,
-    })
+    }))
+}
+
+/// What [`prepare`] gives.
+#[allow(clippy::large_enum_variant)] // one per instance started, never stored
+enum Prepared<'a, S> {
+    Ready(Ready<'a, S>),
+    /// The instance failed before its first step, with this outcome.
+    Failed(Box<Outcome>),
 }
 
 /// Lane `l` of `y` as one instance's state.
@@ -224,11 +243,11 @@ fn finish<S: Real>(mut a: Active<'_, S>, y: &[S], dy: &mut [S], status: Status) 
     // A harmonic run whose window closed before the end of its grid has no final point.
     let final_point = status == Status::Ok && !a.obs.done();
     if final_point {
-        a.points.observe_end(a.inst, &a.plant, y, dy, &mut a.obs);
+        a.points.observe_end(&a.inst, &a.plant, y, dy, &mut a.obs);
     }
     let grid = a.points.grid;
     finish_rk4(
-        a.inst,
+        &a.inst,
         &grid,
         &a.plant,
         a.obs,
@@ -394,9 +413,8 @@ fn observe_lanes<V: Lanes>(
 
 /// One worker's loop: fill free lanes, step every lane once, retire the lanes that ended.
 #[inline(always)]
-fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) -> Result<Finished> {
+fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) -> Result<Worked> {
     let n = V::LANES;
-    let mut out = Vec::new();
     let mut vec: Option<Vector<'_, V>> = None;
     let mut ys: Vec<V::Scalar> = Vec::new();
     let mut dys: Vec<V::Scalar> = Vec::new();
@@ -420,12 +438,14 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
         // Refill: an instance that ends before its first step (0 steps) leaves at once.
         for l in 0..n {
             while vec.as_ref().is_none_or(|v| v.active[l].is_none()) {
-                let Some(i) = q.pop() else { break };
-                let inst = &q.batch[i];
-                let ready = match prepare::<V::Scalar>(i, inst) {
-                    Ok(r) => r,
-                    Err(e) => {
-                        out.push((i, failure(inst, e)?));
+                let interfering = vec.as_ref().is_some_and(|v| v.interfering != 0);
+                let Some((tag, inst)) = q.pop(interfering) else {
+                    break;
+                };
+                let ready = match prepare::<V::Scalar>(tag, inst)? {
+                    Prepared::Ready(r) => r,
+                    Prepared::Failed(outcome) => {
+                        q.ended(tag, *outcome)?;
                         progress(1);
                         continue;
                     }
@@ -450,12 +470,13 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
                 }
                 v.dt.set_lane(l, V::Scalar::c(ready.lane.points.grid.dt));
                 if ready.lane.points.grid.steps == 0 {
-                    out.push((i, finish(ready.lane, &ready.y0, &mut dys, Status::Ok)));
+                    q.ended(tag, finish(ready.lane, &ready.y0, &mut dys, Status::Ok))?;
                     progress(1);
                 } else {
-                    v.drive.start(l, &inst.scenario, &ready.lane.points.grid);
+                    v.drive
+                        .start(l, &ready.lane.inst.scenario, &ready.lane.points.grid);
                     v.interfering &= !(1 << l);
-                    v.interfering |= u64::from(inst.interferes()) << l;
+                    v.interfering |= u64::from(ready.lane.inst.interferes()) << l;
                     v.active[l] = Some(ready.lane);
                 }
             }
@@ -502,9 +523,9 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
             drive.retire(l);
             *interfering &= !(1 << l);
             extract(y, l, &mut ys);
-            out.push((a.index, finish(a, &ys, &mut dys, status)));
+            q.ended(a.tag, finish(a, &ys, &mut dys, status))?;
             progress(1);
         }
     }
-    Ok(Some(out))
+    Ok(Some(()))
 }

@@ -46,12 +46,13 @@ pub mod eval;
 pub mod lanes;
 pub mod math;
 pub mod pack;
+mod queue;
 
 pub use engine::Isa;
 pub use eval::{eval_rhs, LaneRhs};
 pub use lanes::{F32s, F64s, Lanes, Pack};
 
-use crate::batch::{BatchHint, BatchRun, Engine, Precision, Progress};
+use crate::batch::{BatchHint, BatchRun, Engine, FollowUps, Followed, Precision, Progress};
 use crate::error::Result;
 use crate::simulate::Instance;
 use std::sync::atomic::AtomicBool;
@@ -108,7 +109,20 @@ impl Engine for SimdEngine {
         cancel: &AtomicBool,
     ) -> Result<BatchRun> {
         let isa = self.isa.available();
-        with_lanes!(self.precision, isa, V => engine::run_lanes::<V>(batch, isa, progress, cancel))
+        with_lanes!(self.precision, isa, V => engine::run_batch::<V>(batch, isa, progress, cancel))
+    }
+    fn follows_up(&self) -> bool {
+        true
+    }
+    fn run_batch_following(
+        &self,
+        batch: &[Instance],
+        follow: &dyn FollowUps,
+        progress: Progress<'_>,
+        cancel: &AtomicBool,
+    ) -> Result<Followed> {
+        let isa = self.isa.available();
+        with_lanes!(self.precision, isa, V => engine::run_lanes::<V>(batch, isa, follow, progress, cancel))
     }
     fn fixed_step(&self) -> bool {
         true

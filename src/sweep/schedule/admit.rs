@@ -152,6 +152,15 @@ impl Stream<'_> {
         Ok(true)
     }
 
+    /// Whether every first run is in a batch: none is left to build, nor waits for its cell's
+    /// check.
+    pub(super) fn first_runs_out(&self) -> bool {
+        self.next >= self.end
+            && self.upcoming.is_empty()
+            && self.parked.is_empty()
+            && self.awaiting_check.is_empty()
+    }
+
     /// Whether a speculative first run built ahead still waits for its cell's check.
     pub(super) fn still_checking(&self, pos: u64) -> bool {
         !matches!(self.cells.get(&self.cell_of(pos)), Some(Cell::Ready(_)))

@@ -11,6 +11,10 @@
 //! 3. first runs, in instance order, of the instances whose cell's step is known, until the
 //!    batch is full ([`BatchClock`]): the engine sorts a batch by length itself.
 //!
+//! Once every first run is in a batch, an engine that starts runs while the rest of its batch
+//! runs (the lane engines) takes each refinement's next rung in the same batch as soon as the
+//! rung before it is back ([`follow`]), so the last batch is not followed by one batch per rung.
+//!
 //! Finished instances are handed out in instance order: [`Stream::round`] returns the
 //! instances that completed the prefix, which the runner appends to `instances.csv`, and
 //! apart from them those that finished ahead of the prefix ([`Round::ahead`]), which it
@@ -22,6 +26,7 @@
 mod admit;
 pub mod check;
 mod finished;
+mod follow;
 mod outcome;
 
 pub use finished::Finished;
@@ -124,9 +129,9 @@ pub struct Round {
     pub handed: u64,
     /// Instances finished beyond the prefix and not reported before, in position order.
     pub ahead: Vec<Finished>,
-    /// Runs in the round's batch.
+    /// Runs in the round's batch, its follow-ups included.
     pub runs: usize,
-    /// Predicted instance-steps of the batch.
+    /// Predicted instance-steps of the batch, its follow-ups included.
     pub predicted_steps: u64,
     /// Instance-steps the engine took (every run of the batch).
     pub steps: u64,
@@ -304,7 +309,7 @@ impl<'a> Stream<'a> {
                 }
             }
         }
-        let runs = jobs.len();
+        let mut runs = jobs.len();
         let mut steps = 0u64;
         if !jobs.is_empty() {
             // The progress bar counts first runs only; the engine reports every run.
@@ -316,19 +321,28 @@ impl<'a> Stream<'a> {
                     progress(add);
                 }
             };
-            let insts: Vec<Instance> = jobs.iter().map(|j| j.inst.clone()).collect();
-            let outs = match self.engine.run_batch_until(&insts, &inc, cancel)? {
-                BatchRun::Complete(v) => v,
-                BatchRun::Interrupted => return Ok(None),
-            };
-            drop(insts);
-            steps = outs.iter().map(|o| o.metrics.steps).sum();
-            let mut touched: Vec<u64> = Vec::new();
-            for (job, outcome) in jobs.into_iter().zip(outs) {
-                self.take_outcome(job, outcome, &mut touched)?;
+            if self.engine.follows_up() {
+                let Some(ran) = follow::run(self, jobs, &inc, cancel)? else {
+                    return Ok(None);
+                };
+                steps = ran.steps;
+                runs += ran.follow_ups;
+                work += ran.predicted_steps;
+            } else {
+                let insts: Vec<Instance> = jobs.iter().map(|j| j.inst.clone()).collect();
+                let outs = match self.engine.run_batch_until(&insts, &inc, cancel)? {
+                    BatchRun::Complete(v) => v,
+                    BatchRun::Interrupted => return Ok(None),
+                };
+                drop(insts);
+                steps = outs.iter().map(|o| o.metrics.steps).sum();
+                let mut touched: Vec<u64> = Vec::new();
+                for (job, outcome) in jobs.into_iter().zip(outs) {
+                    self.take_outcome(job, outcome, &mut touched)?;
+                }
+                self.advance_checks(&touched)?;
+                self.unpark()?;
             }
-            self.advance_checks(&touched)?;
-            self.unpark()?;
         }
         let mut out = Vec::new();
         let start = self.commit;
