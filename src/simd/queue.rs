@@ -32,6 +32,8 @@ pub(super) struct Queue<'a> {
     /// Follow-ups of this shape not started yet: started before the rest of `order`, since a
     /// finer rung is longer than what is left of a longest-first queue.
     follow_ups: Mutex<Vec<(usize, Instance)>>,
+    /// The length of `follow_ups`, read without its lock.
+    waiting: AtomicUsize,
     /// Follow-ups of another shape, for after this queue.
     other: &'a Mutex<Vec<(usize, Instance)>>,
     sink: &'a dyn FollowUps,
@@ -62,6 +64,7 @@ impl<'a> Queue<'a> {
             order: [class(false), class(true)],
             next: [AtomicUsize::new(0), AtomicUsize::new(0)],
             follow_ups: Mutex::new(Vec::new()),
+            waiting: AtomicUsize::new(0),
             other,
             sink,
         }
@@ -79,6 +82,7 @@ impl<'a> Queue<'a> {
             batch: &[],
             order: [Vec::new(), Vec::new()],
             next: [AtomicUsize::new(0), AtomicUsize::new(0)],
+            waiting: AtomicUsize::new(runs.len()),
             follow_ups: Mutex::new(runs),
             other,
             sink,
@@ -92,7 +96,7 @@ impl<'a> Queue<'a> {
 
     /// Follow-ups waiting to start.
     pub(super) fn waiting(&self) -> usize {
-        lock(&self.follow_ups).len()
+        self.waiting.load(Ordering::Acquire)
     }
 
     /// The next run to start in a vector that holds an instance with a negative clearance
@@ -103,8 +107,13 @@ impl<'a> Queue<'a> {
     /// takes the next of them first; one that holds none takes the longer of the two heads
     /// (the batch stays longest first), then the others.
     pub(super) fn pop(&self, interfering: bool) -> Option<Run<'a>> {
-        if let Some((tag, inst)) = lock(&self.follow_ups).pop() {
-            return Some((tag, Cow::Owned(inst)));
+        // An idle lane asks at every step: without a lock while no follow-up waits.
+        if self.waiting.load(Ordering::Acquire) > 0 {
+            let mut f = lock(&self.follow_ups);
+            if let Some((tag, inst)) = f.pop() {
+                self.waiting.store(f.len(), Ordering::Release);
+                return Some((tag, Cow::Owned(inst)));
+            }
         }
         let head = |k: usize| {
             let i = *self.order[k].get(self.next[k].load(Ordering::Relaxed))?;
@@ -118,6 +127,9 @@ impl<'a> Queue<'a> {
         };
         // Another worker may take the head just seen: then the next, or the other order's.
         for k in [first, 1 - first] {
+            if self.next[k].load(Ordering::Relaxed) >= self.order[k].len() {
+                continue;
+            }
             if let Some(&i) = self.order[k].get(self.next[k].fetch_add(1, Ordering::Relaxed)) {
                 return Some((i, Cow::Borrowed(&self.batch[i])));
             }
@@ -133,7 +145,10 @@ impl<'a> Queue<'a> {
         }
         let (mine, theirs): (Vec<_>, Vec<_>) =
             more.into_iter().partition(|(_, i)| shape(i) == self.shape);
-        lock(&self.follow_ups).extend(mine);
+        let mut f = lock(&self.follow_ups);
+        f.extend(mine);
+        self.waiting.store(f.len(), Ordering::Release);
+        drop(f);
         lock(self.other).extend(theirs);
         Ok(())
     }
