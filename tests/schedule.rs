@@ -2,9 +2,9 @@
 //! the speculative first runs, the follow-ups within a batch and the order of the ids, every
 //! instance's result is the same, byte for byte, and results come back in the order asked for.
 
-use prsm::batch::{BatchRun, CpuEngine, Engine, Precision, Progress};
+use crate::common::engines::Lockstep;
+use prsm::batch::{CpuEngine, Engine, Precision};
 use prsm::simd::SimdEngine;
-use prsm::simulate::Instance;
 use prsm::spec::Spec;
 use prsm::sweep::budget::{BatchClock, Batching};
 use prsm::sweep::schedule::{run_all, Ids, Stream};
@@ -82,27 +82,6 @@ fn rounds(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u6
         rounds += 1;
     }
     (out, s.speculative_reruns, rounds)
-}
-
-/// An engine that takes no follow-ups within a batch (as the GPU): the stream gives them to
-/// its next batch.
-struct Lockstep<'a>(&'a dyn Engine);
-
-impl Engine for Lockstep<'_> {
-    fn name(&self) -> &'static str {
-        self.0.name()
-    }
-    fn describe(&self) -> String {
-        self.0.describe()
-    }
-    fn run_batch_until(
-        &self,
-        batch: &[Instance],
-        progress: Progress<'_>,
-        cancel: &AtomicBool,
-    ) -> prsm::error::Result<BatchRun> {
-        self.0.run_batch_until(batch, progress, cancel)
-    }
 }
 
 #[test]

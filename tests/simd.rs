@@ -7,6 +7,7 @@
 //! tanh and sin as polynomials), so it agrees with the scalar engines to rounding, not bit for
 //! bit.
 
+use crate::common::engines::Lockstep;
 use crate::gpu_support::{
     aux_fields, random_case, rel, rms_by_kind, rms_columns, same_outcome, slot_kind,
     COMPARED_METRICS,
@@ -381,26 +382,6 @@ impl FollowUps for Chain {
             })
             .into_iter()
             .collect())
-    }
-}
-
-/// An engine that runs its batches as given: the stream gives it follow-ups in its next batch.
-struct Lockstep<'a>(&'a dyn Engine);
-
-impl Engine for Lockstep<'_> {
-    fn name(&self) -> &'static str {
-        self.0.name()
-    }
-    fn describe(&self) -> String {
-        self.0.describe()
-    }
-    fn run_batch_until(
-        &self,
-        batch: &[Instance],
-        progress: prsm::batch::Progress<'_>,
-        cancel: &AtomicBool,
-    ) -> prsm::error::Result<BatchRun> {
-        self.0.run_batch_until(batch, progress, cancel)
     }
 }
 

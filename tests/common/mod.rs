@@ -3,6 +3,7 @@
 // Every test crate compiles all of `common` but uses only part of it.
 #![allow(dead_code)]
 
+pub mod engines;
 pub mod process;
 pub mod svg;
 pub mod sweep;

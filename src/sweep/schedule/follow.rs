@@ -1,10 +1,10 @@
-//! A round's batch on an engine that starts runs while the rest of its batch runs
-//! ([`Engine::follows_up`]): each first run and refinement rung is filed as it ends, and the next
-//! rung it asks for joins the same batch, so a refinement ladder climbs within one batch instead
-//! of one rung per batch. Without it, the sweep's last batches held nothing but the top rungs
-//! of a few ladders, each bound by its longest run with most lanes idle
-//! (docs/performance.md). Cell checks and speculative first runs are filed after the batch, in
-//! the order of the batch, as on every other engine; an outcome is the same bits either way.
+//! A round's batch: each first run and refinement rung is filed as it ends, the cell checks
+//! and speculative first runs after the batch, in the order of the batch; an outcome is the
+//! same bits either way. On an engine that starts runs while the rest of its batch runs
+//! ([`Engine::follows_up`]), once every first run is in a batch, the next rung a run asks for
+//! joins the same batch, so a refinement ladder climbs within one batch instead of one rung
+//! per batch. Without it, the sweep's last batches held nothing but the top rungs of a few
+//! ladders, each bound by its longest run with most lanes idle (docs/performance.md).
 //!
 //! [`Engine::follows_up`]: crate::batch::Engine::follows_up
 
@@ -54,9 +54,9 @@ impl FollowUps for Batch<'_, '_> {
         }
         // A first run or a rung touches no cell check.
         st.stream.take_outcome(job, outcome, &mut Vec::new())?;
-        if !st.stream.first_runs_out() {
-            // A later batch takes the rung with first runs to share its lanes: in this one
-            // it would run after most of the batch, bound by its own length.
+        if !(st.stream.engine.follows_up() && st.stream.first_runs_out()) {
+            // A later batch takes the rung: in lockstep, or with first runs to share its
+            // lanes; in this one it would run after most of the batch, bound by its own length.
             return Ok(Vec::new());
         }
         let asked = std::mem::take(&mut st.stream.queue);
@@ -72,7 +72,8 @@ impl FollowUps for Batch<'_, '_> {
     }
 }
 
-/// Runs `jobs` as one batch with follow-ups, then files the outcomes held for after it;
+/// Runs `jobs` as one batch (with follow-ups where the engine takes them), then files the
+/// outcomes held for after it;
 /// `None` when `cancel` stopped the engine.
 pub(super) fn run(
     stream: &mut Stream<'_>,

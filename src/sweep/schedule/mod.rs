@@ -35,7 +35,7 @@ use super::budget::BatchClock;
 use super::expand::Plan;
 use super::shard::Shard;
 use crate::accuracy::{ErrorCheck, Ladder};
-use crate::batch::{BatchRun, Engine, Progress};
+use crate::batch::{Engine, Progress};
 use crate::error::Result;
 use crate::simulate::{Instance, Outcome};
 use check::CellStep;
@@ -321,28 +321,12 @@ impl<'a> Stream<'a> {
                     progress(add);
                 }
             };
-            if self.engine.follows_up() {
-                let Some(ran) = follow::run(self, jobs, &inc, cancel)? else {
-                    return Ok(None);
-                };
-                steps = ran.steps;
-                runs += ran.follow_ups;
-                work += ran.predicted_steps;
-            } else {
-                let insts: Vec<Instance> = jobs.iter().map(|j| j.inst.clone()).collect();
-                let outs = match self.engine.run_batch_until(&insts, &inc, cancel)? {
-                    BatchRun::Complete(v) => v,
-                    BatchRun::Interrupted => return Ok(None),
-                };
-                drop(insts);
-                steps = outs.iter().map(|o| o.metrics.steps).sum();
-                let mut touched: Vec<u64> = Vec::new();
-                for (job, outcome) in jobs.into_iter().zip(outs) {
-                    self.take_outcome(job, outcome, &mut touched)?;
-                }
-                self.advance_checks(&touched)?;
-                self.unpark()?;
-            }
+            let Some(ran) = follow::run(self, jobs, &inc, cancel)? else {
+                return Ok(None);
+            };
+            steps = ran.steps;
+            runs += ran.follow_ups;
+            work += ran.predicted_steps;
         }
         let mut out = Vec::new();
         let start = self.commit;
