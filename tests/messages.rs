@@ -406,3 +406,42 @@ fn generated_text_has_no_placeholder_or_misnamed_file() {
         "{err}"
     );
 }
+
+/// `prsm info --adapters` names the backend `--backend auto` runs on, by the same rule: the
+/// lanes' note where the run falls back to the CPU, the GPU engine where it does not.
+#[test]
+fn info_names_the_backend_auto_runs_on() {
+    let (dir, _) = setup(SPEC);
+    let run = prsm(
+        dir.path(),
+        &[
+            "run",
+            "spec.toml",
+            "--backend",
+            "auto",
+            "--quiet",
+            "--out",
+            "a",
+        ],
+    );
+    ok(&run);
+    let info = prsm(dir.path(), &["info", "--adapters"]);
+    ok(&info);
+    let out = text(&info.stdout);
+    let line = out
+        .lines()
+        .skip_while(|l| !l.contains("--backend auto takes"))
+        .take(2)
+        .collect::<Vec<_>>()
+        .join("\n");
+    let err = text(&run.stderr);
+    match err.lines().find_map(|l| l.strip_prefix("note: ")) {
+        Some(note) if note.starts_with("using the ") => {
+            assert!(line.contains(note), "run said `{note}`, info said\n{line}")
+        }
+        _ => assert!(
+            line.contains("GPU RK4"),
+            "run took the GPU ({err}), info said\n{line}"
+        ),
+    }
+}

@@ -136,8 +136,12 @@ fn print_adapters() {
     if list.len() > 1 {
         println!("  --adapter N takes adapter [N]; --adapter all spreads a run over all of them");
     }
-    match prsm::gpu::GpuContext::new(None) {
-        Ok(c) => println!("  --backend auto takes: gpu on {}", c.describe()),
-        Err(e) => println!("  --backend auto takes: cpu ({e})"),
+    // The rule `prsm run --backend auto` follows (`backend::open`), not a copy of it.
+    match prsm::backend::open(prsm::backend::BackendKind::Auto, None) {
+        Ok(s) => match s.fallback {
+            None => println!("  --backend auto takes: {}", s.engine.describe()),
+            Some(f) => println!("  --backend auto takes: {}\n    ({f})", s.engine.describe()),
+        },
+        Err(e) => println!("  --backend auto takes nothing: {e}"),
     }
 }
