@@ -43,11 +43,12 @@ pub const DEVICE_MAX_BATCH: usize = 65_536;
 const CPU_STEPS_PER_THREAD: u64 = 1_000_000;
 /// Instance-steps of a device engine's first batch, before its throughput is measured: about
 /// a second on a software rasteriser (lavapipe), milliseconds on a discrete GPU, whose later
-/// batches grow to [`DEVICE_BATCH_SECONDS`].
+/// batches grow to [`BATCH_SECONDS`].
 const DEVICE_FIRST_BATCH_STEPS: u64 = 1 << 21;
-/// Wall time one batch of a device engine aims at, s: short enough that the progress moves and
-/// Ctrl-C lands on a batch boundary within a few seconds, long enough to keep the lanes busy.
-pub const DEVICE_BATCH_SECONDS: f64 = 1.5;
+/// Wall time one timed batch aims at (a device engine's, the CPU lane engines'), s: short
+/// enough that the progress moves and Ctrl-C lands on a batch boundary within a few seconds,
+/// long enough to keep the lanes busy.
+pub const BATCH_SECONDS: f64 = 1.5;
 /// Fewest instances of a device batch when the device does not say: one 64-lane workgroup.
 const DEVICE_MIN_BATCH: usize = 64;
 
@@ -79,7 +80,7 @@ impl BatchHint {
         BatchHint {
             instance_steps: DEVICE_FIRST_BATCH_STEPS,
             max_instances: DEVICE_MAX_BATCH,
-            seconds: Some(DEVICE_BATCH_SECONDS),
+            seconds: Some(BATCH_SECONDS),
             min_instances,
         }
     }
@@ -92,6 +93,20 @@ impl BatchHint {
             max_instances: CPU_MAX_BATCH,
             seconds: None,
             min_instances: 1,
+        }
+    }
+
+    /// An engine that runs a batch on lane vectors across the worker threads, about `speedup`
+    /// times as fast as the scalar one: batches timed as a device's ([`BATCH_SECONDS`]), the
+    /// first of [`BatchHint::cpu_threads`]'s work times `speedup`, each of at least
+    /// `min_instances`. The sweep's stream then fills a round that holds only cell checks with
+    /// speculative first runs, as on a device (docs/performance.md).
+    pub fn cpu_lanes(speedup: u64, min_instances: usize) -> BatchHint {
+        BatchHint {
+            instance_steps: BatchHint::cpu_threads().instance_steps * speedup,
+            max_instances: CPU_MAX_BATCH,
+            seconds: Some(BATCH_SECONDS),
+            min_instances,
         }
     }
 }
@@ -489,7 +504,7 @@ mod tests {
         assert!(Bare.fixed_step());
         assert_eq!(Bare.batch_hint(), BatchHint::DEVICE);
         assert_eq!(BatchHint::DEVICE.max_instances, DEVICE_MAX_BATCH);
-        assert_eq!(BatchHint::DEVICE.seconds, Some(DEVICE_BATCH_SECONDS));
+        assert_eq!(BatchHint::DEVICE.seconds, Some(BATCH_SECONDS));
         assert_eq!(BatchHint::cpu_threads().seconds, None);
     }
 

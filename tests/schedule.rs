@@ -3,10 +3,11 @@
 //! instance's result is the same, byte for byte, and results come back in the order asked for.
 
 use crate::common::engines::Lockstep;
+use prsm::batch::NEVER;
 use prsm::batch::{CpuEngine, Engine, Precision};
 use prsm::simd::SimdEngine;
 use prsm::spec::Spec;
-use prsm::sweep::budget::{BatchClock, Batching};
+use prsm::sweep::budget::{batching, BatchClock, Batching};
 use prsm::sweep::schedule::{run_all, Ids, Stream};
 use prsm::sweep::{Finished, Plan, Shard};
 use std::path::Path;
@@ -159,6 +160,26 @@ fn refined_first_runs_are_identical_in_any_schedule() {
         let (got, _) = stream(&plan, &e, &BatchClock::new(Batching::Fixed(size)));
         assert_eq!(key(&got), key(&want), "fixed batches of {size}");
     }
+}
+
+#[test]
+fn the_lane_engines_fill_a_round_of_cell_checks_with_first_runs() {
+    let plan = plan(SPEC);
+    let lanes = SimdEngine::new(Precision::F32);
+    let check = plan.check().unwrap();
+    let clock = BatchClock::new(batching(&plan, &check, &lanes, None));
+    let mut s = Stream::new(&plan, &lanes, Ids::Shard(Shard::default()), 0, plan.total);
+    let first = s.round(&clock, &|_| {}, &NEVER).unwrap().unwrap();
+    // Six cells, each checked at dt and dt/2 in the first round (fixed settle); with a
+    // fixed batch there was nothing else to run until a check ended, and most lanes idled.
+    assert!(
+        first.runs > 2 * 6,
+        "the first round holds speculative first runs beside the 12 check runs: {} runs",
+        first.runs
+    );
+    let (got, _) = stream(&plan, &lanes, &clock);
+    let (want, _) = stream(&plan, &lanes, &BatchClock::new(Batching::Fixed(4)));
+    assert_eq!(key(&got), key(&want));
 }
 
 #[test]

@@ -58,9 +58,16 @@ use crate::simulate::Instance;
 use std::sync::atomic::AtomicBool;
 
 /// Throughput of the SIMD engine over the scalar `cpu` one, roughly (measured on a 2-core AMD
-/// EPYC: 4× in f64, 8–9× in f32, docs/performance.md): its batches hold that many times the
-/// scalar engine's instance-steps, so each takes about 1–2 s per thread.
+/// EPYC: 4× in f64, 8–9× in f32, docs/performance.md): its first batch holds that many times
+/// the scalar engine's instance-steps, about 1–2 s per thread, before the clock times the rest.
 const SPEEDUP_OVER_SCALAR: u64 = 4;
+
+/// Lane vectors' worth of instances per worker thread a batch holds at least. A round of the
+/// sweep's stream that holds only cell checks is filled up to it with speculative first runs
+/// (kept where the check ends at the spec's step). Measured on fig12 (2-core AMD EPYC,
+/// docs/performance.md): 52 rounds and 13.7 s with fixed batches, 8 rounds and 7.6 s at 2; 4
+/// was no faster, with 3 % more instance-steps in first runs made again.
+const VECTORS_PER_WORKER: usize = 2;
 
 /// The SIMD CPU RK4 backend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -131,10 +138,10 @@ impl Engine for SimdEngine {
         Some(self.precision)
     }
     fn batch_hint(&self) -> BatchHint {
-        let h = BatchHint::cpu_threads();
-        BatchHint {
-            instance_steps: h.instance_steps * SPEEDUP_OVER_SCALAR,
-            ..h
-        }
+        let workers = rayon::current_num_threads().max(1);
+        BatchHint::cpu_lanes(
+            SPEEDUP_OVER_SCALAR,
+            self.lanes() * workers * VECTORS_PER_WORKER,
+        )
     }
 }
