@@ -435,11 +435,13 @@ fn info_names_the_backend_auto_runs_on() {
         .collect::<Vec<_>>()
         .join("\n");
     let err = text(&run.stderr);
-    match err.lines().find_map(|l| l.strip_prefix("note: ")) {
-        Some(note) if note.starts_with("using the ") => {
-            assert!(line.contains(note), "run said `{note}`, info said\n{line}")
-        }
-        _ => assert!(
+    let fallback = err.lines().find_map(|l| {
+        l.strip_prefix("note: ")
+            .filter(|n| n.starts_with("using the "))
+    });
+    match fallback {
+        Some(note) => assert!(line.contains(note), "run said `{note}`, info said\n{line}"),
+        None => assert!(
             line.contains("GPU RK4"),
             "run took the GPU ({err}), info said\n{line}"
         ),

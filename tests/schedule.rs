@@ -3,8 +3,7 @@
 //! instance's result is the same, byte for byte, and results come back in the order asked for.
 
 use crate::common::engines::Lockstep;
-use prsm::batch::NEVER;
-use prsm::batch::{CpuEngine, Engine, Precision};
+use prsm::batch::{CpuEngine, Engine, Precision, NEVER};
 use prsm::simd::SimdEngine;
 use prsm::spec::Spec;
 use prsm::sweep::budget::{batching, BatchClock, Batching};
