@@ -1,7 +1,8 @@
 //! The lane runner: each worker thread keeps one lane vector of instances in flight and refills
 //! a lane from the batch's queue ([`super::queue`]: follow-ups, then the longest instance) as
-//! soon as its instance ends, so a short instance never waits for a long one. Each lane has its own step, step count, drive and
-//! observer; the lanes share only the arithmetic of the right-hand side and the RK4 step.
+//! soon as its instance ends, so a short instance never waits for a long one. Each lane has its
+//! own step, step count, drive and observer; the lanes share only the arithmetic of the
+//! right-hand side and the RK4 step.
 //!
 //! The right-hand side has the GPU kernel's structure: the flank sums of `contact::Every`
 //! (every thread, no branch), specialised per vector to the interference its lanes need, and the

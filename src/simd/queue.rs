@@ -25,9 +25,9 @@ pub(super) type Run<'a> = (usize, Cow<'a, Instance>);
 pub(super) struct Queue<'a> {
     shape: Shape,
     batch: &'a [Instance],
-    /// Positions in `batch` of the instances without and with a negative clearance, each
-    /// longest first (ties by position).
-    order: [Vec<usize>; 2],
+    /// (predicted steps, position in `batch`) of the instances without and with a negative
+    /// clearance, each longest first (ties by position).
+    order: [Vec<(u64, usize)>; 2],
     next: [AtomicUsize; 2],
     /// Follow-ups of this shape not started yet: started before the rest of `order`, since a
     /// finer rung is longer than what is left of a longest-first queue.
@@ -56,7 +56,7 @@ impl<'a> Queue<'a> {
                 .collect();
             // Longest first (ties by position): the last lanes to run are the short ones.
             order.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
-            order.into_iter().map(|(_, i)| i).collect()
+            order
         };
         Queue {
             shape,
@@ -115,10 +115,7 @@ impl<'a> Queue<'a> {
                 return Some((tag, Cow::Owned(inst)));
             }
         }
-        let head = |k: usize| {
-            let i = *self.order[k].get(self.next[k].load(Ordering::Relaxed))?;
-            Some(self.batch[i].expected_steps())
-        };
+        let head = |k: usize| Some(self.order[k].get(self.next[k].load(Ordering::Relaxed))?.0);
         let first = match (head(0), head(1)) {
             (_, Some(_)) if interfering => 1,
             (Some(p), Some(f)) if f > p => 1,
@@ -130,7 +127,7 @@ impl<'a> Queue<'a> {
             if self.next[k].load(Ordering::Relaxed) >= self.order[k].len() {
                 continue;
             }
-            if let Some(&i) = self.order[k].get(self.next[k].fetch_add(1, Ordering::Relaxed)) {
+            if let Some(&(_, i)) = self.order[k].get(self.next[k].fetch_add(1, Ordering::Relaxed)) {
                 return Some((i, Cow::Borrowed(&self.batch[i])));
             }
         }
