@@ -3,7 +3,8 @@
 
 use prsm::model::clearance::xi_stream;
 use prsm::model::contact::{flank_energy, flank_force, interface_energy, interface_sum};
-use prsm::model::{Clearances, Interface, Params};
+use prsm::model::{Clearances, Every, FlankSums, Interface, Params, Value};
+use prsm::simd::{F64s, Lanes};
 use prsm::PrsmError;
 
 fn assert_rel(name: &str, got: f64, want: f64, rtol: f64) {
@@ -171,6 +172,60 @@ fn interface_sum_does_not_depend_on_clearance_order_beyond_sorting() {
             .map(|&cj| flank_force(K, C, z - cj, zd) - flank_force(K, C, -z - cj, -zd))
             .sum();
         assert_rel("sum over flanks", s.force, brute, LAW_RTOL);
+    }
+}
+
+#[test]
+fn the_lane_sums_take_the_far_flank_of_every_thread_that_can_touch() {
+    // Lane l has l negative clearances among its six (sorted per lane), so the lanes disagree
+    // on how many threads can touch on the far side; each lane's sums must be those of both
+    // flanks of every thread, as docs/model.md §4 writes them.
+    let threads = 6;
+    let lanes = F64s::LANES;
+    let table: Vec<Vec<f64>> = (0..lanes)
+        .map(|l| {
+            let mut c: Vec<f64> = (0..threads)
+                .map(|j| {
+                    if j < l {
+                        -0.4e-6 * (1 + j) as f64
+                    } else {
+                        2e-6 + 0.3e-6 * j as f64
+                    }
+                })
+                .collect();
+            c.sort_by(f64::total_cmp);
+            c
+        })
+        .collect();
+    let clearances: Vec<F64s> = (0..threads)
+        .map(|j| F64s::from_fn(|l| table[l][j]))
+        .collect();
+    let elastic = |d: f64| if d > 0.0 { K * d.powf(1.5) } else { 0.0 };
+    for z in [-2.6e-6, -0.3e-6, 0.0, 0.5e-6, 1.1e-6, 3.2e-6] {
+        let zd = 4e-3;
+        let s = Every::<true>::sum(F64s::c(K), F64s::c(C), F64s::c(z), F64s::c(zd), &clearances);
+        for (l, c) in table.iter().enumerate() {
+            let plus: Vec<f64> = c.iter().map(|&cj| flank_force(K, C, z - cj, zd)).collect();
+            let minus: Vec<f64> = c
+                .iter()
+                .map(|&cj| flank_force(K, C, -z - cj, -zd))
+                .collect();
+            let force: f64 = plus.iter().sum::<f64>() - minus.iter().sum::<f64>();
+            let magnitude: f64 = plus.iter().sum::<f64>() + minus.iter().sum::<f64>();
+            let el: f64 = c.iter().map(|&cj| elastic(z - cj) - elastic(-z - cj)).sum();
+            let at = format!("lane {l}, z = {z:e}");
+            for (name, got, want) in [
+                ("force", s.force.lane(l), force),
+                ("magnitude", s.magnitude.lane(l), magnitude),
+                ("elastic", s.elastic.lane(l), el),
+            ] {
+                if want == 0.0 {
+                    assert_eq!(got, 0.0, "{name}, {at}");
+                } else {
+                    assert_rel(&format!("{name}, {at}"), got, want, LAW_RTOL);
+                }
+            }
+        }
     }
 }
 

@@ -158,11 +158,13 @@ fn every_flank<T: Value>(k: T, d: T, cz: T) -> (T, T) {
 }
 
 /// The GPU kernel's algorithm (shaders/model.wgsl `interface_sum`): z's side of every thread
-/// and, with `INTERFERENCE`, the far side of every thread, with no branch and no early exit,
-/// the damped force fused (`mul_add`). The same sums as [`Leading`] up to rounding: an open
-/// flank adds exactly +0, and without a negative clearance the far side never touches (the
-/// batch of a lane engine is specialised to `INTERFERENCE = false` only when no instance has
-/// one). For lane vectors, which run every lane to the end anyway.
+/// with no branch and no early exit, the damped force fused (`mul_add`), and, with
+/// `INTERFERENCE`, the far side of the leading threads with a negative clearance in some lane
+/// (the kernel takes the far side of every thread; the threads after those add exactly +0
+/// there, so the sums have the same bits). The same sums as [`Leading`] up to rounding: an
+/// open flank adds exactly +0, and without a negative clearance the far side never touches
+/// (a lane vector takes `INTERFERENCE = false` only while none of its lanes has one). For lane
+/// vectors, which run every lane to the end anyway.
 #[derive(Debug, Clone, Copy)]
 pub struct Every<const INTERFERENCE: bool>;
 
@@ -179,7 +181,12 @@ impl<const INTERFERENCE: bool> FlankSums for Every<INTERFERENCE> {
             let (f, e) = every_flank(k, az - cj, cz);
             fa += f;
             ea += e;
-            if INTERFERENCE {
+        }
+        if INTERFERENCE {
+            // The far flank opens at −|z| − c_j ≤ 0 wherever c_j ≥ 0, and an open flank adds
+            // exactly +0 to sums that start at +0: only the leading threads with a negative
+            // clearance in some lane can change them (the clearances are sorted ascending).
+            for &cj in &clearances[..interfering(clearances)] {
                 let (f, e) = every_flank(k, -az - cj, -cz);
                 fb += f;
                 eb += e;
