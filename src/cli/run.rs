@@ -217,10 +217,14 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
         // and --resume drops whatever of the batch in flight got written.
         let _ = ctrlc::set_handler(move || {
             if stop.swap(true, Ordering::SeqCst) {
-                eprintln!(
-                    "\nquit: kept the {} of {total} instances of finished batches in {out}; resume with: {cmd}",
+                // One write, not `eprintln!`'s one per piece: the main thread may end the
+                // process as this runs (its batch done), and a line written piece by piece
+                // would then be cut after the count. A pipe takes a write this short whole.
+                let line = format!(
+                    "\nquit: kept the {} of {total} instances of finished batches in {out}; resume with: {cmd}\n",
                     committed.load(Ordering::SeqCst)
                 );
+                let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), line.as_bytes());
                 std::process::exit(EXIT_INTERRUPTED);
             }
             eprintln!(
