@@ -4,9 +4,10 @@
 //! are a type parameter of [`rhs_with`] (contact.rs `FlankSums`). The scalar paths ([`rhs`],
 //! `Leading`) give both flanks only to the leading threads with a negative clearance and stop
 //! at the first thread no lane can touch; the WGSL, and the lane engines with `Every`, evaluate
-//! z's side of every thread and, where some clearance is negative, the opposite flank of every
-//! thread, which adds the same terms and exact zeros. `rhs_parity_random_states` in tests/gpu.rs
-//! and tests/simd.rs proves they agree.
+//! z's side of every thread and, where some clearance is negative, the opposite flank (the WGSL
+//! of every thread, `Every` of the leading threads with a negative clearance in some lane),
+//! which adds the same terms and exact zeros. `rhs_parity_random_states` in tests/gpu.rs and
+//! tests/simd.rs proves they agree.
 
 use super::contact::{interface_energy, FlankSums, Leading};
 use super::friction::{lugre, rolling_torque, stribeck};
