@@ -126,8 +126,15 @@ impl Stream<'_> {
         })
     }
 
-    /// Builds the next window of first runs (see [`Stream::buildable`]); false when none
-    /// could be.
+    /// Builds the next window of first runs (see [`Stream::buildable`]), longest first; false
+    /// when none could be.
+    ///
+    /// Longest first, because the stream's last round is as long as its longest chain of a
+    /// first run and its refinement rungs: in instance order, a long run drawn late ended the
+    /// Monte Carlo preset on one busy lane (docs/performance.md). Taken longest first, the long
+    /// runs and their rungs share the early rounds with other work and the last round holds
+    /// the shortest. A result depends only on its instance and its ladder, and the rows are
+    /// handed out in instance order all the same.
     pub(super) fn build_ahead(&mut self, speculate: bool) -> Result<bool> {
         let mut poss = Vec::new();
         while self.next < self.end && poss.len() < BUILD_WINDOW {
@@ -144,10 +151,11 @@ impl Stream<'_> {
         if poss.is_empty() {
             return Ok(false);
         }
-        let built = poss
+        let mut built = poss
             .par_iter()
             .map(|&pos| self.upcoming(pos))
             .collect::<Result<Vec<_>>>()?;
+        built.sort_by_key(|u| std::cmp::Reverse(work_of(u)));
         self.upcoming.extend(built);
         Ok(true)
     }
@@ -164,5 +172,14 @@ impl Stream<'_> {
     /// Whether a speculative first run built ahead still waits for its cell's check.
     pub(super) fn still_checking(&self, pos: u64) -> bool {
         !matches!(self.cells.get(&self.cell_of(pos)), Some(Cell::Ready(_)))
+    }
+}
+
+/// The predicted instance-steps of a first run built ahead; the entries that run nothing (a
+/// check instance, a copy) sort ahead of every run, where they cost nothing.
+fn work_of(u: &Upcoming) -> u64 {
+    match u {
+        Upcoming::Run { inst, .. } => inst.expected_steps(),
+        Upcoming::Done { .. } | Upcoming::Check { .. } => u64::MAX,
     }
 }

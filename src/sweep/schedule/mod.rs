@@ -8,8 +8,11 @@
 //! 2. the checks of the cells ahead (up to one batch of instances ahead of the first instance
 //!    not yet run), each started as its run at the spec's step and, since a ladder that has not
 //!    failed always asks for it next, its run at half the step, in the same batch;
-//! 3. first runs, in instance order, of the instances whose cell's step is known, until the
-//!    batch is full ([`BatchClock`]): the engine sorts a batch by length itself.
+//! 3. first runs of the instances whose cell's step is known, until the batch is full
+//!    ([`BatchClock`]): built ahead in windows of instances in instance order, and taken from
+//!    each window longest first (predicted steps), so that the long runs and their refinements
+//!    share the early rounds and the last round holds the short ones. The engine sorts a
+//!    batch by length itself.
 //!
 //! Once every first run is in a batch, an engine that starts runs while the rest of its batch
 //! runs (the lane engines) takes each refinement's next rung in the same batch as soon as the
