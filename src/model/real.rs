@@ -94,14 +94,10 @@ pub trait Real: Value<Mask = bool> + PartialOrd + Display + Default {
     fn sin(self) -> Self;
     /// Neither infinite nor NaN.
     fn is_finite(self) -> bool;
-    /// Whether the flank sums of a fully engaged interface may come from its series
-    /// (src/model/series.rs): true where the series' truncation is below this float's
-    /// rounding of the thread loop (f32), false where it is not (f64).
-    const ENGAGED_SERIES: bool;
 }
 
 macro_rules! scalar {
-    ($t:ty, $series:expr) => {
+    ($t:ty) => {
         impl Value for $t {
             type Mask = bool;
             #[inline(always)]
@@ -159,7 +155,6 @@ macro_rules! scalar {
         }
 
         impl Real for $t {
-            const ENGAGED_SERIES: bool = $series;
             #[inline(always)]
             fn f64(self) -> f64 {
                 self as f64
@@ -180,8 +175,8 @@ macro_rules! scalar {
     };
 }
 
-scalar!(f64, false);
-scalar!(f32, true);
+scalar!(f64);
+scalar!(f32);
 
 #[cfg(test)]
 mod tests {
