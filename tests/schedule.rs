@@ -182,6 +182,53 @@ fn the_lane_engines_fill_a_round_of_cell_checks_with_first_runs() {
 }
 
 #[test]
+fn first_runs_go_longest_first() {
+    // Frequencies in descending order, so that instance order runs the shortest first: a
+    // period of 300 Hz takes 13.3 times the steps of one of 4 kHz at the same step.
+    let spec = r#"
+name = "longest"
+scenario = "harmonic"
+[solver]
+error_check = "off"
+[harmonic]
+load_amplitude = 16000.0
+settle_cycles = 3
+measure_cycles = 2
+[sweep]
+mode = "grid"
+draws = 2
+[sweep.axes]
+frequency = [4000.0, 1500.0, 300.0]
+error_sd = [0.44e-6]
+"#;
+    let plan = plan(spec);
+    let e = CpuEngine::default();
+    let mut s = Stream::new(&plan, &e, Ids::Shard(Shard::default()), 0, plan.total);
+    let first = s
+        .round(&BatchClock::new(Batching::Fixed(2)), &|_| {}, &NEVER)
+        .unwrap()
+        .unwrap();
+    let mut ran: Vec<u64> = first
+        .finished
+        .iter()
+        .chain(&first.ahead)
+        .map(|f| f.id)
+        .collect();
+    ran.sort_unstable();
+    assert_eq!(
+        ran,
+        [4, 5],
+        "the first batch holds the two 300 Hz instances"
+    );
+    let (got, _) = stream(&plan, &e, &BatchClock::new(Batching::Fixed(2)));
+    assert_eq!(
+        got.iter().map(|f| f.id).collect::<Vec<_>>(),
+        (0..plan.total).collect::<Vec<_>>(),
+        "handed out in instance order all the same"
+    );
+}
+
+#[test]
 fn refinements_climb_within_the_last_batch_on_the_lanes() {
     let plan = plan(&SPEC.replace(
         "step_factor = 0.5",

@@ -179,7 +179,7 @@ impl Stream<'_> {
 /// check instance, a copy) sort ahead of every run, where they cost nothing.
 fn work_of(u: &Upcoming) -> u64 {
     match u {
-        Upcoming::Run { inst, .. } => inst.expected_steps(),
+        Upcoming::Run { inst, .. } => super::predicted(inst),
         Upcoming::Done { .. } | Upcoming::Check { .. } => u64::MAX,
     }
 }
