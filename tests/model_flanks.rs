@@ -3,8 +3,9 @@
 
 use prsm::model::clearance::xi_stream;
 use prsm::model::contact::{flank_energy, flank_force, interface_energy, interface_sum};
-use prsm::model::{Clearances, Every, FlankSums, Interface, Params, Value};
-use prsm::simd::{F64s, Lanes};
+use prsm::model::series;
+use prsm::model::{Clearances, Engaged, Every, FlankSums, Interface, Params, Value};
+use prsm::simd::{F32s, F64s, Lanes};
 use prsm::PrsmError;
 
 fn assert_rel(name: &str, got: f64, want: f64, rtol: f64) {
@@ -203,7 +204,14 @@ fn the_lane_sums_take_the_far_flank_of_every_thread_that_can_touch() {
     let elastic = |d: f64| if d > 0.0 { K * d.powf(1.5) } else { 0.0 };
     for z in [-2.6e-6, -0.3e-6, 0.0, 0.5e-6, 1.1e-6, 3.2e-6] {
         let zd = 4e-3;
-        let s = Every::<true>::sum(F64s::c(K), F64s::c(C), F64s::c(z), F64s::c(zd), &clearances);
+        let s = Every::<true>::sum(
+            F64s::c(K),
+            F64s::c(C),
+            F64s::c(z),
+            F64s::c(zd),
+            &clearances,
+            &[],
+        );
         for (l, c) in table.iter().enumerate() {
             let plus: Vec<f64> = c.iter().map(|&cj| flank_force(K, C, z - cj, zd)).collect();
             let minus: Vec<f64> = c
@@ -224,6 +232,130 @@ fn the_lane_sums_take_the_far_flank_of_every_thread_that_can_touch() {
                 } else {
                     assert_rel(&format!("{name}, {at}"), got, want, LAW_RTOL);
                 }
+            }
+        }
+    }
+}
+
+/// The f32 series of an engaged interface against the f64 sum over its threads: the series'
+/// truncation (`series::TRUNCATION`, 2e-7) plus the f32 rounding of its twenty-odd operations
+/// (at most 2.1e-7 seen here); two terms fewer would leave 1.1e-6 out in the worst-case lane.
+const ENGAGED_RTOL: f64 = 5e-7;
+
+/// One lane of [`the_engaged_series_is_the_thread_sum_and_the_loop_elsewhere`]: sorted
+/// clearances, z, ż, and whether the series must give its sums.
+struct Case {
+    clearances: Vec<f64>,
+    z: f64,
+    zd: f64,
+    series: bool,
+}
+
+fn case(c0: f64, spread: f64, w: f64, sign: f64, zd: f64, series: bool) -> Case {
+    let threads = 20;
+    // A deterministic spread over [c0, c0 + 2 spread], both ends included.
+    let mut clearances: Vec<f64> = (0..threads)
+        .map(|j| c0 + 2.0 * spread * ((j * 7) % threads) as f64 / (threads - 1) as f64)
+        .collect();
+    clearances.sort_by(f64::total_cmp);
+    let (m, h) = (c0 + spread, spread);
+    // u = h / w, so |z| = m + h / w; w = 0 means h = 0 (every clearance equal) at u = 2e-6.
+    let az = if h > 0.0 { m + h / w } else { m + 2e-6 };
+    Case {
+        clearances,
+        z: sign * az,
+        zd,
+        series,
+    }
+}
+
+#[test]
+fn the_engaged_series_is_the_thread_sum_and_the_loop_elsewhere() {
+    let k = 3.854e9_f64;
+    let c = 180.0_f64;
+    // Eight lanes at once, in two vectors: every lane engaged (the thread loop never runs),
+    // and engaged lanes beside lanes that need the loop (partly engaged, clamped, open).
+    let all_engaged = [
+        case(10e-6, 1.5e-6, 0.499, 1.0, 2e-3, true),
+        case(10e-6, 1.5e-6, 0.499, -1.0, -2e-3, true),
+        case(0.0, 1.0e-6, 0.25, 1.0, 0.0, true),
+        case(25e-6, 0.0, 0.0, -1.0, 5e-3, true),
+        case(3e-6, 0.5e-6, 0.05, 1.0, -1e-4, true),
+        case(18e-6, 2.0e-6, 0.4, -1.0, 1e-2, true),
+        // The series' worst case (tests in src/model/series.rs): every clearance but one at
+        // the top of the spread (x_j = 1), at the largest w; near zero clearance, so that
+        // the f32 rounding of the midrange (relative to u) stays small beside the truncation.
+        Case {
+            clearances: std::iter::once(0.0)
+                .chain(std::iter::repeat_n(2e-6, 19))
+                .collect(),
+            z: 1e-6 + 1e-6 / 0.499,
+            zd: 1e-4,
+            series: true,
+        },
+        case(12e-6, 0.2e-6, 0.45, -1.0, -3e-3, true),
+    ];
+    let mixed = [
+        case(10e-6, 1.5e-6, 0.499, 1.0, 2e-3, true),
+        // w > W_MAX: engaged too little for the series.
+        case(10e-6, 1.5e-6, 0.8, 1.0, 2e-3, false),
+        // |z| inside the spread: some threads touch.
+        case(10e-6, 1.5e-6, 2.0, -1.0, 1e-3, false),
+        // Separating so fast that the weakest flank's force is cut at zero.
+        case(10e-6, 1.5e-6, 0.3, 1.0, -2.0, false),
+        // Every flank open.
+        Case {
+            clearances: vec![20e-6; 20],
+            z: 5e-6,
+            zd: 1.0,
+            series: false,
+        },
+        case(0.0, 1.0e-6, 0.25, -1.0, 0.0, true),
+        case(25e-6, 0.0, 0.0, 1.0, -5e-3, true),
+        case(18e-6, 2.0e-6, 0.4, 1.0, 1e-2, true),
+    ];
+    for (name, cases) in [("all engaged", &all_engaged), ("mixed", &mixed)] {
+        let lanes = |f: &dyn Fn(&Case) -> f64| F32s::from_fn(|l| f(&cases[l]) as f32);
+        let clearances: Vec<F32s> = (0..20).map(|j| lanes(&|c| c.clearances[j])).collect();
+        let blocks: Vec<[f64; series::BLOCK]> =
+            cases.iter().map(|c| series::block(&c.clearances)).collect();
+        let data: Vec<F32s> = (0..series::BLOCK)
+            .map(|i| F32s::from_fn(|l| blocks[l][i] as f32))
+            .collect();
+        let (kv, cv) = (F32s::c(k), F32s::c(c));
+        let (z, zd) = (lanes(&|c| c.z), lanes(&|c| c.zd));
+        let got = Engaged::<false>::sum(kv, cv, z, zd, &clearances, &data);
+        let thread_loop = Every::<false>::sum(kv, cv, z, zd, &clearances, &[]);
+        for (l, cs) in cases.iter().enumerate() {
+            let at = format!("{name}, lane {l}");
+            if !cs.series {
+                // The loop's own bits, whatever the other lanes do.
+                for (what, g, w) in [
+                    ("force", got.force, thread_loop.force),
+                    ("magnitude", got.magnitude, thread_loop.magnitude),
+                    ("elastic", got.elastic, thread_loop.elastic),
+                ] {
+                    assert_eq!(g.lane(l).to_bits(), w.lane(l).to_bits(), "{what}, {at}");
+                }
+                continue;
+            }
+            // The exact sums in f64, of the clearances as the f32 lanes hold them.
+            let cl: Vec<f64> = cs.clearances.iter().map(|&x| x as f32 as f64).collect();
+            let (z, zd) = (cs.z as f32 as f64, cs.zd as f32 as f64);
+            let want = interface_sum(k, c, z, zd, &cl);
+            let elastic: f64 = cl
+                .iter()
+                .map(|&cj| z.abs() - cj)
+                .filter(|&d| d > 0.0)
+                .map(|d| k * d.powf(1.5))
+                .sum::<f64>()
+                * z.signum();
+            for (what, g, w) in [
+                ("force", got.force, want.force),
+                ("magnitude", got.magnitude, want.magnitude),
+                ("elastic", got.elastic, elastic),
+            ] {
+                assert_rel(&format!("{what}, {at}"), g.lane(l) as f64, w, ENGAGED_RTOL);
             }
         }
     }

@@ -125,8 +125,8 @@ pub fn interface_sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> 
 /// How the right-hand side forms an interface's flank sums ([`super::rhs::rhs_with`]).
 pub trait FlankSums {
     /// Flank sums of one interface at approach `z` (m) and rate `z_dot` (m/s), over
-    /// `clearances` sorted ascending.
-    fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> FlankSum<T>;
+    /// `clearances` sorted ascending, whose series data (`Plant::series`) is `series`.
+    fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T], series: &[T]) -> FlankSum<T>;
 }
 
 /// [`interface_sum`]: both flanks of the leading threads with a negative clearance, z's side of
@@ -137,7 +137,7 @@ pub struct Leading;
 
 impl FlankSums for Leading {
     #[inline(always)]
-    fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> FlankSum<T> {
+    fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T], _: &[T]) -> FlankSum<T> {
         interface_sum(k, c, z, z_dot, clearances)
     }
 }
@@ -170,34 +170,60 @@ pub struct Every<const INTERFERENCE: bool>;
 
 impl<const INTERFERENCE: bool> FlankSums for Every<INTERFERENCE> {
     #[inline(always)]
-    fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T]) -> FlankSum<T> {
-        let zero = T::zero();
-        let az = z.abs();
-        let pos = z.ge(zero);
-        // The z-side flank closes at +σ c ż, the far one at −σ c ż (σ = sign z).
-        let cz = T::select(pos, c * z_dot, -(c * z_dot));
-        let (mut fa, mut ea, mut fb, mut eb) = (zero, zero, zero, zero);
-        for &cj in clearances {
-            let (f, e) = every_flank(k, az - cj, cz);
-            fa += f;
-            ea += e;
-        }
-        if INTERFERENCE {
-            // The far flank opens at −|z| − c_j ≤ 0 wherever c_j ≥ 0, and an open flank adds
-            // exactly +0 to sums that start at +0: only the leading threads with a negative
-            // clearance in some lane can change them (the clearances are sorted ascending).
-            for &cj in &clearances[..interfering(clearances)] {
-                let (f, e) = every_flank(k, -az - cj, -cz);
-                fb += f;
-                eb += e;
-            }
-        }
-        FlankSum {
-            force: T::select(pos, fa - fb, fb - fa),
-            magnitude: fa + fb,
-            elastic: T::select(pos, ea - eb, eb - ea),
+    fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T], _: &[T]) -> FlankSum<T> {
+        with_far_side::<T, INTERFERENCE>(k, c, z, z_dot, clearances, |az, cz| {
+            every_sums(k, az, cz, clearances)
+        })
+    }
+}
+
+/// The sums of [`Every`] (and of `series::Engaged`) from their z-side sums `z_side(|z|, σ c ż)`
+/// = (Σ force, Σ elastic part), σ = sign z: with `INTERFERENCE`, the far side of the leading
+/// threads with a negative clearance in some lane is added.
+#[inline(always)]
+pub(super) fn with_far_side<T: Value, const INTERFERENCE: bool>(
+    k: T,
+    c: T,
+    z: T,
+    z_dot: T,
+    clearances: &[T],
+    z_side: impl FnOnce(T, T) -> (T, T),
+) -> FlankSum<T> {
+    let zero = T::zero();
+    let az = z.abs();
+    let pos = z.ge(zero);
+    // The z-side flank closes at +σ c ż, the far one at −σ c ż.
+    let cz = T::select(pos, c * z_dot, -(c * z_dot));
+    let (fa, ea) = z_side(az, cz);
+    let (mut fb, mut eb) = (zero, zero);
+    if INTERFERENCE {
+        // The far flank opens at −|z| − c_j ≤ 0 wherever c_j ≥ 0, and an open flank adds
+        // exactly +0 to sums that start at +0: only the leading threads with a negative
+        // clearance in some lane can change them (the clearances are sorted ascending).
+        for &cj in &clearances[..interfering(clearances)] {
+            let (f, e) = every_flank(k, -az - cj, -cz);
+            fb += f;
+            eb += e;
         }
     }
+    FlankSum {
+        force: T::select(pos, fa - fb, fb - fa),
+        magnitude: fa + fb,
+        elastic: T::select(pos, ea - eb, eb - ea),
+    }
+}
+
+/// The z-side sums of [`Every`] at |z| = `az`, the flank closing at `cz` (c ż with z's sign):
+/// (Σ force, Σ elastic part) over every thread, no branch.
+#[inline(always)]
+pub(super) fn every_sums<T: Value>(k: T, az: T, cz: T, clearances: &[T]) -> (T, T) {
+    let (mut fa, mut ea) = (T::zero(), T::zero());
+    for &cj in clearances {
+        let (f, e) = every_flank(k, az - cj, cz);
+        fa += f;
+        ea += e;
+    }
+    (fa, ea)
 }
 
 /// Elastic energy stored in one interface's flanks at approach `z`, J: split as

@@ -11,6 +11,7 @@ pub mod params;
 pub mod plant;
 pub mod real;
 pub mod rhs;
+pub mod series;
 
 pub use clearance::{Clearances, Interface};
 pub use contact::{Every, FlankSums, Leading};
@@ -20,3 +21,4 @@ pub use params::{Params, MAX_ROLLERS, MAX_THREADS, PARAMS};
 pub use plant::{Plant, PlantConstants};
 pub use real::{Real, Value};
 pub use rhs::{energy, nut_displacement, rhs, rhs_with, Aux, Drive};
+pub use series::Engaged;

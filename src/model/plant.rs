@@ -105,6 +105,9 @@ pub struct Plant<T> {
     pub constants: PlantConstants<T>,
     /// Clearances `[interface][roller][thread]`, m, ascending within each (interface, roller).
     pub clearances: Vec<T>,
+    /// Per (interface, roller) block of [`Plant::clearances`], in its order: the series of its
+    /// fully engaged flank sums ([`super::series::block`], `series::BLOCK` values each).
+    pub series: Vec<T>,
 }
 
 impl<T> Deref for Plant<T> {
@@ -138,6 +141,10 @@ impl<T: Real> Plant<T> {
         for block in clearances.chunks_mut(d.threads) {
             block.sort_by(f64::total_cmp);
         }
+        let series: Vec<f64> = clearances
+            .chunks(d.threads)
+            .flat_map(super::series::block)
+            .collect();
         let t = T::c;
         Ok(Plant {
             layout: Layout::new(d.rollers),
@@ -175,6 +182,7 @@ impl<T: Real> Plant<T> {
                 m_n: t(d.m_n),
             },
             clearances: clearances.into_iter().map(t).collect(),
+            series: series.into_iter().map(t).collect(),
         })
     }
 

@@ -94,10 +94,14 @@ pub trait Real: Value<Mask = bool> + PartialOrd + Display + Default {
     fn sin(self) -> Self;
     /// Neither infinite nor NaN.
     fn is_finite(self) -> bool;
+    /// Whether the flank sums of a fully engaged interface may come from its series
+    /// (src/model/series.rs): true where the series' truncation is below this float's
+    /// rounding of the thread loop (f32), false where it is not (f64).
+    const ENGAGED_SERIES: bool;
 }
 
 macro_rules! scalar {
-    ($t:ty) => {
+    ($t:ty, $series:expr) => {
         impl Value for $t {
             type Mask = bool;
             #[inline(always)]
@@ -155,6 +159,7 @@ macro_rules! scalar {
         }
 
         impl Real for $t {
+            const ENGAGED_SERIES: bool = $series;
             #[inline(always)]
             fn f64(self) -> f64 {
                 self as f64
@@ -175,8 +180,8 @@ macro_rules! scalar {
     };
 }
 
-scalar!(f64);
-scalar!(f32);
+scalar!(f64, false);
+scalar!(f32, true);
 
 #[cfg(test)]
 mod tests {

@@ -13,6 +13,7 @@ use super::contact::{interface_energy, FlankSums, Leading};
 use super::friction::{lugre, rolling_torque, stribeck};
 use super::plant::Plant;
 use super::real::Value;
+use super::series::BLOCK as SERIES_BLOCK;
 
 /// External inputs at one instant.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -51,6 +52,13 @@ pub struct Aux<T> {
 fn block<T>(p: &Plant<T>, k: usize, i: usize) -> &[T] {
     let start = p.clearance_index().block(k, i);
     &p.clearances[start..start + p.threads]
+}
+
+/// The series data of roller `i` at interface `k` (`Plant::series`).
+#[inline(always)]
+fn series<T>(p: &Plant<T>, k: usize, i: usize) -> &[T] {
+    let b = p.clearance_index().block(k, i) / p.threads;
+    &p.series[b * SERIES_BLOCK..(b + 1) * SERIES_BLOCK]
 }
 
 /// Evaluates dy = f(y) for the drive `d` and returns the auxiliary outputs (the flank sums of
@@ -97,8 +105,8 @@ pub fn rhs_with<T: Value, F: FlankSums>(
         let zd_sr = v_ri - v_s - p.a * omega;
         let zd_rn = v_n - v_ri;
         let (c_sr, c_rn) = (block(p, 0, i), block(p, 1, i));
-        let sr = F::sum(p.k_sr, p.c_sr, z_sr, zd_sr, c_sr);
-        let rn = F::sum(p.k_rn, p.c_rn, z_rn, zd_rn, c_rn);
+        let sr = F::sum(p.k_sr, p.c_sr, z_sr, zd_sr, c_sr, series(p, 0, i));
+        let rn = F::sum(p.k_rn, p.c_rn, z_rn, zd_rn, c_rn, series(p, 1, i));
         pen_sr = pen_sr.max(z_sr.abs() - c_sr[0]);
         pen_rn = pen_rn.max(z_rn.abs() - c_rn[0]);
 

@@ -14,7 +14,9 @@ use super::pack::{lanes_of, set_lane};
 use super::queue::{lock, shape, Collect, Queue, Shape};
 use crate::batch::{failure, BatchRun, FollowUps, Followed, Progress};
 use crate::error::Result;
-use crate::model::{energy, nut_displacement, rhs_with, Aux, Drive, Every, Plant, Real, Value};
+use crate::model::{
+    energy, nut_displacement, rhs_with, Aux, Drive, Engaged, Every, Plant, Real, Value,
+};
 use crate::observe::{LoadPhase, Observer, Sample, Status};
 use crate::scenario::DriveParts;
 use crate::simulate::{finish_rk4, running_residual, Instance, Outcome, PointObserver, Rk4End};
@@ -323,11 +325,7 @@ impl<V: Lanes> Derivative<V> for Stages<'_, '_, V> {
     #[inline(always)]
     fn eval(&mut self, stage: Stage, y: &[V], dy: &mut [V]) {
         let drive = self.drive(stage);
-        let aux = if self.interference {
-            rhs_with::<V, Every<true>>(self.plant, &drive, y, dy)
-        } else {
-            rhs_with::<V, Every<false>>(self.plant, &drive, y, dy)
-        };
+        let aux = lane_rhs(self.interference, self.plant, &drive, y, dy);
         if stage == Stage::Start {
             // θ_in is 0 in a harmonic run: lanes of it only where some lane is not one.
             let theta = if self.lane_drive.on_vectors() {
@@ -349,6 +347,25 @@ impl<V: Lanes> Derivative<V> for Stages<'_, '_, V> {
                 self.observables,
             );
         }
+    }
+}
+
+/// The lane engines' right-hand side: in f32 with the series of every fully engaged interface
+/// ([`Engaged`]), in f64 with the thread loop ([`Every`]); the far flanks only for a vector
+/// with interference (`true`), whose other lanes they leave as they are.
+#[inline(always)]
+pub(super) fn lane_rhs<V: Lanes>(
+    interference: bool,
+    plant: &Plant<V>,
+    drive: &Drive<V>,
+    y: &[V],
+    dy: &mut [V],
+) -> Aux<V> {
+    match (V::Scalar::ENGAGED_SERIES, interference) {
+        (true, true) => rhs_with::<V, Engaged<true>>(plant, drive, y, dy),
+        (true, false) => rhs_with::<V, Engaged<false>>(plant, drive, y, dy),
+        (false, true) => rhs_with::<V, Every<true>>(plant, drive, y, dy),
+        (false, false) => rhs_with::<V, Every<false>>(plant, drive, y, dy),
     }
 }
 

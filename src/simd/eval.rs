@@ -1,12 +1,12 @@
 //! One right-hand side of the lane engines at given states, for the parity tests: what the
 //! GPU's debug entry point (`GpuEngine::eval_rhs`) is for the kernel.
 
-use super::engine::Isa;
+use super::engine::{lane_rhs, Isa};
 use super::lanes::Lanes;
 use super::pack::lanes_of;
 use crate::batch::Precision;
 use crate::error::Result;
-use crate::model::{rhs_with, Aux, Drive, Every, FlankSums, Real};
+use crate::model::{Aux, Drive, Real};
 use crate::simulate::Instance;
 
 /// dy and the auxiliary outputs of one evaluation, widened to f64.
@@ -36,14 +36,6 @@ fn one<V: Lanes>(inst: &Instance, y: &[f64], d: &Drive<f64>) -> Result<LaneRhs> 
         V::supported(),
         "lane type built on a CPU without its instructions"
     );
-    if inst.interferes() {
-        one_with::<V, Every<true>>(inst, y, d)
-    } else {
-        one_with::<V, Every<false>>(inst, y, d)
-    }
-}
-
-fn one_with<V: Lanes, F: FlankSums>(inst: &Instance, y: &[f64], d: &Drive<f64>) -> Result<LaneRhs> {
     let plant = lanes_of::<V>(&inst.plant::<V::Scalar>()?);
     let yv: Vec<V> = y.iter().map(|&v| V::c(v)).collect();
     let dv = Drive {
@@ -52,7 +44,7 @@ fn one_with<V: Lanes, F: FlankSums>(inst: &Instance, y: &[f64], d: &Drive<f64>) 
         window: V::c(d.window),
     };
     let mut dy = vec![V::zero(); y.len()];
-    let a = rhs_with::<V, F>(&plant, &dv, &yv, &mut dy);
+    let a = lane_rhs(inst.interferes(), &plant, &dv, &yv, &mut dy);
     let w = |v: V| v.lane(0).f64();
     Ok(LaneRhs {
         dy: dy.into_iter().map(w).collect(),

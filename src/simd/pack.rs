@@ -21,6 +21,7 @@ pub fn lanes_of<V: Lanes>(first: &Plant<V::Scalar>) -> Plant<V> {
         threads: first.threads,
         constants: PlantConstants::<V>::default_lanes(),
         clearances: vec![V::zero(); first.clearances.len()],
+        series: vec![V::zero(); first.series.len()],
     };
     for lane in 0..V::LANES {
         set_lane(&mut p, lane, first);
@@ -67,6 +68,9 @@ pub fn set_lane<V: Lanes>(dst: &mut Plant<V>, lane: usize, src: &Plant<V::Scalar
         m_n,
     );
     for (d, &s) in dst.clearances.iter_mut().zip(&src.clearances) {
+        d.set_lane(lane, s);
+    }
+    for (d, &s) in dst.series.iter_mut().zip(&src.series) {
         d.set_lane(lane, s);
     }
 }
