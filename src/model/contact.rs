@@ -171,45 +171,64 @@ pub struct Every<const INTERFERENCE: bool>;
 impl<const INTERFERENCE: bool> FlankSums for Every<INTERFERENCE> {
     #[inline(always)]
     fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T], _: &[T]) -> FlankSum<T> {
-        with_far_side::<T, INTERFERENCE>(k, c, z, z_dot, clearances, |az, cz| {
-            every_sums(k, az, cz, clearances)
-        })
+        let side = ZSide::new(c, z, z_dot);
+        let sums = every_sums(k, side.az, side.cz, clearances);
+        side.with_far_side::<INTERFERENCE>(k, clearances, sums)
     }
 }
 
-/// The sums of [`Every`] (and of `series::Engaged`) from their z-side sums `z_side(|z|, σ c ż)`
-/// = (Σ force, Σ elastic part), σ = sign z: with `INTERFERENCE`, the far side of the leading
-/// threads with a negative clearance in some lane is added.
-#[inline(always)]
-pub(super) fn with_far_side<T: Value, const INTERFERENCE: bool>(
-    k: T,
-    c: T,
-    z: T,
-    z_dot: T,
-    clearances: &[T],
-    z_side: impl FnOnce(T, T) -> (T, T),
-) -> FlankSum<T> {
-    let zero = T::zero();
-    let az = z.abs();
-    let pos = z.ge(zero);
-    // The z-side flank closes at +σ c ż, the far one at −σ c ż.
-    let cz = T::select(pos, c * z_dot, -(c * z_dot));
-    let (fa, ea) = z_side(az, cz);
-    let (mut fb, mut eb) = (zero, zero);
-    if INTERFERENCE {
-        // The far flank opens at −|z| − c_j ≤ 0 wherever c_j ≥ 0, and an open flank adds
-        // exactly +0 to sums that start at +0: only the leading threads with a negative
-        // clearance in some lane can change them (the clearances are sorted ascending).
-        for &cj in &clearances[..interfering(clearances)] {
-            let (f, e) = every_flank(k, -az - cj, -cz);
-            fb += f;
-            eb += e;
+/// z's side of an interface at approach z: |z|, the sign of z and the z-side flank's closing
+/// rate σ c ż (σ = sign z; the far flank closes at −σ c ż). Values, not a closure, cross from
+/// the z-side sums to [`ZSide::with_far_side`]: a closure there was compiled out of line,
+/// without the vector ISA of its caller, and made interfering lane vectors 30× slower.
+#[derive(Clone, Copy)]
+pub(super) struct ZSide<T: Value> {
+    /// |z|, m.
+    pub az: T,
+    /// z ≥ 0, per lane.
+    pub pos: T::Mask,
+    /// σ c ż, N.
+    pub cz: T,
+}
+
+impl<T: Value> ZSide<T> {
+    #[inline(always)]
+    pub fn new(c: T, z: T, z_dot: T) -> Self {
+        let pos = z.ge(T::zero());
+        ZSide {
+            az: z.abs(),
+            pos,
+            cz: T::select(pos, c * z_dot, -(c * z_dot)),
         }
     }
-    FlankSum {
-        force: T::select(pos, fa - fb, fb - fa),
-        magnitude: fa + fb,
-        elastic: T::select(pos, ea - eb, eb - ea),
+
+    /// The sums of [`Every`] (and of `series::Engaged`) from their z-side sums `(fa, ea)` =
+    /// (Σ force, Σ elastic part): with `INTERFERENCE`, the far side of the leading threads with
+    /// a negative clearance in some lane is added.
+    #[inline(always)]
+    pub fn with_far_side<const INTERFERENCE: bool>(
+        self,
+        k: T,
+        clearances: &[T],
+        (fa, ea): (T, T),
+    ) -> FlankSum<T> {
+        let zero = T::zero();
+        let (mut fb, mut eb) = (zero, zero);
+        if INTERFERENCE {
+            // The far flank opens at −|z| − c_j ≤ 0 wherever c_j ≥ 0, and an open flank adds
+            // exactly +0 to sums that start at +0: only the leading threads with a negative
+            // clearance in some lane can change them (the clearances are sorted ascending).
+            for &cj in &clearances[..interfering(clearances)] {
+                let (f, e) = every_flank(k, -self.az - cj, -self.cz);
+                fb += f;
+                eb += e;
+            }
+        }
+        FlankSum {
+            force: T::select(self.pos, fa - fb, fb - fa),
+            magnitude: fa + fb,
+            elastic: T::select(self.pos, ea - eb, eb - ea),
+        }
     }
 }
 

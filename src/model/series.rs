@@ -16,7 +16,7 @@
 //! Elsewhere a lane takes the thread loop, and a lane whose flanks are all open takes +0 (what
 //! the loop gives there), so a lane's sums never depend on the other lanes of its vector.
 
-use super::contact::{every_sums, with_far_side, FlankSum, FlankSums};
+use super::contact::{every_sums, FlankSum, FlankSums, ZSide};
 use super::real::Value;
 
 /// Terms of the series (powers w⁰ … w^(TERMS−1)).
@@ -101,9 +101,9 @@ pub struct Engaged<const INTERFERENCE: bool>;
 impl<const INTERFERENCE: bool> FlankSums for Engaged<INTERFERENCE> {
     #[inline(always)]
     fn sum<T: Value>(k: T, c: T, z: T, z_dot: T, clearances: &[T], series: &[T]) -> FlankSum<T> {
-        with_far_side::<T, INTERFERENCE>(k, c, z, z_dot, clearances, |az, cz| {
-            engaged_sums(k, az, cz, clearances, series)
-        })
+        let side = ZSide::new(c, z, z_dot);
+        let sums = engaged_sums(k, side.az, side.cz, clearances, series);
+        side.with_far_side::<INTERFERENCE>(k, clearances, sums)
     }
 }
 
