@@ -239,7 +239,8 @@ fn the_lane_sums_take_the_far_flank_of_every_thread_that_can_touch() {
 
 /// The f32 series of an engaged interface against the f64 sum over its threads: the series'
 /// truncation (`series::TRUNCATION`, 2e-7) plus the f32 rounding of its twenty-odd operations
-/// (at most 2.1e-7 seen here); two terms fewer would leave 1.1e-6 out in the worst-case lane.
+/// (at most 2.4e-7 seen here); two terms fewer would leave 1.1e-6 out in the worst-case lane,
+/// and a midrange rounded to f32 without its residual 5.9e-7 in lane 3 (25 µm, u = 2 µm).
 const ENGAGED_RTOL: f64 = 5e-7;
 
 /// One lane of [`the_engaged_series_is_the_thread_sum_and_the_loop_elsewhere`]: sorted
@@ -283,8 +284,7 @@ fn the_engaged_series_is_the_thread_sum_and_the_loop_elsewhere() {
         case(3e-6, 0.5e-6, 0.05, 1.0, -1e-4, true),
         case(18e-6, 2.0e-6, 0.4, -1.0, 1e-2, true),
         // The series' worst case (tests in src/model/series.rs): every clearance but one at
-        // the top of the spread (x_j = 1), at the largest w; near zero clearance, so that
-        // the f32 rounding of the midrange (relative to u) stays small beside the truncation.
+        // the top of the spread (x_j = 1), at the largest w.
         Case {
             clearances: std::iter::once(0.0)
                 .chain(std::iter::repeat_n(2e-6, 19))
@@ -317,8 +317,10 @@ fn the_engaged_series_is_the_thread_sum_and_the_loop_elsewhere() {
     for (name, cases) in [("all engaged", &all_engaged), ("mixed", &mixed)] {
         let lanes = |f: &dyn Fn(&Case) -> f64| F32s::from_fn(|l| f(&cases[l]) as f32);
         let clearances: Vec<F32s> = (0..20).map(|j| lanes(&|c| c.clearances[j])).collect();
-        let blocks: Vec<[f64; series::BLOCK]> =
-            cases.iter().map(|c| series::block(&c.clearances)).collect();
+        let blocks: Vec<[f64; series::BLOCK]> = cases
+            .iter()
+            .map(|c| series::block(&c.clearances, |v| v as f32 as f64))
+            .collect();
         let data: Vec<F32s> = (0..series::BLOCK)
             .map(|i| F32s::from_fn(|l| blocks[l][i] as f32))
             .collect();
@@ -339,10 +341,11 @@ fn the_engaged_series_is_the_thread_sum_and_the_loop_elsewhere() {
                 }
                 continue;
             }
-            // The exact sums in f64, of the clearances as the f32 lanes hold them.
-            let cl: Vec<f64> = cs.clearances.iter().map(|&x| x as f32 as f64).collect();
+            // The exact sums in f64, of the clearances as the model has them (the series holds
+            // their midrange to f64 through its rounding residual) at z and ż as f32 holds them.
+            let cl = &cs.clearances;
             let (z, zd) = (cs.z as f32 as f64, cs.zd as f32 as f64);
-            let want = interface_sum(k, c, z, zd, &cl);
+            let want = interface_sum(k, c, z, zd, cl);
             let elastic: f64 = cl
                 .iter()
                 .map(|&cj| z.abs() - cj)

@@ -143,7 +143,7 @@ impl<T: Real> Plant<T> {
         }
         let series: Vec<f64> = clearances
             .chunks(d.threads)
-            .flat_map(super::series::block)
+            .flat_map(|c| super::series::block(c, |v| T::c(v).f64()))
             .collect();
         let t = T::c;
         Ok(Plant {

@@ -1,4 +1,4 @@
-//! The flank sums of a fully engaged interface as a series (docs/model.md §4, "Engaged
+//! The flank sums of a fully engaged interface as a series (docs/model.md §13, "Engaged
 //! interfaces"): the f32 lane engines' way round the square root of every thread.
 //!
 //! Where every thread of an interface touches on z's side, its z-side spring sum is
@@ -8,7 +8,7 @@
 //! Σ_j (u − h x_j)^{3/2} = u^{3/2} Σ_k b_k P_k w^k,  b_k = (−1)^k binom(3/2, k),  P_k = Σ_j x_j^k,
 //!
 //! a polynomial in w whose coefficients b_k P_k depend on the clearances alone and are formed
-//! once per instance ([`SeriesBlock`]). For w ≤ [`W_MAX`] its [`TERMS`] terms leave less than
+//! once per instance ([`block`]). For w ≤ [`W_MAX`] its [`TERMS`] terms leave less than
 //! 2 × 10⁻⁷ of the sum out ([`TRUNCATION`]), below f32 rounding of a 20-thread sum; one square root, one
 //! division and [`TERMS`] fused multiply-adds replace one square root and a dozen operations per
 //! thread. The series holds only where every lane's sum has no clamp either: the weakest flank's
@@ -30,9 +30,9 @@ pub const W_MAX: f64 = 0.5;
 /// `the_truncation_bound_holds` below): a few f32 ulps, the rounding of the thread loop.
 pub const TRUNCATION: f64 = 2e-7;
 
-/// Values per interface block of `Plant::series`: m, h, c_max, n, then the [`TERMS`]
-/// coefficients b_k P_k.
-pub const BLOCK: usize = 4 + TERMS;
+/// Values per interface block of `Plant::series`: m, m's rounding residual, h, c_max, n, then
+/// the [`TERMS`] coefficients b_k P_k.
+pub const BLOCK: usize = 5 + TERMS;
 
 /// b_k = (−1)^k binom(3/2, k), k < [`TERMS`].
 fn binomials() -> [f64; TERMS] {
@@ -45,22 +45,28 @@ fn binomials() -> [f64; TERMS] {
     b
 }
 
-/// The series data of one interface block: [m, h, c_max, n, b_0 P_0, …] for its clearances
-/// sorted ascending, in f64.
-pub fn block(sorted: &[f64]) -> [f64; BLOCK] {
+/// The series data of one interface block: [m, m − round(m), h, c_max, n, b_0 P_0, …] for its
+/// clearances sorted ascending, in f64, where `round` is the rounding to the float the block
+/// is evaluated in. u = |z| − m then takes m as round(m) plus its residual: a single rounded m
+/// would shift every thread's penetration by the same error (up to half an f32 ulp of the
+/// clearance, 1e-12 m at 20 µm), which near contact, at u of a tenth of a micrometre, biased
+/// the sums by a few parts per million where the thread loop's own roundings, one per
+/// clearance, largely cancel.
+pub fn block(sorted: &[f64], round: impl Fn(f64) -> f64) -> [f64; BLOCK] {
     let (lo, hi) = (sorted[0], sorted[sorted.len() - 1]);
     let (m, h) = (0.5 * (lo + hi), 0.5 * (hi - lo));
     let mut out = [0.0; BLOCK];
     out[0] = m;
-    out[1] = h;
-    out[2] = hi;
-    out[3] = sorted.len() as f64;
+    out[1] = m - round(m);
+    out[2] = h;
+    out[3] = hi;
+    out[4] = sorted.len() as f64;
     let b = binomials();
     for &c in sorted {
         let x = if h > 0.0 { (c - m) / h } else { 0.0 };
         let mut p = 1.0;
         for k in 0..TERMS {
-            out[4 + k] += b[k] * p;
+            out[5 + k] += b[k] * p;
             p *= x;
         }
     }
@@ -113,8 +119,10 @@ impl<const INTERFERENCE: bool> FlankSums for Engaged<INTERFERENCE> {
 fn engaged_sums<T: Value>(k: T, az: T, cz: T, clearances: &[T], series: &[T]) -> (T, T) {
     let zero = T::zero();
     let one = T::c(1.0);
-    let (m, h, c_max, n) = (series[0], series[1], series[2], series[3]);
-    let u = az - m;
+    let (m, m_lo, h, c_max, n) = (series[0], series[1], series[2], series[3], series[4]);
+    // Near contact |z| − m is exact (Sterbenz: the two are within a factor of two), and the
+    // residual leaves u with the rounding of |z| alone, as the thread loop's |z| − c_j.
+    let u = (az - m) - m_lo;
     // Engaged: u > 0 and w = h / u ≤ W_MAX; then the weakest flank's penetration
     // δ_min = |z| − c_max = u − h is at least h and positive.
     let engaged = flag::<T>(u.gt(zero)) * flag::<T>(u.ge(h * T::c(1.0 / W_MAX)));
@@ -132,7 +140,7 @@ fn engaged_sums<T: Value>(k: T, az: T, cz: T, clearances: &[T], series: &[T]) ->
     }
     if T::any(series_lane) {
         let w = h / u;
-        let spring = k * (u * u.sqrt()) * estrin(w, &series[4..]);
+        let spring = k * (u * u.sqrt()) * estrin(w, &series[5..]);
         fa = T::select(series_lane, n.mul_add(cz, spring), fa);
         ea = T::select(series_lane, spring, ea);
     }
@@ -169,10 +177,16 @@ mod tests {
     #[test]
     fn a_block_holds_the_power_sums() {
         let c = [1e-6, 2e-6, 4e-6, 5e-6];
-        let b = block(&c);
-        assert_eq!((b[0], b[1], b[2], b[3]), (3e-6, 2e-6, 5e-6, 4.0));
-        assert_eq!(b[4], 4.0);
+        let f32_round = |v: f64| v as f32 as f64;
+        let b = block(&c, f32_round);
+        assert_eq!((b[0], b[3], b[4]), (3e-6, 5e-6, 4.0));
+        assert!((b[2] - 2e-6).abs() < 1e-18);
+        // The residual carries what rounding m to f32 drops: a nonzero part of an ulp here.
+        assert_eq!(f32_round(b[0]) + b[1], 3e-6);
+        assert!(b[1] != 0.0 && b[1].abs() <= 0.5 * f64::from(f32::EPSILON) * 3e-6);
+        assert_eq!(block(&c, |v| v)[1], 0.0);
+        assert_eq!(b[5], 4.0);
         let sum_x: f64 = c.iter().map(|&x| (x - 3e-6) / 2e-6).sum();
-        assert!((b[5] + 1.5 * sum_x).abs() < 1e-12);
+        assert!((b[6] + 1.5 * sum_x).abs() < 1e-12);
     }
 }
