@@ -43,10 +43,17 @@ def test_keyboard_interrupt_stops_promptly_and_can_resume(tmp_path):
         sent["at"] = time.monotonic()
         os.kill(os.getpid(), signal.SIGINT)
 
+    # Python raises KeyboardInterrupt only with its own SIGINT handler installed, and it
+    # installs none when started with SIGINT ignored (a shell's background job, `cmd &`): the
+    # signal would then be lost, and the run would complete.
+    handler = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.5, interrupt)
     timer.start()
-    with pytest.raises(KeyboardInterrupt):
-        prsm.run(LONG, backend=BACKEND, out=out, progress=False, threads=1)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            prsm.run(LONG, backend=BACKEND, out=out, progress=False, threads=1)
+    finally:
+        signal.signal(signal.SIGINT, handler)
     took = time.monotonic() - sent["at"]
     assert took < PROMPT_S, f"returned {took:.2f} s after the signal"
     manifest = json.loads((out / "manifest.json").read_text())
