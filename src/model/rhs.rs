@@ -3,7 +3,9 @@
 //! `shaders/model.wgsl` follows it operation for operation, except inside the flank sums, which
 //! are a type parameter of [`rhs_with`] (contact.rs `FlankSums`). The scalar paths ([`rhs`],
 //! `Leading`) give both flanks only to the leading threads with a negative clearance and stop
-//! at the first thread no lane can touch; the WGSL, and the lane engines with `Every`, evaluate
+//! at the first thread no lane can touch; the WGSL, and the lane engines with `Every` (the f32
+//! lanes through `series::Engaged`, which takes a fully engaged interface from its series and
+//! the rest from `Every`'s loop), evaluate
 //! z's side of every thread and, where some clearance is negative, the opposite flank (the WGSL
 //! of every thread, `Every` of the leading threads with a negative clearance in some lane),
 //! which adds the same terms and exact zeros. `rhs_parity_random_states` in tests/gpu.rs and
@@ -68,7 +70,8 @@ pub fn rhs<T: Value>(p: &Plant<T>, d: &Drive<T>, y: &[T], dy: &mut [T]) -> Aux<T
     rhs_with::<T, Leading>(p, d, y, dy)
 }
 
-/// [`rhs`] with the flank sums of `F` (the lane engines use the kernel's, `contact::Every`).
+/// [`rhs`] with the flank sums of `F` (the lane engines use the kernel's, `contact::Every`, the
+/// f32 ones through `series::Engaged`).
 #[inline(always)]
 pub fn rhs_with<T: Value, F: FlankSums>(
     p: &Plant<T>,

@@ -131,9 +131,9 @@ fn engaged_sums<T: Value>(k: T, az: T, cz: T, clearances: &[T], series: &[T]) ->
     let k_d3 = k * k * d * d * d;
     let unclamped = flag::<T>(cz.ge(zero)).max(flag::<T>(k_d3.ge(cz * cz)));
     let series_lane = (engaged * unclamped).gt(zero);
-    // Every flank open (|z| ≤ c_min): the loop's sums are +0 there.
-    let open = az.gt(clearances[0]);
-    let loop_lane = flag::<T>(open) * (one - flag::<T>(series_lane));
+    // Some flank touches (|z| > c_min); where none does, the loop's sums are +0.
+    let touching = az.gt(clearances[0]);
+    let loop_lane = flag::<T>(touching) * (one - flag::<T>(series_lane));
     let (mut fa, mut ea) = (zero, zero);
     if T::any(loop_lane.gt(zero)) {
         (fa, ea) = every_sums(k, az, cz, clearances);

@@ -5,7 +5,8 @@
 //! right-hand side and the RK4 step.
 //!
 //! The right-hand side has the GPU kernel's structure: the flank sums of `contact::Every`
-//! (every thread, no branch), specialised per vector to the interference its lanes need, and the
+//! (every thread, no branch; in f32 the series of a fully engaged interface in its place,
+//! `series::Engaged`), specialised per vector to the interference its lanes need, and the
 //! drive's sines, the Stribeck exp and the rolling tanh of all lanes at once.
 
 use super::drive::LaneDrive;

@@ -5,7 +5,8 @@
 //! portable [`lanes::Pack`].
 //!
 //! The right-hand side has the GPU kernel's structure (docs/model.md §13): the flank sums of
-//! every thread without a branch (`contact::Every`), fused multiply-adds, exp, tanh and sin as
+//! every thread without a branch (`contact::Every`; in f32 a fully engaged interface from its
+//! series, `series::Engaged`), fused multiply-adds, exp, tanh and sin as
 //! lane polynomials ([`math`]). It agrees with the scalar `cpu` backend of the same precision to
 //! rounding (tests/simd.rs), and an instance's outcome is the same bits whatever lane, worker or
 //! batch order it ran in, and whichever instruction set ([`Isa`]) was detected.
