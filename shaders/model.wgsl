@@ -97,10 +97,10 @@ fn theta_in(p: Instance, k: u32) -> f32 {
 // cl[base .. base + T], ascending, of one (interface, roller) block.
 //
 // Deliberately not the scalar CPU's algorithm (tests/gpu.rs rhs_parity_random_states proves they
-// agree; contact.rs `Every` is this one for the CPU lanes (the f32 lanes take a fully engaged
-// interface from its series instead, series.rs `Engaged`, docs/model.md §13), except that it takes the other flank
+// agree; contact.rs `Every` is this one for the CPU lanes, except that it takes the other flank
 // only over the leading threads with a negative clearance in some lane: the same sums, bit for
-// bit, as the paragraph below explains). The scalar CPU gives both flanks to the leading threads
+// bit, as the paragraph below explains; the f32 lanes take a fully engaged interface from its
+// series instead, series.rs `Engaged`, which this kernel does not: docs/model.md §13). The scalar CPU gives both flanks to the leading threads
 // with c_j < 0 only, z's side to the rest, and stops at the first c_j >= |z|. Here, for SIMD lanes that all run to the end anyway: with
 // δa = |z| − c_j (the flank on z's side) and δb = −|z| − c_j (the other one, which can touch only
 // where c_j < 0, i.e. interference), every thread's z-side flank is evaluated branch-free with one

@@ -5,10 +5,9 @@
 //! `Leading`) give both flanks only to the leading threads with a negative clearance and stop
 //! at the first thread no lane can touch; the WGSL, and the lane engines with `Every` (the f32
 //! lanes through `series::Engaged`, which takes a fully engaged interface from its series and
-//! the rest from `Every`'s loop), evaluate
-//! z's side of every thread and, where some clearance is negative, the opposite flank (the WGSL
-//! of every thread, `Every` of the leading threads with a negative clearance in some lane),
-//! which adds the same terms and exact zeros. `rhs_parity_random_states` in tests/gpu.rs and
+//! the rest from `Every`'s loop), evaluate z's side of every thread and, where some clearance
+//! is negative, the opposite flank (the WGSL of every thread, `Every` of the leading threads
+//! with a negative clearance in some lane), which adds the same terms and exact zeros. `rhs_parity_random_states` in tests/gpu.rs and
 //! tests/simd.rs proves they agree.
 
 use super::contact::{interface_energy, FlankSums, Leading};

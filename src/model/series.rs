@@ -172,6 +172,15 @@ mod tests {
         );
     }
 
+    /// docs/model.md §13 states the series' reach, terms and truncation: those of this module.
+    #[test]
+    fn the_model_doc_states_these_constants() {
+        let doc = include_str!("../../docs/model.md").replace('\n', " ");
+        let line =
+            format!("w ≤ {W_MAX} with {TERMS} terms (truncation below {TRUNCATION:e} of the sum)");
+        assert!(doc.contains(&line), "docs/model.md lacks `{line}`");
+    }
+
     /// The coefficients of a block sum to the series of its clearances: at w → 0 the
     /// polynomial is n, and the first-order coefficient is −(3/2) Σ x_j.
     #[test]
