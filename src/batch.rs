@@ -11,6 +11,7 @@ use crate::scenario::Scenario;
 use crate::simulate::{run_reference, run_rk4, Instance, Outcome};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// Precision of the CPU RK4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -183,6 +184,33 @@ pub trait FollowUps: Sync {
     /// The run tagged `tag` ended with `outcome`. The runs returned, each with a tag not used
     /// before in this batch, join the batch. An error stops the batch and is its error.
     fn ended(&self, tag: usize, outcome: Outcome) -> Result<Vec<(usize, Instance)>>;
+    /// A run for a lane that would otherwise idle, once neither the batch nor a follow-up
+    /// waits: a run the batch may ask for later (a refinement's rung beyond the one running),
+    /// given ahead so that the batch's last lanes are not bound by a ladder climbing one rung
+    /// at a time. `None` (the default) when there is none. The engine calls it only while
+    /// [`FollowUps::has_spare`] says so, for a lane of instances of `rollers` and `threads`.
+    fn spare(&self, rollers: usize, threads: usize) -> Option<Spare> {
+        let _ = (rollers, threads);
+        None
+    }
+    /// Whether [`FollowUps::spare`] may give a run: read without a lock by every idle lane at
+    /// every step. The default: never.
+    fn has_spare(&self) -> bool {
+        false
+    }
+}
+
+/// A run given to an idle lane ([`FollowUps::spare`]). Its outcome goes to
+/// [`FollowUps::ended`] like any other run's, unless `dropped` is set first: then the engine
+/// stops it at its next step and hands nothing back (the batch no longer needs it).
+#[derive(Debug)]
+pub struct Spare {
+    /// Its tag, not used before in this batch.
+    pub tag: usize,
+    /// The run.
+    pub inst: Instance,
+    /// Set once the run is no longer wanted.
+    pub dropped: Arc<AtomicBool>,
 }
 
 /// How a batch with follow-ups ([`Engine::run_batch_following`]) ended.

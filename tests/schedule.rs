@@ -69,10 +69,21 @@ fn stream(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u6
 
 /// [`stream`], with the number of rounds it took.
 fn rounds(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u64, usize) {
+    let (out, reruns, rounds, _) = spared(plan, e, clock);
+    (out, reruns, rounds)
+}
+
+/// [`rounds`], with the spare runs started and those that became a rung.
+fn spared(
+    plan: &Plan,
+    e: &dyn Engine,
+    clock: &BatchClock,
+) -> (Vec<Finished>, u64, usize, (usize, usize)) {
     let n = plan.total;
     let mut s = Stream::new(plan, e, Ids::Shard(Shard::default()), 0, n);
     let mut out = Vec::new();
     let mut rounds = 0;
+    let mut spares = (0, 0);
     while !s.is_done() {
         let r = s
             .round(clock, &|_| {}, &AtomicBool::new(false))
@@ -80,8 +91,10 @@ fn rounds(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u6
             .expect("never cancelled");
         out.extend(r.finished);
         rounds += 1;
+        spares.0 += r.spare_runs;
+        spares.1 += r.spares_used;
     }
-    (out, s.speculative_reruns, rounds)
+    (out, s.speculative_reruns, rounds, spares)
 }
 
 #[test]
@@ -253,6 +266,47 @@ fn refinements_climb_within_the_last_batch_on_the_lanes() {
                 "batches of {size}: {followed} rounds against {lockstep}"
             );
         }
+    }
+}
+
+#[test]
+fn spare_rungs_on_idle_lanes_have_the_bits_of_the_rungs_their_ladders_ask_for() {
+    // Two instances, each refined on its own, in one batch: one worker (two runs fill no
+    // vector), whose idle lanes take the rungs beyond the running ones from the start. The
+    // 1500 Hz ladder reports dt/2 (it asks for dt/4 but not dt/8), the 4 kHz one dt/4.
+    let spec = SPEC
+        .replace(
+            "step_factor = 0.5",
+            "step_factor = 0.5\nerror_check = \"all\"",
+        )
+        .replace("draws = 3", "draws = 1")
+        .replace("[300.0, 1500.0, 4000.0]", "[1500.0, 4000.0]")
+        .replace("[0.0, 0.44e-6]", "[0.44e-6]");
+    let plan = plan(&spec);
+    assert_eq!(plan.total, 2);
+    let clock = BatchClock::new(Batching::Fixed(2));
+    for lanes in [
+        SimdEngine::new(Precision::F32),
+        SimdEngine::new(Precision::F64),
+    ] {
+        let name = lanes.name();
+        let (want, ..) = rounds(&plan, &Lockstep(&lanes), &clock);
+        let (got, _, _, (started, used)) = spared(&plan, &lanes, &clock);
+        assert_eq!(key(&got), key(&want), "{name}");
+        let halvings: Vec<u32> = want.iter().map(|f| f.halvings).collect();
+        assert_eq!(
+            halvings,
+            [1, 2],
+            "{name}: the ladders this test is built on"
+        );
+        assert!(
+            used > 0,
+            "{name}: a spare run became a rung ({started} started)"
+        );
+        assert!(
+            started > used,
+            "{name}: a spare run no ladder asked for was dropped ({started} started, {used} used)"
+        );
     }
 }
 

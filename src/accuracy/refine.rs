@@ -108,6 +108,16 @@ impl Ladder {
         open.then(|| (last.id, last.step.halved()))
     }
 
+    /// The run the ladder would ask for `d` rungs after [`Ladder::next`]'s, if each of them
+    /// is needed (`d = 0` is `next`): the same instance at the step halved `d` more times,
+    /// within the ladder's halvings. A scheduler may start it ahead; whether the ladder asks
+    /// for it depends on the runs before it.
+    pub fn ahead(&self, d: u32) -> Option<(u64, StepChoice)> {
+        let (id, step) = self.next()?;
+        let within = self.runs.len() + d as usize <= self.limit as usize;
+        within.then(|| (id, step.refined(d)))
+    }
+
     /// The instance of a run [`Ladder::next`] asked for, as the step check runs it: over the
     /// measuring window of the first run (`Instance::pinned`), so that a harmonic run that
     /// settles itself is compared over the same periods at every step.

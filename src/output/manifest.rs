@@ -57,6 +57,14 @@ pub struct Timings {
     /// Speculative first runs made again because their cell's check refined the step.
     #[serde(default)]
     pub speculative_reruns: u64,
+    /// Refinement rungs started ahead on lanes that would otherwise idle (lane engines, last
+    /// batch); counted in `runs` only where their ladder asked for them.
+    #[serde(default)]
+    pub spare_runs: u64,
+    /// Those that became a rung of their ladder; the others were dropped, and their steps are
+    /// in no count.
+    #[serde(default)]
+    pub spare_runs_used: u64,
 }
 
 /// Step sizes of the sweep's points, s.

@@ -12,7 +12,7 @@
 use super::drive::LaneDrive;
 use super::lanes::Lanes;
 use super::pack::{lanes_of, set_lane};
-use super::queue::{lock, shape, Collect, Queue, Shape};
+use super::queue::{lock, shape, Collect, Queue, Run, Shape};
 use crate::batch::{failure, BatchRun, FollowUps, Followed, Progress};
 use crate::error::Result;
 use crate::model::{
@@ -26,7 +26,7 @@ use crate::solver::{Rk4, Stage};
 use rayon::prelude::*;
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// The instruction set the hot loop is built for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -170,6 +170,8 @@ struct Active<'a, S> {
     /// The run's tag in its batch.
     tag: usize,
     inst: Cow<'a, Instance>,
+    /// A spare run's flag: once set, the lane drops the run without an outcome.
+    dropped: Option<Arc<AtomicBool>>,
     plant: Plant<S>,
     points: PointObserver,
     obs: Observer,
@@ -199,7 +201,8 @@ struct Ready<'a, S> {
 
 /// The start of [`crate::simulate::run_rk4`] for `inst`: ready for a lane, or the outcome of
 /// an instance that fails before its first step (an error of the engine is the batch's).
-fn prepare<'a, S: Real>(tag: usize, inst: Cow<'a, Instance>) -> Result<Prepared<'a, S>> {
+fn prepare<'a, S: Real>(run: Run<'a>) -> Result<Prepared<'a, S>> {
+    let Run { tag, inst, dropped } = run;
     let parts = (|| {
         let grid = inst.grid()?;
         let plant = inst.plant::<S>()?;
@@ -215,6 +218,7 @@ fn prepare<'a, S: Real>(tag: usize, inst: Cow<'a, Instance>) -> Result<Prepared<
     Ok(Prepared::Ready(Ready {
         lane: Active {
             tag,
+            dropped,
             points,
             obs: Observer::new(&inst.scenario, &inst.probes),
             phase: LoadPhase::of(&inst.scenario, &grid),
@@ -458,10 +462,11 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
         for l in 0..n {
             while vec.as_ref().is_none_or(|v| v.active[l].is_none()) {
                 let interfering = vec.as_ref().is_some_and(|v| v.interfering != 0);
-                let Some((tag, inst)) = q.pop(interfering) else {
+                let Some(run) = q.pop(interfering) else {
                     break;
                 };
-                let ready = match prepare::<V::Scalar>(tag, inst)? {
+                let tag = run.tag;
+                let ready = match prepare::<V::Scalar>(run)? {
                     Prepared::Ready(r) => r,
                     Prepared::Failed(outcome) => {
                         q.ended(tag, *outcome)?;
@@ -531,6 +536,15 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
         for (l, slot) in active.iter_mut().enumerate() {
             let Some(a) = slot else { continue };
             a.k += 1;
+            if a.dropped
+                .as_ref()
+                .is_some_and(|d| d.load(Ordering::Relaxed))
+            {
+                *slot = None;
+                drive.retire(l);
+                *interfering &= !(1 << l);
+                continue;
+            }
             let status = if bad & (1 << l) != 0 {
                 Status::Nonfinite
             } else if a.k == a.points.grid.steps || a.obs.done() {

@@ -7,8 +7,8 @@ use crate::batch::FollowUps;
 use crate::error::Result;
 use crate::simulate::{Instance, Outcome};
 use std::borrow::Cow;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 /// The (rollers, threads) of an instance: instances of different shapes never share a vector.
 pub(super) type Shape = (usize, usize);
@@ -18,8 +18,15 @@ pub(super) fn shape(inst: &Instance) -> Shape {
     (inst.derived.rollers, inst.derived.threads)
 }
 
-/// A run to start: its tag and its instance (the batch's, or a follow-up's own).
-pub(super) type Run<'a> = (usize, Cow<'a, Instance>);
+/// A run to start.
+pub(super) struct Run<'a> {
+    /// Its tag in the batch.
+    pub tag: usize,
+    /// The batch's instance, or a follow-up's or spare run's own.
+    pub inst: Cow<'a, Instance>,
+    /// A spare run's flag ([`crate::batch::Spare`]): set, the run stops without an outcome.
+    pub dropped: Option<Arc<AtomicBool>>,
+}
 
 /// One shape's queue of a batch.
 pub(super) struct Queue<'a> {
@@ -100,7 +107,8 @@ impl<'a> Queue<'a> {
     }
 
     /// The next run to start in a vector that holds an instance with a negative clearance
-    /// (`interfering`) or none: a follow-up if one waits, else the batch's next.
+    /// (`interfering`) or none: a follow-up if one waits, else the batch's next, else a spare
+    /// run of the sink's ([`FollowUps::spare`]).
     ///
     /// A vector evaluates the far flanks of all its lanes while one of them interferes, so
     /// the interfering instances gather in as few vectors as they can: a vector that holds one
@@ -112,7 +120,11 @@ impl<'a> Queue<'a> {
             let mut f = lock(&self.follow_ups);
             if let Some((tag, inst)) = f.pop() {
                 self.waiting.store(f.len(), Ordering::Release);
-                return Some((tag, Cow::Owned(inst)));
+                return Some(Run {
+                    tag,
+                    inst: Cow::Owned(inst),
+                    dropped: None,
+                });
             }
         }
         let head = |k: usize| Some(self.order[k].get(self.next[k].load(Ordering::Relaxed))?.0);
@@ -128,10 +140,22 @@ impl<'a> Queue<'a> {
                 continue;
             }
             if let Some(&(_, i)) = self.order[k].get(self.next[k].fetch_add(1, Ordering::Relaxed)) {
-                return Some((i, Cow::Borrowed(&self.batch[i])));
+                return Some(Run {
+                    tag: i,
+                    inst: Cow::Borrowed(&self.batch[i]),
+                    dropped: None,
+                });
             }
         }
-        None
+        if !self.sink.has_spare() {
+            return None;
+        }
+        let s = self.sink.spare(self.shape.0, self.shape.1)?;
+        Some(Run {
+            tag: s.tag,
+            inst: Cow::Owned(s.inst),
+            dropped: Some(s.dropped),
+        })
     }
 
     /// Run `tag` ended with `outcome`: to the sink, and its follow-ups into the queues.

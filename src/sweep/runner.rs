@@ -275,6 +275,7 @@ pub fn execute(
     let sim_start = Instant::now();
     let mut steps_run: u64 = 0;
     let (mut engine_steps, mut runs) = (0u64, 0u64);
+    let (mut spare_runs, mut spare_runs_used) = (0u64, 0u64);
     let mut batches: u64 = 0;
     let mut interrupted = false;
     let mut clock = BatchClock::new(batching);
@@ -301,6 +302,8 @@ pub fn execute(
         clock.observe(round.predicted_steps, t0.elapsed().as_secs_f64());
         engine_steps += round.steps;
         runs += round.runs as u64;
+        spare_runs += round.spare_runs as u64;
+        spare_runs_used += round.spares_used as u64;
         let fin = round.finished;
         let end = done + round.handed;
         // Ahead of the prefix: into the side files, probes first as below.
@@ -401,6 +404,8 @@ pub fn execute(
     manifest.timings.batches = batches;
     manifest.timings.runs = runs;
     manifest.timings.speculative_reruns = stream.speculative_reruns;
+    manifest.timings.spare_runs = spare_runs;
+    manifest.timings.spare_runs_used = spare_runs_used;
 
     let mut validation = None;
     if interrupted {

@@ -41,6 +41,8 @@ pub struct StreamRun {
     pub reported_steps: u64,
     /// Speculative first runs made again at their cell's refined step.
     pub speculative_reruns: u64,
+    /// Refinement rungs started ahead on idle lanes, and those that became a rung.
+    pub spare_runs: (u64, u64),
     /// Instances whose reported run ended `ok`.
     pub ok: u64,
     /// Steps of the longest reported run.
@@ -71,6 +73,7 @@ pub fn run_stream(plan: &Plan, engine: &dyn Engine) -> Result<StreamRun> {
         engine_steps: 0,
         reported_steps: 0,
         speculative_reruns: 0,
+        spare_runs: (0, 0),
         ok: 0,
         longest: 0,
         wall_s: 0.0,
@@ -92,6 +95,8 @@ pub fn run_stream(plan: &Plan, engine: &dyn Engine) -> Result<StreamRun> {
         run.batches += 1;
         run.runs += r.runs as u64;
         run.engine_steps += r.steps;
+        run.spare_runs.0 += r.spare_runs as u64;
+        run.spare_runs.1 += r.spares_used as u64;
     }
     run.wall_s = t0.elapsed().as_secs_f64();
     run.speculative_reruns = s.speculative_reruns;

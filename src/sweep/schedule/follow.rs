@@ -4,44 +4,96 @@
 //! ([`Engine::follows_up`]), once every first run is in a batch, the next rung a run asks for
 //! joins the same batch, so a refinement ladder climbs within one batch instead of one rung
 //! per batch. Without it, the sweep's last batches held nothing but the top rungs of a few
-//! ladders, each bound by its longest run with most lanes idle (docs/performance.md).
+//! ladders, each bound by its longest run with most lanes idle (docs/performance.md). Lanes
+//! that idle there all the same take spare rungs ([`super::spare`]).
 //!
 //! [`Engine::follows_up`]: crate::batch::Engine::follows_up
 
+use super::spare::{Asked, Spares};
 use super::{Job, Purpose, Stream};
-use crate::batch::{FollowUps, Followed, Progress};
+use crate::batch::{FollowUps, Followed, Progress, Spare};
 use crate::error::Result;
 use crate::simulate::{Instance, Outcome};
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 
 /// What the batch ran beyond the round's own runs.
 pub(super) struct Ran {
-    /// Instance-steps of every run, follow-ups included.
+    /// Instance-steps of every run whose outcome the stream took, follow-ups included (a
+    /// dropped spare run's are not).
     pub steps: u64,
-    /// Follow-ups run.
+    /// Follow-ups run (spare runs that became a rung included).
     pub follow_ups: usize,
     /// Their predicted instance-steps.
     pub predicted_steps: u64,
+    /// Spare runs started ([`super::spare`]).
+    pub spares_started: usize,
+    /// Those that became a rung of their ladder.
+    pub spares_used: usize,
+}
+
+/// A run of the batch by its tag.
+#[allow(clippy::large_enum_variant)] // one per run of a batch, as an Option<Job> would be
+enum Slot {
+    /// Its outcome is not in yet.
+    Run(Job),
+    /// A spare run no ladder has asked for yet.
+    Spare,
+    /// Its outcome is in (or, for a spare run, was kept or dropped).
+    Done,
 }
 
 struct State<'s, 'a> {
     stream: &'s mut Stream<'a>,
-    /// Each run's job by tag, until its outcome is in.
-    jobs: Vec<Option<Job>>,
+    jobs: Vec<Slot>,
     /// Outcomes filed after the batch, with their tags.
     later: Vec<(usize, Job, Outcome)>,
     ran: Ran,
+    spares: Spares,
+}
+
+impl State<'_, '_> {
+    /// Whether runs the stream asks for join this batch: on an engine that starts runs while
+    /// the rest of its batch runs, once every first run is in a batch. Else a later batch
+    /// takes them: in lockstep, or with first runs to share its lanes; in this one a rung
+    /// would run after most of the batch, bound by its own length.
+    fn following(&self) -> bool {
+        self.stream.engine.follows_up() && self.stream.first_runs_out()
+    }
+
+    /// Whether a spare run may be given now.
+    fn spare_on_offer(&self) -> bool {
+        self.following() && self.spares.any(self.stream)
+    }
 }
 
 /// The [`FollowUps`] of one round.
-struct Batch<'s, 'a>(Mutex<State<'s, 'a>>);
+struct Batch<'s, 'a> {
+    state: Mutex<State<'s, 'a>>,
+    /// [`State::spare_on_offer`] as of the last change, read without the lock.
+    spare: AtomicBool,
+}
+
+impl<'s, 'a> Batch<'s, 'a> {
+    fn lock(&self) -> std::sync::MutexGuard<'_, State<'s, 'a>> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
 
 impl FollowUps for Batch<'_, '_> {
     fn ended(&self, tag: usize, outcome: Outcome) -> Result<Vec<(usize, Instance)>> {
-        let mut st = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        let mut guard = self.lock();
+        let st = &mut *guard;
+        let job = match std::mem::replace(&mut st.jobs[tag], Slot::Done) {
+            Slot::Run(job) => job,
+            Slot::Spare => {
+                // Kept for its ladder; or dropped as it ended, and not counted.
+                st.spares.ended(tag, outcome);
+                return Ok(Vec::new());
+            }
+            Slot::Done => unreachable!("a run ends once"),
+        };
         st.ran.steps += outcome.metrics.steps;
-        let job = st.jobs[tag].take().expect("a run ends once");
         if !matches!(
             job.purpose,
             Purpose::First {
@@ -54,21 +106,60 @@ impl FollowUps for Batch<'_, '_> {
         }
         // A first run or a rung touches no cell check.
         st.stream.take_outcome(job, outcome, &mut Vec::new())?;
-        if !(st.stream.engine.follows_up() && st.stream.first_runs_out()) {
-            // A later batch takes the rung: in lockstep, or with first runs to share its
-            // lanes; in this one it would run after most of the batch, bound by its own length.
+        if !st.following() {
             return Ok(Vec::new());
         }
-        let asked = std::mem::take(&mut st.stream.queue);
-        let mut runs = Vec::with_capacity(asked.len());
-        for job in asked {
-            let tag = st.jobs.len();
-            st.ran.follow_ups += 1;
-            st.ran.predicted_steps += job.inst.expected_steps();
-            runs.push((tag, job.inst.clone()));
-            st.jobs.push(Some(job));
+        let mut runs = Vec::new();
+        loop {
+            let asked = std::mem::take(&mut st.stream.queue);
+            if asked.is_empty() {
+                break;
+            }
+            for job in asked {
+                st.ran.follow_ups += 1;
+                st.ran.predicted_steps += job.inst.expected_steps();
+                st.spares.rung_started(&job);
+                match st.spares.asked(job) {
+                    Asked::Start(job) => {
+                        runs.push((st.jobs.len(), job.inst.clone()));
+                        st.jobs.push(Slot::Run(job));
+                    }
+                    Asked::Running { tag, job } => st.jobs[tag] = Slot::Run(job),
+                    Asked::Back(job, outcome) => {
+                        st.ran.steps += outcome.metrics.steps;
+                        st.stream.take_outcome(job, outcome, &mut Vec::new())?;
+                    }
+                }
+            }
         }
+        st.spares.prune(st.stream);
+        self.spare.store(st.spare_on_offer(), Ordering::Release);
         Ok(runs)
+    }
+
+    fn spare(&self, rollers: usize, threads: usize) -> Option<Spare> {
+        let mut guard = self.lock();
+        let st = &mut *guard;
+        if !st.following() {
+            return None;
+        }
+        let tag = st.jobs.len();
+        // A rung that cannot be built fails as the ladder's own run when it is asked for.
+        let spare = st
+            .spares
+            .start(st.stream, (rollers, threads), tag)
+            .ok()
+            .flatten();
+        if spare.is_some() {
+            st.jobs.push(Slot::Spare);
+        }
+        let more = spare.is_some() && st.spare_on_offer();
+        self.spare.store(more, Ordering::Release);
+        spare
+    }
+
+    fn has_spare(&self) -> bool {
+        self.spare.load(Ordering::Acquire)
     }
 }
 
@@ -83,25 +174,38 @@ pub(super) fn run(
 ) -> Result<Option<Ran>> {
     let engine = stream.engine;
     let insts: Vec<Instance> = jobs.iter().map(|j| j.inst.clone()).collect();
-    let batch = Batch(Mutex::new(State {
-        stream,
-        jobs: jobs.into_iter().map(Some).collect(),
-        later: Vec::new(),
-        ran: Ran {
-            steps: 0,
-            follow_ups: 0,
-            predicted_steps: 0,
-        },
-    }));
+    let mut spares = Spares::default();
+    for job in &jobs {
+        spares.rung_started(job);
+    }
+    let batch = Batch {
+        state: Mutex::new(State {
+            stream,
+            jobs: jobs.into_iter().map(Slot::Run).collect(),
+            later: Vec::new(),
+            ran: Ran {
+                steps: 0,
+                follow_ups: 0,
+                predicted_steps: 0,
+                spares_started: 0,
+                spares_used: 0,
+            },
+            spares,
+        }),
+        spare: AtomicBool::new(false),
+    };
     if engine.run_batch_following(&insts, &batch, progress, cancel)? == Followed::Interrupted {
         return Ok(None);
     }
     let State {
         stream,
         mut later,
-        ran,
+        mut ran,
+        spares,
         ..
-    } = batch.0.into_inner().unwrap_or_else(|e| e.into_inner());
+    } = batch.state.into_inner().unwrap_or_else(|e| e.into_inner());
+    ran.spares_started = spares.started;
+    ran.spares_used = spares.used;
     later.sort_by_key(|&(tag, ..)| tag);
     let mut touched: Vec<u64> = Vec::new();
     for (_, job, outcome) in later {

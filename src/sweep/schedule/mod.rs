@@ -16,7 +16,9 @@
 //!
 //! Once every first run is in a batch, an engine that starts runs while the rest of its batch
 //! runs (the lane engines) takes each refinement's next rung in the same batch as soon as the
-//! rung before it is back ([`follow`]), so the last batch is not followed by one batch per rung.
+//! rung before it is back ([`follow`]), so the last batch is not followed by one batch per rung;
+//! and lanes left idle there start the rungs a ladder may ask for after the running one
+//! ([`spare`]).
 //!
 //! Finished instances are handed out in instance order: [`Stream::round`] returns the
 //! instances that completed the prefix, which the runner appends to `instances.csv`, and
@@ -31,6 +33,7 @@ pub mod check;
 mod finished;
 mod follow;
 mod outcome;
+mod spare;
 
 pub use finished::Finished;
 
@@ -136,8 +139,13 @@ pub struct Round {
     pub runs: usize,
     /// Predicted instance-steps of the batch, its follow-ups included.
     pub predicted_steps: u64,
-    /// Instance-steps the engine took (every run of the batch).
+    /// Instance-steps of the batch's runs whose outcome the stream took (a dropped spare
+    /// run's are not counted).
     pub steps: u64,
+    /// Spare runs started on lanes that would otherwise idle ([`spare`]).
+    pub spare_runs: usize,
+    /// Those that became a rung of their ladder (the rest were dropped).
+    pub spares_used: usize,
 }
 
 /// The scheduler of one run over a set of instance positions (module docs).
@@ -314,6 +322,7 @@ impl<'a> Stream<'a> {
         }
         let mut runs = jobs.len();
         let mut steps = 0u64;
+        let (mut spare_runs, mut spares_used) = (0, 0);
         if !jobs.is_empty() {
             // The progress bar counts first runs only; the engine reports every run.
             let seen = AtomicU64::new(0);
@@ -329,6 +338,7 @@ impl<'a> Stream<'a> {
             };
             steps = ran.steps;
             runs += ran.follow_ups;
+            (spare_runs, spares_used) = (ran.spares_started, ran.spares_used);
             work += ran.predicted_steps;
         }
         let mut out = Vec::new();
@@ -367,6 +377,8 @@ impl<'a> Stream<'a> {
             runs,
             predicted_steps: work,
             steps,
+            spare_runs,
+            spares_used,
         }))
     }
 }
