@@ -187,16 +187,19 @@ pub trait FollowUps: Sync {
     /// A run for a lane that would otherwise idle, once neither the batch nor a follow-up
     /// waits: a run the batch may ask for later (a refinement's rung beyond the one running),
     /// given ahead so that the batch's last lanes are not bound by a ladder climbing one rung
-    /// at a time. `None` (the default) when there is none. The engine calls it only while
-    /// [`FollowUps::has_spare`] says so, for a lane of instances of `rollers` and `threads`.
-    fn spare(&self, rollers: usize, threads: usize) -> Option<Spare> {
-        let _ = (rollers, threads);
+    /// at a time; for a vector of instances of `rollers` and `threads` that evaluates the far
+    /// flanks (`far_flanks`: it holds an interfering instance, or nothing) or not, so that an
+    /// interfering spare run never makes a vector's other lanes take the far flanks. `None` (the
+    /// default) when there is none; the engine asks again for that kind of lane only once
+    /// [`FollowUps::spare_offers`] has moved.
+    fn spare(&self, rollers: usize, threads: usize, far_flanks: bool) -> Option<Spare> {
+        let _ = (rollers, threads, far_flanks);
         None
     }
-    /// Whether [`FollowUps::spare`] may give a run: read without a lock by every idle lane at
-    /// every step. The default: never.
-    fn has_spare(&self) -> bool {
-        false
+    /// A count that moves whenever [`FollowUps::spare`] may have a run it did not have before,
+    /// read without a lock by every idle lane at every step; 0 (the default): never one.
+    fn spare_offers(&self) -> u64 {
+        0
     }
 }
 

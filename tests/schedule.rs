@@ -7,7 +7,7 @@ use prsm::batch::{CpuEngine, Engine, Precision, NEVER};
 use prsm::simd::SimdEngine;
 use prsm::spec::Spec;
 use prsm::sweep::budget::{batching, BatchClock, Batching};
-use prsm::sweep::schedule::{run_all, Ids, Stream};
+use prsm::sweep::schedule::{run_all, Ids, SpareCount, Stream};
 use prsm::sweep::{Finished, Plan, Shard};
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
@@ -69,32 +69,39 @@ fn stream(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u6
 
 /// [`stream`], with the number of rounds it took.
 fn rounds(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u64, usize) {
-    let (out, reruns, rounds, _) = spared(plan, e, clock);
-    (out, reruns, rounds)
+    let (out, reruns, c) = spared(plan, e, clock);
+    (out, reruns, c.rounds)
 }
 
-/// [`rounds`], with the spare runs started and those that became a rung.
-fn spared(
-    plan: &Plan,
-    e: &dyn Engine,
-    clock: &BatchClock,
-) -> (Vec<Finished>, u64, usize, (usize, usize)) {
+/// What [`spared`] counts besides the results.
+struct Counts {
+    rounds: usize,
+    /// Instance-steps of the runs the stream took.
+    steps: u64,
+    spares: SpareCount,
+}
+
+/// [`rounds`], with the steps and spare runs counted.
+fn spared(plan: &Plan, e: &dyn Engine, clock: &BatchClock) -> (Vec<Finished>, u64, Counts) {
     let n = plan.total;
     let mut s = Stream::new(plan, e, Ids::Shard(Shard::default()), 0, n);
     let mut out = Vec::new();
-    let mut rounds = 0;
-    let mut spares = (0, 0);
+    let mut c = Counts {
+        rounds: 0,
+        steps: 0,
+        spares: SpareCount::default(),
+    };
     while !s.is_done() {
         let r = s
             .round(clock, &|_| {}, &AtomicBool::new(false))
             .unwrap()
             .expect("never cancelled");
         out.extend(r.finished);
-        rounds += 1;
-        spares.0 += r.spare_runs;
-        spares.1 += r.spares_used;
+        c.rounds += 1;
+        c.steps += r.steps;
+        c.spares += r.spares;
     }
-    (out, s.speculative_reruns, rounds, spares)
+    (out, s.speculative_reruns, c)
 }
 
 #[test]
@@ -272,8 +279,9 @@ fn refinements_climb_within_the_last_batch_on_the_lanes() {
 #[test]
 fn spare_rungs_on_idle_lanes_have_the_bits_of_the_rungs_their_ladders_ask_for() {
     // Two instances, each refined on its own, in one batch: one worker (two runs fill no
-    // vector), whose idle lanes take the rungs beyond the running ones from the start. The
-    // 1500 Hz ladder reports dt/2 (it asks for dt/4 but not dt/8), the 4 kHz one dt/4.
+    // vector), whose idle lanes take the rungs beyond the running one as soon as a ladder
+    // starts. The 1500 Hz ladder reports dt/2 (it asks for dt/4 but not dt/8), the 4 kHz
+    // one dt/4.
     let spec = SPEC
         .replace(
             "step_factor = 0.5",
@@ -290,9 +298,12 @@ fn spare_rungs_on_idle_lanes_have_the_bits_of_the_rungs_their_ladders_ask_for() 
         SimdEngine::new(Precision::F64),
     ] {
         let name = lanes.name();
-        let (want, ..) = rounds(&plan, &Lockstep(&lanes), &clock);
-        let (got, _, _, (started, used)) = spared(&plan, &lanes, &clock);
+        let (want, _, lockstep) = spared(&plan, &Lockstep(&lanes), &clock);
+        let (got, _, c) = spared(&plan, &lanes, &clock);
         assert_eq!(key(&got), key(&want), "{name}");
+        // The same runs taken, so the same steps: a dropped spare run's count nowhere.
+        assert_eq!(c.steps, lockstep.steps, "{name}: instance-steps");
+        let SpareCount { started, used } = c.spares;
         let halvings: Vec<u32> = want.iter().map(|f| f.halvings).collect();
         assert_eq!(
             halvings,

@@ -12,7 +12,7 @@ use crate::gpu_support::{
     aux_fields, random_case, rel, rms_by_kind, rms_columns, same_outcome, slot_kind,
     COMPARED_METRICS,
 };
-use prsm::batch::{BatchRun, CpuEngine, Engine, FollowUps, Followed, Precision};
+use prsm::batch::{BatchRun, CpuEngine, Engine, FollowUps, Followed, Precision, Spare};
 use prsm::model::{rhs, Clearances, Layout, Params, Plant};
 use prsm::observe::{Channel, Status};
 use prsm::scenario::{HarmonicCase, Profile, Scenario, SpeedCase, StepChoice};
@@ -22,7 +22,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Arc, Mutex};
 
 /// One right-hand side in f32 against f64, scaled by the derivative's RMS over the set: a
 /// handful of f32 ulps of the largest term entering a sum (tests/gpu.rs RHS_TOL, the kernel's).
@@ -432,6 +432,90 @@ fn follow_ups_run_in_their_batch_with_the_bits_of_a_batch_of_their_own() {
     for e in engines {
         let r = e.run_batch_following(&batch, &chain, &|_| {}, &AtomicBool::new(true));
         assert_eq!(r.unwrap(), Followed::Interrupted, "{}", e.name());
+    }
+}
+
+/// Spare runs for a batch of one instance: `spares` in turn, each with its flag; outcomes by
+/// tag (the batch's run is tag 0, spare k tag 1 + k).
+struct Offers {
+    spares: Vec<(Instance, Arc<AtomicBool>)>,
+    given: Mutex<usize>,
+    outcomes: Mutex<BTreeMap<usize, Outcome>>,
+}
+
+impl FollowUps for Offers {
+    fn ended(&self, tag: usize, outcome: Outcome) -> prsm::error::Result<Vec<(usize, Instance)>> {
+        let mut o = self.outcomes.lock().unwrap();
+        assert!(o.insert(tag, outcome).is_none(), "run {tag} ended twice");
+        Ok(Vec::new())
+    }
+    fn spare(&self, rollers: usize, threads: usize, _far_flanks: bool) -> Option<Spare> {
+        let mut given = self.given.lock().unwrap();
+        let (inst, dropped) = self.spares.get(*given)?.clone();
+        assert_eq!(
+            (rollers, threads),
+            (inst.derived.rollers, inst.derived.threads)
+        );
+        *given += 1;
+        Some(Spare {
+            tag: *given,
+            inst,
+            dropped,
+        })
+    }
+    fn spare_offers(&self) -> u64 {
+        1
+    }
+}
+
+#[test]
+fn a_spare_run_gives_its_own_bits_and_a_dropped_one_nothing() {
+    let batch = mixed();
+    let first = batch[0].clone();
+    // The first spare comes with its flag set: its lane drops it after one step.
+    let kept = harmonic(Params::default(), (3, 2), 300.0, 6);
+    let dropped = kept.clone();
+    for e in [
+        SimdEngine::new(Precision::F64),
+        SimdEngine::new(Precision::F32),
+    ] {
+        let offers = Offers {
+            spares: vec![
+                (dropped.clone(), Arc::new(AtomicBool::new(true))),
+                (kept.clone(), Arc::new(AtomicBool::new(false))),
+            ],
+            given: Mutex::new(0),
+            outcomes: Mutex::new(BTreeMap::new()),
+        };
+        let ran = e
+            .run_batch_following(
+                std::slice::from_ref(&first),
+                &offers,
+                &|_| {},
+                &AtomicBool::new(false),
+            )
+            .unwrap();
+        assert_eq!(ran, Followed::Complete, "{}", e.name());
+        assert_eq!(
+            *offers.given.lock().unwrap(),
+            2,
+            "{}: both spares taken",
+            e.name()
+        );
+        let got = offers.outcomes.into_inner().unwrap();
+        assert_eq!(
+            got.keys().copied().collect::<Vec<_>>(),
+            [0, 2],
+            "{}: the dropped spare (tag 1) hands back nothing",
+            e.name()
+        );
+        let got: Vec<Outcome> = got.into_values().collect();
+        agree(
+            e.name(),
+            &got,
+            &run(&e, &[first.clone(), kept.clone()]),
+            0.0,
+        );
     }
 }
 

@@ -42,7 +42,8 @@ pub struct Timings {
     /// Wall time of earlier invocations of a resumed run, s.
     pub earlier_wall_s: f64,
     /// Instance-steps of every run the engine made: the reported ones, the error checks', the
-    /// refinements' and the speculative runs made again at a cell's refined step.
+    /// refinements' and the speculative runs made again at a cell's refined step; not those of
+    /// the spare runs dropped (`spare_runs` − `spare_runs_used`).
     #[serde(default)]
     pub engine_steps: u64,
     /// engine_steps / simulate_s: the engine's throughput.

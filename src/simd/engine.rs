@@ -462,7 +462,10 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
         for l in 0..n {
             while vec.as_ref().is_none_or(|v| v.active[l].is_none()) {
                 let interfering = vec.as_ref().is_some_and(|v| v.interfering != 0);
-                let Some(run) = q.pop(interfering) else {
+                let idle = vec
+                    .as_ref()
+                    .is_none_or(|v| v.active.iter().all(Option::is_none));
+                let Some(run) = q.pop(interfering).or_else(|| q.spare(interfering || idle)) else {
                     break;
                 };
                 let tag = run.tag;

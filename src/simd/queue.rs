@@ -7,7 +7,7 @@ use crate::batch::FollowUps;
 use crate::error::Result;
 use crate::simulate::{Instance, Outcome};
 use std::borrow::Cow;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// The (rollers, threads) of an instance: instances of different shapes never share a vector.
@@ -44,6 +44,9 @@ pub(super) struct Queue<'a> {
     /// Follow-ups of another shape, for after this queue.
     other: &'a Mutex<Vec<(usize, Instance)>>,
     sink: &'a dyn FollowUps,
+    /// Per kind of vector (without, with the far flanks): the sink's
+    /// [`FollowUps::spare_offers`] when it last had no spare run for it.
+    no_spare: [AtomicU64; 2],
 }
 
 impl<'a> Queue<'a> {
@@ -74,6 +77,7 @@ impl<'a> Queue<'a> {
             waiting: AtomicUsize::new(0),
             other,
             sink,
+            no_spare: [AtomicU64::new(0), AtomicU64::new(0)],
         }
     }
 
@@ -93,6 +97,7 @@ impl<'a> Queue<'a> {
             follow_ups: Mutex::new(runs),
             other,
             sink,
+            no_spare: [AtomicU64::new(0), AtomicU64::new(0)],
         }
     }
 
@@ -107,8 +112,7 @@ impl<'a> Queue<'a> {
     }
 
     /// The next run to start in a vector that holds an instance with a negative clearance
-    /// (`interfering`) or none: a follow-up if one waits, else the batch's next, else a spare
-    /// run of the sink's ([`FollowUps::spare`]).
+    /// (`interfering`) or none: a follow-up if one waits, else the batch's next.
     ///
     /// A vector evaluates the far flanks of all its lanes while one of them interferes, so
     /// the interfering instances gather in as few vectors as they can: a vector that holds one
@@ -147,10 +151,22 @@ impl<'a> Queue<'a> {
                 });
             }
         }
-        if !self.sink.has_spare() {
+        None
+    }
+
+    /// A spare run of the sink's ([`FollowUps::spare`]) for a lane that [`Queue::pop`] left
+    /// idle, in a vector that evaluates the far flanks (`far_flanks`) or not. Between two moves
+    /// of [`FollowUps::spare_offers`], the sink is asked once for each kind of vector.
+    pub(super) fn spare(&self, far_flanks: bool) -> Option<Run<'a>> {
+        let offers = self.sink.spare_offers();
+        let none_at = &self.no_spare[usize::from(far_flanks)];
+        if offers == 0 || none_at.load(Ordering::Acquire) == offers {
             return None;
         }
-        let s = self.sink.spare(self.shape.0, self.shape.1)?;
+        let Some(s) = self.sink.spare(self.shape.0, self.shape.1, far_flanks) else {
+            none_at.store(offers, Ordering::Release);
+            return None;
+        };
         Some(Run {
             tag: s.tag,
             inst: Cow::Owned(s.inst),

@@ -24,7 +24,7 @@ use super::budget::BatchClock;
 use super::expand::Plan;
 use super::prepare::Prepared;
 use super::schedule::Finished;
-use super::schedule::{Ids, Stream};
+use super::schedule::{Ids, SpareCount, Stream};
 use crate::batch::Engine;
 use crate::error::{PrsmError, Result};
 use crate::metric::names as metric_names;
@@ -275,7 +275,7 @@ pub fn execute(
     let sim_start = Instant::now();
     let mut steps_run: u64 = 0;
     let (mut engine_steps, mut runs) = (0u64, 0u64);
-    let (mut spare_runs, mut spare_runs_used) = (0u64, 0u64);
+    let mut spares = SpareCount::default();
     let mut batches: u64 = 0;
     let mut interrupted = false;
     let mut clock = BatchClock::new(batching);
@@ -302,8 +302,7 @@ pub fn execute(
         clock.observe(round.predicted_steps, t0.elapsed().as_secs_f64());
         engine_steps += round.steps;
         runs += round.runs as u64;
-        spare_runs += round.spare_runs as u64;
-        spare_runs_used += round.spares_used as u64;
+        spares += round.spares;
         let fin = round.finished;
         let end = done + round.handed;
         // Ahead of the prefix: into the side files, probes first as below.
@@ -404,8 +403,8 @@ pub fn execute(
     manifest.timings.batches = batches;
     manifest.timings.runs = runs;
     manifest.timings.speculative_reruns = stream.speculative_reruns;
-    manifest.timings.spare_runs = spare_runs;
-    manifest.timings.spare_runs_used = spare_runs_used;
+    manifest.timings.spare_runs = spares.started as u64;
+    manifest.timings.spare_runs_used = spares.used as u64;
 
     let mut validation = None;
     if interrupted {

@@ -9,12 +9,12 @@
 //!
 //! [`Engine::follows_up`]: crate::batch::Engine::follows_up
 
-use super::spare::{Asked, Spares};
+use super::spare::{Asked, SpareCount, Spares};
 use super::{Job, Purpose, Stream};
 use crate::batch::{FollowUps, Followed, Progress, Spare};
 use crate::error::Result;
 use crate::simulate::{Instance, Outcome};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Mutex;
 
 /// What the batch ran beyond the round's own runs.
@@ -26,10 +26,8 @@ pub(super) struct Ran {
     pub follow_ups: usize,
     /// Their predicted instance-steps.
     pub predicted_steps: u64,
-    /// Spare runs started ([`super::spare`]).
-    pub spares_started: usize,
-    /// Those that became a rung of their ladder.
-    pub spares_used: usize,
+    /// Spare runs ([`super::spare`]).
+    pub spares: SpareCount,
 }
 
 /// A run of the batch by its tag.
@@ -61,7 +59,7 @@ impl State<'_, '_> {
         self.stream.engine.follows_up() && self.stream.first_runs_out()
     }
 
-    /// Whether a spare run may be given now.
+    /// Whether a spare run may be given now, to some lane.
     fn spare_on_offer(&self) -> bool {
         self.following() && self.spares.any(self.stream)
     }
@@ -70,13 +68,21 @@ impl State<'_, '_> {
 /// The [`FollowUps`] of one round.
 struct Batch<'s, 'a> {
     state: Mutex<State<'s, 'a>>,
-    /// [`State::spare_on_offer`] as of the last change, read without the lock.
-    spare: AtomicBool,
+    /// [`FollowUps::spare_offers`]: moved by every change after which a spare run may be on
+    /// offer ([`State::spare_on_offer`]), read without the lock.
+    offers: AtomicU64,
 }
 
 impl<'s, 'a> Batch<'s, 'a> {
     fn lock(&self) -> std::sync::MutexGuard<'_, State<'s, 'a>> {
         self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// `st` changed: idle lanes ask for a spare run again if one may be on offer.
+    fn offer(&self, st: &State<'_, '_>) {
+        if st.spare_on_offer() {
+            self.offers.fetch_add(1, Ordering::AcqRel);
+        }
     }
 }
 
@@ -133,33 +139,28 @@ impl FollowUps for Batch<'_, '_> {
             }
         }
         st.spares.prune(st.stream);
-        self.spare.store(st.spare_on_offer(), Ordering::Release);
+        self.offer(st);
         Ok(runs)
     }
 
-    fn spare(&self, rollers: usize, threads: usize) -> Option<Spare> {
+    fn spare(&self, rollers: usize, threads: usize, far_flanks: bool) -> Option<Spare> {
         let mut guard = self.lock();
         let st = &mut *guard;
         if !st.following() {
             return None;
         }
         let tag = st.jobs.len();
-        // A rung that cannot be built fails as the ladder's own run when it is asked for.
         let spare = st
             .spares
-            .start(st.stream, (rollers, threads), tag)
-            .ok()
-            .flatten();
-        if spare.is_some() {
-            st.jobs.push(Slot::Spare);
-        }
-        let more = spare.is_some() && st.spare_on_offer();
-        self.spare.store(more, Ordering::Release);
-        spare
+            .start(st.stream, (rollers, threads), far_flanks, tag)?;
+        st.jobs.push(Slot::Spare);
+        // The ladder's next rung deeper may be on offer now.
+        self.offer(st);
+        Some(spare)
     }
 
-    fn has_spare(&self) -> bool {
-        self.spare.load(Ordering::Acquire)
+    fn spare_offers(&self) -> u64 {
+        self.offers.load(Ordering::Acquire)
     }
 }
 
@@ -187,12 +188,13 @@ pub(super) fn run(
                 steps: 0,
                 follow_ups: 0,
                 predicted_steps: 0,
-                spares_started: 0,
-                spares_used: 0,
+                spares: SpareCount::default(),
             },
             spares,
         }),
-        spare: AtomicBool::new(false),
+        // Asked once per kind of lane at first: the rungs this batch starts with may have
+        // spares from the start.
+        offers: AtomicU64::new(1),
     };
     if engine.run_batch_following(&insts, &batch, progress, cancel)? == Followed::Interrupted {
         return Ok(None);
@@ -204,8 +206,7 @@ pub(super) fn run(
         spares,
         ..
     } = batch.state.into_inner().unwrap_or_else(|e| e.into_inner());
-    ran.spares_started = spares.started;
-    ran.spares_used = spares.used;
+    ran.spares = spares.count;
     later.sort_by_key(|&(tag, ..)| tag);
     let mut touched: Vec<u64> = Vec::new();
     for (_, job, outcome) in later {

@@ -36,6 +36,7 @@ mod outcome;
 mod spare;
 
 pub use finished::Finished;
+pub use spare::SpareCount;
 
 use super::budget::BatchClock;
 use super::expand::Plan;
@@ -143,9 +144,7 @@ pub struct Round {
     /// run's are not counted).
     pub steps: u64,
     /// Spare runs started on lanes that would otherwise idle ([`spare`]).
-    pub spare_runs: usize,
-    /// Those that became a rung of their ladder (the rest were dropped).
-    pub spares_used: usize,
+    pub spares: SpareCount,
 }
 
 /// The scheduler of one run over a set of instance positions (module docs).
@@ -322,7 +321,7 @@ impl<'a> Stream<'a> {
         }
         let mut runs = jobs.len();
         let mut steps = 0u64;
-        let (mut spare_runs, mut spares_used) = (0, 0);
+        let mut spares = SpareCount::default();
         if !jobs.is_empty() {
             // The progress bar counts first runs only; the engine reports every run.
             let seen = AtomicU64::new(0);
@@ -338,7 +337,7 @@ impl<'a> Stream<'a> {
             };
             steps = ran.steps;
             runs += ran.follow_ups;
-            (spare_runs, spares_used) = (ran.spares_started, ran.spares_used);
+            spares = ran.spares;
             work += ran.predicted_steps;
         }
         let mut out = Vec::new();
@@ -377,8 +376,7 @@ impl<'a> Stream<'a> {
             runs,
             predicted_steps: work,
             steps,
-            spare_runs,
-            spares_used,
+            spares,
         }))
     }
 }

@@ -14,13 +14,29 @@
 
 use super::{Job, Purpose, Stream};
 use crate::batch::Spare;
-use crate::error::Result;
 use crate::scenario::StepChoice;
 use crate::simulate::{Instance, Outcome};
 use std::cmp::Reverse;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+
+/// Spare runs of a batch (or a stream): started, and those that became a rung of their
+/// ladder; the others were dropped, and their steps count nowhere.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SpareCount {
+    /// Spare runs started.
+    pub started: usize,
+    /// Spare runs that became a rung.
+    pub used: usize,
+}
+
+impl std::ops::AddAssign for SpareCount {
+    fn add_assign(&mut self, o: SpareCount) {
+        self.started += o.started;
+        self.used += o.used;
+    }
+}
 
 /// One spare run of a ladder.
 struct Run {
@@ -31,18 +47,28 @@ struct Run {
     outcome: Option<Outcome>,
 }
 
+/// The running rung of a ladder, as its spare runs need it.
+#[derive(Debug, Clone, Copy)]
+struct Rung {
+    /// (rollers, threads) of its instance: a spare run goes only to a lane vector of them.
+    shape: (usize, usize),
+    /// Its instance has a negative clearance (so every spare run of it does).
+    interferes: bool,
+    /// Its predicted steps.
+    steps: u64,
+}
+
 /// The spare runs of one batch.
 #[derive(Default)]
 pub(super) struct Spares {
     /// Per position being refined: its spare runs, shallowest first.
     runs: BTreeMap<u64, Vec<Run>>,
-    /// Each position's running rung: the (rollers, threads) of its instance and its
-    /// predicted steps.
-    rungs: HashMap<u64, ((usize, usize), u64)>,
-    /// Spare runs started.
-    pub started: usize,
-    /// Spare runs that became a rung of their ladder.
-    pub used: usize,
+    /// Each position's running rung.
+    rungs: HashMap<u64, Rung>,
+    /// Positions whose next spare run could not be built: none is offered for them (the rung
+    /// fails as the ladder's own run when it is asked for).
+    unbuilt: BTreeSet<u64>,
+    pub count: SpareCount,
 }
 
 /// What a rung the ladder asks for turns out to be.
@@ -61,8 +87,12 @@ impl Spares {
     pub(super) fn rung_started(&mut self, job: &Job) {
         if let Purpose::Rung { pos } = job.purpose {
             let d = &job.inst.derived;
-            let shape = (d.rollers, d.threads);
-            self.rungs.insert(pos, (shape, job.inst.expected_steps()));
+            let rung = Rung {
+                shape: (d.rollers, d.threads),
+                interferes: job.inst.interferes(),
+                steps: job.inst.expected_steps(),
+            };
+            self.rungs.insert(pos, rung);
         }
     }
 
@@ -84,14 +114,15 @@ impl Spares {
         if runs.is_empty() {
             self.runs.remove(&pos);
         }
-        self.used += 1;
+        self.count.used += 1;
         match r.outcome {
             Some(o) => Asked::Back(job, o),
             None => Asked::Running { tag: r.tag, job },
         }
     }
 
-    /// Spare run `tag` ended with `outcome`: kept for its ladder while it is wanted.
+    /// Spare run `tag` ended with `outcome`: kept for its ladder while it is wanted (a run
+    /// dropped as it ended is found nowhere, and its outcome goes).
     pub(super) fn ended(&mut self, tag: usize, outcome: Outcome) {
         let mut outcome = Some(outcome);
         for runs in self.runs.values_mut() {
@@ -114,6 +145,7 @@ impl Spares {
             self.drop_pos(pos);
         }
         self.rungs.retain(|p, _| stream.refining.contains_key(p));
+        self.unbuilt.retain(|p| stream.refining.contains_key(p));
     }
 
     fn drop_pos(&mut self, pos: u64) {
@@ -123,13 +155,19 @@ impl Spares {
     }
 
     /// The rung to start next as a spare, as (position, depth beyond the running rung): over
-    /// the ladders with a running rung (of `shape` when given), the shallowest, then the
-    /// longest (the one the batch's end waits for), then the first position; `None` when no
-    /// ladder has a rung left to give.
-    fn pick(&self, stream: &Stream<'_>, shape: Option<(usize, usize)>) -> Option<(u64, u32)> {
+    /// the ladders with a running rung that fit `lane` (a shape, and whether the vector takes
+    /// the far flanks) when given, the shallowest, then the longest (the one the batch's end
+    /// waits for), then the first position; `None` when no ladder has a rung left to give.
+    fn pick(
+        &self,
+        stream: &Stream<'_>,
+        lane: Option<((usize, usize), bool)>,
+    ) -> Option<(u64, u32)> {
         let mut best: Option<(u32, Reverse<u64>, u64)> = None;
-        for (&pos, &(s, steps)) in &self.rungs {
-            if shape.is_some_and(|want| want != s) {
+        for (&pos, rung) in &self.rungs {
+            let fits =
+                lane.is_none_or(|(shape, far)| rung.shape == shape && (far || !rung.interferes));
+            if !fits || self.unbuilt.contains(&pos) {
                 continue;
             }
             let d = 1 + self.runs.get(&pos).map_or(0, Vec::len) as u32;
@@ -138,7 +176,7 @@ impl Spares {
                 .get(&pos)
                 .is_some_and(|r| r.ladder.ahead(d).is_some());
             // Each halving doubles the run.
-            let key = (d, Reverse(steps.saturating_mul(1 << d.min(32))), pos);
+            let key = (d, Reverse(rung.steps.saturating_mul(1 << d.min(32))), pos);
             if open && best.is_none_or(|b| key < b) {
                 best = Some(key);
             }
@@ -146,25 +184,28 @@ impl Spares {
         best.map(|(d, _, pos)| (pos, d))
     }
 
-    /// Whether some ladder has a rung left to give as a spare run.
+    /// Whether some ladder has a rung left to give as a spare run, to any lane.
     pub(super) fn any(&self, stream: &Stream<'_>) -> bool {
         self.pick(stream, None).is_some()
     }
 
-    /// A spare run for a lane of `shape`, tagged `tag`: the instance built as its ladder
-    /// would build it.
+    /// A spare run tagged `tag` for a lane vector of `shape` that takes the far flanks
+    /// (`far_flanks`) or not: the instance built as its ladder would build it.
     pub(super) fn start(
         &mut self,
         stream: &Stream<'_>,
         shape: (usize, usize),
+        far_flanks: bool,
         tag: usize,
-    ) -> Result<Option<Spare>> {
-        let Some((pos, d)) = self.pick(stream, Some(shape)) else {
-            return Ok(None);
-        };
+    ) -> Option<Spare> {
+        let (pos, d) = self.pick(stream, Some((shape, far_flanks)))?;
         let ladder = &stream.refining[&pos].ladder;
         let (id, step) = ladder.ahead(d).expect("picked");
-        let inst: Instance = ladder.pin(stream.plan.instance_with_step(id, step)?);
+        let Ok(inst) = stream.plan.instance_with_step(id, step) else {
+            self.unbuilt.insert(pos);
+            return None;
+        };
+        let inst: Instance = ladder.pin(inst);
         let dropped = Arc::new(AtomicBool::new(false));
         self.runs.entry(pos).or_default().push(Run {
             tag,
@@ -172,7 +213,7 @@ impl Spares {
             dropped: dropped.clone(),
             outcome: None,
         });
-        self.started += 1;
-        Ok(Some(Spare { tag, inst, dropped }))
+        self.count.started += 1;
+        Some(Spare { tag, inst, dropped })
     }
 }
