@@ -462,10 +462,15 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
         for l in 0..n {
             while vec.as_ref().is_none_or(|v| v.active[l].is_none()) {
                 let interfering = vec.as_ref().is_some_and(|v| v.interfering != 0);
-                let idle = vec
-                    .as_ref()
-                    .is_none_or(|v| v.active.iter().all(Option::is_none));
-                let Some(run) = q.pop(interfering).or_else(|| q.spare(interfering || idle)) else {
+                // A vector that holds nothing may take an interfering spare run.
+                let idle = || {
+                    vec.as_ref()
+                        .is_none_or(|v| v.active.iter().all(Option::is_none))
+                };
+                let Some(run) = q
+                    .pop(interfering)
+                    .or_else(|| q.spare(interfering || idle()))
+                else {
                     break;
                 };
                 let tag = run.tag;
@@ -539,25 +544,24 @@ fn work<V: Lanes>(q: &Queue<'_>, progress: Progress<'_>, cancel: &AtomicBool) ->
         for (l, slot) in active.iter_mut().enumerate() {
             let Some(a) = slot else { continue };
             a.k += 1;
-            if a.dropped
+            // `None`: a spare run no longer wanted, which ends without an outcome.
+            let status = if a
+                .dropped
                 .as_ref()
                 .is_some_and(|d| d.load(Ordering::Relaxed))
             {
-                *slot = None;
-                drive.retire(l);
-                *interfering &= !(1 << l);
-                continue;
-            }
-            let status = if bad & (1 << l) != 0 {
-                Status::Nonfinite
+                None
+            } else if bad & (1 << l) != 0 {
+                Some(Status::Nonfinite)
             } else if a.k == a.points.grid.steps || a.obs.done() {
-                Status::Ok
+                Some(Status::Ok)
             } else {
                 continue;
             };
             let a = slot.take().expect("an active lane");
             drive.retire(l);
             *interfering &= !(1 << l);
+            let Some(status) = status else { continue };
             extract(y, l, &mut ys);
             q.ended(a.tag, finish(a, &ys, &mut dys, status))?;
             progress(1);
