@@ -91,6 +91,17 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
             assert!(r.get(k).is_some(), "{b}: key {k}");
         }
         positive(&r["instance_steps_per_s"], "instance-steps/s");
+        // Spare rungs exist only where the sweep's stream runs ladders.
+        let (started, used) = (&r["spare_runs"], &r["spare_runs_used"]);
+        if r["workload"] == "heterogeneous" {
+            let (s, u) = (started.as_u64(), used.as_u64());
+            assert!(
+                s.is_some() && u <= s,
+                "{b}: spare runs {started}, used {used}"
+            );
+        } else {
+            assert!(started.is_null() && used.is_null(), "{b}: {r}");
+        }
         let gflops = positive(&r["gflops"], "gflops");
         let peak = positive(&r["peak_gflops"], "peak_gflops");
         let pct = positive(&r["percent_of_peak"], "percent_of_peak");

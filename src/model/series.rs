@@ -82,13 +82,21 @@ fn estrin<T: Value>(w: T, coef: &[T]) -> T {
     let w2 = w * w;
     let w4 = w2 * w2;
     let w8 = w4 * w4;
-    let p = |i: usize| coef[2 * i + 1].mul_add(w, coef[2 * i]);
-    let q0 = p(1).mul_add(w2, p(0));
-    let q1 = p(3).mul_add(w2, p(2));
-    let q2 = p(5).mul_add(w2, p(4));
+    let q0 = pair(coef, w, 1).mul_add(w2, pair(coef, w, 0));
+    let q1 = pair(coef, w, 3).mul_add(w2, pair(coef, w, 2));
+    let q2 = pair(coef, w, 5).mul_add(w2, pair(coef, w, 4));
     let r0 = q1.mul_add(w4, q0);
-    let r1 = p(6).mul_add(w4, q2);
+    let r1 = pair(coef, w, 6).mul_add(w4, q2);
     r1.mul_add(w8, r0)
+}
+
+/// coef[2i] + coef[2i + 1] w, Estrin's first level. A function, not a closure: a closure is
+/// inlined only as LLVM's budget allows, and where the right-hand side grew it was compiled out
+/// of line, without the vector ISA of its caller (the lane rate fell to 70 %,
+/// docs/performance.md).
+#[inline(always)]
+fn pair<T: Value>(coef: &[T], w: T, i: usize) -> T {
+    coef[2 * i + 1].mul_add(w, coef[2 * i])
 }
 
 /// One float as a 0/1 flag of a mask, so that masks combine by products.

@@ -5,7 +5,7 @@
 
 use super::budget::{batching, BatchClock};
 use super::expand::Plan;
-use super::schedule::{Ids, Stream};
+use super::schedule::{Ids, SpareCount, Stream};
 use super::shard::Shard;
 use crate::batch::{Engine, NEVER};
 use crate::error::Result;
@@ -41,6 +41,9 @@ pub struct StreamRun {
     pub reported_steps: u64,
     /// Speculative first runs made again at their cell's refined step.
     pub speculative_reruns: u64,
+    /// Spare rungs started on idle lanes, and those a ladder then used (manifest.json's
+    /// `timings.spare_runs` and `spare_runs_used`).
+    pub spares: SpareCount,
     /// Instances whose reported run ended `ok`.
     pub ok: u64,
     /// Steps of the longest reported run.
@@ -71,6 +74,7 @@ pub fn run_stream(plan: &Plan, engine: &dyn Engine) -> Result<StreamRun> {
         engine_steps: 0,
         reported_steps: 0,
         speculative_reruns: 0,
+        spares: SpareCount::default(),
         ok: 0,
         longest: 0,
         wall_s: 0.0,
@@ -92,6 +96,7 @@ pub fn run_stream(plan: &Plan, engine: &dyn Engine) -> Result<StreamRun> {
         run.batches += 1;
         run.runs += r.runs as u64;
         run.engine_steps += r.steps;
+        run.spares += r.spares;
     }
     run.wall_s = t0.elapsed().as_secs_f64();
     run.speculative_reruns = s.speculative_reruns;

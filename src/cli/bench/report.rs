@@ -63,6 +63,8 @@ pub(super) fn print_json(
                 "instance_steps_per_s": r.instance_steps_per_s,
                 "flank_evaluations_per_s": r.flank_evaluations_per_s,
                 "nominal_gflops": r.gflops, "ok": r.m.ok,
+                "spare_runs": r.m.spares.map(|s| s.started),
+                "spare_runs_used": r.m.spares.map(|s| s.used),
                 "gflops": r.gflops,
                 "peak": r.peak.name(),
                 "peak_gflops": r.peak_gflops,
@@ -174,6 +176,12 @@ fn print_workloads(workloads: &[Workload], rows: &[Row], peaks: &Peaks) {
                 println!(
                     "  {} on a software adapter ({name}): {own:.1} % of the adapter's ceiling, {cpu:.1} % of the CPU's f32 peak",
                     r.backend
+                );
+            }
+            if let Some(s) = r.m.spares.filter(|s| s.started > 0) {
+                println!(
+                    "  {}: {} spare runs on idle lanes, {} used by their ladders",
+                    r.backend, s.started, s.used
                 );
             }
             if let (Some(bound), Some(pct)) = (r.sqrt_bound, r.percent_of_sqrt_bound()) {

@@ -20,6 +20,9 @@ pub struct Measured {
     pub wall_s: f64,
     /// Instances that ended with status ok.
     pub ok: usize,
+    /// Spare rungs started on idle lanes and used by their ladders (workloads run through the
+    /// sweep's stream; `None` for one batch, which has no ladders).
+    pub spares: Option<prsm::sweep::schedule::SpareCount>,
 }
 
 /// Runs a workload on an engine, at most `max_instances` instances of it (what the slow
@@ -107,6 +110,7 @@ fn time_batch(
             .iter()
             .filter(|o| o.metrics.status == prsm::observe::Status::Ok)
             .count(),
+        spares: None,
     })
 }
 
@@ -171,6 +175,7 @@ fn heterogeneous(a: &Args) -> anyhow::Result<Workload> {
                 instance_steps: r.engine_steps,
                 wall_s: r.wall_s,
                 ok: r.ok as usize,
+                spares: Some(r.spares),
             })
         }),
     })
