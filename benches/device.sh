@@ -11,11 +11,12 @@
 #   cargo build --offline                                     when ~/.cargo (registry) travels along.
 # Knobs: DEVICE_QUICK=1 (small sizes: a software adapter such as lavapipe in minutes),
 # DEVICE_STEPS, DEVICE_INSTANCES (the one bench run of every backend), DEVICE_GPU_INSTANCES (the
-# bench run that fills the GPU), DEVICE_STEP_TIMEOUT (s per step), WGPU_ADAPTER_NAME.
+# bench run that fills the GPU), DEVICE_STEP_TIMEOUT (s per step), DEVICE_PERF_EVENTS (the
+# counters `perf stat` reads), WGPU_ADAPTER_NAME.
 #
-# Writes at most 8 files to OUT_DIR (device.log, info.txt, bench.json, bench-gpu.json,
-# peak.json, gpu-tests.log, validate.json, summary.txt); exit code 1 when a validation step (or
-# any other step) failed, 2 on bad usage.
+# Writes at most 9 files to OUT_DIR (device.log, info.txt, bench.json, bench-gpu.json,
+# peak.json, counters.txt, gpu-tests.log, validate.json, summary.txt); exit code 1 when a
+# validation step (or any other step) failed, 2 on bad usage.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -113,9 +114,14 @@ cat "$out/info.txt"
 
 # --- Bench ------------------------------------------------------------------------------------
 backends=(--backend gpu --backend cpu)
-if "$prsm" bench --help | grep -q 'cpu-simd'; then
-  backends+=(--backend cpu-simd)
-fi
+# The help read once: under pipefail, `prsm bench --help | grep -q` fails whenever grep exits
+# before prsm has written the rest (SIGPIPE), which left a backend out at random.
+bench_help=$("$prsm" bench --help)
+for b in cpu-simd cpu-simd-f32; do
+  if grep -q -- "- $b:" <<<"$bench_help"; then
+    backends+=(--backend "$b")
+  fi
+done
 # Every backend in one run (same-run ratios), at a size the CPU backends finish in seconds.
 step bench "$prsm" bench "${backends[@]}" --instances "$instances" --steps "$steps" --json \
   >"$out/bench.json"
@@ -125,6 +131,16 @@ step bench-gpu "$prsm" bench --backend gpu --instances "$gpu_instances" --steps 
 # The peaks once more, longer, for the record.
 step peak "$prsm" bench --backend gpu --instances 1 --steps 200 --peak-seconds 1 --json \
   >"$out/peak.json"
+
+# The CPU's hardware counters over the f32 lane engine's heterogeneous workload, where the machine
+# exposes them (a KVM guest often does not): what its thread loop waits on (docs/performance.md).
+events=${DEVICE_PERF_EVENTS:-instructions,cycles,branches,branch-misses}
+if command -v perf >/dev/null && perf stat -x, -e "$events" true 2>&1 | grep -q '^[0-9][0-9.]*,'; then
+  step counters perf stat -e "$events" -o "$out/counters.txt" -- "$prsm" bench \
+    --backend cpu-simd-f32 --workload heterogeneous --instances "$instances" --no-peak
+else
+  echo "no hardware counters (perf missing, or the events not supported)" | tee "$out/counters.txt"
+fi
 
 # --- GPU validation ---------------------------------------------------------------------------
 export PRSM_REQUIRE_GPU=1
@@ -155,6 +171,7 @@ rm -rf "$repro"
   echo "benches/device.sh on $(hostname) $(date -u +%FT%TZ)"
   head -n 12 "$out/info.txt" 2>/dev/null
   printf '%s\n' "${summary[@]}"
+  sed -n 's/^ *\([0-9][0-9,.]* \)/counters: \1/p' "$out/counters.txt" 2>/dev/null
   if command -v python3 >/dev/null; then
     python3 - "$out/bench.json" "$out/bench-gpu.json" <<'PY'
 import json, sys
