@@ -171,7 +171,11 @@ rm -rf "$repro"
   echo "benches/device.sh on $(hostname) $(date -u +%FT%TZ)"
   head -n 12 "$out/info.txt" 2>/dev/null
   printf '%s\n' "${summary[@]}"
-  sed -n 's/^ *\([0-9][0-9,.]* \)/counters: \1/p' "$out/counters.txt" 2>/dev/null
+  if grep -q '^ *[0-9]' "$out/counters.txt" 2>/dev/null; then
+    sed -n 's/^ *\([0-9][0-9,.]* \)/counters: \1/p' "$out/counters.txt"
+  else
+    echo "counters: none ($(head -n 1 "$out/counters.txt" 2>/dev/null))"
+  fi
   if command -v python3 >/dev/null; then
     python3 - "$out/bench.json" "$out/bench-gpu.json" <<'PY'
 import json, sys

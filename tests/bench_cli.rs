@@ -94,11 +94,10 @@ fn bench_json_has_the_peaks_and_the_percent_of_peak() {
         // Spare rungs exist only where the sweep's stream runs ladders.
         let (started, used) = (&r["spare_runs"], &r["spare_runs_used"]);
         if r["workload"] == "heterogeneous" {
-            let (s, u) = (started.as_u64(), used.as_u64());
-            assert!(
-                s.is_some() && u <= s,
-                "{b}: spare runs {started}, used {used}"
-            );
+            let (Some(s), Some(u)) = (started.as_u64(), used.as_u64()) else {
+                panic!("{b}: spare runs {started}, used {used}: not counts");
+            };
+            assert!(u <= s, "{b}: {u} spare runs used of {s} started");
         } else {
             assert!(started.is_null() && used.is_null(), "{b}: {r}");
         }
