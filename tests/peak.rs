@@ -64,13 +64,13 @@ fn sqrt_ceiling_of_every_supported_kernel_is_positive_and_as_wide_as_its_registe
                 "{isa} {name}"
             );
             assert_eq!((c.precision, c.threads), (name, 2));
-            // No AVX-512 square-root kernel: the lane engines never run wider than AVX2.
-            let (ran, lanes) = match isa {
-                Isa::Avx512 | Isa::Avx2Fma => (Isa::Avx2Fma, 32 / bytes),
-                Isa::Sse2 => (Isa::Sse2, 16 / bytes),
-                Isa::Scalar => (Isa::Scalar, 1),
+            let lanes = match isa {
+                Isa::Avx512 => 64 / bytes,
+                Isa::Avx2Fma => 32 / bytes,
+                Isa::Sse2 => 16 / bytes,
+                Isa::Scalar => 1,
             };
-            assert_eq!((c.isa, c.lanes), (ran, lanes), "{isa} {name}");
+            assert_eq!((c.isa, c.lanes), (isa, lanes), "{isa} {name}");
         }
     }
     if let Some(isa) = Isa::ALL.into_iter().find(|i| !i.available()) {

@@ -205,7 +205,7 @@ fn rhs_parity_random_states() {
     );
     let aux_rms = rms_columns(want.iter().map(|(_, a)| aux_fields(a)));
     for (precision, tol) in [(Precision::F32, RHS_TOL_F32), (Precision::F64, RHS_TOL_F64)] {
-        for isa in [Isa::Baseline, Isa::detect()] {
+        for isa in Isa::ALL.into_iter().filter(|&i| i.available() == i) {
             let got = eval_rhs(precision, isa, &items).unwrap();
             let mut worst = (0.0f64, String::new());
             for (n, (((inst, _, _), (dy, aux)), g)) in cases.iter().zip(&want).zip(&got).enumerate()
@@ -338,12 +338,20 @@ fn outcomes_do_not_depend_on_batch_order_lane_or_instruction_set() {
         let alone = run(&e, &batch[..1]);
         let crowded = run(&e, &crowd);
         agree("alone vs crowded", &crowded[6..], &alone, 0.0);
-        // The portable lanes against the AVX registers: the same operations, the same bits.
-        let baseline = SimdEngine {
-            isa: Isa::Baseline,
-            ..e
-        };
-        agree("baseline build", &run(&baseline, &batch), &base, 0.0);
+        // The portable lanes against the AVX and AVX-512 registers, each this CPU has: the same
+        // operations, the same bits.
+        for isa in Isa::ALL
+            .into_iter()
+            .filter(|&i| i.available() == i && i != e.isa)
+        {
+            let other = SimdEngine { isa, ..e };
+            agree(
+                &format!("{} build", isa.name()),
+                &run(&other, &batch),
+                &base,
+                0.0,
+            );
+        }
     }
 }
 

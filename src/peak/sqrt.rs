@@ -1,5 +1,5 @@
 //! The CPU's square-root throughput, measured: independent chains of x ← √(x + 1) at the width
-//! the lane engines run (AVX2, else SSE2, else portable), on every worker thread at once. Every
+//! the lane engines run (AVX-512, else AVX2, else SSE2, else portable), on every worker thread at once. Every
 //! flank of an RK4 stage takes one square root, so this bounds what a lane engine can reach
 //! (`prsm bench`'s square-root bound, docs/performance.md). The kernels, their timing and
 //! their check are those of the FMA peak ([`super::cpu`]).
@@ -15,7 +15,31 @@ use std::hint::black_box;
 // iterate in [1, φ], the mantissa full: no operand a divider could take a short cut on). Each
 // iterate waits for its square root (a latency of 14–20 cycles on current x86 cores, which
 // start one every 5 cycles in f32 and every 9 in f64 on the Zen 3 of docs/performance.md): 12
-// chains keep the unit busy. The multiplier is unused.
+// chains keep the unit busy (16 in the 32 zmm registers of AVX-512). The multiplier is unused.
+#[cfg(target_arch = "x86_64")]
+x86_kernel!(
+    avx512_sqrt_f32,
+    "avx512f",
+    f32,
+    16,
+    16,
+    _mm512_set1_ps,
+    _mm512_loadu_ps,
+    _mm512_storeu_ps,
+    |x, _a, b| _mm512_sqrt_ps(_mm512_add_ps(x, b))
+);
+#[cfg(target_arch = "x86_64")]
+x86_kernel!(
+    avx512_sqrt_f64,
+    "avx512f",
+    f64,
+    8,
+    16,
+    _mm512_set1_pd,
+    _mm512_loadu_pd,
+    _mm512_storeu_pd,
+    |x, _a, b| _mm512_sqrt_pd(_mm512_add_pd(x, b))
+);
 #[cfg(target_arch = "x86_64")]
 x86_kernel!(
     avx2_sqrt_f32,
@@ -68,8 +92,7 @@ x86_kernel!(
 /// Addend of the square-root recurrence x ← √(x + b): its fixed point is φ = (1 + √5) / 2.
 pub const RECURRENCE_B: f64 = 1.0;
 
-/// Runs square-root kernel `isa` at `precision` for `iters` iterations on this thread
-/// (`Isa::Avx512` runs the AVX2 kernel: [`measure`]).
+/// Runs square-root kernel `isa` at `precision` for `iters` iterations on this thread.
 ///
 /// # Panics
 /// When `isa` is not [`Isa::available`] (callers check first).
@@ -77,14 +100,13 @@ fn run_kernel(isa: Isa, precision: Precision, iters: u64) -> KernelRun {
     assert!(isa.available(), "{isa} kernel on a processor without it");
     let b = black_box(RECURRENCE_B);
     #[cfg(target_arch = "x86_64")]
-    // SAFETY: the processor has the kernel's target feature (asserted above; AVX-512F
-    // implies AVX2 and FMA).
+    // SAFETY: the processor has the kernel's target feature (asserted above).
     unsafe {
         match (isa, precision) {
-            (Isa::Avx512 | Isa::Avx2Fma, Precision::F32) => {
-                return avx2_sqrt_f32(iters, 0.0, b as f32)
-            }
-            (Isa::Avx512 | Isa::Avx2Fma, Precision::F64) => return avx2_sqrt_f64(iters, 0.0, b),
+            (Isa::Avx512, Precision::F32) => return avx512_sqrt_f32(iters, 0.0, b as f32),
+            (Isa::Avx512, Precision::F64) => return avx512_sqrt_f64(iters, 0.0, b),
+            (Isa::Avx2Fma, Precision::F32) => return avx2_sqrt_f32(iters, 0.0, b as f32),
+            (Isa::Avx2Fma, Precision::F64) => return avx2_sqrt_f64(iters, 0.0, b),
             (Isa::Sse2, Precision::F32) => return sse2_sqrt_f32(iters, 0.0, b as f32),
             (Isa::Sse2, Precision::F64) => return sse2_sqrt_f64(iters, 0.0, b),
             (Isa::Scalar, _) => {}
@@ -143,10 +165,8 @@ pub struct SqrtCeiling {
 }
 
 /// Measures the square-root ceiling of kernel `isa` at `precision` on `threads` threads at
-/// once, the timed run calibrated to about `seconds`. There is no AVX-512 square-root kernel
-/// (the lane engines never run wider than AVX2): `Isa::Avx512` runs the AVX2 one and is
-/// reported as such. Fails when `isa` is not available here or a repeat's sum is not the
-/// recurrence's.
+/// once, the timed run calibrated to about `seconds`. Fails when `isa` is not available here
+/// or a repeat's sum is not the recurrence's.
 pub fn measure(
     isa: Isa,
     precision: Precision,
@@ -156,11 +176,6 @@ pub fn measure(
     if !isa.available() {
         return Err(PeakError::Unsupported(isa.name()));
     }
-    let isa = if isa == Isa::Avx512 {
-        Isa::Avx2Fma
-    } else {
-        isa
-    };
     let threads = threads.max(1);
     let t = time_kernel(
         &format!("cpu {isa} {} square-root kernel", precision.name()),

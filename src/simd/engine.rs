@@ -35,23 +35,35 @@ pub enum Isa {
     Baseline,
     /// AVX2 with FMA (x86-64), detected at run time.
     Avx2,
+    /// AVX-512F with AVX2 and FMA (x86-64), detected at run time.
+    Avx512,
 }
 
 impl Isa {
+    /// Every instruction set, narrowest first.
+    pub const ALL: [Isa; 3] = [Isa::Baseline, Isa::Avx2, Isa::Avx512];
+
     /// The widest this CPU runs.
     pub fn detect() -> Isa {
         #[cfg(target_arch = "x86_64")]
-        if super::avx::avx2_fma() {
-            return Isa::Avx2;
+        {
+            if super::avx512::avx512() {
+                return Isa::Avx512;
+            }
+            if super::avx::avx2_fma() {
+                return Isa::Avx2;
+            }
         }
         Isa::Baseline
     }
 
-    /// `self` where this CPU has it, else [`Isa::Baseline`].
+    /// `self` where this CPU has it, else the widest narrower one it has.
     pub fn available(self) -> Isa {
-        match self {
-            Isa::Avx2 if Isa::detect() == Isa::Avx2 => Isa::Avx2,
-            _ => Isa::Baseline,
+        let widest = Isa::detect();
+        if (self as u8) <= (widest as u8) {
+            self
+        } else {
+            widest
         }
     }
 
@@ -60,6 +72,7 @@ impl Isa {
         match self {
             Isa::Baseline => "baseline",
             Isa::Avx2 => "AVX2+FMA",
+            Isa::Avx512 => "AVX-512",
         }
     }
 }
@@ -144,7 +157,12 @@ fn worker<V: Lanes>(
 ) -> Result<Worked> {
     match isa {
         #[cfg(target_arch = "x86_64")]
-        Isa::Avx2 if super::avx::avx2_fma() => {
+        Isa::Avx512 if super::avx512::avx512() => {
+            // SAFETY: the CPU has AVX-512F, AVX2 and FMA, checked just above.
+            unsafe { work_avx512::<V>(q, progress, cancel) }
+        }
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 | Isa::Avx512 if super::avx::avx2_fma() => {
             // SAFETY: the CPU has AVX2 and FMA, checked just above.
             unsafe { work_avx2::<V>(q, progress, cancel) }
         }
@@ -158,6 +176,18 @@ fn worker<V: Lanes>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn work_avx2<V: Lanes>(
+    q: &Queue<'_>,
+    progress: Progress<'_>,
+    cancel: &AtomicBool,
+) -> Result<Worked> {
+    work::<V>(q, progress, cancel)
+}
+
+/// [`work`] built for AVX-512F, for the 512-bit lane types of [`super::avx512`] (whose
+/// operations need the target feature in the function they are inlined into).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn work_avx512<V: Lanes>(
     q: &Queue<'_>,
     progress: Progress<'_>,
     cancel: &AtomicBool,

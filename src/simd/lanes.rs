@@ -3,7 +3,8 @@
 //!
 //! A [`Pack`] is a plain array and every operation a loop over its lanes, written so that the
 //! compiler turns it into vector instructions of whatever width the calling function is built
-//! for (`super::engine` builds its hot loop once for the baseline and once for AVX2 with FMA).
+//! for (`super::engine` builds its hot loop once for the baseline, once for AVX2 with FMA and
+//! once for AVX-512F).
 //! Each lane computes one IEEE operation per operation, the same on every instruction set:
 //! `mul_add` is fused everywhere (one instruction with FMA, a correctly rounded library call
 //! without), and exp and tanh are the polynomials of [`super::math`], not libm's calls.
@@ -222,11 +223,11 @@ where
     }
 }
 
-/// f64 lanes of the `cpu-simd` backend: eight, two 256-bit registers under AVX2 (on this
+/// f64 lanes of the `cpu-simd` backend without AVX2 (the portable build): eight (on this
 /// project's 2-core AVX-512 machine 8 ran faster than 4 in the runs made, within their noise:
 /// two independent chains hide the latency of the square roots).
 pub type F64s = Pack<f64, 8>;
-/// f32 lanes of the `cpu-simd-f32` backend: eight, one 256-bit register under AVX2.
+/// f32 lanes of the `cpu-simd-f32` backend without AVX2 (the portable build): eight.
 pub type F32s = Pack<f32, 8>;
 
 #[cfg(test)]

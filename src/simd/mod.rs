@@ -1,8 +1,10 @@
 //! The SIMD CPU engine (`cpu-simd`, `cpu-simd-f32`): the generic right-hand side and RK4 step
 //! of `crate::model` and `crate::solver` run on lane vectors, several instances per vector, one
 //! vector per worker thread, lanes refilled from a longest-first queue as their instances end
-//! ([`engine`]). The lanes are AVX registers ([`avx`]) on x86-64 with AVX2 and FMA, else the
-//! portable [`lanes::Pack`].
+//! ([`engine`]). The lanes are AVX-512 registers ([`avx512`]) on x86-64 with AVX-512F, else
+//! AVX registers ([`avx`]) with AVX2 and FMA, else the portable [`lanes::Pack`]: 16 f32 or 8
+//! f64 lanes at 512 bits, 8 f32 or 4 f64 at 256 (docs/performance.md measured the 512-bit
+//! lanes at 1.3 to 1.8 times the 256-bit ones on a Zen 5 EPYC, same bits).
 //!
 //! The right-hand side has the GPU kernel's structure (docs/model.md §13): the flank sums of
 //! every thread without a branch (`contact::Every`; in f32 a fully engaged interface from its
@@ -12,11 +14,22 @@
 //! batch order it ran in, and whichever instruction set ([`Isa`]) was detected.
 
 /// Evaluates `$body` with the type `$v` the lanes of `$precision` on the instruction set
-/// `$isa` where this CPU has it: the AVX registers with AVX2 and FMA, else the portable lanes.
+/// `$isa` where this CPU has it: the AVX-512 registers, else the AVX registers with AVX2 and
+/// FMA, else the portable lanes.
 /// The one place that maps the two to a lane type.
 macro_rules! with_lanes {
     ($precision:expr, $isa:expr, $v:ident => $body:expr) => {
         match ($precision, $isa.available()) {
+            #[cfg(target_arch = "x86_64")]
+            ($crate::batch::Precision::F64, $crate::simd::Isa::Avx512) => {
+                type $v = $crate::simd::avx512::F64x8;
+                $body
+            }
+            #[cfg(target_arch = "x86_64")]
+            ($crate::batch::Precision::F32, $crate::simd::Isa::Avx512) => {
+                type $v = $crate::simd::avx512::F32x16;
+                $body
+            }
             #[cfg(target_arch = "x86_64")]
             ($crate::batch::Precision::F64, $crate::simd::Isa::Avx2) => {
                 type $v = $crate::simd::avx::F64x4;
@@ -41,6 +54,8 @@ macro_rules! with_lanes {
 
 #[cfg(target_arch = "x86_64")]
 pub mod avx;
+#[cfg(target_arch = "x86_64")]
+pub mod avx512;
 mod drive;
 pub mod engine;
 pub mod eval;

@@ -135,10 +135,11 @@ fn to_json<T: serde::Serialize>(m: &Option<T>) -> serde_json::Value {
     serde_json::to_value(m).unwrap_or_default()
 }
 
-/// The square-root kernel at the width the lane engines run (`prsm::simd::Isa`): AVX2 where
-/// they take it, else their baseline build, SSE2 on x86-64.
+/// The square-root kernel at the width the lane engines run (`prsm::simd::Isa`): AVX-512 or
+/// AVX2 where they take it, else their baseline build, SSE2 on x86-64.
 fn lane_engines_isa() -> Isa {
     match prsm::simd::Isa::detect() {
+        prsm::simd::Isa::Avx512 => Isa::Avx512,
         prsm::simd::Isa::Avx2 => Isa::Avx2Fma,
         prsm::simd::Isa::Baseline if Isa::Sse2.available() => Isa::Sse2,
         prsm::simd::Isa::Baseline => Isa::Scalar,
