@@ -287,3 +287,41 @@ fn bench_runs_the_heterogeneous_workload_through_the_scheduler() {
     ]);
     assert_eq!(doc["results"].as_array().unwrap().len(), 1);
 }
+
+/// `PRSM_SIMD_ISA` as a user sets it: `baseline` runs the portable lanes (the engine says so in
+/// its description), and a value that keys no instruction set exits 2 naming it, before any
+/// result is printed.
+#[test]
+fn bench_takes_the_simd_instruction_set_cap_and_refuses_a_bad_one() {
+    let run = |isa: &str| {
+        Command::new(env!("CARGO_BIN_EXE_prsm"))
+            .args([
+                "bench",
+                "--backend",
+                "cpu-simd-f32",
+                "--workload",
+                "uniform",
+            ])
+            .args(["--instances", "8", "--steps", "200", "--no-peak", "--json"])
+            .env("PRSM_SIMD_ISA", isa)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .expect("run prsm")
+    };
+    let o = run("baseline");
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.contains("lanes (baseline)"), "{out}");
+    let o = run("avx9");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("PRSM_SIMD_ISA") && err.contains("avx9") && err.contains("avx512"),
+        "{err}"
+    );
+    assert!(
+        o.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+}

@@ -549,3 +549,26 @@ fn the_engines_name_and_describe_themselves() {
     assert!(e.describe().contains("lanes"), "{}", e.describe());
     assert!(e.fixed_step());
 }
+
+/// `PRSM_SIMD_ISA` caps the instruction set by its key, never above what this CPU has, leaves
+/// the widest when unset or blank, and a value that keys none is a user error naming it and
+/// the keys.
+#[test]
+fn the_instruction_set_cap_takes_the_keys_and_names_a_bad_value() {
+    let widest = Isa::detect();
+    assert_eq!(Isa::configured(None).unwrap(), widest);
+    assert_eq!(Isa::configured(Some(" ")).unwrap(), widest);
+    for isa in Isa::ALL {
+        assert_eq!(Isa::parse(isa.key()), Some(isa));
+        let upper = format!(" {} ", isa.key().to_uppercase());
+        assert_eq!(Isa::configured(Some(&upper)).unwrap(), isa.available());
+        assert!(isa.available() as u8 <= widest as u8);
+    }
+    assert_eq!(Isa::configured(Some("baseline")).unwrap(), Isa::Baseline);
+    let e = Isa::configured(Some("avx9")).unwrap_err();
+    assert!(e.is_user_error(), "{e}");
+    let msg = e.to_string();
+    for part in [Isa::ENV, "avx9", "baseline, avx2, avx512"] {
+        assert!(msg.contains(part), "`{msg}` lacks `{part}`");
+    }
+}

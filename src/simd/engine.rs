@@ -10,6 +10,7 @@
 //! drive's sines, the Stribeck exp and the rolling tanh of all lanes at once.
 
 use super::drive::LaneDrive;
+use super::isa::Isa;
 use super::lanes::Lanes;
 use super::pack::{lanes_of, set_lane};
 use super::queue::{lock, shape, Collect, Queue, Run, Shape};
@@ -27,55 +28,6 @@ use rayon::prelude::*;
 use std::borrow::Cow;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
-
-/// The instruction set the hot loop is built for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Isa {
-    /// What every CPU of the target has (SSE2 on x86-64).
-    Baseline,
-    /// AVX2 with FMA (x86-64), detected at run time.
-    Avx2,
-    /// AVX-512F with AVX2 and FMA (x86-64), detected at run time.
-    Avx512,
-}
-
-impl Isa {
-    /// Every instruction set, narrowest first.
-    pub const ALL: [Isa; 3] = [Isa::Baseline, Isa::Avx2, Isa::Avx512];
-
-    /// The widest this CPU runs.
-    pub fn detect() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if super::avx512::avx512() {
-                return Isa::Avx512;
-            }
-            if super::avx::avx2_fma() {
-                return Isa::Avx2;
-            }
-        }
-        Isa::Baseline
-    }
-
-    /// `self` where this CPU has it, else the widest narrower one it has.
-    pub fn available(self) -> Isa {
-        let widest = Isa::detect();
-        if (self as u8) <= (widest as u8) {
-            self
-        } else {
-            widest
-        }
-    }
-
-    /// Name in the engine's description.
-    pub fn name(self) -> &'static str {
-        match self {
-            Isa::Baseline => "baseline",
-            Isa::Avx2 => "AVX2+FMA",
-            Isa::Avx512 => "AVX-512",
-        }
-    }
-}
 
 /// Outcomes of a worker went to the sink; `None` once the cancel flag was seen.
 type Worked = Option<()>;

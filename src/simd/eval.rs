@@ -1,7 +1,8 @@
 //! One right-hand side of the lane engines at given states, for the parity tests: what the
 //! GPU's debug entry point (`GpuEngine::eval_rhs`) is for the kernel.
 
-use super::engine::{lane_rhs, Isa};
+use super::engine::lane_rhs;
+use super::isa::Isa;
 use super::lanes::Lanes;
 use super::pack::lanes_of;
 use crate::batch::Precision;

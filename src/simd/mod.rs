@@ -59,13 +59,14 @@ pub mod avx512;
 mod drive;
 pub mod engine;
 pub mod eval;
+mod isa;
 pub mod lanes;
 pub mod math;
 pub mod pack;
 mod queue;
 
-pub use engine::Isa;
 pub use eval::{eval_rhs, LaneRhs};
+pub use isa::Isa;
 pub use lanes::{F32s, F64s, Lanes, Pack};
 
 use crate::batch::{BatchHint, BatchRun, Engine, FollowUps, Followed, Precision, Progress};
@@ -90,16 +91,19 @@ const VECTORS_PER_WORKER: usize = 2;
 pub struct SimdEngine {
     /// Precision of the integration.
     pub precision: Precision,
-    /// Instruction set of the hot loop ([`Isa::detect`] by default; the outcomes are the same).
+    /// Instruction set of the hot loop, where this CPU has it, else the widest narrower one
+    /// ([`Isa::available`]). The outcomes are the same bits on every one.
     pub isa: Isa,
 }
 
 impl SimdEngine {
-    /// The engine for `precision` at the widest instruction set this CPU has.
+    /// The engine for `precision` at the widest instruction set this CPU has, capped by
+    /// `PRSM_SIMD_ISA` ([`Isa::ENV`]). A value that keys no instruction set leaves the widest,
+    /// and every batch fails with a user error naming it ([`Engine::check_settings`]).
     pub fn new(precision: Precision) -> Self {
         SimdEngine {
             precision,
-            isa: Isa::detect(),
+            isa: Isa::from_env().unwrap_or_else(|_| Isa::detect()),
         }
     }
 
@@ -131,6 +135,7 @@ impl Engine for SimdEngine {
         progress: Progress<'_>,
         cancel: &AtomicBool,
     ) -> Result<BatchRun> {
+        self.check_settings()?;
         let isa = self.isa.available();
         with_lanes!(self.precision, isa, V => engine::run_batch::<V>(batch, isa, progress, cancel))
     }
@@ -144,11 +149,15 @@ impl Engine for SimdEngine {
         progress: Progress<'_>,
         cancel: &AtomicBool,
     ) -> Result<Followed> {
+        self.check_settings()?;
         let isa = self.isa.available();
         with_lanes!(self.precision, isa, V => engine::run_lanes::<V>(batch, isa, follow, progress, cancel))
     }
     fn fixed_step(&self) -> bool {
         true
+    }
+    fn check_settings(&self) -> Result<()> {
+        Isa::from_env().map(|_| ())
     }
     fn cpu_flank_sqrt(&self) -> Option<Precision> {
         Some(self.precision)

@@ -138,7 +138,7 @@ fn to_json<T: serde::Serialize>(m: &Option<T>) -> serde_json::Value {
 /// The square-root kernel at the width the lane engines run (`prsm::simd::Isa`): AVX-512 or
 /// AVX2 where they take it, else their baseline build, SSE2 on x86-64.
 fn lane_engines_isa() -> Isa {
-    match prsm::simd::Isa::detect() {
+    match prsm::simd::SimdEngine::new(Precision::F32).isa.available() {
         prsm::simd::Isa::Avx512 => Isa::Avx512,
         prsm::simd::Isa::Avx2 => Isa::Avx2Fma,
         prsm::simd::Isa::Baseline if Isa::Sse2.available() => Isa::Sse2,
