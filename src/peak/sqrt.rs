@@ -1,8 +1,8 @@
 //! The CPU's square-root throughput, measured: independent chains of x ← √(x + 1) at the width
-//! the lane engines run (AVX-512, else AVX2, else SSE2, else portable), on every worker thread at once. Every
-//! flank of an RK4 stage takes one square root, so this bounds what a lane engine can reach
-//! (`prsm bench`'s square-root bound, docs/performance.md). The kernels, their timing and
-//! their check are those of the FMA peak ([`super::cpu`]).
+//! the lane engines run (AVX-512, else AVX2, else SSE2, else portable), on every worker thread
+//! at once. Every flank of an RK4 stage takes one square root, so this bounds what a lane
+//! engine can reach (`prsm bench`'s square-root bound, docs/performance.md). The kernels, their
+//! timing and their check are those of the FMA peak ([`super::cpu`]).
 
 #[cfg(target_arch = "x86_64")]
 use super::cpu::x86_kernel;
