@@ -14,8 +14,8 @@
 # bench run that fills the GPU), DEVICE_STEP_TIMEOUT (s per step), DEVICE_PERF_EVENTS (the
 # counters `perf stat` reads), WGPU_ADAPTER_NAME.
 #
-# Writes at most 9 files to OUT_DIR (device.log, info.txt, bench.json, bench-gpu.json,
-# peak.json, counters.txt, gpu-tests.log, validate.json, summary.txt); exit code 1 when a
+# Writes at most 10 files to OUT_DIR (device.log, info.txt, bench.json, bench-gpu.json,
+# peak.json, counters.txt, width.txt, gpu-tests.log, validate.json, summary.txt); exit code 1 when a
 # validation step (or any other step) failed, 2 on bad usage.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -142,6 +142,17 @@ else
   echo "no hardware counters (perf missing, or the events not supported)" | tee "$out/counters.txt"
 fi
 
+# The lane engines' width where the CPU has AVX-512: the AVX2 and the AVX-512 registers in turns
+# (PRSM_SIMD_ISA caps them; same bits), since the 512-bit lanes were measured on a Zen 5 only.
+if grep -qw avx512f /proc/cpuinfo 2>/dev/null; then
+  for isa in avx2 avx512 avx2 avx512; do
+    step "width-$isa" env PRSM_SIMD_ISA="$isa" "$prsm" bench --backend cpu-simd-f32 \
+      --backend cpu-simd --instances "$instances" --steps "$steps" --no-peak
+  done > >(tee "$out/width.txt") 2>&1
+else
+  echo "no AVX-512: the lane engines run AVX2 or narrower" | tee "$out/width.txt"
+fi
+
 # --- GPU validation ---------------------------------------------------------------------------
 export PRSM_REQUIRE_GPU=1
 {
@@ -176,6 +187,8 @@ rm -rf "$repro"
   else
     echo "counters: none ($(head -n 1 "$out/counters.txt" 2>/dev/null))"
   fi
+  # The width runs' rows, in the order they ran (avx2, avx512, avx2, avx512).
+  grep '^cpu-simd' "$out/width.txt" 2>/dev/null | sed 's/^/width: /'
   if command -v python3 >/dev/null; then
     python3 - "$out/bench.json" "$out/bench-gpu.json" <<'PY'
 import json, sys
