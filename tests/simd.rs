@@ -562,7 +562,7 @@ fn the_instruction_set_cap_takes_the_keys_and_names_a_bad_value() {
         assert_eq!(Isa::parse(isa.key()), Some(isa));
         let upper = format!(" {} ", isa.key().to_uppercase());
         assert_eq!(Isa::configured(Some(&upper)).unwrap(), isa.available());
-        assert!(isa.available() as u8 <= widest as u8);
+        assert!(isa.available() <= widest);
     }
     assert_eq!(Isa::configured(Some("baseline")).unwrap(), Isa::Baseline);
     let e = Isa::configured(Some("avx9")).unwrap_err();

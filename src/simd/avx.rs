@@ -22,6 +22,72 @@ pub fn avx2_fma() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
+/// What the register lane types of this module and of [`super::avx512`] share, written once:
+/// each has `splat`, `to_array` and `from_array` of its own, and these are built on them.
+macro_rules! register_common {
+    // Debug and PartialEq through the lanes' array.
+    (@traits $name:ident) => {
+        impl std::fmt::Debug for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.debug_tuple(stringify!($name))
+                    .field(&self.to_array())
+                    .finish()
+            }
+        }
+
+        impl PartialEq for $name {
+            fn eq(&self, o: &Self) -> bool {
+                self.to_array() == o.to_array()
+            }
+        }
+    };
+    // The lane accessors and sin of `Lanes`, inside its impl.
+    (@lanes $s:ty, $n:expr) => {
+        type Scalar = $s;
+        const LANES: usize = $n;
+        #[inline(always)]
+        fn from_fn(f: impl FnMut(usize) -> $s) -> Self {
+            Self::from_array(std::array::from_fn(f))
+        }
+        #[inline(always)]
+        fn lane(&self, i: usize) -> $s {
+            self.to_array()[i]
+        }
+        #[inline(always)]
+        fn set_lane(&mut self, i: usize, v: $s) {
+            let mut a = self.to_array();
+            a[i] = v;
+            *self = Self::from_array(a);
+        }
+        #[inline(always)]
+        fn write_lanes(self, out: &mut [$s]) {
+            out.copy_from_slice(&self.to_array());
+        }
+        #[inline(always)]
+        fn sin(self) -> Self {
+            math::sin(self)
+        }
+    };
+    // One arithmetic operator and its assigning form, one instruction.
+    (@binary $name:ident, $tr:ident, $f:ident, $atr:ident, $af:ident, $op:ident) => {
+        impl $tr for $name {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                // SAFETY: see the type's impl.
+                $name(unsafe { $op(self.0, o.0) })
+            }
+        }
+        impl $atr for $name {
+            #[inline(always)]
+            fn $af(&mut self, o: Self) {
+                *self = $tr::$f(*self, o);
+            }
+        }
+    };
+}
+pub(super) use register_common;
+
 macro_rules! avx_lanes {
     (
         $name:ident, $s:ty, $reg:ty, $n:expr, $doc:literal,
@@ -61,21 +127,11 @@ macro_rules! avx_lanes {
             }
         }
 
-        impl std::fmt::Debug for $name {
-            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                f.debug_tuple(stringify!($name)).field(&self.to_array()).finish()
-            }
-        }
+        register_common!(@traits $name);
 
-        impl PartialEq for $name {
-            fn eq(&self, o: &Self) -> bool {
-                self.to_array() == o.to_array()
-            }
-        }
-
-        avx_lanes!(@binary $name, Add, add, AddAssign, add_assign, $add);
-        avx_lanes!(@binary $name, Sub, sub, SubAssign, sub_assign, $sub);
-        avx_lanes!(@binary $name, Mul, mul, MulAssign, mul_assign, $mul);
+        register_common!(@binary $name, Add, add, AddAssign, add_assign, $add);
+        register_common!(@binary $name, Sub, sub, SubAssign, sub_assign, $sub);
+        register_common!(@binary $name, Mul, mul, MulAssign, mul_assign, $mul);
 
         impl Div for $name {
             type Output = Self;
@@ -186,26 +242,7 @@ macro_rules! avx_lanes {
         }
 
         impl Lanes for $name {
-            type Scalar = $s;
-            const LANES: usize = $n;
-            #[inline(always)]
-            fn from_fn(f: impl FnMut(usize) -> $s) -> Self {
-                Self::from_array(std::array::from_fn(f))
-            }
-            #[inline(always)]
-            fn lane(&self, i: usize) -> $s {
-                self.to_array()[i]
-            }
-            #[inline(always)]
-            fn set_lane(&mut self, i: usize, v: $s) {
-                let mut a = self.to_array();
-                a[i] = v;
-                *self = Self::from_array(a);
-            }
-            #[inline(always)]
-            fn write_lanes(self, out: &mut [$s]) {
-                out.copy_from_slice(&self.to_array());
-            }
+            register_common!(@lanes $s, $n);
             #[inline(always)]
             fn nonfinite_lanes(y: &[Self]) -> u64 {
                 // x − x is 0 for a finite x and NaN for ±∞ and NaN.
@@ -216,28 +253,8 @@ macro_rules! avx_lanes {
                 }
                 unsafe { $movemask(bad.0) as u64 }
             }
-            #[inline(always)]
-            fn sin(self) -> Self {
-                math::sin(self)
-            }
             fn supported() -> bool {
                 avx2_fma()
-            }
-        }
-    };
-    (@binary $name:ident, $tr:ident, $f:ident, $atr:ident, $af:ident, $op:ident) => {
-        impl $tr for $name {
-            type Output = Self;
-            #[inline(always)]
-            fn $f(self, o: Self) -> Self {
-                // SAFETY: see the type's impl.
-                $name(unsafe { $op(self.0, o.0) })
-            }
-        }
-        impl $atr for $name {
-            #[inline(always)]
-            fn $af(&mut self, o: Self) {
-                *self = $tr::$f(*self, o);
             }
         }
     };

@@ -11,6 +11,7 @@
 //! a CPU that has AVX-512F, which [`avx512`] reports: the lane engine builds them only behind
 //! that check (`super::engine`, which asserts it through [`Lanes::supported`]).
 
+use super::avx::register_common;
 use super::lanes::Lanes;
 use super::math::{self, Bits};
 use crate::model::Value;
@@ -69,22 +70,12 @@ macro_rules! avx512_lanes {
             }
         }
 
-        impl std::fmt::Debug for $name {
-            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                f.debug_tuple(stringify!($name)).field(&self.to_array()).finish()
-            }
-        }
+        register_common!(@traits $name);
 
-        impl PartialEq for $name {
-            fn eq(&self, o: &Self) -> bool {
-                self.to_array() == o.to_array()
-            }
-        }
-
-        avx512_lanes!(@binary $name, Add, add, AddAssign, add_assign, $add);
-        avx512_lanes!(@binary $name, Sub, sub, SubAssign, sub_assign, $sub);
-        avx512_lanes!(@binary $name, Mul, mul, MulAssign, mul_assign, $mul);
-        avx512_lanes!(@binary $name, Div, div, DivAssign, div_assign, $div);
+        register_common!(@binary $name, Add, add, AddAssign, add_assign, $add);
+        register_common!(@binary $name, Sub, sub, SubAssign, sub_assign, $sub);
+        register_common!(@binary $name, Mul, mul, MulAssign, mul_assign, $mul);
+        register_common!(@binary $name, Div, div, DivAssign, div_assign, $div);
 
         impl Neg for $name {
             type Output = Self;
@@ -192,26 +183,7 @@ macro_rules! avx512_lanes {
         }
 
         impl Lanes for $name {
-            type Scalar = $s;
-            const LANES: usize = $n;
-            #[inline(always)]
-            fn from_fn(f: impl FnMut(usize) -> $s) -> Self {
-                Self::from_array(std::array::from_fn(f))
-            }
-            #[inline(always)]
-            fn lane(&self, i: usize) -> $s {
-                self.to_array()[i]
-            }
-            #[inline(always)]
-            fn set_lane(&mut self, i: usize, v: $s) {
-                let mut a = self.to_array();
-                a[i] = v;
-                *self = Self::from_array(a);
-            }
-            #[inline(always)]
-            fn write_lanes(self, out: &mut [$s]) {
-                out.copy_from_slice(&self.to_array());
-            }
+            register_common!(@lanes $s, $n);
             #[inline(always)]
             fn nonfinite_lanes(y: &[Self]) -> u64 {
                 // x − x is 0 for a finite x and NaN for ±∞ and NaN.
@@ -222,28 +194,8 @@ macro_rules! avx512_lanes {
                 }
                 u64::from(bad)
             }
-            #[inline(always)]
-            fn sin(self) -> Self {
-                math::sin(self)
-            }
             fn supported() -> bool {
                 avx512()
-            }
-        }
-    };
-    (@binary $name:ident, $tr:ident, $f:ident, $atr:ident, $af:ident, $op:ident) => {
-        impl $tr for $name {
-            type Output = Self;
-            #[inline(always)]
-            fn $f(self, o: Self) -> Self {
-                // SAFETY: see the type's impl.
-                $name(unsafe { $op(self.0, o.0) })
-            }
-        }
-        impl $atr for $name {
-            #[inline(always)]
-            fn $af(&mut self, o: Self) {
-                *self = $tr::$f(*self, o);
             }
         }
     };

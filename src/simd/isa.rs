@@ -4,8 +4,8 @@
 
 use crate::error::{PrsmError, Result};
 
-/// The instruction set the hot loop is built for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// The instruction set the hot loop is built for, ordered narrowest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Isa {
     /// What every CPU of the target has (SSE2 on x86-64).
     Baseline,
@@ -80,12 +80,7 @@ impl Isa {
 
     /// `self` where this CPU has it, else the widest narrower one it has.
     pub fn available(self) -> Isa {
-        let widest = Isa::detect();
-        if (self as u8) <= (widest as u8) {
-            self
-        } else {
-            widest
-        }
+        self.min(Isa::detect())
     }
 
     /// Name in the engine's description.
