@@ -290,7 +290,7 @@ fn bench_runs_the_heterogeneous_workload_through_the_scheduler() {
 
 /// `PRSM_SIMD_ISA` as a user sets it: `baseline` runs the portable lanes (the engine says so in
 /// its description), and a value that keys no instruction set exits 2 naming it, before any
-/// result is printed.
+/// result is printed and before any peak is measured.
 #[test]
 fn bench_takes_the_simd_instruction_set_cap_and_refuses_a_bad_one() {
     let run = |isa: &str| {
@@ -323,5 +323,29 @@ fn bench_takes_the_simd_instruction_set_cap_and_refuses_a_bad_one() {
         o.stdout.is_empty(),
         "{}",
         String::from_utf8_lossy(&o.stdout)
+    );
+    // The bad value fails before the peaks are measured: with 60 s per peak, measuring them
+    // first would take minutes (CPU f32, f64 and the square roots), checking first a moment.
+    let start = std::time::Instant::now();
+    let o = Command::new(env!("CARGO_BIN_EXE_prsm"))
+        .args([
+            "bench",
+            "--backend",
+            "cpu-simd-f32",
+            "--workload",
+            "uniform",
+        ])
+        .args(["--instances", "8", "--steps", "200", "--peak-seconds", "60"])
+        .env("PRSM_SIMD_ISA", "avx9")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("run prsm");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("avx9"), "{err}");
+    assert!(
+        start.elapsed().as_secs() < 60,
+        "the bad PRSM_SIMD_ISA was found only after the peaks: {:?}",
+        start.elapsed()
     );
 }

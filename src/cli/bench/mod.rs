@@ -130,6 +130,11 @@ pub fn run(a: Args) -> anyhow::Result<i32> {
             engines.push(select(k, a.adapter.get())?);
         }
     }
+    // An engine's own settings (PRSM_SIMD_ISA, a GPU clearance layout) fail before the peaks
+    // are measured, which takes seconds per peak.
+    for e in &engines {
+        e.check_settings()?;
+    }
     let (workloads, workload_json) = workloads(&a)?;
     let kinds: Vec<PeakKind> = engines.iter().map(|e| PeakKind::of(e.as_ref())).collect();
     let peaks = if a.no_peak {
