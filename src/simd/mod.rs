@@ -79,12 +79,22 @@ use std::sync::atomic::AtomicBool;
 /// the scalar engine's instance-steps, about 1–2 s per thread, before the clock times the rest.
 const SPEEDUP_OVER_SCALAR: u64 = 4;
 
-/// Lane vectors' worth of instances per worker thread a batch holds at least. A round of the
-/// sweep's stream that holds only cell checks is filled up to it with speculative first runs
-/// (kept where the check ends at the spec's step). Measured on fig12 (2-core AMD EPYC,
-/// docs/performance.md): 52 rounds and 13.7 s with fixed batches, 8 rounds and 7.6 s at 2; 4
-/// was no faster, with 3 % more instance-steps in first runs made again.
-const VECTORS_PER_WORKER: usize = 2;
+/// Lane vectors' worth of instances per worker thread a batch holds at least, for vectors of
+/// `lanes` lanes. A round of the sweep's stream that holds only cell checks is filled up to it
+/// with speculative first runs (kept where the check ends at the spec's step), and a batch's
+/// end, where lanes idle until its longest run is back, is a smaller share of a larger batch.
+/// Measured on 2-core AMD EPYCs (docs/performance.md): at 8 lanes (Zen 3), fig12 took 52 rounds
+/// and 13.7 s with fixed batches, 8 rounds and 7.6 s at 2 vectors; 4 was no faster, on fig12
+/// (3 % more instance-steps in first runs made again) or the heterogeneous bench. At 16 lanes
+/// (Zen 5), 4 vectors ran the heterogeneous bench 1.08 times as fast as 2 (median of 14 pairs
+/// in turns).
+fn vectors_per_worker(lanes: usize) -> usize {
+    if lanes >= 16 {
+        4
+    } else {
+        2
+    }
+}
 
 /// The SIMD CPU RK4 backend.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -166,7 +176,7 @@ impl Engine for SimdEngine {
         let workers = rayon::current_num_threads().max(1);
         BatchHint::cpu_lanes(
             SPEEDUP_OVER_SCALAR,
-            self.lanes() * workers * VECTORS_PER_WORKER,
+            self.lanes() * workers * vectors_per_worker(self.lanes()),
         )
     }
 }
