@@ -293,7 +293,8 @@ fn bench_runs_the_heterogeneous_workload_through_the_scheduler() {
 /// result is printed and before any peak is measured.
 #[test]
 fn bench_takes_the_simd_instruction_set_cap_and_refuses_a_bad_one() {
-    let run = |isa: &str| {
+    // `peak`: the peak arguments (`--no-peak`, or the seconds per peak).
+    let run = |isa: &str, peak: &[&str]| {
         Command::new(env!("CARGO_BIN_EXE_prsm"))
             .args([
                 "bench",
@@ -302,17 +303,18 @@ fn bench_takes_the_simd_instruction_set_cap_and_refuses_a_bad_one() {
                 "--workload",
                 "uniform",
             ])
-            .args(["--instances", "8", "--steps", "200", "--no-peak", "--json"])
+            .args(["--instances", "8", "--steps", "200"])
+            .args(peak)
             .env("PRSM_SIMD_ISA", isa)
             .current_dir(env!("CARGO_MANIFEST_DIR"))
             .output()
             .expect("run prsm")
     };
-    let o = run("baseline");
+    let o = run("baseline", &["--no-peak", "--json"]);
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(out.contains("lanes (baseline)"), "{out}");
-    let o = run("avx9");
+    let o = run("avx9", &["--no-peak", "--json"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
@@ -327,19 +329,7 @@ fn bench_takes_the_simd_instruction_set_cap_and_refuses_a_bad_one() {
     // The bad value fails before the peaks are measured: with 60 s per peak, measuring them
     // first would take minutes (CPU f32, f64 and the square roots), checking first a moment.
     let start = std::time::Instant::now();
-    let o = Command::new(env!("CARGO_BIN_EXE_prsm"))
-        .args([
-            "bench",
-            "--backend",
-            "cpu-simd-f32",
-            "--workload",
-            "uniform",
-        ])
-        .args(["--instances", "8", "--steps", "200", "--peak-seconds", "60"])
-        .env("PRSM_SIMD_ISA", "avx9")
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("run prsm");
+    let o = run("avx9", &["--peak-seconds", "60"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("avx9"), "{err}");
